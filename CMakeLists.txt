@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.25)
+project(skein VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Joint anchor-free localization and formation navigation of UAV swarms")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SKEIN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SKEIN_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(SKEIN_WERROR "Treat warnings as errors" ON)
+option(SKEIN_AVX2 "Target x86-64-v3 (AVX2 + FMA) where the compiler supports it" ON)
+option(SKEIN_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(fmt REQUIRED)
+
+# Project-wide compile settings live on an interface target, not in global flags.
+add_library(skein_options INTERFACE)
+target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                       -Wno-sign-conversion $<$<BOOL:${SKEIN_WERROR}>:-Werror>)
+# x86-64-v3 rather than -march=native: as fast here for the dense Cholesky (measured), runs on
+# any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512 headers.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=x86-64-v3 SKEIN_HAS_X86_64_V3)
+# Eigen's vectorization and alignment depend on it, and Eigen types cross skein's API, so
+# the flag is part of skein's usage requirements (skein_arch, linked PUBLIC).
+add_library(skein_arch INTERFACE)
+if(SKEIN_AVX2 AND SKEIN_HAS_X86_64_V3)
+  target_compile_options(skein_arch INTERFACE -march=x86-64-v3)
+endif()
+if(SKEIN_SANITIZE)
+  target_compile_options(skein_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
+                         -fno-omit-frame-pointer)
+  target_link_options(skein_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+file(GLOB SKEIN_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+add_library(skein ${SKEIN_SOURCES})
+add_library(skein::skein ALIAS skein)
+# yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
+target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json)
+
+file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
+add_executable(skein_cli ${SKEIN_CLI_SOURCES})
+set_target_properties(skein_cli PROPERTIES OUTPUT_NAME skein)
+target_link_libraries(skein_cli PRIVATE skein::skein skein_options CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+target_compile_definitions(skein_cli PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+if(SKEIN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SKEIN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

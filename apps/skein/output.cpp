@@ -1,0 +1,120 @@
+#include "output.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <random>
+#include <stdexcept>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace skein::cli {
+
+void write_text(const fs::path& file, const std::string& text) {
+  // Write beside the target, then rename: a reader never sees half a file.
+  const fs::path tmp = fs::path(file.string() + fmt::format(".tmp-{}", ::getpid()));
+  std::ofstream os(tmp, std::ios::binary);
+  os << text;
+  os.close();
+  if (!os) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw std::runtime_error(fmt::format("cannot write {}", file.string()));
+  }
+  fs::rename(tmp, file);
+}
+
+void write_all_or_nothing(const fs::path& out, const std::function<void(const fs::path&)>& produce) {
+  const fs::path target = fs::absolute(out).lexically_normal();
+  const fs::path parent = target.parent_path();
+  fs::create_directories(parent);
+  std::random_device rd;
+  const std::string tag = fmt::format("{}.{:x}", ::getpid(), rd());
+  const fs::path staging = parent / fmt::format(".{}.staging-{}", target.filename().string(), tag);
+  const fs::path retired = parent / fmt::format(".{}.retired-{}", target.filename().string(), tag);
+  fs::create_directory(staging);
+  try {
+    produce(staging);
+    if (fs::exists(target)) {
+      if (!fs::is_directory(target)) throw std::runtime_error(fmt::format("{} exists and is not a directory", target.string()));
+      // Keep what this run does not replace (e.g. figures of an earlier run with --only).
+      for (const auto& entry : fs::directory_iterator(target)) {
+        const fs::path dest = staging / entry.path().filename();
+        if (!fs::exists(dest)) fs::copy(entry.path(), dest, fs::copy_options::recursive);
+      }
+      fs::rename(target, retired);
+      fs::rename(staging, target);
+      fs::remove_all(retired);
+    } else {
+      fs::rename(staging, target);
+    }
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(staging, ec);
+    throw;
+  }
+}
+
+nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model) {
+  nlohmann::json j;
+  j["model"] = to_string(model.model);
+  j["xi"] = model.xi;
+  j["noise"] = to_string(model.noise);
+  j["frame"] = "relative";
+  j["rmse_m"] = result.rmse_m;
+  j["unobservable"] = result.unobservable;
+  j["positive_definite"] = result.positive_definite;
+  j["floored_eigenvalues"] = result.floored_eigenvalues;
+  j["skipped_links"] = result.skipped_links;
+  j["uavs"] = nlohmann::json::array();
+  for (const UavBound& b : result.uavs) {
+    nlohmann::json u;
+    u["id"] = b.id;
+    u["position"] = std::vector<double>(b.position.data(), b.position.data() + b.position.size());
+    nlohmann::json cov = nlohmann::json::array();
+    for (Eigen::Index r = 0; r < b.covariance.rows(); ++r) {
+      std::vector<double> row(static_cast<std::size_t>(b.covariance.cols()));
+      for (Eigen::Index c = 0; c < b.covariance.cols(); ++c) row[static_cast<std::size_t>(c)] = b.covariance(r, c);
+      cov.push_back(row);
+    }
+    u["covariance"] = cov;
+    u["ellipse"] = {{"semi_major_m", b.ellipse.semi_major_m},
+                    {"semi_minor_m", b.ellipse.semi_minor_m},
+                    {"angle_deg", b.ellipse.angle_deg}};
+    u["observable"] = b.observable;
+    j["uavs"].push_back(u);
+  }
+  return j;
+}
+
+fs::path scenario_dir() {
+  if (const char* env = std::getenv("SKEIN_SCENARIOS")) return env;
+  return fs::path(SKEIN_SOURCE_DIR) / "scenarios";
+}
+
+void run_plot(const std::string& figure, const std::vector<std::string>& args) {
+  const char* env = std::getenv("SKEIN_PYTHON");
+  const std::string python = env ? env : (fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3");
+  const fs::path script = fs::path(SKEIN_SOURCE_DIR) / "scripts" / "skein_plot.py";
+  std::vector<std::string> argv_s{python, script.string(), figure};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& s : argv_s) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error("cannot start the plotting script");
+  if (pid == 0) {
+    ::execvp(argv[0], argv.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+    throw std::runtime_error(fmt::format("plotting {} failed: {} {} (exit {}); is python3-matplotlib installed?",
+                                         figure, python, script.string(), WIFEXITED(status) ? WEXITSTATUS(status) : -1));
+}
+
+}  // namespace skein::cli

@@ -1,0 +1,36 @@
+#pragma once
+// Helpers of the skein CLI: all-or-nothing output directories, exit codes, JSON of results.
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "skein/crlb.h"
+#include "skein/scenario.h"
+
+namespace skein::cli {
+
+/// Exit codes of every command.
+enum Exit : int { kSuccess = 0, kInternal = 1, kBadInput = 2 };
+
+/// Runs `produce(staging_dir)` and, only when it returns normally, publishes what it wrote
+/// into `out`: files already in `out` that this run does not produce are kept, the ones it
+/// produces are replaced, and the swap is two renames of whole directories. When produce
+/// throws, nothing in `out` changes and the staging directory is removed.
+void write_all_or_nothing(const std::filesystem::path& out,
+                          const std::function<void(const std::filesystem::path&)>& produce);
+
+/// Writes text to a file (via a temporary and a rename), throwing std::runtime_error on failure.
+void write_text(const std::filesystem::path& file, const std::string& text);
+
+/// JSON of a bound as documented for `skein crlb --json`.
+nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model);
+
+/// Runs the plotting script `scripts/skein_plot.py FIGURE ARGS…` with Debian's python3
+/// (override with SKEIN_PYTHON); throws std::runtime_error when it fails.
+void run_plot(const std::string& figure, const std::vector<std::string>& args);
+
+/// The directory of the shipped scenarios (SKEIN_SCENARIOS, else the source tree's).
+std::filesystem::path scenario_dir();
+
+}  // namespace skein::cli

@@ -1,0 +1,116 @@
+#pragma once
+// The anchor-free Cramér–Rao lower bound (paper §III-B, eq. (13)–(16), with the errata of
+// DESIGN.md §1).
+//
+// Fisher information built from the measurement Jacobians, over the unknowns θ only:
+//   J = Σ_links Σ_measurements A · g gᵀ,   g = ∂h/∂θ
+//   ranging  g from ∂d/∂p_i = Δ/d,  A = (1 + 2 ξ σ0²) / (σ0 d)²     (erratum 1: σ0², not σ0)
+//            ξ = 1 adds ½ tr(Q⁻¹∂Q Q⁻¹∂Q): exact for the gaussian law; ξ = 0 exact for lognormal
+//   bearing  g from ∂φ/∂p_i = (−Δy, Δx)/d²,  A = 1/σ0_b²; NLOS bearings carry no information
+//            (erratum 2: J_xx collects Δy²/d⁴, J_yy Δx²/d⁴, J_xy −ΔxΔy/d⁴)
+//   hybrid   the sum.
+// Bound: E[(θ̂ − θ)(θ̂ − θ)ᵀ] ⪰ κ = J⁻¹ (eq. (13)); κ_i the D × D block of UAV i (eq. (16));
+//   RMSE = √(tr κ / N_u) (eq. (17)); 1-σ ellipse of UAV i: semi-axes √eig(κ_i) (erratum 3),
+//   directions the eigenvectors.
+//
+// Numerics: J = L Lᵀ (Cholesky). κ = L⁻ᵀ L⁻¹ is never formed by inverting J: tr κ = ‖L⁻¹‖_F²
+// and κ_i are dot products of columns of L⁻¹, obtained by a recursive blocked triangular
+// inverse (n³/3 flops); samples ω ~ N(0, κ) are ω = L⁻ᵀ n (one triangular solve).
+// When J is not positive definite (a pivot below max(1/σ_max², ε·max J_kk)) or a UAV's
+// bound exceeds σ_max, J is eigen-decomposed, its eigenvalues floored at 1/σ_max² and the
+// UAVs touched by the floored directions reported unobservable: a normal outcome, never a
+// crash or a NaN.
+#include <Eigen/Core>
+#include <Eigen/Cholesky>
+#include <vector>
+
+#include "skein/frame.h"
+#include "skein/measurement.h"
+
+namespace skein {
+
+struct CrlbOptions {
+  double sigma_max_m = 100.0;          ///< σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0
+  double confidence_scale = 1.0;       ///< ellipse semi-axes = scale · √eig(κ_i); 1 = 1-σ
+  double coincident_tolerance_m = 1e-9;///< links shorter than this carry no information
+};
+
+/// The uncertainty ellipse (ellipsoid in 3-D) of one UAV.
+struct ErrorEllipse {
+  Vec semi_axes_m;        ///< D semi-axes, largest first [m]
+  Eigen::MatrixXd axes;   ///< D × D, column k the unit direction of semi_axes_m[k]
+  double semi_major_m = 0.0;
+  double semi_minor_m = 0.0;  ///< smallest semi-axis
+  double angle_deg = 0.0;     ///< major axis from +x in (−90, 90] (of the xy-projection in 3-D)
+};
+
+/// κ_i → ellipse. Precondition: cov symmetric positive semi-definite.
+ErrorEllipse error_ellipse(const Eigen::MatrixXd& cov, double scale = 1.0);
+
+/// The Fisher information J (gauge.size × gauge.size) of the links at D × M `nodes`
+/// (positions in the relative frame). `skipped_out` counts links with coincident nodes.
+Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                   const SensorModel& model, const Gauge& gauge,
+                                   double coincident_tolerance_m = 1e-9, int* skipped_out = nullptr);
+
+/// A factorization of J that serves both the bound (κ blocks, trace) and sampling
+/// ω ~ N(0, κ). Floors J's eigenvalues at 1/σ_max² where J is not positive definite.
+class FisherFactor {
+ public:
+  /// Factors J. `force_floor` takes the eigen path even when the Cholesky pivots pass
+  /// (used when a UAV's bound exceeds σ_max although J is numerically definite).
+  FisherFactor(const Eigen::MatrixXd& fisher, double sigma_max_m, bool force_floor = false);
+
+  /// False when J had to be floored (some direction unobservable).
+  bool positive_definite() const { return !floored_; }
+  /// Number of eigenvalues raised to the floor.
+  int floored_eigenvalues() const { return floored_count_; }
+  /// Per parameter: weight in the floored directions (0 when J is positive definite).
+  const Eigen::VectorXd& unobservable_weight() const { return weak_; }
+  /// ω = Rᵀ n with κ = Rᵀ R (a triangular solve Lᵀ ω = n on the Cholesky path).
+  /// n: standard normal, length size().
+  Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
+  /// R with κ = Rᵀ R (size × size): R = L⁻¹, or Λ^{-1/2} Vᵀ when floored. Column k of R
+  /// belongs to parameter k, so κ's block of parameters [o, o+f) is R.middleCols(o, f)ᵀ ·
+  /// R.middleCols(o, f) and tr κ = ‖R‖_F². Costs n³/3 flops on the Cholesky path.
+  Eigen::MatrixXd covariance_factor() const;
+  int size() const { return static_cast<int>(weak_.size()); }
+
+ private:
+  void floor_eigenvalues(const Eigen::MatrixXd& fisher);
+
+  double floor_;
+  bool floored_ = false;
+  int floored_count_ = 0;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+  Eigen::MatrixXd eig_root_;  ///< V Λ^{-1/2} when floored
+  Eigen::VectorXd weak_;
+};
+
+struct UavBound {
+  int id = 0;                  ///< UAV number 2..N
+  Vec position;                ///< in the relative frame [m]
+  Eigen::MatrixXd covariance;  ///< κ_i, D × D [m²] (zero rows for gauge-fixed coordinates)
+  ErrorEllipse ellipse;
+  bool observable = true;
+};
+
+/// Result of anchor_free_crlb.
+struct CrlbResult {
+  double rmse_m = 0.0;               ///< √(tr κ / N_u)
+  std::vector<UavBound> uavs;        ///< the unknown UAVs, id order
+  std::vector<int> unobservable;     ///< ids of UAVs that the links cannot fix
+  bool positive_definite = true;     ///< J positive definite (no flooring)
+  int floored_eigenvalues = 0;
+  int skipped_links = 0;             ///< links with coincident nodes
+  int parameters = 0;                ///< length of θ
+};
+
+/// The anchor-free CRLB at D × M `nodes` (relative frame; column 0 user, 1 UAV 1).
+CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                            const CrlbOptions& options = {});
+
+/// In-place inverse of a lower-triangular matrix (recursive, GEMM-based, n³/3 flops).
+void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower);
+
+}  // namespace skein

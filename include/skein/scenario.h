@@ -1,0 +1,117 @@
+#pragma once
+// Scenario files: YAML, version 1 (DESIGN.md §3).
+//
+// A scenario fixes the world (user position, obstacles), the swarm (start and target
+// positions of UAVs 1..N, UAV 1 first: it defines the relative frame's x-axis), the
+// sensing model (paper §III-A, eq. (10)–(12)), the control law's parameters (paper
+// §IV, eq. (13)) and the Monte Carlo set-up.
+//
+// Defaults: every optional key takes the value of the canonical formation scenarios
+// (DESIGN.md §2); `uavs.start` is the only required key. Each default is written next to
+// its field below. Strictness: an unknown key, a wrong type, a non-finite number, a value
+// out of range, a dimension mismatch, fewer than 3 UAVs, coincident positions, an inverted
+// box or a start/target inside an obstacle raise InputError naming the file, the key
+// path (e.g. `uavs.start[3]`) and what was expected. Nothing is silently defaulted for a
+// misspelt key.
+#include <cstdint>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "skein/geometry.h"
+
+namespace skein {
+
+/// Bad user input: a scenario file, a CLI argument. what() reads
+/// "<file>: <key>: <message>" so a user can find and fix it.
+class InputError : public std::runtime_error {
+ public:
+  InputError(std::string file, std::string key, std::string message);
+  const std::string& file() const { return file_; }
+  const std::string& key() const { return key_; }
+  const std::string& message() const { return message_; }
+
+ private:
+  std::string file_, key_, message_;
+};
+
+enum class SensingModel { ranging, bearing, hybrid };
+enum class RangingNoise { gaussian, lognormal };
+enum class ControlPolicy { paper, guarded };
+enum class EstimatorKind { crlb };
+
+const char* to_string(SensingModel m);
+const char* to_string(RangingNoise n);
+const char* to_string(ControlPolicy p);
+const char* to_string(EstimatorKind e);
+/// Parse helpers used by the scenario reader and the CLI; throw InputError(file, key, …).
+SensingModel parse_sensing_model(const std::string& s, const std::string& file, const std::string& key);
+RangingNoise parse_ranging_noise(const std::string& s, const std::string& file, const std::string& key);
+ControlPolicy parse_control_policy(const std::string& s, const std::string& file, const std::string& key);
+EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key);
+
+/// `sensing.ranging`: RSS ranging, σ0 = ln10/(10 α) (σ_sh + (1 − p_ij) σ_b).
+struct RangingParams {
+  double sigma_sh_db = 3.4;          ///< shadowing σ_sh [dB], > 0
+  double path_loss_exponent = 2.0;   ///< α [-], > 0
+  double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
+  RangingNoise noise = RangingNoise::gaussian;  ///< law of the range error
+};
+
+/// `sensing.bearing`: AOA, z = atan2(Δy, Δx) + v, v ~ N(0, σ0_b²).
+struct BearingParams {
+  double sigma_deg = 10.0;  ///< σ0_b [deg], > 0
+};
+
+/// `sensing`.
+struct Sensing {
+  SensingModel model = SensingModel::ranging;
+  RangingParams ranging;
+  BearingParams bearing;
+  int xi = 1;  ///< ξ ∈ {0, 1}: model awareness of the distance-dependent ranging variance
+};
+
+/// `control`: the projected-gradient law (paper eq. (13)). Used from the navigation issue on.
+struct ControlParams {
+  double speed = 1.0;              ///< v [m/s], > 0
+  double dt = 0.1;                 ///< Δt [s], > 0; the step is γ = v Δt
+  double safety_distance = 0.5;    ///< d_S [m], > 0
+  double obstacle_distance = 5.0;  ///< d_O [m], > 0
+  ControlPolicy policy = ControlPolicy::guarded;
+};
+
+/// `simulation`: Monte Carlo set-up.
+struct SimulationParams {
+  int steps = 1200;       ///< K, ≥ 1
+  int trials = 100;       ///< N_MC, ≥ 1
+  std::uint64_t seed = 1; ///< RNG seed, ≥ 0
+  EstimatorKind estimator = EstimatorKind::crlb;
+};
+
+struct Scenario {
+  std::string name;                 ///< `name`; default: the file's stem
+  int dimension = 2;                ///< `dimension` D ∈ {2, 3}; default 2
+  Vec user;                         ///< `user`, D-vector [m]; default the origin
+  Points start;                     ///< `uavs.start`, D × N [m], column i−1 is UAV i; required
+  Points target;                    ///< `uavs.target`, D × N [m]; default {shape: circle, radius: 45}
+  std::vector<Box> obstacles;       ///< `obstacles`; default none
+  Sensing sensing;
+  ControlParams control;
+  SimulationParams simulation;
+
+  int uav_count() const { return static_cast<int>(start.cols()); }
+  /// D × (N+1) matrix: column 0 the user, columns 1..N the UAVs at `positions` (D × N).
+  Points with_user(const Points& positions) const;
+};
+
+/// Reads and validates a scenario file. Throws InputError.
+Scenario load_scenario(const std::filesystem::path& file);
+/// Same, from text; `source` names it in errors (a file name, or "<string>").
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source);
+
+/// The circle generator of DESIGN.md §3: N points at angle 2π(i−1)/N from +x, radius R
+/// around `center` (a D-vector; in 3-D the circle lies in the plane z = center.z).
+Points circle_formation(const Vec& center, double radius, int count);
+
+}  // namespace skein

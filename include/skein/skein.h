@@ -1,0 +1,8 @@
+#pragma once
+// skein: joint anchor-free localization and formation navigation of UAV swarms.
+// Umbrella header: the whole public API.
+#include "skein/crlb.h"
+#include "skein/frame.h"
+#include "skein/geometry.h"
+#include "skein/measurement.h"
+#include "skein/scenario.h"

@@ -1,0 +1,149 @@
+// End-to-end tests of the `skein` command line: exit codes, JSON, reproduce's outputs and
+// its all-or-nothing rule.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out;  // stdout and stderr
+};
+
+CliRun run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = env + " " + std::string(SKEIN_CLI) + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {-1, ""};
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string scenario(const std::string& name) { return std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml"; }
+
+std::string read(const fs::path& p) {
+  std::ifstream is(p);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("skein-cli-test-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+TEST(Cli, HelpOnEveryCommand) {
+  for (const std::string c : {"", "crlb ", "reproduce "}) {
+    const CliRun r = run(c + "--help");
+    EXPECT_EQ(r.code, 0) << c;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << c;
+  }
+}
+
+TEST(Cli, BadArgumentsExitTwo) {
+  EXPECT_EQ(run("").code, 2);
+  EXPECT_EQ(run("frobnicate").code, 2);
+  EXPECT_EQ(run("crlb").code, 2);
+  EXPECT_EQ(run("crlb " + scenario("paper-localization") + " --model sonar").code, 2);
+  EXPECT_EQ(run("crlb " + scenario("paper-localization") + " --xi 3").code, 2);
+  EXPECT_EQ(run("reproduce --only fig99").code, 2);
+}
+
+TEST(Cli, BadScenarioExitsTwoNamingFileAndKey) {
+  const fs::path dir = fresh_dir("bad");
+  fs::create_directories(dir);
+  const fs::path f = dir / "typo.yaml";
+  std::ofstream(f) << "uavs:\n  start: {shape: circle, radius: 10, count: 4}\nsensing:\n  modle: ranging\n";
+  const CliRun r = run("crlb " + f.string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("typo.yaml"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("sensing.modle"), std::string::npos) << r.out;
+  const CliRun missing = run("crlb " + (dir / "nope.yaml").string());
+  EXPECT_EQ(missing.code, 2);
+  EXPECT_NE(missing.out.find("nope.yaml"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST(Cli, CrlbJson) {
+  const CliRun r = run("crlb " + scenario("paper-localization") + " --json -");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["rmse_m"].get<double>(), 0.0);
+  EXPECT_TRUE(j["unobservable"].empty());
+  ASSERT_EQ(j["uavs"].size(), 8u);
+  int id = 2;
+  for (const auto& u : j["uavs"]) {
+    EXPECT_EQ(u["id"].get<int>(), id++);
+    EXPECT_EQ(u["position"].size(), 2u);
+    EXPECT_EQ(u["covariance"].size(), 2u);
+    const double a = u["ellipse"]["angle_deg"];
+    EXPECT_GT(a, -90.0);
+    EXPECT_LE(a, 90.0);
+    EXPECT_GE(u["ellipse"]["semi_major_m"].get<double>(), u["ellipse"]["semi_minor_m"].get<double>());
+  }
+  // --xi 0 gives a larger bound, --model bearing another one; the table mode prints the RMSE.
+  const auto j0 = nlohmann::json::parse(run("crlb " + scenario("paper-localization") + " --xi 0 --json -").out);
+  EXPECT_GT(j0["rmse_m"].get<double>(), j["rmse_m"].get<double>());
+  const CliRun table = run("crlb " + scenario("paper-formation-nlos") + " --model bearing");
+  EXPECT_EQ(table.code, 0);
+  EXPECT_NE(table.out.find("RMSE ="), std::string::npos);
+}
+
+TEST(Cli, ReproduceWritesEveryOutput) {
+  const fs::path out = fresh_dir("reproduce");
+  const CliRun r = run("reproduce --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* f : {"fig4_ellipses.csv", "fig4_ellipses.png", "fig5_rmse_vs_n.csv", "fig5_rmse_vs_n.png", "report.md"})
+    EXPECT_TRUE(fs::exists(out / f) && fs::file_size(out / f) > 0) << f;
+  const std::string fig4 = read(out / "fig4_ellipses.csv");
+  EXPECT_EQ(fig4.substr(0, fig4.find('\n')), "model,uav,x,y,semi_major_m,semi_minor_m,angle_deg");
+  EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 1 + 3 * 8);
+  const std::string fig5 = read(out / "fig5_rmse_vs_n.csv");
+  EXPECT_EQ(fig5.substr(0, fig5.find('\n')), "N,ranging_xi0,ranging_xi1,bearing");
+  EXPECT_EQ(std::count(fig5.begin(), fig5.end(), '\n'), 1 + 18);
+  const std::string report = read(out / "report.md");
+  EXPECT_NE(report.find("§IV-A"), std::string::npos);
+  // No staging directories left behind.
+  for (const auto& e : fs::directory_iterator(out.parent_path()))
+    EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".staging"), std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST(Cli, ReproduceIsAllOrNothing) {
+  const fs::path out = fresh_dir("atomic");
+  // A failing plotter: the run fails with exit 1 and leaves no output directory at all.
+  CliRun r = run("reproduce --out " + out.string(), "SKEIN_PYTHON=/bin/false");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_FALSE(fs::exists(out));
+  // A complete earlier run is left exactly as it was by a failing one.
+  ASSERT_EQ(run("reproduce --no-plots --out " + out.string()).code, 0);
+  const std::string before = read(out / "report.md");
+  std::ofstream(out / "keep.txt") << "mine";
+  r = run("reproduce --only fig4 --out " + out.string(), "SKEIN_PYTHON=/bin/false");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(read(out / "report.md"), before);
+  EXPECT_EQ(read(out / "keep.txt"), "mine");
+  EXPECT_FALSE(fs::exists(out / "fig4_ellipses.png"));
+  // --only replaces its own files and keeps the others.
+  ASSERT_EQ(run("reproduce --only fig5 --out " + out.string()).code, 0);
+  EXPECT_TRUE(fs::exists(out / "fig5_rmse_vs_n.png"));
+  EXPECT_TRUE(fs::exists(out / "fig4_ellipses.csv"));
+  EXPECT_EQ(read(out / "keep.txt"), "mine");
+  fs::remove_all(out);
+}
+
+}  // namespace

@@ -1,0 +1,2 @@
+# expect-key:
+# expect-text: empty file

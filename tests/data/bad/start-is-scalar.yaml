@@ -1,0 +1,4 @@
+# expect-key: uavs.start
+# expect-text: generator
+uavs:
+  start: 9

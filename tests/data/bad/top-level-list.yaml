@@ -1,0 +1,4 @@
+# expect-key:
+# expect-text: top level
+- uavs
+- sensing

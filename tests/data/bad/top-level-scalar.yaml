@@ -1,0 +1,3 @@
+# expect-key:
+# expect-text: top level
+just some text

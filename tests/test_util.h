@@ -1,0 +1,45 @@
+#pragma once
+// Shared helpers of the test suite: random geometries and central differences.
+#include <Eigen/Core>
+#include <functional>
+#include <random>
+
+#include "skein/geometry.h"
+
+namespace skein::test {
+
+/// D × M random positions in [−scale, scale]^D whose pairwise distances are ≥ min_sep.
+inline Points random_nodes(int dim, int count, std::mt19937_64& rng, double scale = 40.0, double min_sep = 2.0) {
+  std::uniform_real_distribution<double> u(-scale, scale);
+  Points p(dim, count);
+  for (int c = 0; c < count; ++c) {
+    for (;;) {
+      for (int k = 0; k < dim; ++k) p(k, c) = u(rng);
+      bool ok = true;
+      for (int o = 0; o < c && ok; ++o) ok = (p.col(c) - p.col(o)).norm() >= min_sep;
+      if (ok) break;
+    }
+  }
+  return p;
+}
+
+/// Central-difference gradient of f at x (step h, relative to max(1, |x_k|)).
+inline Eigen::VectorXd numeric_gradient(const std::function<double(const Eigen::VectorXd&)>& f,
+                                        const Eigen::VectorXd& x, double h = 1e-6) {
+  Eigen::VectorXd g(x.size());
+  for (Eigen::Index k = 0; k < x.size(); ++k) {
+    const double step = h * std::max(1.0, std::abs(x[k]));
+    Eigen::VectorXd a = x, b = x;
+    a[k] += step;
+    b[k] -= step;
+    g[k] = (f(a) - f(b)) / (2.0 * step);
+  }
+  return g;
+}
+
+/// Relative Frobenius distance ‖a − b‖ / ‖b‖.
+inline double relative_error(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  return (a - b).norm() / b.norm();
+}
+
+}  // namespace skein::test
