@@ -30,7 +30,7 @@ def read_rows(path):
 def fig4(args):
     rows = read_rows(args.csv)
     known = [tuple(float(v) for v in p.split(",")) for p in args.known.split(";")] if args.known else []
-    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    fig, ax = plt.subplots(figsize=(6.4, 6.6))
     seen = set()
     for r in rows:
         m = r["model"]
@@ -56,7 +56,7 @@ def fig4(args):
     ax.set_ylabel("y [m]")
     ax.set_title("Localization error ellipses (1-σ, anchor-free CRLB)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(args.png, dpi=150)
 
@@ -69,7 +69,7 @@ def fig5(args):
         ax.plot(n, [float(r[col]) for r in rows], marker=marker, color=COLORS[col], label=LABELS[col])
     ax.set_xlabel("Number of UAVs, $N$")
     ax.set_ylabel("RMSE [m]")
-    ax.set_yscale("log")
+    ax.set_ylim(bottom=0)
     ax.set_xticks(n)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()

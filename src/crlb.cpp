@@ -123,24 +123,36 @@ void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
   lower.topRightCorner(n1, n2).setZero();
 }
 
-FisherFactor::FisherFactor(const Eigen::MatrixXd& fisher, double sigma_max_m, bool force_floor)
-    : floor_(1.0 / (sigma_max_m * sigma_max_m)), weak_(Eigen::VectorXd::Zero(fisher.rows())) {
-  if (fisher.rows() == 0) return;
+FisherFactor::FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor)
+    : floor_(1.0 / (sigma_max_m * sigma_max_m)),
+      storage_(std::move(fisher)),
+      diagonal_(storage_.diagonal()),
+      weak_(Eigen::VectorXd::Zero(storage_.rows())) {
+  if (storage_.rows() == 0) return;
   if (!force_floor) {
-    llt_.compute(fisher);
-    if (llt_.info() == Eigen::Success) {
+    // In place: only the lower triangle is read and overwritten with L.
+    Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(storage_);
+    if (llt.info() == Eigen::Success) {
       // A pivot L_kk² bounds λ_min(J) from above: a small one means J is (numerically) singular.
-      const double scale = fisher.diagonal().maxCoeff();
-      const double min_pivot = llt_.matrixLLT().diagonal().array().square().minCoeff();
+      const double scale = diagonal_.maxCoeff();
+      const double min_pivot = storage_.diagonal().array().square().minCoeff();
       if (min_pivot >= std::max(floor_, 1e-12 * scale)) return;
     }
+    storage_ = fisher_from_upper();
   }
-  floor_eigenvalues(fisher);
+  floor_eigenvalues();
 }
 
-void FisherFactor::floor_eigenvalues(const Eigen::MatrixXd& fisher) {
+Eigen::MatrixXd FisherFactor::fisher_from_upper() const {
+  Eigen::MatrixXd j = storage_.triangularView<Eigen::StrictlyUpper>();
+  j.triangularView<Eigen::StrictlyLower>() = j.transpose();
+  j.diagonal() = diagonal_;
+  return j;
+}
+
+void FisherFactor::floor_eigenvalues() {
   floored_ = true;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(fisher);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(storage_);
   Eigen::VectorXd lambda = eig.eigenvalues();
   floored_count_ = 0;
   for (Eigen::Index k = 0; k < lambda.size(); ++k) {
@@ -151,19 +163,20 @@ void FisherFactor::floor_eigenvalues(const Eigen::MatrixXd& fisher) {
     }
   }
   // R = Λ^{-1/2} Vᵀ, κ = Rᵀ R = V Λ⁻¹ Vᵀ.
-  eig_root_ = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  storage_ = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
 }
 
 Eigen::VectorXd FisherFactor::sample(const Eigen::VectorXd& standard_normal) const {
-  if (floored_) return eig_root_.transpose() * standard_normal;
-  return llt_.matrixU().solve(standard_normal);  // Lᵀ ω = n  ⇒  ω = L⁻ᵀ n
+  if (floored_) return storage_.transpose() * standard_normal;
+  // Lᵀ ω = n  ⇒  ω = L⁻ᵀ n
+  return storage_.triangularView<Eigen::Lower>().transpose().solve(standard_normal);
 }
 
-Eigen::MatrixXd FisherFactor::covariance_factor() const {
-  if (floored_) return eig_root_;
-  Eigen::MatrixXd r = llt_.matrixL();
-  invert_lower_triangular(r);
-  return r;
+Eigen::MatrixXd FisherFactor::covariance_factor() const& { return FisherFactor(*this).covariance_factor(); }
+
+Eigen::MatrixXd FisherFactor::covariance_factor() && {
+  if (!floored_) invert_lower_triangular(storage_);  // also zeroes the strict upper triangle
+  return std::move(storage_);
 }
 
 CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
@@ -173,12 +186,16 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
   const Gauge gauge = Gauge::anchor_free(dim, count);
   CrlbResult result;
   result.parameters = gauge.size;
-  const Eigen::MatrixXd fisher =
+  Eigen::MatrixXd fisher =
       fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
   const double max_variance = options.sigma_max_m * options.sigma_max_m;
 
-  auto evaluate = [&](const FisherFactor& factor) {
-    const Eigen::MatrixXd r = factor.covariance_factor();
+  // Fills result from the factor (consumed); true when some UAV's bound exceeds σ_max.
+  auto evaluate = [&](FisherFactor&& factor) {
+    const bool pd = factor.positive_definite();
+    const int floored = factor.floored_eigenvalues();
+    const Eigen::VectorXd weak_weight = factor.unobservable_weight();
+    const Eigen::MatrixXd r = std::move(factor).covariance_factor();
     result.uavs.clear();
     result.unobservable.clear();
     bool too_wide = false;
@@ -191,22 +208,28 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
       const auto cols = r.middleCols(o, f);
       b.covariance.topLeftCorner(f, f).noalias() = cols.transpose() * cols;
       b.ellipse = error_ellipse(b.covariance, options.confidence_scale);
-      const double weak = factor.unobservable_weight().segment(o, f).sum();
+      const double weak = weak_weight.segment(o, f).sum();
       const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
       too_wide = too_wide || widest * widest > max_variance;
       b.observable = weak < 1e-3 && widest * widest <= max_variance * (1.0 + 1e-9);
       if (!b.observable) result.unobservable.push_back(n);
       result.uavs.push_back(std::move(b));
     }
-    result.positive_definite = factor.positive_definite();
-    result.floored_eigenvalues = factor.floored_eigenvalues();
+    result.positive_definite = pd;
+    result.floored_eigenvalues = floored;
     const int unknown_uavs = std::max(1, count - 2);
     result.rmse_m = std::sqrt(r.squaredNorm() / unknown_uavs);
     return too_wide;
   };
 
-  const FisherFactor factor(fisher, options.sigma_max_m);
-  if (evaluate(factor) && factor.positive_definite()) evaluate(FisherFactor(fisher, options.sigma_max_m, true));
+  FisherFactor factor(std::move(fisher), options.sigma_max_m);
+  const bool was_definite = factor.positive_definite();
+  if (evaluate(std::move(factor)) && was_definite) {
+    // Numerically definite, yet a UAV's bound exceeds σ_max: floor J after all (rare; J
+    // is rebuilt rather than kept, so the common path holds one n × n matrix).
+    evaluate(FisherFactor(fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m),
+                          options.sigma_max_m, true));
+  }
   return result;
 }
 

@@ -7,3 +7,4 @@ target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")
 add_dependencies(skein_tests skein_cli)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60)
+

@@ -51,6 +51,8 @@ struct ScoreCase {
   bool obstacle;
 };
 
+void PrintTo(const ScoreCase& c, std::ostream* os) { *os << c.name; }
+
 class ScoreMonteCarlo : public ::testing::TestWithParam<ScoreCase> {
  protected:
   /// Sample covariance of the score at the case's geometry.
@@ -411,6 +413,25 @@ TEST(CrlbNumerics, SamplesThroughTheFactorHaveCovarianceKappa) {
     const Eigen::MatrixXd r = f.covariance_factor();
     EXPECT_LT(test::relative_error(r.transpose() * r, kappa), 1e-9);
   }
+}
+
+TEST(CrlbNumerics, IndefiniteFisherIsFlooredFromTheOriginal) {
+  // The Cholesky factorization runs in place and fails half-way; the floor must act on the
+  // original J, rebuilt from the untouched upper triangle.
+  std::mt19937_64 g(4);
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Random(6, 6).householderQr().householderQ();
+  Eigen::VectorXd lambda(6);
+  lambda << 4.0, 2.0, -1.0, 1e-9, 3.0, 0.5;
+  const Eigen::MatrixXd fisher = q * lambda.asDiagonal() * q.transpose();
+  const FisherFactor f(fisher, 10.0);  // floor 1/σ_max² = 0.01
+  EXPECT_FALSE(f.positive_definite());
+  EXPECT_EQ(f.floored_eigenvalues(), 2);
+  Eigen::VectorXd floored = lambda.cwiseMax(0.01);
+  const Eigen::MatrixXd expect = q * floored.cwiseInverse().asDiagonal() * q.transpose();
+  const Eigen::MatrixXd r = f.covariance_factor();
+  EXPECT_LT(test::relative_error(r.transpose() * r, expect), 1e-9);
+  // The weights of the two floored directions sum to 2 over the parameters.
+  EXPECT_NEAR(f.unobservable_weight().sum(), 2.0, 1e-9);
 }
 
 TEST(CrlbNumerics, EllipseOfAKnownCovariance) {

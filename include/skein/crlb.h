@@ -57,9 +57,10 @@ Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>&
 /// ω ~ N(0, κ). Floors J's eigenvalues at 1/σ_max² where J is not positive definite.
 class FisherFactor {
  public:
-  /// Factors J. `force_floor` takes the eigen path even when the Cholesky pivots pass
-  /// (used when a UAV's bound exceeds σ_max although J is numerically definite).
-  FisherFactor(const Eigen::MatrixXd& fisher, double sigma_max_m, bool force_floor = false);
+  /// Factors J (taken by value: pass an rvalue and it is factored in place, no copy).
+  /// `force_floor` takes the eigen path even when the Cholesky pivots pass (used when a
+  /// UAV's bound exceeds σ_max although J is numerically definite).
+  FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor = false);
 
   /// False when J had to be floored (some direction unobservable).
   bool positive_definite() const { return !floored_; }
@@ -73,17 +74,22 @@ class FisherFactor {
   /// R with κ = Rᵀ R (size × size): R = L⁻¹, or Λ^{-1/2} Vᵀ when floored. Column k of R
   /// belongs to parameter k, so κ's block of parameters [o, o+f) is R.middleCols(o, f)ᵀ ·
   /// R.middleCols(o, f) and tr κ = ‖R‖_F². Costs n³/3 flops on the Cholesky path.
-  Eigen::MatrixXd covariance_factor() const;
+  Eigen::MatrixXd covariance_factor() const&;
+  /// The same, consuming the factor (inverts in place: no n × n copy).
+  Eigen::MatrixXd covariance_factor() &&;
   int size() const { return static_cast<int>(weak_.size()); }
 
  private:
-  void floor_eigenvalues(const Eigen::MatrixXd& fisher);
+  void floor_eigenvalues();
+  Eigen::MatrixXd fisher_from_upper() const;
 
   double floor_;
   bool floored_ = false;
   int floored_count_ = 0;
-  Eigen::LLT<Eigen::MatrixXd> llt_;
-  Eigen::MatrixXd eig_root_;  ///< V Λ^{-1/2} when floored
+  /// Cholesky path: lower triangle L, strict upper triangle J's (untouched by the in-place
+  /// factorization), so J can be rebuilt with diagonal_. Floored path: Λ^{-1/2} Vᵀ.
+  Eigen::MatrixXd storage_;
+  Eigen::VectorXd diagonal_;  ///< diag(J)
   Eigen::VectorXd weak_;
 };
 

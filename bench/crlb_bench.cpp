@@ -1,0 +1,68 @@
+// Benchmarks of the anchor-free CRLB (DESIGN.md §1, paper eq. (13)–(17)): the Fisher
+// information of all pairs, its Cholesky factor, the κ_i blocks and ellipses and the RMSE,
+// for N UAVs on a circle (ranging, LOS). Goals (issue 2, one core): N = 100 < 1 ms,
+// N = 1000 < 300 ms.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "skein/crlb.h"
+#include "skein/scenario.h"
+
+namespace {
+
+skein::Points circle_nodes(int n) {
+  skein::Points p = skein::Points::Zero(2, n + 1);
+  p.rightCols(n) = skein::circle_formation(Eigen::Vector2d::Zero(), 45.0, n);
+  return p;
+}
+
+skein::SensorModel model(skein::SensingModel m) {
+  skein::Sensing s;
+  s.model = m;
+  return skein::SensorModel::from(s);
+}
+
+void BM_Crlb(benchmark::State& state, skein::SensingModel m) {
+  const int n = static_cast<int>(state.range(0));
+  const skein::Points nodes = circle_nodes(n);
+  const auto links = skein::all_links(nodes, {});
+  const skein::SensorModel sm = model(m);
+  for (auto _ : state) {
+    const skein::CrlbResult r = skein::anchor_free_crlb(nodes, links, sm);
+    benchmark::DoNotOptimize(r.rmse_m);
+  }
+  state.counters["links"] = static_cast<double>(links.size());
+}
+
+void BM_FisherOnly(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const skein::Points nodes = circle_nodes(n);
+  const auto links = skein::all_links(nodes, {});
+  const skein::SensorModel sm = model(skein::SensingModel::ranging);
+  const skein::Gauge gauge = skein::Gauge::anchor_free(2, n + 1);
+  for (auto _ : state) benchmark::DoNotOptimize(skein::fisher_information(nodes, links, sm, gauge).data());
+}
+
+void BM_FactorAndSample(benchmark::State& state) {
+  // What the paper's estimation model needs per step: J, its Cholesky factor, one ω = L⁻ᵀ n.
+  const int n = static_cast<int>(state.range(0));
+  const skein::Points nodes = circle_nodes(n);
+  const auto links = skein::all_links(nodes, {});
+  const skein::SensorModel sm = model(skein::SensingModel::ranging);
+  const skein::Gauge gauge = skein::Gauge::anchor_free(2, n + 1);
+  const Eigen::VectorXd noise = Eigen::VectorXd::Ones(gauge.size);
+  for (auto _ : state) {
+    const skein::FisherFactor f(skein::fisher_information(nodes, links, sm, gauge), 100.0);
+    benchmark::DoNotOptimize(f.sample(noise).data());
+  }
+}
+
+BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FactorAndSample)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+}  // namespace

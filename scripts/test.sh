@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Sets up everything (Debian packages), builds skein and runs the whole test suite twice:
+# an optimized build, then an AddressSanitizer + UndefinedBehaviorSanitizer build.
+# Exits non-zero on any failure. Usage: bash scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+jobs=$(nproc)
+
+echo "== release build: build/" >&2
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSKEIN_WERROR=ON >/dev/null
+cmake --build build -j"$jobs"
+ctest --test-dir build --output-on-failure -j"$jobs"
+
+echo "== sanitizer build (ASan + UBSan): build-asan/" >&2
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKEIN_SANITIZE=ON -DSKEIN_BUILD_BENCH=OFF \
+      -DSKEIN_WERROR=ON >/dev/null
+cmake --build build-asan -j"$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan --output-on-failure -j"$jobs"
