@@ -3,16 +3,30 @@
 
 usage: skein_plot.py fig4 ELLIPSES.csv OUT.png --known "x0,y0;x1,y1"
        skein_plot.py fig5 RMSE_VS_N.csv OUT.png
+       skein_plot.py trajectories TRAJ.csv OUT.png --user X,Y [--obstacles "x0,y0,x1,y1;..."]
+                     [--targets "x,y;x,y;..."] [--title T] [--every 100]
+       skein_plot.py fig6 OUT.png --user X,Y --panel TITLE TRAJ.csv OBSTACLES (4 times: ranging LOS,
+                     bearing LOS, ranging NLOS, bearing NLOS) [--targets "x,y;..."] [--every 100]
+       skein_plot.py fig7 RMSE_VS_K.csv OUT.png
+       skein_plot.py fig8 RANGING.csv BEARING.csv OUT.png
+
+Trajectory CSVs have columns k,uav,x,y,x_est,y_est (world frame, metres). OBSTACLES is
+"x0,y0,x1,y1;..." (min and max corner of each rectangle) or "-" for none. Values that begin
+with a minus sign ("-26,4,-20,12") are accepted as option arguments.
+Errors in an input file end the script with exit status 1 and a one-line message naming the file.
 """
 import argparse
 import csv
+import re
 import sys
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Ellipse  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 
 LABELS = {
     "ranging_xi0": r"Ranging-only, $\xi=0$",
@@ -20,15 +34,67 @@ LABELS = {
     "bearing": "Bearing-only",
 }
 COLORS = {"ranging_xi0": "tab:red", "ranging_xi1": "black", "bearing": "tab:blue"}
+RMSE_K_LABEL = r"$\mathsf{RMSE}^{(k)}$ [m]"
+TIME_LABEL = r"Discrete time instant, $k$"
 
 
-def read_rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+class InputError(Exception):
+    """A problem with an input file or argument; reported as one line, without a traceback."""
+
+
+def read_rows(path, required=()):
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    except csv.Error as e:
+        raise InputError(f"{path}: malformed CSV: {e}") from None
+    if not header:
+        raise InputError(f"{path}: empty CSV (no header)")
+    if not rows:
+        raise InputError(f"{path}: empty CSV (header but no data rows)")
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)} (has {', '.join(header)})")
+    return rows
+
+
+def column(rows, col, path, kind=float):
+    """The values of one column, converted with kind; a bad cell names the file, line and column."""
+    out = []
+    for i, r in enumerate(rows):
+        v = r.get(col)
+        try:
+            out.append(kind(v))
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: line {i + 2}: column {col}: not a number: {v!r}") from None
+    return out
+
+
+def parse_points(text, what, width=2):
+    """'a,b;c,d' -> [(a, b), (c, d)] with `width` numbers per item; '' or '-' -> []."""
+    text = (text or "").strip()
+    if text in ("", "-"):
+        return []
+    out = []
+    for item in text.split(";"):
+        if not item.strip():
+            continue
+        try:
+            vals = tuple(float(v) for v in item.split(","))
+        except ValueError:
+            vals = ()
+        if len(vals) != width:
+            raise InputError(f"{what}: expected {width} comma-separated numbers per item, got {item!r}")
+        out.append(vals)
+    return out
 
 
 def fig4(args):
-    rows = read_rows(args.csv)
+    rows = read_rows(args.csv, ("model", "uav", "x", "y", "semi_major_m", "semi_minor_m", "angle_deg"))
     known = [tuple(float(v) for v in p.split(",")) for p in args.known.split(";")] if args.known else []
     fig, ax = plt.subplots(figsize=(6.4, 6.6))
     seen = set()
@@ -62,7 +128,7 @@ def fig4(args):
 
 
 def fig5(args):
-    rows = read_rows(args.csv)
+    rows = read_rows(args.csv, ("N", "ranging_xi0", "ranging_xi1", "bearing"))
     n = [int(r["N"]) for r in rows]
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for col, marker in (("ranging_xi0", "s"), ("ranging_xi1", "o"), ("bearing", "^")):
@@ -78,14 +144,304 @@ def fig5(args):
     fig.savefig(args.png, dpi=150)
 
 
+# ---------------------------------------------------------------- trajectories (Fig. 6)
+
+def read_trajectories(path):
+    """{uav: (k[], x[], y[])} sorted by k, from a k,uav,x,y,x_est,y_est CSV."""
+    rows = read_rows(path, ("k", "uav", "x", "y"))
+    ks = column(rows, "k", path, int)
+    xs = column(rows, "x", path)
+    ys = column(rows, "y", path)
+    by_uav = {}
+    for r, k, x, y in zip(rows, ks, xs, ys):
+        by_uav.setdefault(r["uav"].strip(), []).append((k, x, y))
+    out = {}
+    for u, pts in by_uav.items():
+        pts.sort()
+        out[u] = tuple(np.array(v) for v in zip(*pts))
+
+    def order(u):
+        try:
+            return (0, int(u), u)
+        except ValueError:
+            return (1, 0, u)
+    return {u: out[u] for u in sorted(out, key=order)}
+
+
+def scene_extent(trajs, user, obstacles, targets):
+    """(xmin, xmax, ymin, ymax) of everything drawn, with a margin."""
+    xs = [user[0]] + [v for o in obstacles for v in (o[0], o[2])] + [t[0] for t in targets]
+    ys = [user[1]] + [v for o in obstacles for v in (o[1], o[3])] + [t[1] for t in targets]
+    for _, x, y in trajs.values():
+        xs.extend(x[np.isfinite(x)])
+        ys.extend(y[np.isfinite(y)])
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    pad = 0.06 * max(x1 - x0, y1 - y0, 1.0)
+    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
+
+
+def draw_trajectories(ax, trajs, user, obstacles, targets, every, title=None, extent=None):
+    """One navigation scene as in the paper's Fig. 6; returns (handles, labels) for a legend."""
+    cmap = plt.get_cmap("tab10" if len(trajs) <= 10 else "tab20")
+    for x0, y0, x1, y1 in obstacles:
+        ax.add_patch(Rectangle((min(x0, x1), min(y0, y1)), abs(x1 - x0), abs(y1 - y0), facecolor="0.6",
+                               edgecolor="0.35", lw=0.8, zorder=1))
+    for i, (k, x, y) in enumerate(trajs.values()):
+        c = cmap(i % cmap.N)
+        ax.plot(x, y, "--", color=c, lw=1.0, zorder=2)
+        if every > 0:
+            mid = (k % every == 0) & (k != k[0]) & (k != k[-1])
+            ax.plot(x[mid], y[mid], "o", color=c, ms=2.8, mec="none", zorder=3)
+    starts = np.array([(x[0], y[0]) for _, x, y in trajs.values()])
+    finals = np.array([(x[-1], y[-1]) for _, x, y in trajs.values()])
+    ax.plot(starts[:, 0], starts[:, 1], "s", mfc="white", mec="black", mew=0.9, ms=6, zorder=4)
+    ax.plot(finals[:, 0], finals[:, 1], "s", mfc="cyan", mec="0.2", mew=0.6, ms=6, zorder=4)
+    if targets:
+        ax.plot([t[0] for t in targets], [t[1] for t in targets], "+", color="black", ms=6, mew=1.0, zorder=5)
+    ax.plot([user[0]], [user[1]], "^", mfc="red", mec="darkred", ms=9, zorder=6)
+    x0, x1, y0, y1 = extent or scene_extent(trajs, user, obstacles, targets)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title)
+
+    entries = [("user", Line2D([], [], ls="none", marker="^", mfc="red", mec="darkred", ms=8))]
+    if obstacles:
+        entries.append(("obstacle", Patch(facecolor="0.6", edgecolor="0.35")))
+    entries += [("UAV trajectories", Line2D([], [], ls="--", color="0.3", lw=1.0)),
+                ("start (k = 0)", Line2D([], [], ls="none", marker="s", mfc="white", mec="black", ms=6)),
+                ("final (k = K)", Line2D([], [], ls="none", marker="s", mfc="cyan", mec="0.2", ms=6))]
+    if every > 0:
+        entries.append((f"every {every} steps", Line2D([], [], ls="none", marker="o", color="0.3", ms=3)))
+    if targets:
+        entries.append(("target", Line2D([], [], ls="none", marker="+", color="black", ms=6)))
+    labels = [e[0] for e in entries]
+    handles = [e[1] for e in entries]
+    return handles, labels
+
+
+def parse_user(text):
+    pts = parse_points(text, "--user")
+    if len(pts) != 1:
+        raise InputError(f"--user: expected one point X,Y, got {text!r}")
+    return pts[0]
+
+
+def trajectories(args):
+    user = parse_user(args.user)
+    obstacles = parse_points(args.obstacles, "--obstacles", 4)
+    targets = parse_points(args.targets, "--targets")
+    trajs = read_trajectories(args.csv)
+    fig, ax = plt.subplots(figsize=(6.4, 6.8))
+    handles, labels = draw_trajectories(ax, trajs, user, obstacles, targets, args.every, args.title)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(args.png, dpi=150)
+
+
+def fig6(args):
+    if not args.panel or len(args.panel) != 4:
+        raise InputError(f"expected --panel 4 times (ranging LOS, bearing LOS, ranging NLOS, bearing NLOS), "
+                         f"got {len(args.panel or [])}")
+    user = parse_user(args.user)
+    targets = parse_points(args.targets, "--targets")
+    panels = []
+    for title, path, obs in args.panel:
+        panels.append((title, read_trajectories(path), parse_points(obs, f"--panel {title!r} OBSTACLES", 4)))
+    ext = [scene_extent(t, user, o, targets) for _, t, o in panels]
+    extent = (min(e[0] for e in ext), max(e[1] for e in ext), min(e[2] for e in ext), max(e[3] for e in ext))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 10.4))
+    entries = {}
+    for ax, (title, trajs, obstacles) in zip(axes.flat, panels):
+        h, lab = draw_trajectories(ax, trajs, user, obstacles, targets, args.every, title, extent)
+        if len(lab) > len(entries):  # the panel with the most entries (obstacles) gives the order
+            entries = dict(zip(lab, h))
+    labels, handles = list(entries), list(entries.values())
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=9, frameon=False,
+               handletextpad=0.4, columnspacing=1.2)
+    fig.tight_layout(rect=(0, 0.035, 1, 1))
+    fig.savefig(args.png, dpi=150)
+
+
+# ---------------------------------------------------------------- RMSE vs time (Figs. 7, 8)
+
+def fig7(args):
+    cols = ("ranging_los", "bearing_los", "ranging_nlos", "bearing_nlos")
+    rows = read_rows(args.csv, ("k",) + cols)
+    k = column(rows, "k", args.csv)
+    style = {
+        "ranging_los": ("tab:red", "-", "Ranging-only, LOS"),
+        "bearing_los": ("black", "-", "Bearing-only, LOS"),
+        "ranging_nlos": ("tab:red", "--", "Ranging-only, NLOS"),
+        "bearing_nlos": ("black", "--", "Bearing-only, NLOS"),
+    }
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for col in cols:
+        c, ls, lab = style[col]
+        ax.plot(k, column(rows, col, args.csv), ls=ls, color=c, lw=1.4, label=lab)
+    ax.axhline(2.0, color="0.5", ls=":", lw=1.0, label="2 m (paper: final error below 2 m)")
+    ax.set_xlabel(TIME_LABEL)
+    ax.set_ylabel(RMSE_K_LABEL)
+    if args.logy:
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(bottom=0)
+    ax.set_xlim(min(k), max(k))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("RMSE of the formation vs time")
+    fig.tight_layout()
+    fig.savefig(args.png, dpi=150)
+
+
+SIGMA_COL = re.compile(r"^(los|nlos)_(.+)$")
+
+
+def sigma_columns(rows, path):
+    """{sigma text: {'los': col, 'nlos': col}} ordered by the numeric sigma value."""
+    found = {}
+    for col in rows[0].keys():
+        if col is None or col.strip() == "k":
+            continue
+        m = SIGMA_COL.match(col.strip())
+        if not m:
+            raise InputError(f"{path}: unexpected column {col!r} (expected k, los_<sigma>, nlos_<sigma>)")
+        try:
+            value = float(m.group(2))
+        except ValueError:
+            raise InputError(f"{path}: column {col!r}: sigma {m.group(2)!r} is not a number") from None
+        found.setdefault(m.group(2), (value, {}))[1][m.group(1)] = col
+    if not found:
+        raise InputError(f"{path}: no los_<sigma>/nlos_<sigma> columns")
+    return {s: cols for s, (_, cols) in sorted(found.items(), key=lambda kv: kv[1][0])}
+
+
+def draw_sigma_panel(ax, path, label_fmt, title, logy=False):
+    rows = read_rows(path, ("k",))
+    k = column(rows, "k", path)
+    sigmas = sigma_columns(rows, path)
+    colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, len(sigmas)))
+    color_handles = []
+    for c, (s, cols) in zip(colors, sigmas.items()):
+        for env, ls in (("los", "-"), ("nlos", "--")):
+            if env in cols:
+                ax.plot(k, column(rows, cols[env], path), ls=ls, color=c, lw=1.3)
+        color_handles.append(Line2D([], [], color=c, lw=2.0, label=label_fmt(s)))
+    style_handles = [Line2D([], [], color="black", ls="-", lw=1.3, label="LOS"),
+                     Line2D([], [], color="black", ls="--", lw=1.3, label="NLOS")]
+    leg = ax.legend(handles=color_handles, loc="upper right", fontsize=8, ncol=2 if len(sigmas) > 4 else 1)
+    ax.add_artist(leg)
+    ax.set_xlabel(TIME_LABEL)
+    ax.set_ylabel(RMSE_K_LABEL)
+    ax.set_xlim(min(k), max(k))
+    if logy:
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(bottom=0)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(title)
+    return leg, style_handles
+
+
+def place_style_legend(ax, color_legend, style_handles):
+    """The small LOS/NLOS legend, just left of the sigma legend (call after the layout is final)."""
+    fig = ax.figure
+    box = color_legend.get_window_extent(fig.canvas.get_renderer()).transformed(ax.transAxes.inverted())
+    ax.legend(handles=style_handles, loc="upper right", bbox_to_anchor=(box.x0 - 0.01, box.y1),
+              borderaxespad=0, fontsize=8)
+
+
+def fig8(args):
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 8.4))
+    def ranging(s):
+        return r"$\sigma_{\mathsf{sh}} = " + s + "$ dB"
+
+    def bearing(s):
+        return r"$\sigma_{0,\mathsf{b}} = " + s + r"^\circ$"
+
+    styles = [(top, draw_sigma_panel(top, args.ranging_csv, ranging, "Ranging-only measurements", args.logy)),
+              (bottom, draw_sigma_panel(bottom, args.bearing_csv, bearing, "Bearing-only measurements", args.logy))]
+    fig.tight_layout()
+    for ax, (leg, handles) in styles:
+        place_style_legend(ax, leg, handles)
+    fig.savefig(args.png, dpi=150)
+
+
+# ---------------------------------------------------------------- command line
+
+class Parser(argparse.ArgumentParser):
+    """argparse that takes '-26,4,-20,12' or '-3.5,2' as a value, not as an unknown option."""
+
+    def _parse_optional(self, arg_string):
+        if re.match(r"^-\.?\d", arg_string):
+            return None
+        return super()._parse_optional(arg_string)
+
+
 def main(argv):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("figure", choices=["fig4", "fig5"])
-    p.add_argument("csv")
-    p.add_argument("png")
-    p.add_argument("--known", default="", help="known nodes as 'x,y;x,y' (fig4)")
+    p = Parser(prog="skein_plot.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
+
+    s = sub.add_parser("fig4", help="error ellipses (Fig. 4)")
+    s.add_argument("csv")
+    s.add_argument("png")
+    s.add_argument("--known", default="", help="known nodes as 'x,y;x,y' (fig4)")
+    s.set_defaults(func=fig4)
+
+    s = sub.add_parser("fig5", help="RMSE vs number of UAVs (Fig. 5)")
+    s.add_argument("csv")
+    s.add_argument("png")
+    s.set_defaults(func=fig5)
+
+    s = sub.add_parser("trajectories", help="one navigation scene (a panel of Fig. 6)")
+    s.add_argument("csv", help="k,uav,x,y,x_est,y_est")
+    s.add_argument("png")
+    s.add_argument("--user", required=True, help="user position 'X,Y'")
+    s.add_argument("--obstacles", default="", help="rectangles 'x0,y0,x1,y1;...' or '-'")
+    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...'")
+    s.add_argument("--title", default=None)
+    s.add_argument("--every", type=int, default=100, help="intermediate markers every N steps (0: none)")
+    s.set_defaults(func=trajectories)
+
+    s = sub.add_parser("fig6", help="2x2 navigation scenes (Fig. 6)")
+    s.add_argument("png")
+    s.add_argument("--user", required=True, help="user position 'X,Y'")
+    s.add_argument("--panel", nargs=3, action="append", metavar=("TITLE", "CSV", "OBSTACLES"),
+                   help="4 times: ranging LOS, bearing LOS, ranging NLOS, bearing NLOS; OBSTACLES "
+                        "'x0,y0,x1,y1;...' or '-'")
+    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...'")
+    s.add_argument("--every", type=int, default=100, help="intermediate markers every N steps (0: none)")
+    s.set_defaults(func=fig6)
+
+    s = sub.add_parser("fig7", help="RMSE vs time (Fig. 7)")
+    s.add_argument("csv", help="k,ranging_los,bearing_los,ranging_nlos,bearing_nlos")
+    s.add_argument("png")
+    s.add_argument("--logy", action="store_true", help="logarithmic RMSE axis")
+    s.set_defaults(func=fig7)
+
+    s = sub.add_parser("fig8", help="RMSE vs time for several sensor accuracies (Fig. 8)")
+    s.add_argument("ranging_csv", help="k,los_<sigma_sh dB>,nlos_<sigma_sh dB>,...")
+    s.add_argument("bearing_csv", help="k,los_<sigma0_b deg>,nlos_<sigma0_b deg>,...")
+    s.add_argument("png")
+    s.add_argument("--logy", action="store_true", help="logarithmic RMSE axes")
+    s.set_defaults(func=fig8)
+
     args = p.parse_args(argv)
-    {"fig4": fig4, "fig5": fig5}[args.figure](args)
+    try:
+        args.func(args)
+    except InputError as e:
+        print(f"skein_plot.py {args.figure}: error: {e}", file=sys.stderr)
+        return 1
+    except (KeyError, ValueError) as e:
+        print(f"skein_plot.py {args.figure}: error: bad input ({type(e).__name__}: {e})", file=sys.stderr)
+        return 1
+    except OSError as e:
+        print(f"skein_plot.py {args.figure}: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 1
     return 0
 
 

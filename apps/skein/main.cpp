@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "skein 0.1.0");
   const Command crlb = add_crlb_command(app);
+  const Command simulate = add_simulate_command(app);
   const Command reproduce = add_reproduce_command(app);
   try {
     app.parse(argc, argv);
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (app.got_subcommand("crlb")) return crlb();
+    if (app.got_subcommand("simulate")) return simulate();
     if (app.got_subcommand("reproduce")) return reproduce();
     return kBadInput;
   } catch (const skein::InputError& e) {

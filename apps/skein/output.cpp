@@ -118,3 +118,79 @@ void run_plot(const std::string& figure, const std::vector<std::string>& args) {
 }
 
 }  // namespace skein::cli
+
+namespace skein::cli {
+
+std::string trajectory_csv(const Trajectory& t) {
+  std::string csv = "k,uav,x,y,x_est,y_est\n";
+  for (std::size_t k = 0; k < t.truth.size(); ++k)
+    for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i)
+      csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, t.truth[k](0, i), t.truth[k](1, i),
+                         t.estimate[k](0, i), t.estimate[k](1, i));
+  return csv;
+}
+
+std::string rmse_csv(const std::vector<double>& rmse) {
+  std::string csv = "k,rmse_m\n";
+  for (std::size_t k = 0; k < rmse.size(); ++k) csv += fmt::format("{},{:.6f}\n", k, rmse[k]);
+  return csv;
+}
+
+std::string obstacles_arg(const std::vector<Box>& obstacles) {
+  if (obstacles.empty()) return "-";
+  std::string s;
+  for (const Box& b : obstacles)
+    s += fmt::format("{}{:g},{:g},{:g},{:g}", s.empty() ? "" : ";", b.min[0], b.min[1], b.max[0], b.max[1]);
+  return s;
+}
+
+std::string points_arg(const Points& p) {
+  std::string s;
+  for (Eigen::Index i = 0; i < p.cols(); ++i) s += fmt::format("{}{:.4f},{:.4f}", i ? ";" : "", p(0, i), p(1, i));
+  return s;
+}
+
+nlohmann::json simulation_json(const Scenario& s, const SimulationResult& r) {
+  nlohmann::json j;
+  j["scenario"] = s.name;
+  j["model"] = to_string(s.sensing.model);
+  j["policy"] = to_string(s.control.policy);
+  j["estimator"] = to_string(s.simulation.estimator);
+  j["seed"] = s.simulation.seed;
+  j["trials"] = r.trials;
+  j["steps"] = r.steps;
+  j["threads"] = r.threads;
+  j["seconds"] = r.seconds;
+  j["final_rmse_m"] = r.final_rmse_m;
+  j["rmse_m"] = r.rmse_m;
+  j["min_separation_m"] = r.min_separation_m;
+  j["separation_violations"] = r.separation_violations;
+  // No obstacles: no clearance to speak of (null rather than infinity).
+  if (std::isfinite(r.min_clearance_m))
+    j["min_clearance_m"] = r.min_clearance_m;
+  else
+    j["min_clearance_m"] = nullptr;
+  j["clearance_violations"] = r.clearance_violations;
+  j["unobservable_steps"] = r.unobservable_steps;
+  j["not_converged_trials"] = r.not_converged_trials;
+  j["not_converged_uavs"] = r.not_converged_uavs;
+  j["control"] = {{"activated", r.control.activated},
+                  {"projected", r.control.projected},
+                  {"slides", r.control.slides},
+                  {"stopped", r.control.stopped}};
+  return j;
+}
+
+std::function<void(int, int)> progress_bar(const std::string& label) {
+  if (!::isatty(STDERR_FILENO)) return {};
+  return [label](int done, int total) {
+    const int width = 30;
+    const int filled = total > 0 ? done * width / total : width;
+    std::fprintf(stderr, "\r%s [%s%s] %d/%d trials", label.c_str(), std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                 std::string(static_cast<std::size_t>(width - filled), ' ').c_str(), done, total);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+}
+
+}  // namespace skein::cli

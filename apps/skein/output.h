@@ -7,6 +7,7 @@
 
 #include "skein/crlb.h"
 #include "skein/scenario.h"
+#include "skein/simulator.h"
 
 namespace skein::cli {
 
@@ -32,5 +33,22 @@ void run_plot(const std::string& figure, const std::vector<std::string>& args);
 
 /// The directory of the shipped scenarios (SKEIN_SCENARIOS, else the source tree's).
 std::filesystem::path scenario_dir();
+
+}  // namespace skein::cli
+
+namespace skein::cli {
+
+/// `k,uav,x,y,x_est,y_est` rows of a recorded trajectory (world frame).
+std::string trajectory_csv(const Trajectory& t);
+/// `k,rmse_m` rows.
+std::string rmse_csv(const std::vector<double>& rmse);
+/// Obstacles as the plotting script takes them: "x0,y0,x1,y1;…" (or "-" for none).
+std::string obstacles_arg(const std::vector<Box>& obstacles);
+/// Points as "x,y;x,y;…" (first two coordinates).
+std::string points_arg(const Points& p);
+/// summary.json of a simulation.
+nlohmann::json simulation_json(const Scenario& s, const SimulationResult& r);
+/// A progress callback drawing a bar on stderr when it is a terminal (else none).
+std::function<void(int, int)> progress_bar(const std::string& label);
 
 }  // namespace skein::cli

@@ -1,11 +1,16 @@
 // `skein reproduce`: the paper's study (§IV) into one output directory, all or nothing.
 //   fig4  error ellipses of paper-localization (N = 9) for ranging ξ=0, ranging ξ=1, bearing
 //   fig5  RMSE against the number of UAVs, N = 3..20 on the 45 m circle
+//   fig6  trajectories of trial 0 (ranging/bearing × LOS/NLOS), `paper` policy
+//   fig7  RMSE⁽ᵏ⁾ over time for the same four cases, N_MC = 100, and the safety metrics of
+//         both policies on both formation scenarios
+//   fig8  RMSE⁽ᵏ⁾ for σ_sh ∈ {0.5, …, 5.5} dB (ranging) and σ0_b ∈ {5, 10, 20, 30}° (bearing)
 // Each figure is a CSV (the numbers) and a PNG (matplotlib, scripts/skein_plot.py);
 // report.md states each result of the paper next to the number measured here.
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <memory>
 #include <set>
@@ -16,13 +21,14 @@
 #include "skein/crlb.h"
 #include "skein/frame.h"
 #include "skein/scenario.h"
+#include "skein/simulator.h"
 
 namespace fs = std::filesystem;
 
 namespace skein::cli {
 namespace {
 
-const std::vector<std::string> kFigures = {"fig4", "fig5"};
+const std::vector<std::string> kFigures = {"fig4", "fig5", "fig6", "fig7", "fig8"};
 
 struct ReproduceArgs {
   std::string out = "out";
@@ -106,7 +112,210 @@ Fig5 run_fig5(const Scenario& s, double radius, const fs::path& dir) {
 
 const char* verdict(bool ok) { return ok ? "**reproduced**" : "**not reproduced**"; }
 
-std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5) {
+
+
+// ---------------------------------------------------------------------------------------
+// §IV-B: formation control (Figs. 6–8).
+
+/// One closed-loop case of Figs. 6–8.
+struct NavCase {
+  std::string column;  // e.g. ranging_los
+  std::string label;   // e.g. Ranging-only, LOS
+  Scenario scenario;
+  SimulationResult result;
+};
+
+Scenario nav_variant(const Scenario& base, SensingModel model, ControlPolicy policy) {
+  Scenario s = base;
+  s.sensing.model = model;
+  s.control.policy = policy;
+  return s;
+}
+
+SimulationResult run_nav(const Scenario& s, const std::string& label) {
+  SimulationOptions opt;
+  opt.progress = progress_bar(label);
+  return simulate(s, opt);
+}
+
+/// Mean of the RMSE over the last `window` steps: the settled error, less noisy than k = K.
+double settled(const std::vector<double>& rmse, std::size_t window = 100) {
+  const std::size_t w = std::min(window, rmse.size());
+  double acc = 0.0;
+  for (std::size_t k = rmse.size() - w; k < rmse.size(); ++k) acc += rmse[k];
+  return acc / static_cast<double>(w);
+}
+
+struct Nav {
+  std::vector<NavCase> cases;    // ranging_los, bearing_los, ranging_nlos, bearing_nlos (paper policy)
+  std::vector<NavCase> guarded;  // the same four with the guarded policy
+};
+
+Nav run_fig67(const Scenario& los, const Scenario& nlos) {
+  Nav nav;
+  for (ControlPolicy policy : {ControlPolicy::paper, ControlPolicy::guarded}) {
+    for (const Scenario* base : {&los, &nlos}) {
+      for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+        NavCase c;
+        const bool is_los = base == &los;
+        c.column = fmt::format("{}_{}", to_string(m), is_los ? "los" : "nlos");
+        c.label = fmt::format("{}-only, {}", m == SensingModel::ranging ? "Ranging" : "Bearing", is_los ? "LOS" : "NLOS");
+        c.scenario = nav_variant(*base, m, policy);
+        c.result = run_nav(c.scenario, fmt::format("{} {}", c.column, to_string(policy)));
+        (policy == ControlPolicy::paper ? nav.cases : nav.guarded).push_back(std::move(c));
+      }
+    }
+  }
+  // Paper order: ranging LOS, bearing LOS, ranging NLOS, bearing NLOS (already so).
+  return nav;
+}
+
+void write_fig67(const Nav& nav, const fs::path& dir, bool fig6, bool fig7, bool plots) {
+  if (fig7) {
+    std::string csv = "k";
+    for (const NavCase& c : nav.cases) csv += "," + c.column;
+    csv += "\n";
+    for (std::size_t k = 0; k < nav.cases[0].result.rmse_m.size(); ++k) {
+      csv += fmt::format("{}", k);
+      for (const NavCase& c : nav.cases) csv += fmt::format(",{:.6f}", c.result.rmse_m[k]);
+      csv += "\n";
+    }
+    write_text(dir / "fig7_rmse_vs_time.csv", csv);
+    if (plots) run_plot("fig7", {(dir / "fig7_rmse_vs_time.csv").string(), (dir / "fig7_rmse_vs_time.png").string()});
+  }
+  if (fig6) {
+    std::vector<std::string> args = {(dir / "fig6_trajectories.png").string()};
+    for (const NavCase& c : nav.cases) {
+      const fs::path csv = dir / fmt::format("fig6_{}.csv", c.column);
+      write_text(csv, trajectory_csv(c.result.trajectory));
+      args.insert(args.end(), {"--panel", c.label, csv.string(), obstacles_arg(c.scenario.obstacles)});
+    }
+    const Scenario& s = nav.cases[0].scenario;
+    args.insert(args.end(), {"--user", fmt::format("{},{}", s.user[0], s.user[1]), "--targets",
+                             points_arg(nav.cases[0].result.targets_world)});
+    if (plots) run_plot("fig6", args);
+  }
+}
+
+struct Fig8 {
+  std::vector<double> sigma_sh, sigma_b;
+  std::vector<SimulationResult> ranging_los, ranging_nlos, bearing_los, bearing_nlos;
+};
+
+Fig8 run_fig8(const Scenario& los, const Scenario& nlos, const fs::path& dir, bool plots) {
+  Fig8 f;
+  f.sigma_sh = {0.5, 1.5, 2.5, 3.5, 4.5, 5.5};
+  f.sigma_b = {5, 10, 20, 30};
+  for (double sh : f.sigma_sh) {
+    for (const Scenario* base : {&los, &nlos}) {
+      Scenario s = nav_variant(*base, SensingModel::ranging, ControlPolicy::paper);
+      s.sensing.ranging.sigma_sh_db = sh;
+      const std::string label = fmt::format("fig8 ranging {} {:g} dB", base == &los ? "LOS" : "NLOS", sh);
+      (base == &los ? f.ranging_los : f.ranging_nlos).push_back(run_nav(s, label));
+    }
+  }
+  for (double sb : f.sigma_b) {
+    for (const Scenario* base : {&los, &nlos}) {
+      Scenario s = nav_variant(*base, SensingModel::bearing, ControlPolicy::paper);
+      s.sensing.bearing.sigma_deg = sb;
+      const std::string label = fmt::format("fig8 bearing {} {:g} deg", base == &los ? "LOS" : "NLOS", sb);
+      (base == &los ? f.bearing_los : f.bearing_nlos).push_back(run_nav(s, label));
+    }
+  }
+  auto table = [](const std::vector<double>& sig, const std::vector<SimulationResult>& l,
+                  const std::vector<SimulationResult>& n) {
+    std::string csv = "k";
+    for (double v : sig) csv += fmt::format(",los_{:g},nlos_{:g}", v, v);
+    csv += "\n";
+    for (std::size_t k = 0; k < l[0].rmse_m.size(); ++k) {
+      csv += fmt::format("{}", k);
+      for (std::size_t i = 0; i < sig.size(); ++i) csv += fmt::format(",{:.6f},{:.6f}", l[i].rmse_m[k], n[i].rmse_m[k]);
+      csv += "\n";
+    }
+    return csv;
+  };
+  write_text(dir / "fig8_ranging.csv", table(f.sigma_sh, f.ranging_los, f.ranging_nlos));
+  write_text(dir / "fig8_bearing.csv", table(f.sigma_b, f.bearing_los, f.bearing_nlos));
+  if (plots)
+    run_plot("fig8", {(dir / "fig8_ranging.csv").string(), (dir / "fig8_bearing.csv").string(),
+                      (dir / "fig8_sensor_accuracy.png").string()});
+  return f;
+}
+
+/// How many times a sequence fails to increase (0 = non-decreasing).
+int inversions(const std::vector<double>& v) {
+  int n = 0;
+  for (std::size_t i = 1; i < v.size(); ++i) n += v[i] < v[i - 1];
+  return n;
+}
+
+void report_nav(std::ostringstream& md, const Nav* nav, const Fig8* f8) {
+  md << "\n## §IV-B Network formation (closed loop, `paper` policy, N = 9, N_MC = 100, K = 1200)\n\n"
+     << "The estimates come from the paper's model (`estimator: crlb`: θ̂ = θ + ω, ω ~ N(0, κ(θ̂⁽ᵏ⁻¹⁾))). "
+        "\"Settled\" is the mean RMSE⁽ᵏ⁾ over the last 100 steps, less noisy than the single value at k = K.\n\n"
+     << "| claim of the paper | measured | verdict |\n|---|---|---|\n";
+  if (nav) {
+    bool all_below = true;
+    std::string finals;
+    for (const NavCase& c : nav->cases) {
+      all_below = all_below && c.result.final_rmse_m < 2.0;
+      finals += fmt::format("{}{}: {:.3f} m", finals.empty() ? "" : "; ", c.label, c.result.final_rmse_m);
+    }
+    md << fmt::format("| Fig. 7: at the last time instant the UAVs reach the formation with an average error below 2 m | "
+                      "RMSE⁽ᴷ⁾ {} | {} |\n",
+                      finals, verdict(all_below));
+    const double rl = settled(nav->cases[0].result.rmse_m), bl = settled(nav->cases[1].result.rmse_m);
+    const double rn = settled(nav->cases[2].result.rmse_m), bn = settled(nav->cases[3].result.rmse_m);
+    md << fmt::format("| Fig. 7: NLOS decreases the performance | settled RMSE ranging {:.3f} → {:.3f} m, bearing "
+                      "{:.3f} → {:.3f} m (LOS → NLOS) | {} |\n",
+                      rl, rn, bl, bn, verdict(rn > rl && bn > bl));
+    md << fmt::format("| Fig. 7: … especially for bearing | NLOS/LOS ratio: ranging {:.3f}, bearing {:.3f} | {} |\n",
+                      rn / rl, bn / bl, verdict(bn / bl > rn / rl));
+  }
+  if (f8) {
+    auto settled_all = [](const std::vector<SimulationResult>& rs) {
+      std::vector<double> v;
+      for (const auto& r : rs) v.push_back(settled(r.rmse_m));
+      return v;
+    };
+    auto list = [](const std::vector<double>& sig, const std::vector<double>& v, const char* unit) {
+      std::string s;
+      for (std::size_t i = 0; i < v.size(); ++i) s += fmt::format("{}{:g}{}: {:.3f}", i ? ", " : "", sig[i], unit, v[i]);
+      return s;
+    };
+    for (int los = 1; los >= 0; --los) {
+      const auto r = settled_all(los ? f8->ranging_los : f8->ranging_nlos);
+      md << fmt::format("| Fig. 8: RMSE grows with σ_sh (ranging, {}) | settled RMSE [m] {} ; {} decrease(s) | {} |\n",
+                        los ? "LOS" : "NLOS", list(f8->sigma_sh, r, " dB"), inversions(r), verdict(inversions(r) == 0));
+    }
+    for (int los = 1; los >= 0; --los) {
+      const auto b = settled_all(los ? f8->bearing_los : f8->bearing_nlos);
+      md << fmt::format("| Fig. 8: RMSE grows with σ0_b (bearing, {}) | settled RMSE [m] {} ; {} decrease(s) | {} |\n",
+                        los ? "LOS" : "NLOS", list(f8->sigma_b, b, "°"), inversions(b), verdict(inversions(b) == 0));
+    }
+  }
+  if (nav) {
+    md << "\n### Safety of the two control policies (same runs, N_MC = 100, K = 1200)\n\n"
+       << "`paper` is the printed law (reactive: constraints act once violated); `guarded` is skein's default "
+          "(look-ahead, Rosen's rule, deadlock slide). d_S = 0.5 m, d_O = 5 m.\n\n"
+       << "| case | policy | final RMSE [m] | min separation [m] | steps with d < d_S | min clearance [m] | "
+          "steps with clearance < d_O | unobservable steps | trials not converged (> 5 m) |\n"
+       << "|---|---|---|---|---|---|---|---|---|\n";
+    for (const auto* group : {&nav->cases, &nav->guarded}) {
+      for (const NavCase& c : *group) {
+        const SimulationResult& r = c.result;
+        md << fmt::format("| {} | {} | {:.3f} | {:.3f} | {} | {} | {} | {} | {} |\n", c.label,
+                          to_string(c.scenario.control.policy), r.final_rmse_m, r.min_separation_m,
+                          r.separation_violations,
+                          std::isfinite(r.min_clearance_m) ? fmt::format("{:.3f}", r.min_clearance_m) : "— (none)",
+                          std::isfinite(r.min_clearance_m) ? fmt::format("{}", r.clearance_violations) : "—",
+                          r.unobservable_steps, r.not_converged_trials);
+      }
+    }
+  }
+}
+
+std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5, const Nav* nav, const Fig8* f8) {
   std::ostringstream md;
   md << "# skein reproduction report\n\n"
      << "Paper: A. Guerra, D. Dardari, P. M. Djurić, \"Joint Indoor Localization and Navigation of UAVs for "
@@ -166,6 +375,7 @@ std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5) {
       md << "\n";
     }
   }
+  if (nav || f8) report_nav(md, nav, f8);
   return md.str();
 }
 
@@ -177,7 +387,7 @@ Command add_reproduce_command(CLI::App& app) {
                                      "Reproduce the paper's study: CSVs, figures (PNG) and report.md into one "
                                      "directory, all of it or nothing.");
   cmd->add_option("--out", args->out, "output directory")->capture_default_str();
-  cmd->add_option("--only", args->only, "comma-separated subset of: fig4, fig5")
+  cmd->add_option("--only", args->only, "comma-separated subset of: fig4, fig5, fig6, fig7, fig8")
       ->delimiter(',')
       ->check(CLI::IsMember(kFigures));
   cmd->add_flag("--no-plots", args->no_plots, "write the CSVs and report.md but no PNG (no matplotlib needed)");
@@ -203,7 +413,24 @@ Command add_reproduce_command(CLI::App& app) {
           run_plot("fig5", {(dir / "fig5_rmse_vs_n.csv").string(), (dir / "fig5_rmse_vs_n.png").string()});
         std::cerr << "fig5: done\n";
       }
-      write_text(dir / "report.md", report(s, f4.get(), f5.get()));
+      std::unique_ptr<Nav> nav;
+      std::unique_ptr<Fig8> f8;
+      if (wanted("fig6") || wanted("fig7") || wanted("fig8")) {
+        const Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
+        const Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
+        validate_navigation(los, (scenario_dir() / "paper-formation-los.yaml").string());
+        validate_navigation(nlos, (scenario_dir() / "paper-formation-nlos.yaml").string());
+        if (wanted("fig6") || wanted("fig7")) {
+          nav = std::make_unique<Nav>(run_fig67(los, nlos));
+          write_fig67(*nav, dir, wanted("fig6"), wanted("fig7"), !args->no_plots);
+          std::cerr << "fig6/fig7: done\n";
+        }
+        if (wanted("fig8")) {
+          f8 = std::make_unique<Fig8>(run_fig8(los, nlos, dir, !args->no_plots));
+          std::cerr << "fig8: done\n";
+        }
+      }
+      write_text(dir / "report.md", report(s, f4.get(), f5.get(), nav.get(), f8.get()));
     });
     std::cout << "skein reproduce: wrote " << fs::absolute(args->out).lexically_normal().string() << "\n";
     return kSuccess;

@@ -1,0 +1,82 @@
+// `skein simulate SCENARIO`: the closed loop, N_MC Monte Carlo trials, into one directory.
+#include <fmt/format.h>
+
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "commands.h"
+#include "output.h"
+#include "skein/simulator.h"
+
+namespace fs = std::filesystem;
+
+namespace skein::cli {
+namespace {
+
+struct SimulateArgs {
+  std::string scenario;
+  std::optional<int> trials, steps, threads;
+  std::optional<std::uint64_t> seed;
+  std::string policy, model, out;
+  double convergence = 5.0;
+  bool no_plots = false;
+};
+
+}  // namespace
+
+Command add_simulate_command(CLI::App& app) {
+  auto a = std::make_shared<SimulateArgs>();
+  CLI::App* cmd = app.add_subcommand("simulate",
+                                     "Closed-loop localization and formation control, Monte Carlo over trials: "
+                                     "summary.json, rmse.csv, trajectories.csv/png (trial 0) into --out, all or nothing.");
+  cmd->add_option("scenario", a->scenario, "scenario YAML file")->required();
+  cmd->add_option("--trials", a->trials, "override simulation.trials (N_MC)")->check(CLI::PositiveNumber);
+  cmd->add_option("--steps", a->steps, "override simulation.steps (K)")->check(CLI::PositiveNumber);
+  cmd->add_option("--seed", a->seed, "override simulation.seed");
+  cmd->add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::PositiveNumber);
+  cmd->add_option("--policy", a->policy, "override control.policy")->check(CLI::IsMember({"paper", "guarded"}));
+  cmd->add_option("--model", a->model, "override sensing.model")->check(CLI::IsMember({"ranging", "bearing", "hybrid"}));
+  cmd->add_option("--convergence", a->convergence,
+                  "a UAV has converged when it ends within this distance of its target [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--out", a->out, "output directory (default: out/simulate-<scenario name>)");
+  cmd->add_flag("--no-plots", a->no_plots, "no trajectories.png (no matplotlib needed)");
+  return [a]() -> int {
+    Scenario s = load_scenario(a->scenario);
+    if (a->trials) s.simulation.trials = *a->trials;
+    if (a->steps) s.simulation.steps = *a->steps;
+    if (a->seed) s.simulation.seed = *a->seed;
+    if (!a->policy.empty()) s.control.policy = parse_control_policy(a->policy, "--policy", "--policy");
+    if (!a->model.empty()) s.sensing.model = parse_sensing_model(a->model, "--model", "--model");
+    validate_navigation(s, a->scenario);
+    SimulationOptions opt;
+    opt.threads = a->threads.value_or(0);
+    opt.convergence_m = a->convergence;
+    opt.progress = progress_bar(s.name);
+    const SimulationResult r = simulate(s, opt);
+    const fs::path out = a->out.empty() ? fs::path("out") / ("simulate-" + s.name) : fs::path(a->out);
+    write_all_or_nothing(out, [&](const fs::path& dir) {
+      write_text(dir / "summary.json", simulation_json(s, r).dump(2) + "\n");
+      write_text(dir / "rmse.csv", rmse_csv(r.rmse_m));
+      write_text(dir / "trajectories.csv", trajectory_csv(r.trajectory));
+      if (!a->no_plots)
+        run_plot("trajectories", {(dir / "trajectories.csv").string(), (dir / "trajectories.png").string(), "--user",
+                                  fmt::format("{},{}", s.user[0], s.user[1]), "--obstacles", obstacles_arg(s.obstacles),
+                                  "--targets", points_arg(r.targets_world), "--title",
+                                  fmt::format("{}: {} / {} policy, trial 0", s.name, to_string(s.sensing.model),
+                                              to_string(s.control.policy))});
+    });
+    fmt::print("{}: {} trials × {} steps on {} thread(s) in {:.2f} s\n", s.name, r.trials, r.steps, r.threads, r.seconds);
+    fmt::print("final RMSE {:.3f} m; min separation {:.3f} m ({} violating steps); ", r.final_rmse_m, r.min_separation_m,
+               r.separation_violations);
+    if (std::isfinite(r.min_clearance_m))
+      fmt::print("min clearance {:.3f} m ({} violating steps); ", r.min_clearance_m, r.clearance_violations);
+    fmt::print("{} unobservable steps; {} trial(s) not converged\n", r.unobservable_steps, r.not_converged_trials);
+    fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
+    return kSuccess;
+  };
+}
+
+}  // namespace skein::cli

@@ -1,0 +1,68 @@
+#pragma once
+// Formation control by the projected-gradient law (paper §IV, eq. (5)–(7) and (18)–(21);
+// DESIGN.md §1 "Control").
+//
+// For UAV i with estimate θ̂_i, target θ*_i and step length γ = v Δt:
+//   nominal step    s = −min(γ, ‖θ̂_i − θ*_i‖) · (θ̂_i − θ*_i)/‖θ̂_i − θ*_i‖        (eq. 19–20,
+//                   the gradient of ‖θ̂_i − θ*_i‖ times γ, without overshoot)
+//   constraints     node j (other UAVs and the user, eq. (5) takes i, j = 0..N):
+//                     n = (p_i − p_j)/d_ij,  g = d_ij − d_S
+//                   obstacle o: n = ∇l_{i,o} (away from the nearest point), g = l_{i,o} − d_O
+//                   — true positions: on-board proximity sensing, as the paper says.
+//   `paper` policy  activated when g < 0; N = [n_1 … n_m],
+//                   u = P s − N (NᵀN)⁺ g,  P = I − N (NᵀN)⁺ Nᵀ                      (eq. 21)
+//                   (pseudo-inverse: conflicting constraints make NᵀN singular). Reactive:
+//                   a separation can dip below d_S by up to a step before it is restored.
+//   `guarded`       activated with a look-ahead margin (d_ij < d_S + 2γ: both UAVs may close
+//                   by γ; l < d_O + γ). Each activated constraint becomes the half-space
+//                     nᵀu ≥ b,   b = −(share of the slack g)   (pairs: half, user and obstacles: all)
+//                   and only those the step would cross are projected (Rosen's rule; with
+//                   b = 0 it is the sign test s·n < 0): u = the projection of s onto the
+//                   active set, grown greedily, then scaled back into the feasible polytope
+//                   (u = 0 is always feasible). Because the signed distance to a convex box is
+//                   convex, l(p + u) ≥ l(p) + ∇lᵀu ≥ d_O; for pairs, d_ij' ≥ d_ij + nᵀ(u_i − u_j)
+//                   ≥ d_S. So the true separation never drops below d_S nor the clearance below
+//                   d_O. A violated constraint (g < 0, e.g. after actuation noise) is restored
+//                   first (b = min(γ, −g)). A step that vanishes in front of a constraint
+//                   slides along its tangent toward the target (deadlock escape; on a
+//                   head-on meeting both UAVs keep right).
+// Every step has length ≤ γ under `guarded`; `paper` follows the print (restoration may add).
+#include <Eigen/Core>
+#include <vector>
+
+#include "skein/geometry.h"
+#include "skein/scenario.h"
+
+namespace skein {
+
+struct ControllerOptions {
+  double step_m = 0.1;             ///< γ = v Δt [m], > 0
+  double safety_distance_m = 0.5;  ///< d_S [m], > 0
+  double obstacle_distance_m = 5.0;///< d_O [m], > 0
+  ControlPolicy policy = ControlPolicy::guarded;
+  double tolerance = 1e-9;         ///< numerical slack of the feasibility tests [m]
+
+  static ControllerOptions from(const ControlParams& control);
+};
+
+/// Counters of one call (for diagnostics and tests).
+struct ControlStats {
+  int activated = 0;  ///< constraints activated, over all UAVs
+  int projected = 0;  ///< constraints the step was projected on
+  int slides = 0;     ///< deadlock slides
+  int stopped = 0;    ///< UAVs left with a zero step although not at their target
+};
+
+/// s = −min(γ, ‖e‖) e/‖e‖ with e = estimate − target; zero when e = 0.
+Vec nominal_step(const Vec& estimate, const Vec& target, double step_m);
+
+/// The safe steps of all UAVs at once.
+/// `nominal`   D × N nominal steps (from nominal_step on the estimates);
+/// `positions` D × (N+1) true positions, column 0 the user (static), same frame as
+///             `nominal` and `obstacles` (the world frame: boxes are axis-aligned there).
+/// Returns the D × N steps u. Never NaN: degenerate geometry (coincident nodes, a UAV
+/// squeezed between constraints) yields a finite, possibly zero, step.
+Points control_steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
+                     const ControllerOptions& options, ControlStats* stats = nullptr);
+
+}  // namespace skein

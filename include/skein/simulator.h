@@ -1,0 +1,73 @@
+#pragma once
+// Closed-loop Monte Carlo simulation of joint localization and formation control
+// (paper §II and §IV-B; DESIGN.md §1 "Metrics").
+//
+// One trial, for k = 0..K:
+//   1. the relative frame of the true positions: origin the user, +x toward UAV 1;
+//      θ⁽ᵏ⁾ the true relative positions, metrics recorded (below);
+//   2. the estimator returns θ̂⁽ᵏ⁾ (relative frame);
+//   3. the controller turns θ̂⁽ᵏ⁾ and the targets θ* (a formation in the relative frame)
+//      into nominal steps, expressed in the relative frame and executed by the UAVs in it
+//      (they share its heading): the simulator maps them to the world, applies the safety
+//      constraints there on the true positions (proximity sensing; obstacles are
+//      axis-aligned boxes in the world) and moves the UAVs.
+// Metrics over N_MC trials:
+//   RMSE⁽ᵏ⁾ = (1/N) Σ_i √( (1/N_MC) Σ_m ‖θ_im⁽ᵏ⁾ − θ*_i‖² )   (eq. (22), true positions, all N UAVs)
+//   minimum inter-UAV distance and the number of steps with some d_ij < d_S; minimum obstacle
+//   clearance and the steps with some clearance < d_O; steps whose FIM was floored.
+// Determinism: trial m draws from its own generator seeded by (seed, m) and the trials are
+// reduced in trial order, so a result is bit-identical whatever the thread count.
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "skein/controller.h"
+#include "skein/scenario.h"
+
+namespace skein {
+
+struct SimulationOptions {
+  int threads = 0;             ///< worker threads; 0 = all cores
+  bool record_trajectory = true;  ///< keep trial 0's trajectory
+  double convergence_m = 5.0;  ///< a UAV has converged when it ends within this of its target [m]
+  /// Called after each finished trial with (finished, total); from worker threads, serialized.
+  std::function<void(int, int)> progress;
+};
+
+/// Trial 0's trajectory in the world frame: entry k is D × N.
+struct Trajectory {
+  std::vector<Points> truth;
+  std::vector<Points> estimate;
+};
+
+struct SimulationResult {
+  std::vector<double> rmse_m;          ///< RMSE⁽ᵏ⁾, k = 0..K
+  double final_rmse_m = 0.0;           ///< RMSE⁽ᴷ⁾
+  double min_separation_m = 0.0;       ///< over all trials and steps (UAV pairs)
+  long separation_violations = 0;      ///< steps (summed over trials) with some d_ij < d_S
+  double min_clearance_m = 0.0;        ///< over all trials, steps, UAVs and obstacles (+inf without obstacles)
+  long clearance_violations = 0;       ///< steps with some clearance < d_O
+  long unobservable_steps = 0;         ///< steps whose Fisher information was floored
+  int trials = 0;
+  int steps = 0;
+  int not_converged_trials = 0;        ///< trials with some UAV ending beyond convergence_m
+  std::vector<int> not_converged_uavs; ///< per UAV (index i−1): trials in which it did not converge
+  ControlStats control;                ///< summed over trials
+  double seconds = 0.0;                ///< wall time
+  int threads = 1;                     ///< threads used
+  Trajectory trajectory;               ///< trial 0 (when recorded)
+  Points targets_world;                ///< D × N targets mapped to the world with the start frame
+};
+
+/// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
+/// targets closer than d_S to each other or to the user, or within d_O of an obstacle; an
+/// unsafe start; UAV 1's target off the frame's +x axis (UAV 1 defines it).
+void validate_navigation(const Scenario& scenario, const std::string& file);
+
+/// Runs scenario.simulation.trials trials of scenario.simulation.steps steps.
+/// Precondition: validate_navigation passed.
+SimulationResult simulate(const Scenario& scenario, const SimulationOptions& options = {});
+
+}  // namespace skein
