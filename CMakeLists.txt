@@ -24,7 +24,10 @@ find_package(fmt REQUIRED)
 # Project-wide compile settings live on an interface target, not in global flags.
 add_library(skein_options INTERFACE)
 target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-                       -Wno-sign-conversion $<$<BOOL:${SKEIN_WERROR}>:-Werror>)
+                       -Wno-sign-conversion $<$<BOOL:${SKEIN_WERROR}>:-Werror>
+                       # GCC 12 reports Eigen's AVX loads of fixed 2-vectors as out of bounds
+                       # (a known false positive); the ASan build checks real bounds.
+                       $<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>)
 # x86-64-v3 rather than -march=native: as fast here for the dense Cholesky (measured), runs on
 # any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512 headers.
 include(CheckCXXCompilerFlag)

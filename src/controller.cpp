@@ -109,11 +109,12 @@ Vec right_of(const Vec& s) {
   return r;
 }
 
-Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, double tol, ControlStats& stats) {
+/// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out).
+Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, double tol, bool& sliding,
+                 ControlStats& stats) {
   const bool violated = std::any_of(cs.begin(), cs.end(), [](const Constraint& c) { return c.b > 0.0; });
   if (violated) {
-    // Restore first: the min-norm step onto every violated constraint's boundary, then the
-    // nominal step projected where it stays feasible; at most γ.
+    // Restore first: the min-norm step onto every violated constraint's boundary; at most γ.
     std::vector<int> bad;
     for (int c = 0; c < static_cast<int>(cs.size()); ++c)
       if (cs[c].b > 0.0) bad.push_back(c);
@@ -124,28 +125,38 @@ Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, 
   }
   Vec u = project_feasible(s, cs, tol, &stats.projected);
   const double sn = s.norm();
-  if (sn > tol && u.norm() < 0.05 * sn) {
-    // Deadlock: slide along the tangent of the constraint most opposed to s, toward the target.
-    const Constraint* block = nullptr;
-    double most = 0.0;
-    for (const Constraint& c : cs) {
-      const double opposed = -c.n.dot(s);
-      if (opposed > most) { most = opposed; block = &c; }
-    }
-    if (block) {
-      Vec t = s - s.dot(block->n) * block->n;
-      if (t.norm() < 1e-3 * sn) t = right_of(s) - right_of(s).dot(block->n) * block->n;
-      if (t.norm() > 1e-12) {
-        t *= sn / t.norm();
-        const Vec slid = project_feasible(t, cs, tol, &stats.projected);
-        if (slid.norm() > u.norm()) {
-          u = slid;
-          ++stats.slides;
-        }
-      }
+  if (sn <= tol) {
+    sliding = false;
+    return u;
+  }
+  // Deadlock escape (wall following). The projected gradient has local minima: in front
+  // of an obstacle face with the target behind it, or two UAVs head-on, the tangential part
+  // of s points back to the axis from either side and the UAV chatters in place. A UAV
+  // starts sliding when a constraint at its boundary meets s more than 60° head-on, and
+  // keeps sliding — along the tangent on the right of s, consistently — while an activated
+  // constraint still opposes s (sᵀn < 0); then it leaves the wall, like the Bug algorithms.
+  const Constraint* block = nullptr;
+  double most = 0.0;
+  for (const Constraint& c : cs) {
+    const double opposed = -c.n.dot(s);
+    if (opposed <= most) continue;
+    const bool blocks = sliding || (c.b > -1e-6 && c.n.dot(u) <= c.b + 1e-9 && opposed > 0.5 * sn);
+    if (blocks) {
+      most = opposed;
+      block = &c;
     }
   }
-  if (sn > tol && u.norm() < 1e-3 * sn) ++stats.stopped;
+  sliding = block != nullptr;
+  if (block) {
+    const Vec r = right_of(s);
+    Vec t = r - r.dot(block->n) * block->n;
+    if (t.norm() > 1e-12 * sn) {
+      t *= sn / t.norm();
+      u = project_feasible(t, cs, tol, &stats.projected);
+      ++stats.slides;
+    }
+  }
+  if (u.norm() < 1e-3 * sn) ++stats.stopped;
   // At most γ. Scaling toward 0 stays feasible: every half-space here contains u = 0.
   const double len = u.norm();
   if (len > gamma) u *= gamma / len;
@@ -170,8 +181,12 @@ Vec nominal_step(const Vec& estimate, const Vec& target, double step_m) {
   return -std::min(step_m, d) * e / d;
 }
 
-Points control_steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
-                     const ControllerOptions& o, ControlStats* stats_out) {
+Controller::Controller(const ControllerOptions& options, int uav_count)
+    : options_(options), sliding_(static_cast<std::size_t>(uav_count), 0) {}
+
+Points Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
+                         ControlStats* stats_out) {
+  const ControllerOptions& o = options_;
   const Eigen::Index dim = positions.rows();
   const int uavs = static_cast<int>(nominal.cols());
   const int nodes = static_cast<int>(positions.cols());
@@ -203,7 +218,9 @@ Points control_steps(const Points& nominal, const Points& positions, const std::
     }
     stats.activated += static_cast<int>(cs.size());
     const Vec s = nominal.col(i - 1);
-    Vec u = guarded ? guarded_step(s, cs, gamma, o.tolerance, stats) : paper_step(s, cs);
+    bool sliding = sliding_[i - 1] != 0;
+    Vec u = guarded ? guarded_step(s, cs, gamma, o.tolerance, sliding, stats) : paper_step(s, cs);
+    sliding_[i - 1] = sliding;
     if (!u.allFinite()) u.setZero();  // cannot happen by construction; never let a NaN through
     steps.col(i - 1) = u;
   }

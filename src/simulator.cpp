@@ -77,22 +77,15 @@ void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obs
 TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence_m) {
   const int n = s.uav_count();
   const int steps = s.simulation.steps;
-  const ControllerOptions copt = ControllerOptions::from(s.control);
-  std::mt19937_64 rng = trial_rng(s.simulation.seed, trial);
-  std::unique_ptr<Estimator> estimator = make_estimator(s);
   TrialOut out;
   out.err2.assign(static_cast<std::size_t>(steps + 1) * n, 0.0);
   out.not_converged.assign(static_cast<std::size_t>(n), 0);
-  Points world = s.with_user(s.start);
-  RelativeFrame frame = *relative_frame(world);
-  estimator->reset(frame.to_relative(world));
-  Points nominal(s.dimension, n);
-  for (int k = 0; k <= steps; ++k) {
-    // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
-    if (auto f = relative_frame(world)) frame = std::move(*f);
-    const Points truth = frame.to_relative(world);
+  ClosedLoop loop(s, trial);
+  for (;;) {
+    const int k = loop.k();
+    const Points& world = loop.world();
     double* e2 = out.err2.data() + static_cast<std::size_t>(k) * n;
-    for (int i = 1; i <= n; ++i) e2[i - 1] = (truth.col(i) - s.target.col(i - 1)).squaredNorm();
+    for (int i = 1; i <= n; ++i) e2[i - 1] = (loop.truth().col(i) - s.target.col(i - 1)).squaredNorm();
     double sep = kInf;
     for (int i = 1; i <= n; ++i)
       for (int j = i + 1; j <= n; ++j) sep = std::min(sep, (world.col(i) - world.col(j)).squaredNorm());
@@ -106,25 +99,59 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence
       out.min_clearance = std::min(out.min_clearance, clear);
       out.clearance_violations += clear < s.control.obstacle_distance;
     }
-    EstimateInfo info;
-    const Points est = estimator->estimate({truth, frame}, rng, &info);
-    out.unobservable += info.unobservable;
+    out.unobservable += loop.unobservable();
     if (record) {
       out.trajectory.truth.push_back(world.rightCols(n));
-      out.trajectory.estimate.push_back(frame.to_world(est).rightCols(n));
+      out.trajectory.estimate.push_back(loop.frame().to_world(loop.estimate()).rightCols(n));
     }
-    if (k == steps) break;
-    for (int i = 1; i <= n; ++i) nominal.col(i - 1) = nominal_step(est.col(i), s.target.col(i - 1), copt.step_m);
-    // Commands are expressed in the relative frame; the UAVs share its heading.
-    const Points nominal_world = frame.rotation.transpose() * nominal;
-    world.rightCols(n) += control_steps(nominal_world, world, s.obstacles, copt, &out.control);
+    if (loop.done()) break;
+    loop.step();
   }
+  out.control = loop.control_stats();
   const double* last = out.err2.data() + static_cast<std::size_t>(steps) * n;
   for (int i = 0; i < n; ++i) out.not_converged[i] = last[i] > convergence_m * convergence_m;
   return out;
 }
 
 }  // namespace
+
+ClosedLoop::ClosedLoop(const Scenario& s, int trial)
+    : scenario_(&s),
+      controller_(ControllerOptions::from(s.control), s.uav_count()),
+      rng_(trial_rng(s.simulation.seed, trial)),
+      estimator_(make_estimator(s)),
+      world_(s.with_user(s.start)),
+      nominal_(s.dimension, s.uav_count()),
+      frame_(*relative_frame(world_)),
+      steps_(s.simulation.steps) {
+  estimator_->reset(frame_.to_relative(world_));
+  observe();
+}
+
+ClosedLoop::~ClosedLoop() = default;
+ClosedLoop::ClosedLoop(ClosedLoop&&) noexcept = default;
+ClosedLoop& ClosedLoop::operator=(ClosedLoop&&) noexcept = default;
+
+void ClosedLoop::observe() {
+  // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
+  if (auto f = relative_frame(world_)) frame_ = std::move(*f);
+  truth_ = frame_.to_relative(world_);
+  EstimateInfo info;
+  estimate_ = estimator_->estimate({truth_, frame_}, rng_, &info);
+  unobservable_ = info.unobservable;
+}
+
+void ClosedLoop::step() {
+  const Scenario& s = *scenario_;
+  const int n = s.uav_count();
+  for (int i = 1; i <= n; ++i)
+    nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_.options().step_m);
+  // Commands are expressed in the relative frame; the UAVs share its heading.
+  const Points nominal_world = frame_.rotation.transpose() * nominal_;
+  world_.rightCols(n) += controller_.steps(nominal_world, world_, s.obstacles, &stats_);
+  ++k_;
+  observe();
+}
 
 void validate_navigation(const Scenario& s, const std::string& file) {
   const Points world = s.with_user(s.start);

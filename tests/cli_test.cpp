@@ -47,7 +47,7 @@ fs::path fresh_dir(const std::string& name) {
 }
 
 TEST(Cli, HelpOnEveryCommand) {
-  for (const std::string c : {"", "crlb ", "reproduce "}) {
+  for (const std::string c : {"", "crlb ", "simulate ", "reproduce "}) {
     const CliRun r = run(c + "--help");
     EXPECT_EQ(r.code, 0) << c;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << c;
@@ -103,12 +103,25 @@ TEST(Cli, CrlbJson) {
   EXPECT_NE(table.out.find("RMSE ="), std::string::npos);
 }
 
+std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
+
 TEST(Cli, ReproduceWritesEveryOutput) {
+  // Every output with a few trials (the full N_MC = 100 study is `scripts/reproduce.sh`).
   const fs::path out = fresh_dir("reproduce");
-  const CliRun r = run("reproduce --out " + out.string());
+  const CliRun r = run("reproduce --trials 3 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.out;
-  for (const char* f : {"fig4_ellipses.csv", "fig4_ellipses.png", "fig5_rmse_vs_n.csv", "fig5_rmse_vs_n.png", "report.md"})
+  for (const char* f : {"fig4_ellipses.csv", "fig4_ellipses.png", "fig5_rmse_vs_n.csv", "fig5_rmse_vs_n.png",
+                        "fig6_trajectories.png", "fig6_ranging_los.csv", "fig6_bearing_nlos.csv",
+                        "fig7_rmse_vs_time.csv", "fig7_rmse_vs_time.png", "fig8_ranging.csv", "fig8_bearing.csv",
+                        "fig8_sensor_accuracy.png", "report.md"})
     EXPECT_TRUE(fs::exists(out / f) && fs::file_size(out / f) > 0) << f;
+  const std::string fig7 = read(out / "fig7_rmse_vs_time.csv");
+  EXPECT_EQ(first_line(fig7), "k,ranging_los,bearing_los,ranging_nlos,bearing_nlos");
+  EXPECT_EQ(std::count(fig7.begin(), fig7.end(), '\n'), 1 + 1201);
+  EXPECT_EQ(first_line(read(out / "fig8_ranging.csv")),
+            "k,los_0.5,nlos_0.5,los_1.5,nlos_1.5,los_2.5,nlos_2.5,los_3.5,nlos_3.5,los_4.5,nlos_4.5,los_5.5,nlos_5.5");
+  EXPECT_EQ(first_line(read(out / "fig8_bearing.csv")), "k,los_5,nlos_5,los_10,nlos_10,los_20,nlos_20,los_30,nlos_30");
+  EXPECT_EQ(first_line(read(out / "fig6_ranging_los.csv")), "k,uav,x,y,x_est,y_est");
   const std::string fig4 = read(out / "fig4_ellipses.csv");
   EXPECT_EQ(fig4.substr(0, fig4.find('\n')), "model,uav,x,y,semi_major_m,semi_minor_m,angle_deg");
   EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 1 + 3 * 8);
@@ -117,6 +130,9 @@ TEST(Cli, ReproduceWritesEveryOutput) {
   EXPECT_EQ(std::count(fig5.begin(), fig5.end(), '\n'), 1 + 18);
   const std::string report = read(out / "report.md");
   EXPECT_NE(report.find("§IV-A"), std::string::npos);
+  EXPECT_NE(report.find("§IV-B"), std::string::npos);
+  EXPECT_NE(report.find("N_MC = 3"), std::string::npos);
+  EXPECT_NE(report.find("| guarded |"), std::string::npos);
   // No staging directories left behind.
   for (const auto& e : fs::directory_iterator(out.parent_path()))
     EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".staging"), std::string::npos);
@@ -130,7 +146,7 @@ TEST(Cli, ReproduceIsAllOrNothing) {
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_FALSE(fs::exists(out));
   // A complete earlier run is left exactly as it was by a failing one.
-  ASSERT_EQ(run("reproduce --no-plots --out " + out.string()).code, 0);
+  ASSERT_EQ(run("reproduce --only fig4,fig5 --no-plots --out " + out.string()).code, 0);
   const std::string before = read(out / "report.md");
   std::ofstream(out / "keep.txt") << "mine";
   r = run("reproduce --only fig4 --out " + out.string(), "SKEIN_PYTHON=/bin/false");
@@ -144,6 +160,51 @@ TEST(Cli, ReproduceIsAllOrNothing) {
   EXPECT_TRUE(fs::exists(out / "fig4_ellipses.csv"));
   EXPECT_EQ(read(out / "keep.txt"), "mine");
   fs::remove_all(out);
+}
+
+TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
+  const fs::path out = fresh_dir("simulate");
+  const CliRun r = run("simulate " + scenario("paper-formation-nlos") + " --trials 4 --steps 50 --threads 2 --out " +
+                       out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  for (const char* key : {"final_rmse_m", "rmse_m", "min_separation_m", "separation_violations", "min_clearance_m",
+                          "clearance_violations", "unobservable_steps", "trials", "steps", "seconds"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_EQ(j["trials"].get<int>(), 4);
+  EXPECT_EQ(j["steps"].get<int>(), 50);
+  EXPECT_EQ(j["rmse_m"].size(), 51u);
+  EXPECT_EQ(j["policy"].get<std::string>(), "guarded");
+  EXPECT_EQ(j["separation_violations"].get<int>(), 0);
+  const std::string rmse = read(out / "rmse.csv");
+  EXPECT_EQ(first_line(rmse), "k,rmse_m");
+  EXPECT_EQ(std::count(rmse.begin(), rmse.end(), '\n'), 1 + 51);
+  const std::string traj = read(out / "trajectories.csv");
+  EXPECT_EQ(first_line(traj), "k,uav,x,y,x_est,y_est");
+  EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 51 * 9);
+  EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
+  // The paper policy and another model from the command line.
+  const CliRun p = run("simulate " + scenario("paper-formation-los") + " --trials 2 --steps 20 --policy paper "
+                       "--model bearing --no-plots --out " + out.string());
+  ASSERT_EQ(p.code, 0) << p.out;
+  const auto jp = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(jp["policy"].get<std::string>(), "paper");
+  EXPECT_EQ(jp["model"].get<std::string>(), "bearing");
+  EXPECT_TRUE(jp["min_clearance_m"].is_null());  // no obstacles
+  fs::remove_all(out);
+}
+
+TEST(Cli, SimulateRefusesAnUnsafeScenarioBeforeRunning) {
+  const fs::path dir = fresh_dir("unsafe");
+  fs::create_directories(dir);
+  const fs::path f = dir / "unsafe.yaml";
+  std::ofstream(f) << "uavs:\n  start: [[2, 0], [2, 0.3], [4, 0]]\n";
+  const CliRun r = run("simulate " + f.string() + " --out " + (dir / "out").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("uavs.start[1]"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("unsafe.yaml"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir / "out"));
+  fs::remove_all(dir);
 }
 
 }  // namespace

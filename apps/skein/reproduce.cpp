@@ -34,6 +34,7 @@ struct ReproduceArgs {
   std::string out = "out";
   std::vector<std::string> only;
   bool no_plots = false;
+  int trials = 0;  // 0: the scenarios' N_MC (100)
 };
 
 /// One of the three localization cases of Figs. 4–5.
@@ -250,7 +251,9 @@ int inversions(const std::vector<double>& v) {
 }
 
 void report_nav(std::ostringstream& md, const Nav* nav, const Fig8* f8) {
-  md << "\n## §IV-B Network formation (closed loop, `paper` policy, N = 9, N_MC = 100, K = 1200)\n\n"
+  const SimulationResult& any = nav ? nav->cases[0].result : f8->ranging_los[0];
+  md << fmt::format("\n## §IV-B Network formation (closed loop, `paper` policy, N = 9, N_MC = {}, K = {})\n\n",
+                    any.trials, any.steps)
      << "The estimates come from the paper's model (`estimator: crlb`: θ̂ = θ + ω, ω ~ N(0, κ(θ̂⁽ᵏ⁻¹⁾))). "
         "\"Settled\" is the mean RMSE⁽ᵏ⁾ over the last 100 steps, less noisy than the single value at k = K.\n\n"
      << "| claim of the paper | measured | verdict |\n|---|---|---|\n";
@@ -295,7 +298,8 @@ void report_nav(std::ostringstream& md, const Nav* nav, const Fig8* f8) {
     }
   }
   if (nav) {
-    md << "\n### Safety of the two control policies (same runs, N_MC = 100, K = 1200)\n\n"
+    md << fmt::format("\n### Safety of the two control policies (same runs, N_MC = {}, K = {})\n\n", any.trials,
+                      any.steps)
        << "`paper` is the printed law (reactive: constraints act once violated); `guarded` is skein's default "
           "(look-ahead, Rosen's rule, deadlock slide). d_S = 0.5 m, d_O = 5 m.\n\n"
        << "| case | policy | final RMSE [m] | min separation [m] | steps with d < d_S | min clearance [m] | "
@@ -391,6 +395,9 @@ Command add_reproduce_command(CLI::App& app) {
       ->delimiter(',')
       ->check(CLI::IsMember(kFigures));
   cmd->add_flag("--no-plots", args->no_plots, "write the CSVs and report.md but no PNG (no matplotlib needed)");
+  cmd->add_option("--trials", args->trials,
+                  "Monte Carlo trials of Figs. 6–8 (default: the scenarios' N_MC = 100; fewer for a quick look)")
+      ->check(CLI::PositiveNumber);
   return [args]() -> int {
     const std::set<std::string> only(args->only.begin(), args->only.end());
     auto wanted = [&](const std::string& f) { return only.empty() || only.count(f) > 0; };
@@ -416,8 +423,9 @@ Command add_reproduce_command(CLI::App& app) {
       std::unique_ptr<Nav> nav;
       std::unique_ptr<Fig8> f8;
       if (wanted("fig6") || wanted("fig7") || wanted("fig8")) {
-        const Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
-        const Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
+        Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
+        Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
+        if (args->trials > 0) los.simulation.trials = nlos.simulation.trials = args->trials;
         validate_navigation(los, (scenario_dir() / "paper-formation-los.yaml").string());
         validate_navigation(nlos, (scenario_dir() / "paper-formation-nlos.yaml").string());
         if (wanted("fig6") || wanted("fig7")) {

@@ -23,9 +23,11 @@
 //                   convex, l(p + u) ≥ l(p) + ∇lᵀu ≥ d_O; for pairs, d_ij' ≥ d_ij + nᵀ(u_i − u_j)
 //                   ≥ d_S. So the true separation never drops below d_S nor the clearance below
 //                   d_O. A violated constraint (g < 0, e.g. after actuation noise) is restored
-//                   first (b = min(γ, −g)). A step that vanishes in front of a constraint
-//                   slides along its tangent toward the target (deadlock escape; on a
-//                   head-on meeting both UAVs keep right).
+//                   first (b = min(γ, −g)). Deadlock escape: a step blocked head-on (> 60°)
+//                   by a constraint at its boundary slides along the tangent on its right, and
+//                   keeps sliding while an activated constraint opposes it (wall following,
+//                   as the Bug algorithms): around an obstacle face; two UAVs meeting head-on
+//                   both keep right.
 // Every step has length ≤ γ under `guarded`; `paper` follows the print (restoration may add).
 #include <Eigen/Core>
 #include <vector>
@@ -56,13 +58,26 @@ struct ControlStats {
 /// s = −min(γ, ‖e‖) e/‖e‖ with e = estimate − target; zero when e = 0.
 Vec nominal_step(const Vec& estimate, const Vec& target, double step_m);
 
-/// The safe steps of all UAVs at once.
-/// `nominal`   D × N nominal steps (from nominal_step on the estimates);
-/// `positions` D × (N+1) true positions, column 0 the user (static), same frame as
-///             `nominal` and `obstacles` (the world frame: boxes are axis-aligned there).
-/// Returns the D × N steps u. Never NaN: degenerate geometry (coincident nodes, a UAV
-/// squeezed between constraints) yields a finite, possibly zero, step.
-Points control_steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
-                     const ControllerOptions& options, ControlStats* stats = nullptr);
+/// The controller of a swarm (one per trial: it remembers which UAVs are sliding along a
+/// constraint, the deadlock escape of the guarded policy).
+class Controller {
+ public:
+  Controller(const ControllerOptions& options, int uav_count);
+
+  /// The safe steps of all UAVs at once.
+  /// `nominal`   D × N nominal steps (from nominal_step on the estimates);
+  /// `positions` D × (N+1) true positions, column 0 the user (static), same frame as
+  ///             `nominal` and `obstacles` (the world frame: boxes are axis-aligned there).
+  /// Returns the D × N steps u. Never NaN: degenerate geometry (coincident nodes, a UAV
+  /// squeezed between constraints) yields a finite, possibly zero, step.
+  Points steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
+               ControlStats* stats = nullptr);
+
+  const ControllerOptions& options() const { return options_; }
+
+ private:
+  ControllerOptions options_;
+  std::vector<char> sliding_;
+};
 
 }  // namespace skein

@@ -20,10 +20,13 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "skein/controller.h"
+#include "skein/frame.h"
 #include "skein/scenario.h"
 
 namespace skein {
@@ -59,6 +62,46 @@ struct SimulationResult {
   int threads = 1;                     ///< threads used
   Trajectory trajectory;               ///< trial 0 (when recorded)
   Points targets_world;                ///< D × N targets mapped to the world with the start frame
+};
+
+/// One trial of the closed loop, step by step (setup → step → done?):
+///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
+///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
+/// Precondition: validate_navigation passed.
+class ClosedLoop {
+ public:
+  ClosedLoop(const Scenario& scenario, int trial);
+  ~ClosedLoop();
+  ClosedLoop(ClosedLoop&&) noexcept;
+  ClosedLoop& operator=(ClosedLoop&&) noexcept;
+
+  /// Control from the current estimate, world update, then frame and estimate of k + 1.
+  void step();
+  bool done() const { return k_ >= steps_; }
+  int k() const { return k_; }
+  /// D × (N+1) true positions in the world (column 0 the user).
+  const Points& world() const { return world_; }
+  /// This step's relative frame and the true and estimated positions in it.
+  const RelativeFrame& frame() const { return frame_; }
+  const Points& truth() const { return truth_; }
+  const Points& estimate() const { return estimate_; }
+  /// The estimator had to floor the Fisher information at this step.
+  bool unobservable() const { return unobservable_; }
+  const ControlStats& control_stats() const { return stats_; }
+
+ private:
+  void observe();
+
+  const Scenario* scenario_;
+  Controller controller_;
+  std::mt19937_64 rng_;
+  std::unique_ptr<class Estimator> estimator_;
+  Points world_, truth_, estimate_, nominal_;
+  RelativeFrame frame_;
+  bool unobservable_ = false;
+  ControlStats stats_;
+  int k_ = 0;
+  int steps_ = 0;
 };
 
 /// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:

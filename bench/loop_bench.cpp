@@ -1,0 +1,59 @@
+// Benchmarks of one closed-loop step (paper estimation model + projected-gradient control +
+// world update; DESIGN.md §1): ClosedLoop::step() for N UAVs with all pairs.
+// Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms.
+#include <benchmark/benchmark.h>
+
+#include "skein/scenario.h"
+#include "skein/simulator.h"
+
+namespace {
+
+/// N UAVs from a circle of radius 2N/π m (≈ 2 m apart) out to one of 45 + 2N/π m.
+skein::Scenario swarm(int n, bool obstacles, skein::SensingModel model) {
+  skein::Scenario s;
+  s.name = "bench";
+  s.dimension = 2;
+  s.user = Eigen::Vector2d::Zero();
+  const double r0 = std::max(3.0, 2.0 * n / 3.14159);
+  s.start = skein::circle_formation(s.user, r0, n);
+  s.target = skein::circle_formation(s.user, r0 + 45.0, n);
+  if (obstacles) {
+    s.obstacles.push_back({Eigen::Vector2d(-26, 4), Eigen::Vector2d(-20, 12)});
+    s.obstacles.push_back({Eigen::Vector2d(12, 6), Eigen::Vector2d(18, 12)});
+  }
+  s.sensing.model = model;
+  s.simulation.steps = 1 << 30;  // never done within a benchmark
+  return s;
+}
+
+void BM_ClosedLoopStep(benchmark::State& state, bool obstacles, skein::SensingModel model) {
+  const skein::Scenario s = obstacles ? [] {
+    // The paper's NLOS scenario: 3×3 grid → 45 m circle, two boxes.
+    skein::Scenario p = swarm(9, true, skein::SensingModel::ranging);
+    p.start.resize(2, 9);
+    p.start << 2, 2, 2, 4, 4, 4, 6, 6, 6, 0, -2, 2, 0, -2, 2, 0, -2, 2;
+    p.target = skein::circle_formation(p.user, 45.0, 9);
+    return p;
+  }() : swarm(static_cast<int>(state.range(0)), false, model);
+  skein::Scenario sm = s;
+  sm.sensing.model = model;
+  skein::ClosedLoop loop(sm, 0);
+  int k = 0;
+  for (auto _ : state) {
+    loop.step();
+    if (++k == 1000) {  // restart before the swarm settles: keep the constraints busy
+      state.PauseTiming();
+      loop = skein::ClosedLoop(sm, 0);
+      k = 0;
+      state.ResumeTiming();
+    }
+  }
+}
+
+BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
+    ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStep, bearing, false, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStep, paper_nlos_ranging, true, skein::SensingModel::ranging)->Arg(9)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStep, paper_nlos_bearing, true, skein::SensingModel::bearing)->Arg(9)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
