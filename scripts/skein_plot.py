@@ -373,6 +373,39 @@ def fig8(args):
 
 # ---------------------------------------------------------------- command line
 
+ESTIMATOR_STYLE = {"paper": ("tab:grey", "paper model (CRLB draw)"), "ml": ("tab:blue", "ML snapshot"),
+                   "ekf": ("tab:red", "iterated EKF")}
+CASE_TITLES = {"ranging_los": "Ranging-only, LOS", "bearing_los": "Bearing-only, LOS",
+               "ranging_nlos": "Ranging-only, NLOS", "bearing_nlos": "Bearing-only, NLOS"}
+
+
+def estimators(args):
+    formation = read_rows(args.formation_csv, required=("k",))
+    estimation = read_rows(args.estimation_csv, required=("k",))
+    bound = read_rows(args.pcrlb_csv, required=("k",))
+    k = column(formation, "k", args.formation_csv, int)
+    kb = column(bound, "k", args.pcrlb_csv, int)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), sharex=True)
+    for ax, case in zip(axes.flat, CASE_TITLES):
+        for est, (color, label) in ESTIMATOR_STYLE.items():
+            col = f"{est}_{case}"
+            ax.plot(k, column(formation, col, args.formation_csv), color=color, lw=1.6, label=f"{label}: formation")
+            ax.plot(k, column(estimation, col, args.estimation_csv), color=color, lw=1.0, ls="--",
+                    label=f"{label}: estimation")
+        ax.plot(kb, column(bound, f"pcrlb_{case}", args.pcrlb_csv), color="black", lw=1.0, ls=":",
+                label="EKF posterior CRLB")
+        ax.set_yscale("log")
+        ax.set_title(CASE_TITLES[case])
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_ylabel("RMSE [m]")
+    for ax in axes[1]:
+        ax.set_xlabel("Discrete time instant, $k$")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(args.png, dpi=150)
+
+
 class Parser(argparse.ArgumentParser):
     """argparse that takes '-26,4,-20,12' or '-3.5,2' as a value, not as an unknown option."""
 
@@ -429,6 +462,13 @@ def main(argv):
     s.add_argument("png")
     s.add_argument("--logy", action="store_true", help="logarithmic RMSE axes")
     s.set_defaults(func=fig8)
+
+    s = sub.add_parser("estimators", help="formation and estimation RMSE of the three estimators (beyond the paper)")
+    s.add_argument("formation_csv", help="k,<paper|ml|ekf>_<case>,...")
+    s.add_argument("estimation_csv", help="same columns, estimation RMSE")
+    s.add_argument("pcrlb_csv", help="k,pcrlb_<case>,...")
+    s.add_argument("png")
+    s.set_defaults(func=estimators)
 
     args = p.parse_args(argv)
     try:

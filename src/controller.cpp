@@ -112,18 +112,17 @@ Vec right_of(const Vec& s) {
 /// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out).
 Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, double tol, bool& sliding,
                  ControlStats& stats) {
-  const bool violated = std::any_of(cs.begin(), cs.end(), [](const Constraint& c) { return c.b > 0.0; });
-  if (violated) {
-    // Restore first: the min-norm step onto every violated constraint's boundary; at most γ.
+  // A violated constraint (g < 0: actuation error pushed the UAV in) has b > 0: the
+  // projection then moves out while keeping the nominal step's tangential part, so a UAV
+  // jostled at a boundary still progresses along it. Only if that fails, restore alone: the
+  // min-norm step onto every violated boundary.
+  Vec u = project_feasible(s, cs, tol, &stats.projected);
+  if (!feasible(u, cs, tol)) {
     std::vector<int> bad;
     for (int c = 0; c < static_cast<int>(cs.size()); ++c)
       if (cs[c].b > 0.0) bad.push_back(c);
-    Vec r = project_equal(Vec::Zero(s.size()), cs, bad);
-    const double len = r.norm();
-    if (len > gamma) r *= gamma / len;
-    return r;
+    u = project_equal(Vec::Zero(s.size()), cs, bad);
   }
-  Vec u = project_feasible(s, cs, tol, &stats.projected);
   const double sn = s.norm();
   if (sn <= tol) {
     sliding = false;
@@ -171,6 +170,7 @@ ControllerOptions ControllerOptions::from(const ControlParams& c) {
   o.safety_distance_m = c.safety_distance;
   o.obstacle_distance_m = c.obstacle_distance;
   o.policy = c.policy;
+  o.noise_margin_m = 5.0 * c.actuation_noise_m;
   return o;
 }
 
@@ -202,7 +202,9 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
       if (j == i) continue;
       const Vec delta = p - positions.col(j);
       const double d = delta.norm();
-      const double g = d - o.safety_distance_m;
+      const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m
+                                  : o.safety_distance_m;
+      const double g = d - keep;
       // The user is static: it never closes in, and UAV i may use the whole slack.
       const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
       if (g >= margin) continue;
@@ -212,7 +214,7 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
     for (const Box& box : obstacles) {
       Vec grad;
       const double l = clearance(p, box, &grad);
-      const double g = l - o.obstacle_distance_m;
+      const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
       if (g >= (guarded ? gamma : 0.0)) continue;
       cs.push_back({grad, g, g < 0.0 ? std::min(gamma, -g) : -g});
     }

@@ -2,8 +2,9 @@
 
 namespace skein {
 
-CrlbEstimator::CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m)
-    : model_(model), obstacles_(std::move(obstacles)), sigma_max_(sigma_max_m) {}
+CrlbEstimator::CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m,
+                             double min_link_m)
+    : model_(model), obstacles_(std::move(obstacles)), sigma_max_(sigma_max_m), min_link_m_(min_link_m) {}
 
 void CrlbEstimator::reset(const Points& initial) {
   previous_ = initial;
@@ -15,7 +16,7 @@ Points CrlbEstimator::estimate(const EstimatorInput& in, std::mt19937_64& rng, E
   // Geometry and LOS flags of the previous estimate, LOS tested in the world (obstacle map).
   const std::vector<Link> links =
       obstacles_.empty() ? all_links(previous_, {}) : all_links(in.frame.to_world(previous_), obstacles_);
-  const FisherFactor factor(fisher_information(previous_, links, model_, gauge_), sigma_max_);
+  const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, min_link_m_), sigma_max_);
   std::normal_distribution<double> n01;
   for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);
   const Eigen::VectorXd omega = factor.sample(noise_);
@@ -28,11 +29,22 @@ Points CrlbEstimator::estimate(const EstimatorInput& in, std::mt19937_64& rng, E
 }
 
 std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
+  const SensorModel model = SensorModel::from(s.sensing);
   switch (s.simulation.estimator) {
+    case EstimatorKind::ml:
+      return std::make_unique<MlEstimator>(model, s.obstacles);
+    case EstimatorKind::ekf: {
+      EkfOptions o;
+      o.actuation_noise_m = s.control.actuation_noise_m;
+      return std::make_unique<EkfEstimator>(model, s.obstacles, o);
+    }
     case EstimatorKind::crlb:
       break;
   }
-  return std::make_unique<CrlbEstimator>(SensorModel::from(s.sensing), s.obstacles);
+  // Estimated links shorter than d_S/2 are artifacts of the previous draw (the true
+  // separation is ≥ d_S); with σ = σ0 d they would claim near-infinite information and wreck
+  // the conditioning of J (eigenvalue round-off of 1e14-sized entries floors real directions).
+  return std::make_unique<CrlbEstimator>(model, s.obstacles, 100.0, 0.5 * s.control.safety_distance);
 }
 
 }  // namespace skein

@@ -78,6 +78,8 @@ const char* to_string(ControlPolicy p) {
 const char* to_string(EstimatorKind e) {
   switch (e) {
     case EstimatorKind::crlb: return "crlb";
+    case EstimatorKind::ml: return "ml";
+    case EstimatorKind::ekf: return "ekf";
   }
   return "?";
 }
@@ -113,7 +115,7 @@ ControlPolicy parse_control_policy(const std::string& s, const std::string& file
 }
 
 EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key) {
-  return parse_enum(s, {EstimatorKind::crlb}, file, key);
+  return parse_enum(s, {EstimatorKind::crlb, EstimatorKind::ml, EstimatorKind::ekf}, file, key);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -526,7 +528,11 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
 
 void Reader::control(const YAML::Node& n, ControlParams& out) const {
   const std::string key = "control";
-  check_map(n, key, {"speed", "dt", "safety_distance", "obstacle_distance", "policy"}, "the control section");
+  check_map(n, key, {"speed", "dt", "safety_distance", "obstacle_distance", "policy", "actuation_noise_m"},
+            "the control section");
+  if (const YAML::Node v = n["actuation_noise_m"]) {
+    out.actuation_noise_m = non_negative(v, "control.actuation_noise_m", "an actuation error std in m per step");
+  }
   if (const YAML::Node v = n["speed"]) out.speed = positive(v, "control.speed", "a speed in m/s");
   if (const YAML::Node v = n["dt"]) out.dt = positive(v, "control.dt", "a time step in s");
   if (const YAML::Node v = n["safety_distance"]) {
@@ -549,7 +555,7 @@ void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   if (const YAML::Node v = n["trials"]) out.trials = static_cast<int>(integer(v, "simulation.trials", 1, int_max));
   if (const YAML::Node v = n["seed"]) out.seed = seed(v, "simulation.seed");
   if (const YAML::Node v = n["estimator"]) {
-    out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (crlb)"), source_,
+    out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (crlb|ml|ekf)"), source_,
                                     "simulation.estimator");
   }
 }

@@ -15,6 +15,7 @@
 
 #include "skein/estimator.h"
 #include "skein/frame.h"
+#include "skein/measurement.h"
 
 namespace skein {
 namespace {
@@ -36,6 +37,8 @@ std::mt19937_64 trial_rng(std::uint64_t seed, int trial) {
 
 struct TrialOut {
   std::vector<double> err2;  // (K+1) × N, row-major in k
+  std::vector<double> est2;  // (K+1): Σ_{i≥2} ‖θ̂_i − θ_i‖² / N_u
+  std::vector<double> bound; // (K+1): tr J_k⁻¹ / N_u, or empty
   double min_separation = kInf;
   long separation_violations = 0;
   double min_clearance = kInf;
@@ -79,13 +82,20 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence
   const int steps = s.simulation.steps;
   TrialOut out;
   out.err2.assign(static_cast<std::size_t>(steps + 1) * n, 0.0);
+  out.est2.assign(static_cast<std::size_t>(steps + 1), 0.0);
   out.not_converged.assign(static_cast<std::size_t>(n), 0);
   ClosedLoop loop(s, trial);
+  const double unknown = std::max(1, n - 1);
   for (;;) {
     const int k = loop.k();
     const Points& world = loop.world();
     double* e2 = out.err2.data() + static_cast<std::size_t>(k) * n;
     for (int i = 1; i <= n; ++i) e2[i - 1] = (loop.truth().col(i) - s.target.col(i - 1)).squaredNorm();
+    out.est2[k] = (loop.estimate().rightCols(n - 1) - loop.truth().rightCols(n - 1)).squaredNorm() / unknown;
+    if (loop.bound_trace() >= 0.0) {
+      if (out.bound.empty()) out.bound.assign(static_cast<std::size_t>(steps + 1), 0.0);
+      out.bound[k] = loop.bound_trace() / unknown;
+    }
     double sep = kInf;
     for (int i = 1; i <= n; ++i)
       for (int j = i + 1; j <= n; ++j) sep = std::min(sep, (world.col(i) - world.col(j)).squaredNorm());
@@ -123,6 +133,7 @@ ClosedLoop::ClosedLoop(const Scenario& s, int trial)
       world_(s.with_user(s.start)),
       nominal_(s.dimension, s.uav_count()),
       frame_(*relative_frame(world_)),
+      measure_(s.simulation.estimator != EstimatorKind::crlb),
       steps_(s.simulation.steps) {
   estimator_->reset(frame_.to_relative(world_));
   observe();
@@ -137,8 +148,16 @@ void ClosedLoop::observe() {
   if (auto f = relative_frame(world_)) frame_ = std::move(*f);
   truth_ = frame_.to_relative(world_);
   EstimateInfo info;
-  estimate_ = estimator_->estimate({truth_, frame_}, rng_, &info);
+  EstimatorInput in{truth_, frame_};
+  if (measure_) {
+    // Measured in the relative frame (the swarm shares its heading), true LOS flags.
+    z_ = measure(truth_, all_links(world_, scenario_->obstacles), SensorModel::from(scenario_->sensing), rng_);
+    in.z = &z_;
+  }
+  if (k_ > 0) in.commands = &commands_;
+  estimate_ = estimator_->estimate(in, rng_, &info);
   unobservable_ = info.unobservable;
+  bound_trace_ = info.bound_trace;
 }
 
 void ClosedLoop::step() {
@@ -148,7 +167,14 @@ void ClosedLoop::step() {
     nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_.options().step_m);
   // Commands are expressed in the relative frame; the UAVs share its heading.
   const Points nominal_world = frame_.rotation.transpose() * nominal_;
-  world_.rightCols(n) += controller_.steps(nominal_world, world_, s.obstacles, &stats_);
+  const Points u = controller_.steps(nominal_world, world_, s.obstacles, &stats_);
+  world_.rightCols(n) += u;
+  if (s.control.actuation_noise_m > 0.0) {
+    std::normal_distribution<double> n01;
+    for (Eigen::Index c = 1; c < world_.cols(); ++c)
+      for (Eigen::Index d = 0; d < world_.rows(); ++d) world_(d, c) += s.control.actuation_noise_m * n01(rng_);
+  }
+  commands_ = frame_.rotation * u;  // what the user sent, in its frame
   ++k_;
   observe();
 }
@@ -191,6 +217,9 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
   r.min_clearance_m = kInf;
   r.targets_world = relative_frame(s.with_user(s.start))->to_world(s.target);
   std::vector<double> sum_err2(static_cast<std::size_t>(steps + 1) * n, 0.0);
+  std::vector<double> sum_est2(static_cast<std::size_t>(steps + 1), 0.0);
+  std::vector<double> sum_est4(static_cast<std::size_t>(steps + 1), 0.0);
+  std::vector<double> sum_bound;
 
   // Trials finish in any order; they are merged strictly in trial order (determinism).
   std::vector<std::unique_ptr<TrialOut>> pending(static_cast<std::size_t>(trials));
@@ -198,6 +227,14 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
   std::mutex mutex;
   auto merge = [&](TrialOut& t) {
     for (std::size_t k = 0; k < sum_err2.size(); ++k) sum_err2[k] += t.err2[k];
+    for (std::size_t k = 0; k < sum_est2.size(); ++k) {
+      sum_est2[k] += t.est2[k];
+      sum_est4[k] += t.est2[k] * t.est2[k];
+    }
+    if (!t.bound.empty()) {
+      if (sum_bound.empty()) sum_bound.assign(t.bound.size(), 0.0);
+      for (std::size_t k = 0; k < sum_bound.size(); ++k) sum_bound[k] += t.bound[k];
+    }
     r.min_separation_m = std::min(r.min_separation_m, t.min_separation);
     r.separation_violations += t.separation_violations;
     r.min_clearance_m = std::min(r.min_clearance_m, t.min_clearance);
@@ -253,6 +290,16 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
     r.rmse_m[k] = acc / n;
   }
   r.final_rmse_m = r.rmse_m.back();
+  r.estimation_rmse_m.resize(sum_est2.size());
+  r.estimation_rmse_se_m.resize(sum_est2.size());
+  for (std::size_t k = 0; k < sum_est2.size(); ++k) {
+    const double mse = sum_est2[k] / trials;
+    r.estimation_rmse_m[k] = std::sqrt(mse);
+    // SE of the mean of the per-trial MSEs, carried to the RMSE: SE(√m) ≈ SE(m) / (2√m).
+    const double var = trials > 1 ? std::max(0.0, (sum_est4[k] / trials - mse * mse) * trials / (trials - 1)) : 0.0;
+    r.estimation_rmse_se_m[k] = mse > 0.0 ? std::sqrt(var / trials) / (2.0 * std::sqrt(mse)) : 0.0;
+  }
+  for (double b : sum_bound) r.bound_rmse_m.push_back(std::sqrt(b / trials));
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

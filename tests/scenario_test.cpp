@@ -369,7 +369,7 @@ TEST(ScenarioEnums, RoundTripExactSpellings) {
   }
   for (auto n : {RangingNoise::gaussian, RangingNoise::lognormal}) EXPECT_EQ(parse_ranging_noise(to_string(n), "f", "k"), n);
   for (auto p : {ControlPolicy::paper, ControlPolicy::guarded}) EXPECT_EQ(parse_control_policy(to_string(p), "f", "k"), p);
-  EXPECT_EQ(parse_estimator("crlb", "f", "k"), EstimatorKind::crlb);
+  for (auto e : {EstimatorKind::crlb, EstimatorKind::ml, EstimatorKind::ekf}) EXPECT_EQ(parse_estimator(to_string(e), "f", "k"), e);
   EXPECT_STREQ(to_string(SensingModel::hybrid), "hybrid");
   EXPECT_STREQ(to_string(RangingNoise::lognormal), "lognormal");
   EXPECT_STREQ(to_string(ControlPolicy::guarded), "guarded");
@@ -381,10 +381,10 @@ TEST(ScenarioEnums, RejectOtherSpellings) {
   EXPECT_THROW(parse_ranging_noise("normal", "f", "k"), InputError);
   EXPECT_THROW(parse_control_policy("", "f", "k"), InputError);
   try {
-    parse_estimator("ml", "cli", "--estimator");
+    parse_estimator("kalman", "cli", "--estimator");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of crlb, got \"ml\"");
+    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of crlb|ml|ekf, got \"kalman\"");
   }
 }
 

@@ -81,6 +81,7 @@ Scenario detour() {
   s.target << 40, 0, 10, -15, 0, 30, 35, -20;
   s.obstacles = {{Eigen::Vector2d(15, -4), Eigen::Vector2d(20, 2)}};
   s.control.obstacle_distance = 3.0;
+  s.control.actuation_noise_m = 0.0;  // drawn per world axis: not rotation-equivariant
   s.simulation.trials = 8;
   // The closed loop is chaotic: the estimate feeds the next bound, and a last-bit difference
   // (FMA rounding of the rotated coordinates) grows ~1000× per 25 steps (measured: 1e-12 at

@@ -163,6 +163,10 @@ nlohmann::json simulation_json(const Scenario& s, const SimulationResult& r) {
   j["seconds"] = r.seconds;
   j["final_rmse_m"] = r.final_rmse_m;
   j["rmse_m"] = r.rmse_m;
+  j["estimation_rmse_m"] = r.estimation_rmse_m;
+  j["final_estimation_rmse_m"] = r.estimation_rmse_m.empty() ? 0.0 : r.estimation_rmse_m.back();
+  if (!r.bound_rmse_m.empty()) j["pcrlb_rmse_m"] = r.bound_rmse_m;
+  j["actuation_noise_m"] = s.control.actuation_noise_m;
   j["min_separation_m"] = r.min_separation_m;
   j["separation_violations"] = r.separation_violations;
   // No obstacles: no clearance to speak of (null rather than infinity).

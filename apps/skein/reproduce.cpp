@@ -4,6 +4,8 @@
 //   fig6  trajectories of trial 0 (ranging/bearing × LOS/NLOS), `paper` policy
 //   fig7  RMSE⁽ᵏ⁾ over time for the same four cases, N_MC = 100, and the safety metrics of
 //         both policies on both formation scenarios
+//   estimators (beyond the paper) the paper's model, the ML localizer and the EKF in the loop:
+//         fig7_estimators.csv/.png, fig7_estimation_error.csv, fig7_ekf_pcrlb.csv
 //   fig8  RMSE⁽ᵏ⁾ for σ_sh ∈ {0.5, …, 5.5} dB (ranging) and σ0_b ∈ {5, 10, 20, 30}° (bearing)
 // Each figure is a CSV (the numbers) and a PNG (matplotlib, scripts/skein_plot.py);
 // report.md states each result of the paper next to the number measured here.
@@ -28,7 +30,7 @@ namespace fs = std::filesystem;
 namespace skein::cli {
 namespace {
 
-const std::vector<std::string> kFigures = {"fig4", "fig5", "fig6", "fig7", "fig8"};
+const std::vector<std::string> kFigures = {"fig4", "fig5", "fig6", "fig7", "fig8", "estimators"};
 
 struct ReproduceArgs {
   std::string out = "out";
@@ -126,10 +128,13 @@ struct NavCase {
   SimulationResult result;
 };
 
+/// The paper's set-up: its estimation model and no actuation error (the paper has none).
 Scenario nav_variant(const Scenario& base, SensingModel model, ControlPolicy policy) {
   Scenario s = base;
   s.sensing.model = model;
   s.control.policy = policy;
+  s.control.actuation_noise_m = 0.0;
+  s.simulation.estimator = EstimatorKind::crlb;
   return s;
 }
 
@@ -243,6 +248,92 @@ Fig8 run_fig8(const Scenario& los, const Scenario& nlos, const fs::path& dir, bo
   return f;
 }
 
+// ---------------------------------------------------------------------------------------
+// Beyond the paper: real estimators in the loop (fig7_estimators).
+
+struct EstimatorRuns {
+  std::vector<std::string> cases;                     // ranging_los, bearing_los, ranging_nlos, bearing_nlos
+  std::vector<std::vector<SimulationResult>> result;  // [case][crlb, ml, ekf]
+  double sigma_a = 0.0;
+  ControlPolicy policy = ControlPolicy::guarded;
+};
+
+const std::vector<std::pair<EstimatorKind, std::string>> kEstimators = {
+    {EstimatorKind::crlb, "paper"}, {EstimatorKind::ml, "ml"}, {EstimatorKind::ekf, "ekf"}};
+
+EstimatorRuns run_estimators(const Scenario& los, const Scenario& nlos, const fs::path& dir, bool plots) {
+  EstimatorRuns runs;
+  runs.sigma_a = los.control.actuation_noise_m;
+  runs.policy = los.control.policy;
+  for (const Scenario* base : {&los, &nlos}) {
+    for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+      const std::string c = fmt::format("{}_{}", to_string(m), base == &los ? "los" : "nlos");
+      runs.cases.push_back(c);
+      runs.result.emplace_back();
+      for (const auto& [kind, name] : kEstimators) {
+        Scenario s = *base;  // the scenario's own control (guarded, σ_a) for every estimator
+        s.sensing.model = m;
+        s.simulation.estimator = kind;
+        runs.result.back().push_back(run_nav(s, fmt::format("estimators {} {}", c, name)));
+      }
+    }
+  }
+  auto table = [&](auto value) {
+    std::string csv = "k";
+    for (const std::string& c : runs.cases)
+      for (const auto& e : kEstimators) csv += fmt::format(",{}_{}", e.second, c);
+    csv += "\n";
+    const std::size_t steps = runs.result[0][0].rmse_m.size();
+    for (std::size_t k = 0; k < steps; ++k) {
+      csv += fmt::format("{}", k);
+      for (const auto& per_case : runs.result)
+        for (const SimulationResult& r : per_case) csv += fmt::format(",{:.6f}", value(r, k));
+      csv += "\n";
+    }
+    return csv;
+  };
+  write_text(dir / "fig7_estimators.csv", table([](const SimulationResult& r, std::size_t k) { return r.rmse_m[k]; }));
+  write_text(dir / "fig7_estimation_error.csv",
+             table([](const SimulationResult& r, std::size_t k) { return r.estimation_rmse_m[k]; }));
+  std::string bound = "k";
+  for (const std::string& c : runs.cases) bound += ",pcrlb_" + c;
+  bound += "\n";
+  for (std::size_t k = 0; k < runs.result[0][2].bound_rmse_m.size(); ++k) {
+    bound += fmt::format("{}", k);
+    for (const auto& per_case : runs.result) bound += fmt::format(",{:.6f}", per_case[2].bound_rmse_m[k]);
+    bound += "\n";
+  }
+  write_text(dir / "fig7_ekf_pcrlb.csv", bound);
+  if (plots)
+    run_plot("estimators", {(dir / "fig7_estimators.csv").string(), (dir / "fig7_estimation_error.csv").string(),
+                            (dir / "fig7_ekf_pcrlb.csv").string(), (dir / "fig7_estimators.png").string()});
+  return runs;
+}
+
+void report_estimators(std::ostringstream& md, const EstimatorRuns& e) {
+  const SimulationResult& any = e.result[0][0];
+  md << fmt::format("\n## Beyond the paper: real estimators in the loop (N_MC = {}, K = {}, `{}` policy, "
+                    "actuation error σ_a = {:g} m per step)\n\n",
+                    any.trials, any.steps, to_string(e.policy), e.sigma_a)
+     << "`paper` is the paper's estimation model (θ̂ = θ + ω, ω ~ N(0, κ)); `ml` the snapshot maximum-likelihood "
+        "localizer on each step's measurements; `ekf` the iterated EKF that also uses the commands. Formation RMSE "
+        "is eq. (22) at k = K; estimation RMSE √(mean ‖θ̂ − θ‖²/N_u) at k = K, beside the EKF's posterior CRLB. "
+        "Goal: EKF formation RMSE at least 3× below the paper model's with zero violations.\n\n"
+     << "| case | formation RMSE paper / ml / ekf [m] | paper ÷ ekf | estimation RMSE paper / ml / ekf [m] | "
+        "EKF PCRLB [m] | violations (d_S, d_O) paper / ml / ekf | goal |\n|---|---|---|---|---|---|---|\n";
+  for (std::size_t c = 0; c < e.cases.size(); ++c) {
+    const auto& r = e.result[c];
+    const double ratio = r[0].final_rmse_m / r[2].final_rmse_m;
+    auto viol = [](const SimulationResult& x) { return fmt::format("{}, {}", x.separation_violations, x.clearance_violations); };
+    const bool ok = ratio >= 3.0 && r[2].separation_violations == 0 && r[2].clearance_violations == 0;
+    md << fmt::format("| {} | {:.3f} / {:.3f} / {:.3f} | {:.2f} | {:.3f} / {:.3f} / {:.3f} | {:.3f} | {} / {} / {} | {} |\n",
+                      e.cases[c], r[0].final_rmse_m, r[1].final_rmse_m, r[2].final_rmse_m, ratio,
+                      r[0].estimation_rmse_m.back(), r[1].estimation_rmse_m.back(), r[2].estimation_rmse_m.back(),
+                      r[2].bound_rmse_m.empty() ? 0.0 : r[2].bound_rmse_m.back(), viol(r[0]), viol(r[1]), viol(r[2]),
+                      ok ? "**met**" : "**not met**");
+  }
+}
+
 /// How many times a sequence fails to increase (0 = non-decreasing).
 int inversions(const std::vector<double>& v) {
   int n = 0;
@@ -319,7 +410,8 @@ void report_nav(std::ostringstream& md, const Nav* nav, const Fig8* f8) {
   }
 }
 
-std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5, const Nav* nav, const Fig8* f8) {
+std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5, const Nav* nav, const Fig8* f8,
+                   const EstimatorRuns* est) {
   std::ostringstream md;
   md << "# skein reproduction report\n\n"
      << "Paper: A. Guerra, D. Dardari, P. M. Djurić, \"Joint Indoor Localization and Navigation of UAVs for "
@@ -380,6 +472,7 @@ std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5, const Nav*
     }
   }
   if (nav || f8) report_nav(md, nav, f8);
+  if (est) report_estimators(md, *est);
   return md.str();
 }
 
@@ -391,7 +484,7 @@ Command add_reproduce_command(CLI::App& app) {
                                      "Reproduce the paper's study: CSVs, figures (PNG) and report.md into one "
                                      "directory, all of it or nothing.");
   cmd->add_option("--out", args->out, "output directory")->capture_default_str();
-  cmd->add_option("--only", args->only, "comma-separated subset of: fig4, fig5, fig6, fig7, fig8")
+  cmd->add_option("--only", args->only, "comma-separated subset of: fig4, fig5, fig6, fig7, fig8, estimators")
       ->delimiter(',')
       ->check(CLI::IsMember(kFigures));
   cmd->add_flag("--no-plots", args->no_plots, "write the CSVs and report.md but no PNG (no matplotlib needed)");
@@ -422,7 +515,8 @@ Command add_reproduce_command(CLI::App& app) {
       }
       std::unique_ptr<Nav> nav;
       std::unique_ptr<Fig8> f8;
-      if (wanted("fig6") || wanted("fig7") || wanted("fig8")) {
+      std::unique_ptr<EstimatorRuns> est;
+      if (wanted("fig6") || wanted("fig7") || wanted("fig8") || wanted("estimators")) {
         Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
         Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
         if (args->trials > 0) los.simulation.trials = nlos.simulation.trials = args->trials;
@@ -437,8 +531,12 @@ Command add_reproduce_command(CLI::App& app) {
           f8 = std::make_unique<Fig8>(run_fig8(los, nlos, dir, !args->no_plots));
           std::cerr << "fig8: done\n";
         }
+        if (wanted("estimators")) {
+          est = std::make_unique<EstimatorRuns>(run_estimators(los, nlos, dir, !args->no_plots));
+          std::cerr << "estimators: done\n";
+        }
       }
-      write_text(dir / "report.md", report(s, f4.get(), f5.get(), nav.get(), f8.get()));
+      write_text(dir / "report.md", report(s, f4.get(), f5.get(), nav.get(), f8.get(), est.get()));
     });
     std::cout << "skein reproduce: wrote " << fs::absolute(args->out).lexically_normal().string() << "\n";
     return kSuccess;

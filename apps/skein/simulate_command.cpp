@@ -18,7 +18,7 @@ struct SimulateArgs {
   std::string scenario;
   std::optional<int> trials, steps, threads;
   std::optional<std::uint64_t> seed;
-  std::string policy, model, out;
+  std::string policy, model, estimator, out;
   double convergence = 5.0;
   bool no_plots = false;
 };
@@ -37,6 +37,8 @@ Command add_simulate_command(CLI::App& app) {
   cmd->add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::PositiveNumber);
   cmd->add_option("--policy", a->policy, "override control.policy")->check(CLI::IsMember({"paper", "guarded"}));
   cmd->add_option("--model", a->model, "override sensing.model")->check(CLI::IsMember({"ranging", "bearing", "hybrid"}));
+  cmd->add_option("--estimator", a->estimator, "override simulation.estimator (crlb: the paper's model; ml; ekf)")
+      ->check(CLI::IsMember({"crlb", "ml", "ekf"}));
   cmd->add_option("--convergence", a->convergence,
                   "a UAV has converged when it ends within this distance of its target [m]")
       ->check(CLI::PositiveNumber)
@@ -50,6 +52,7 @@ Command add_simulate_command(CLI::App& app) {
     if (a->seed) s.simulation.seed = *a->seed;
     if (!a->policy.empty()) s.control.policy = parse_control_policy(a->policy, "--policy", "--policy");
     if (!a->model.empty()) s.sensing.model = parse_sensing_model(a->model, "--model", "--model");
+    if (!a->estimator.empty()) s.simulation.estimator = parse_estimator(a->estimator, "--estimator", "--estimator");
     validate_navigation(s, a->scenario);
     SimulationOptions opt;
     opt.threads = a->threads.value_or(0);
@@ -74,6 +77,10 @@ Command add_simulate_command(CLI::App& app) {
     if (std::isfinite(r.min_clearance_m))
       fmt::print("min clearance {:.3f} m ({} violating steps); ", r.min_clearance_m, r.clearance_violations);
     fmt::print("{} unobservable steps; {} trial(s) not converged\n", r.unobservable_steps, r.not_converged_trials);
+    fmt::print("estimator {}: final estimation RMSE {:.3f} m", to_string(s.simulation.estimator),
+               r.estimation_rmse_m.back());
+    if (!r.bound_rmse_m.empty()) fmt::print(" (posterior CRLB {:.3f} m)", r.bound_rmse_m.back());
+    fmt::print("\n");
     fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
     return kSuccess;
   };

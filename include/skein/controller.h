@@ -29,6 +29,8 @@
 //                   as the Bug algorithms): around an obstacle face; two UAVs meeting head-on
 //                   both keep right.
 // Every step has length ≤ γ under `guarded`; `paper` follows the print (restoration may add).
+// With actuation error (u executed as u + N(0, σ_a² I)) no deterministic law can promise the
+// distances; `guarded` keeps a 5-σ_a margin on top of d_S and d_O (noise_margin_m).
 #include <Eigen/Core>
 #include <vector>
 
@@ -43,6 +45,10 @@ struct ControllerOptions {
   double obstacle_distance_m = 5.0;///< d_O [m], > 0
   ControlPolicy policy = ControlPolicy::guarded;
   double tolerance = 1e-9;         ///< numerical slack of the feasibility tests [m]
+  /// `guarded` only: extra distance kept against actuation error [m] — obstacles and the
+  /// user get d + margin, UAV pairs d_S + √2·margin (two independent errors). from() sets
+  /// 5 σ_a: a 5-σ excursion per step and axis.
+  double noise_margin_m = 0.0;
 
   static ControllerOptions from(const ControlParams& control);
 };

@@ -8,8 +8,34 @@
 // ω = L⁻ᵀ n through the Cholesky factor of J (never J⁻¹). Where J is not positive definite
 // its eigenvalues are floored at 1/σ_max² and the step is counted as unobservable.
 // The known nodes (user, UAV 1) are returned exactly.
+//
+// `ml` — the snapshot maximum-likelihood localizer (localizer.h) on each step's measurements,
+// started from the previous estimate moved by the commands (a warm start; the LOS flags of
+// the links come from that prediction and the obstacle map, never from the truth).
+//
+// `ekf` — an iterated extended Kalman filter in information form (chosen over a UKF: the
+// state has 2(N−1) components and the measurements N(N+1)/2, so a UKF's 2n+1 sigma points
+// through every measurement cost O(n·m) per step against the IEKF's O(m + n³), and the
+// Gauss–Newton iterations handle the range/bearing non-linearity that a single EKF update
+// linearizes badly at short distances):
+//   predict  θ⁻ = θ⁺ + u (the commands the user sent), turned into the new frame (UAV 1's
+//            commanded position defines it), P⁻ = P⁺ + Q,
+//            Q = σ_a² I + (σ_a/d1)² v vᵀ, v = (p_i⊥)_i   (each UAV's actuation error, and the
+//            frame's rotation by UAV 1's lateral error, δψ ≈ w/d1, common to all UAVs);
+//   update   Gauss–Newton on ½‖θ − θ⁻‖²_{P⁻⁻¹} + ½ Σ r_l²  (r_l the whitened residuals of the
+//            measurements, as the localizer's), 3 iterations, innovations beyond 5 σ gated
+//            out (NLOS outliers the predicted LOS flags missed); P⁺ = (P⁻⁻¹ + Hᵀ W H)⁻¹.
+//   A UAV that a step's links cannot fix is carried by the prediction, its covariance grows
+//   by Q, and the step is counted unobservable — never dropped.
+//   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾ (the
+//   paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾; also the prior of the reflection), P = κ(θ̂).
+// Its bound, the posterior CRLB (Tichavský et al. 1998) for this random-walk model:
+//   J_k = (Q + J_{k−1}⁻¹)⁻¹ + J_z(θ_k),   J_0 = J_z(θ_0),
+// J_z the Fisher information of the step's measurements at the true state (crlb.h); the
+// estimator reports tr(J_k⁻¹) each step (EstimateInfo::bound_trace).
 #include <memory>
 #include <random>
+#include <vector>
 
 #include "skein/crlb.h"
 #include "skein/frame.h"
@@ -20,13 +46,18 @@ namespace skein {
 
 /// What an estimator learns about one step.
 struct EstimateInfo {
-  bool unobservable = false;  ///< J had to be floored (some UAV not fixed by the links)
+  bool unobservable = false;  ///< some UAV was not fixed by this step's links
+  double bound_trace = -1.0;  ///< tr of the estimator's bound at this step (−1: none)
 };
 
 /// The inputs of one estimation step.
 struct EstimatorInput {
-  const Points& truth;        ///< D × (N+1) true positions, relative frame (oracle estimators only)
+  const Points& truth;        ///< D × (N+1) true positions, relative frame: the `crlb` oracle
+                              ///< uses all of it, the others only columns 0, 1 (the known nodes)
+                              ///< and, for the bound, the truth
   const RelativeFrame& frame; ///< this step's relative frame (world ↔ relative)
+  const Measurements* z = nullptr;   ///< this step's measurements (relative frame), ml/ekf
+  const Points* commands = nullptr;  ///< D × N steps sent at k − 1 (previous frame); null at k = 0
 };
 
 /// A position estimator of the closed loop. One instance per Monte Carlo trial.
@@ -42,7 +73,9 @@ class Estimator {
 /// The paper's model (`estimator: crlb`).
 class CrlbEstimator final : public Estimator {
  public:
-  CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m = 100.0);
+  /// `min_link_m`: links of the previous estimate shorter than this are left out of J.
+  CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m = 100.0,
+                double min_link_m = 1e-9);
   void reset(const Points& initial) override;
   Points estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) override;
 
@@ -50,10 +83,57 @@ class CrlbEstimator final : public Estimator {
   SensorModel model_;
   std::vector<Box> obstacles_;
   double sigma_max_;
+  double min_link_m_;
   Points previous_;
   Gauge gauge_;
   Eigen::VectorXd noise_;
 };
+
+/// Snapshot ML on every step (`estimator: ml`).
+class MlEstimator final : public Estimator {
+ public:
+  MlEstimator(const SensorModel& model, std::vector<Box> obstacles);
+  void reset(const Points& initial) override;
+  Points estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) override;
+
+ private:
+  SensorModel model_;
+  std::vector<Box> obstacles_;
+  Points previous_;
+};
+
+struct EkfOptions {
+  double actuation_noise_m = 0.05;  ///< σ_a of the process model [m per step]
+  int iterations = 3;               ///< Gauss–Newton iterations of the update
+  double gate_sigma = 5.0;          ///< innovations beyond this many σ are rejected
+  bool track_bound = true;          ///< run the posterior CRLB recursion beside the filter
+  double sigma_max_m = 100.0;
+};
+
+/// Iterated EKF in information form (`estimator: ekf`).
+class EkfEstimator final : public Estimator {
+ public:
+  EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options = {});
+  void reset(const Points& initial) override;
+  Points estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) override;
+  /// Covariance of the current estimate (gauge.size²).
+  const Eigen::MatrixXd& covariance() const { return covariance_; }
+
+ private:
+  SensorModel model_;
+  std::vector<Box> obstacles_;
+  EkfOptions options_;
+  Gauge gauge_;
+  Points prior_;             ///< θ⁽⁰⁾ (reflection of the initial snapshot)
+  Points state_;             ///< D × (N+1), relative frame
+  Eigen::MatrixXd covariance_;
+  Eigen::MatrixXd bound_;    ///< posterior CRLB information J_k
+  bool started_ = false;
+};
+
+/// θ̂⁽ᵏ⁻¹⁾ moved by the commands and turned into the frame that UAV 1's commanded position
+/// defines, with the known nodes of `known` (D × ≥2: user, UAV 1) put in place.
+Points predict_positions(const Points& previous, const Points& commands, const Points& known);
 
 /// The estimator a scenario asks for.
 std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);

@@ -39,7 +39,7 @@ class InputError : public std::runtime_error {
 enum class SensingModel { ranging, bearing, hybrid };
 enum class RangingNoise { gaussian, lognormal };
 enum class ControlPolicy { paper, guarded };
-enum class EstimatorKind { crlb };
+enum class EstimatorKind { crlb, ml, ekf };
 
 const char* to_string(SensingModel m);
 const char* to_string(RangingNoise n);
@@ -79,6 +79,9 @@ struct ControlParams {
   double safety_distance = 0.5;    ///< d_S [m], > 0
   double obstacle_distance = 5.0;  ///< d_O [m], > 0
   ControlPolicy policy = ControlPolicy::guarded;
+  /// σ_a [m per step, per axis], ≥ 0: the UAVs execute u + N(0, σ_a² I). The paper has none
+  /// (skein reproduce sets 0 for Figs. 6–8); the default models a real multirotor.
+  double actuation_noise_m = 0.05;
 };
 
 /// `simulation`: Monte Carlo set-up.
@@ -86,7 +89,7 @@ struct SimulationParams {
   int steps = 1200;       ///< K, ≥ 1
   int trials = 100;       ///< N_MC, ≥ 1
   std::uint64_t seed = 1; ///< RNG seed, ≥ 0
-  EstimatorKind estimator = EstimatorKind::crlb;
+  EstimatorKind estimator = EstimatorKind::crlb;  ///< crlb (the paper's model) | ml | ekf
 };
 
 struct Scenario {

@@ -6,11 +6,14 @@
 //   1. the relative frame of the true positions: origin the user, +x toward UAV 1;
 //      θ⁽ᵏ⁾ the true relative positions, metrics recorded (below);
 //   2. the estimator returns θ̂⁽ᵏ⁾ (relative frame);
+//   (ml, ekf: the measurements z⁽ᵏ⁾ are drawn at the true relative positions, with the true
+//   LOS flags; the estimators see only z, the commands and the known nodes);
 //   3. the controller turns θ̂⁽ᵏ⁾ and the targets θ* (a formation in the relative frame)
 //      into nominal steps, expressed in the relative frame and executed by the UAVs in it
 //      (they share its heading): the simulator maps them to the world, applies the safety
 //      constraints there on the true positions (proximity sensing; obstacles are
-//      axis-aligned boxes in the world) and moves the UAVs.
+//      axis-aligned boxes in the world) and moves the UAVs, each by u + N(0, σ_a² I)
+//      (control.actuation_noise_m).
 // Metrics over N_MC trials:
 //   RMSE⁽ᵏ⁾ = (1/N) Σ_i √( (1/N_MC) Σ_m ‖θ_im⁽ᵏ⁾ − θ*_i‖² )   (eq. (22), true positions, all N UAVs)
 //   minimum inter-UAV distance and the number of steps with some d_ij < d_S; minimum obstacle
@@ -27,6 +30,7 @@
 
 #include "skein/controller.h"
 #include "skein/frame.h"
+#include "skein/measurement.h"
 #include "skein/scenario.h"
 
 namespace skein {
@@ -47,6 +51,13 @@ struct Trajectory {
 
 struct SimulationResult {
   std::vector<double> rmse_m;          ///< RMSE⁽ᵏ⁾, k = 0..K
+  /// Estimation error per step: √( (1/N_MC) Σ_m (1/N_u) Σ_{i≥2} ‖θ̂_im − θ_im‖² ), the
+  /// quantity the CRLB's RMSE √(tr κ / N_u) bounds.
+  std::vector<double> estimation_rmse_m;
+  /// Monte Carlo standard error of estimation_rmse_m (from the spread over trials).
+  std::vector<double> estimation_rmse_se_m;
+  /// √( (1/N_MC) Σ_m tr J_k⁻¹ / N_u ): the estimator's bound (posterior CRLB for ekf); empty if none.
+  std::vector<double> bound_rmse_m;
   double final_rmse_m = 0.0;           ///< RMSE⁽ᴷ⁾
   double min_separation_m = 0.0;       ///< over all trials and steps (UAV pairs)
   long separation_violations = 0;      ///< steps (summed over trials) with some d_ij < d_S
@@ -85,8 +96,10 @@ class ClosedLoop {
   const RelativeFrame& frame() const { return frame_; }
   const Points& truth() const { return truth_; }
   const Points& estimate() const { return estimate_; }
-  /// The estimator had to floor the Fisher information at this step.
+  /// Some UAV was not fixed by this step's links (the estimator floored or carried it).
   bool unobservable() const { return unobservable_; }
+  /// tr of the estimator's bound at this step (the posterior CRLB of `ekf`), −1 if none.
+  double bound_trace() const { return bound_trace_; }
   const ControlStats& control_stats() const { return stats_; }
 
  private:
@@ -100,6 +113,10 @@ class ClosedLoop {
   RelativeFrame frame_;
   bool unobservable_ = false;
   ControlStats stats_;
+  Measurements z_;          ///< this step's measurements (ml, ekf)
+  Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
+  double bound_trace_ = -1.0;
+  bool measure_ = false;
   int k_ = 0;
   int steps_ = 0;
 };

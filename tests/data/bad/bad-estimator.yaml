@@ -2,4 +2,4 @@
 # expect-text: crlb
 uavs:
   start: [[2, 0], [2, -2], [2, 2]]
-simulation: {estimator: ml}
+simulation: {estimator: kalman}

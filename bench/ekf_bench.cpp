@@ -1,0 +1,40 @@
+// Benchmark of one iterated-EKF step (estimator.h: predict + 3 Gauss–Newton updates over all
+// pairs + covariance), without the posterior-CRLB recursion. Goal (issue 4, one core):
+// N = 100 < 5 ms.
+#include <benchmark/benchmark.h>
+
+#include "skein/estimator.h"
+#include "skein/frame.h"
+#include "skein/scenario.h"
+
+namespace {
+
+void BM_EkfStep(benchmark::State& state, skein::SensingModel m) {
+  const int n = static_cast<int>(state.range(0));
+  skein::Points nodes = skein::Points::Zero(2, n + 1);
+  nodes.rightCols(n) = skein::circle_formation(Eigen::Vector2d::Zero(), std::max(20.0, 2.0 * n / 3.14159), n);
+  const skein::RelativeFrame frame = *skein::relative_frame(nodes);
+  skein::Sensing sensing;
+  sensing.model = m;
+  const skein::SensorModel model = skein::SensorModel::from(sensing);
+  skein::EkfOptions opt;
+  opt.track_bound = false;
+  skein::EkfEstimator ekf(model, {}, opt);
+  ekf.reset(nodes);
+  std::mt19937_64 rng(1);
+  const auto links = skein::all_links(nodes, {});
+  skein::Measurements z = skein::measure(nodes, links, model, rng);
+  ekf.estimate({nodes, frame, &z}, rng, nullptr);  // initialization (snapshot ML), not timed
+  const skein::Points commands = skein::Points::Zero(2, n);
+  for (auto _ : state) {
+    state.PauseTiming();
+    z = skein::measure(nodes, links, model, rng);
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(ekf.estimate({nodes, frame, &z, &commands}, rng, nullptr).data());
+  }
+}
+
+BENCHMARK_CAPTURE(BM_EkfStep, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_EkfStep, bearing, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
