@@ -123,8 +123,12 @@ TEST(Simulator, BoxedInUavIsReportedNotConverged) {
   s.user = Eigen::Vector2d::Zero();
   s.start = circle_formation(s.user, 5.0, 4);
   s.start.col(3) << 20, 20;  // UAV 4 inside a closed room
-  s.target = circle_formation(s.user, 30.0, 4);
+  s.target = circle_formation(s.user, 15.0, 4);
   s.control.obstacle_distance = 1.0;
+  // Bearings, no actuation error: the free UAVs end well inside the 5 m convergence radius
+  // (with ranging at σ0 = 0.39 a free UAV occasionally ends > 5 m off by estimation noise).
+  s.sensing.model = SensingModel::bearing;
+  s.control.actuation_noise_m = 0.0;
   s.obstacles = {{Eigen::Vector2d(14, 25), Eigen::Vector2d(26, 26)},
                  {Eigen::Vector2d(14, 14), Eigen::Vector2d(26, 15)},
                  {Eigen::Vector2d(14, 15), Eigen::Vector2d(15, 25)},
