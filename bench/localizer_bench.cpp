@@ -1,5 +1,6 @@
 // Benchmarks of the snapshot ML localizer (include/skein/localizer.h): initialization (MDS or
-// bearing least squares) + Levenberg–Marquardt (Ceres), no covariance, all pairs in LOS.
+// bearing least squares) + Levenberg–Marquardt (skein's dense LM; the `Ceres` variant runs the
+// same pipeline with Ceres' LM), no covariance, all pairs in LOS.
 // Goals (issue 4, one core): N = 9 < 200 µs, N = 100 < 20 ms (ranging, gaussian law).
 // The measurement vector is drawn once per (geometry, seed) outside the timed loop;
 // a set of 16 draws is cycled so that the iteration counts are typical, not one lucky draw.
@@ -53,13 +54,15 @@ skein::SensorModel model(skein::SensingModel m, skein::RangingNoise noise = skei
   return skein::SensorModel::from(s);
 }
 
-void run(benchmark::State& state, const skein::Points& nodes, const skein::SensorModel& sm) {
+void run(benchmark::State& state, const skein::Points& nodes, const skein::SensorModel& sm,
+         skein::LocalizerOptions::Solver solver = skein::LocalizerOptions::Solver::automatic) {
   const auto links = skein::all_links(nodes, {});
   std::mt19937_64 rng(7);
   std::vector<skein::Measurements> draws;
   for (int k = 0; k < 16; ++k) draws.push_back(skein::measure(nodes, links, sm, rng));
   skein::LocalizerOptions opt;
   opt.compute_covariance = false;
+  opt.solver = solver;
   const skein::Vec uav1 = nodes.col(1);
   const int count = static_cast<int>(nodes.cols());
   std::size_t k = 0;
@@ -83,6 +86,11 @@ double divisor(const benchmark::State& state) { return static_cast<double>(state
 void BM_MlRangingCircle(benchmark::State& state) {
   run(state, circle_nodes(static_cast<int>(state.range(0))),
       model(skein::SensingModel::ranging, skein::RangingNoise::gaussian, divisor(state)));
+}
+void BM_MlRangingCircleCeres(benchmark::State& state) {
+  run(state, circle_nodes(static_cast<int>(state.range(0))),
+      model(skein::SensingModel::ranging, skein::RangingNoise::gaussian, divisor(state)),
+      skein::LocalizerOptions::Solver::ceres);
 }
 void BM_MlRangingSquare(benchmark::State& state) {
   run(state, square_nodes(static_cast<int>(state.range(0)), 3),
@@ -115,6 +123,7 @@ void BM_MlMdsOnly(benchmark::State& state) {
 
 #define SKEIN_ML_ARGS ArgsProduct({{9, 100}, {1, 3}})->ArgNames({"N", "noise_div"})->Unit(benchmark::kMicrosecond)
 BENCHMARK(BM_MlRangingCircle)->SKEIN_ML_ARGS;
+BENCHMARK(BM_MlRangingCircleCeres)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlRangingSquare)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlLognormalCircle)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlBearingCircle)->SKEIN_ML_ARGS;

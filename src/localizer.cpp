@@ -4,12 +4,15 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
+#include <random>
 #include <sstream>
 #include <string>
 
@@ -338,6 +341,58 @@ Points to_gauge(Points x) {
   return x;
 }
 
+/// The `d` algebraically largest eigenpairs of the symmetric b (eigenvalues descending), by
+/// orthogonal (subspace) iteration on a block of d + 3 vectors with Rayleigh–Ritz (the whole
+/// spectrum is not needed, and the full eigensolver was a fifth of the localizer at N = 100). Falls back
+/// to the full eigensolver when the iteration has not converged (‖B v − λ v‖ ≤ 1e-10 ‖B‖)
+/// within its budget or the block cannot hold the top d (tiny or rank-deficient b).
+std::pair<Eigen::VectorXd, Eigen::MatrixXd> top_eigenpairs(const Eigen::MatrixXd& b, int d) {
+  const Eigen::Index m = b.rows();
+  const Eigen::Index p = std::min<Eigen::Index>(m, d + 3);
+  auto full = [&] {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(b);
+    Eigen::VectorXd values(d);
+    Eigen::MatrixXd vectors = Eigen::MatrixXd::Zero(m, d);
+    for (Eigen::Index k = 0; k < std::min<Eigen::Index>(d, m); ++k) {
+      values[k] = eig.eigenvalues()[m - 1 - k];
+      vectors.col(k) = eig.eigenvectors().col(m - 1 - k);
+    }
+    for (Eigen::Index k = m; k < d; ++k) values[k] = 0.0;
+    return std::pair{values, vectors};
+  };
+  if (m <= 4 * p) return full();
+  const double norm = b.cwiseAbs().rowwise().sum().maxCoeff();  // ‖B‖∞ ≥ spectral radius
+  if (!(norm > 0.0)) return full();
+  // The block converges to the p eigenvalues of largest |λ|; Rayleigh–Ritz then takes the
+  // algebraically largest d among them (an MDS matrix has few, small negative eigenvalues;
+  // should more than p − d of them outweigh λ_d, the residual test fails and the full solver runs).
+  std::mt19937_64 rng(0x3d5u);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd q(m, p);
+  for (Eigen::Index k = 0; k < q.size(); ++k) q.data()[k] = normal(rng);
+  Eigen::MatrixXd y(m, p);
+  constexpr int kIterations = 300;
+  for (int it = 0; it < kIterations; ++it) {
+    y.noalias() = b * q;
+    q = Eigen::HouseholderQR<Eigen::MatrixXd>(y).householderQ() * Eigen::MatrixXd::Identity(m, p);
+    if (it % 5 != 4) continue;
+    // Rayleigh–Ritz on the block; converged when the top d Ritz pairs' residuals are small.
+    const Eigen::MatrixXd bq = b * q;
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ritz(q.transpose() * bq);
+    bool done = true;
+    Eigen::VectorXd values(d);
+    Eigen::MatrixXd vectors(m, d);
+    for (int k = 0; k < d && done; ++k) {
+      const Eigen::VectorXd w = ritz.eigenvectors().col(p - 1 - k);
+      values[k] = ritz.eigenvalues()[p - 1 - k];
+      vectors.col(k) = q * w;
+      done = (bq * w - values[k] * vectors.col(k)).norm() <= 1e-10 * norm;
+    }
+    if (done) return std::pair{values, vectors};
+  }
+  return full();
+}
+
 /// X = V_D Λ_D^{1/2} of B = −½ H D⁽²⁾ H, in the eigenvectors' (arbitrary) frame.
 Points mds_configuration(const Eigen::MatrixXd& distances, int dimension) {
   const Eigen::Index m = distances.rows();
@@ -345,13 +400,10 @@ Points mds_configuration(const Eigen::MatrixXd& distances, int dimension) {
   const Eigen::VectorXd mean = b.rowwise().mean();
   const double total = mean.mean();
   b = (-0.5 * ((b.colwise() - mean).rowwise() - mean.transpose()).array() - 0.5 * total).matrix();
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(b);
+  const auto [values, vectors] = top_eigenpairs(b, dimension);
   Points x = Points::Zero(dimension, m);
-  for (Eigen::Index k = 0; k < std::min<Eigen::Index>(dimension, m); ++k) {
-    const Eigen::Index src = m - 1 - k;  // eigenvalues ascending: largest last
-    const double lambda = std::max(0.0, eig.eigenvalues()[src]);
-    x.row(k) = std::sqrt(lambda) * eig.eigenvectors().col(src).transpose();
-  }
+  for (Eigen::Index k = 0; k < std::min<Eigen::Index>(dimension, m); ++k)
+    x.row(k) = std::sqrt(std::max(0.0, values[k])) * vectors.col(k).transpose();
   return x;
 }
 
@@ -507,6 +559,28 @@ SmallVec bearing_direction(const Measurements& z, Eigen::Index e, Eigen::Index d
   return u;
 }
 
+/// A factorization of a symmetric positive (semi-)definite matrix with a ridge: Cholesky
+/// (blocked, the fast one), LDLᵀ with pivoting (unblocked) only when Cholesky breaks down.
+class PsdFactor {
+ public:
+  explicit PsdFactor(Eigen::Index size) : llt_(size) {}
+  void compute(const Eigen::MatrixXd& a) {
+    llt_.compute(a);
+    use_ldlt_ = llt_.info() != Eigen::Success;
+    if (use_ldlt_) ldlt_.compute(a);
+  }
+  bool ok() const { return use_ldlt_ ? ldlt_.info() == Eigen::Success : true; }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const {
+    if (use_ldlt_) return ldlt_.solve(b);
+    return llt_.solve(b);
+  }
+
+ private:
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  bool use_ldlt_ = false;
+};
+
 /// Bearing initialization, dimension-generic through the projectors P = I − u uᵀ of the LOS
 /// bearings u_ij: each gives P (p_i − p_j) = 0, so the positions y of UAVs 1..N (the user at
 /// the origin) span the null space of L = Σ w Sᵀ P S. Anchoring UAV 1 and solving L θ = b
@@ -531,42 +605,51 @@ Points bearing_initialization(const Measurements& z, const Usable& usable, const
     const SmallVec u = bearing_direction(z, static_cast<Eigen::Index>(l), dim);
     projector[l] = SmallMat::Identity(dim, dim) - u * u.transpose();
   }
+  // Buffers reused by every round (the n × n matrices are the allocation churn of a large
+  // swarm otherwise).
+  Eigen::MatrixXd lap(n, n);
   auto laplacian = [&] {
-    Eigen::MatrixXd lap = Eigen::MatrixXd::Zero(n, n);
+    lap.setZero();
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       if (!usable.bearing[l]) continue;
       const Link& link = z.links[l];
-      const SmallMat p = weight[l] * projector[l];
+      const SmallMat& p = projector[l];
+      const double w = weight[l];
       const Eigen::Index a = dim * (link.i - 1), b = dim * (link.j - 1);  // −dim: the user
-      if (link.i > 0) lap.block(a, a, dim, dim) += p;
-      lap.block(b, b, dim, dim) += p;
-      if (link.i > 0) {
-        lap.block(a, b, dim, dim) -= p;
-        lap.block(b, a, dim, dim) -= p;
-      }
+      for (Eigen::Index c = 0; c < dim; ++c)
+        for (Eigen::Index r = 0; r < dim; ++r) {
+          const double v = w * p(r, c);
+          lap(b + r, b + c) += v;
+          if (link.i > 0) {
+            lap(a + r, a + c) += v;
+            lap(a + r, b + c) -= v;
+            lap(b + r, a + c) -= v;
+          }
+        }
     }
-    return lap;
   };
   // The anchored least squares: y's UAV 1 block held at uav1 (and UAV 2's z at 0 in 3-D).
-  auto anchored = [&](const Eigen::MatrixXd& lap) {
+  std::vector<Eigen::Index> free_index;
+  for (int node = 2; node < m; ++node)
+    for (int c = 0; c < gauge.free[node]; ++c) free_index.push_back(dim * (node - 1) + c);
+  const auto f = static_cast<Eigen::Index>(free_index.size());
+  Eigen::VectorXd fixed = Eigen::VectorXd::Zero(n);
+  fixed.head(dim) = uav1;
+  Eigen::MatrixXd a(f, f);
+  Eigen::VectorXd rhs(f);
+  PsdFactor anchored_factor(f), lap_factor(n);
+  auto anchored = [&] {
     Points x = known;
-    std::vector<Eigen::Index> free_index;
-    for (int node = 2; node < m; ++node)
-      for (int c = 0; c < gauge.free[node]; ++c) free_index.push_back(dim * (node - 1) + c);
-    const auto f = static_cast<Eigen::Index>(free_index.size());
-    Eigen::VectorXd fixed = Eigen::VectorXd::Zero(n);
-    fixed.head(dim) = uav1;
     const Eigen::VectorXd rhs_full = -(lap * fixed);
-    Eigen::MatrixXd a(f, f);
-    Eigen::VectorXd rhs(f);
-    for (Eigen::Index r = 0; r < f; ++r) {
-      rhs[r] = rhs_full[free_index[static_cast<std::size_t>(r)]];
-      for (Eigen::Index c = 0; c < f; ++c)
+    for (Eigen::Index c = 0; c < f; ++c) {
+      rhs[c] = rhs_full[free_index[static_cast<std::size_t>(c)]];
+      for (Eigen::Index r = 0; r < f; ++r)
         a(r, c) = lap(free_index[static_cast<std::size_t>(r)], free_index[static_cast<std::size_t>(c)]);
     }
     const double scale = f > 0 ? a.diagonal().cwiseAbs().maxCoeff() : 0.0;
     a.diagonal().array() += 1e-10 * scale + 1e-300;  // keeps a UAV without enough bearings finite
-    const Eigen::VectorXd theta = a.ldlt().solve(rhs);
+    anchored_factor.compute(a);
+    const Eigen::VectorXd theta = anchored_factor.solve(rhs);
     if (!theta.allFinite()) return x;
     for (Eigen::Index r = 0; r < f; ++r) {
       const Eigen::Index k = free_index[static_cast<std::size_t>(r)];
@@ -574,7 +657,7 @@ Points bearing_initialization(const Measurements& z, const Usable& usable, const
     }
     return x;
   };
-  Points x = anchored(laplacian());
+  Points x;
   constexpr int kRounds = 5;
   for (int round = 0; round < kRounds; ++round) {
     if (round > 0) {  // Cauchy weights of the current angle residuals
@@ -591,16 +674,16 @@ Points bearing_initialization(const Measurements& z, const Usable& usable, const
         weight[l] = 1.0 / (1.0 + e2 / (cauchy_scale * cauchy_scale));
       }
     }
-    Eigen::MatrixXd lap = laplacian();
-    if (round > 0) x = anchored(lap);
+    laplacian();
+    x = anchored();
     // Inverse iteration for the least eigenvector, from the anchored solution.
     const double ridge = 1e-12 * std::max(1e-300, lap.diagonal().maxCoeff());
     lap.diagonal().array() += ridge;
-    const Eigen::LDLT<Eigen::MatrixXd> ldlt(lap);
+    lap_factor.compute(lap);
     Eigen::VectorXd y = Eigen::Map<const Eigen::VectorXd>(x.data() + dim, n);
-    bool ok = ldlt.info() == Eigen::Success && y.norm() > 0.0;
+    bool ok = lap_factor.ok() && y.norm() > 0.0;
     for (int it = 0; it < 8 && ok; ++it) {
-      Eigen::VectorXd next = ldlt.solve(y);
+      Eigen::VectorXd next = lap_factor.solve(y);
       ok = next.allFinite() && next.norm() > 0.0;
       if (ok) y = next / next.norm();
     }
@@ -737,6 +820,162 @@ double total_cost(const std::vector<Term>& terms, const Points& x) {
     for (int k = 0; k < t.cost->num_residuals(); ++k) total += 0.5 * r[static_cast<std::size_t>(k)] * r[static_cast<std::size_t>(k)];
   }
   return std::isfinite(total) ? total : std::numeric_limits<double>::infinity();
+}
+
+/// JᵀJ += and Jᵀr += of every term at y (see dense_lm); returns ½ Σ ‖r‖².
+template <int D>
+double assemble_normal_equations(const std::vector<Term>& terms, const Gauge& gauge, const Points& y,
+                                 Eigen::MatrixXd& h, Eigen::VectorXd& g) {
+  using Jac = Eigen::Matrix<double, Eigen::Dynamic, D, Eigen::RowMajor, 4, D>;
+  using Sq = Eigen::Matrix<double, D, D>;
+  using V = Eigen::Matrix<double, D, 1>;
+  double total = 0.0;
+  std::array<double, 4> r{};
+  Jac ji(4, D), jj(4, D);
+  for (const Term& t : terms) {
+    const int nr = t.cost->num_residuals();
+    ji.resize(nr, D);
+    jj.resize(nr, D);
+    const std::array<const double*, 2> params{y.col(t.i).data(), y.col(t.j).data()};
+    std::array<double*, 2> jac{ji.data(), jj.data()};
+    t.cost->Evaluate(params.data(), r.data(), jac.data());
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 4, 1>> rv(r.data(), nr);
+    total += 0.5 * rv.squaredNorm();
+    const int fi = gauge.free[t.i], fj = gauge.free[t.j];
+    if (fi == 0 && fj == 0) continue;
+    const int oi = gauge.offset[t.i], oj = gauge.offset[t.j];
+    const Sq a = ji.transpose() * ji;  // ∂r/∂p_j = −∂r/∂p_i
+    const V b = ji.transpose() * rv;
+    if (fi == D) {
+      h.template block<D, D>(oi, oi) += a;
+      g.template segment<D>(oi) += b;
+    } else if (fi > 0) {
+      h.block(oi, oi, fi, fi) += a.topLeftCorner(fi, fi);
+      g.segment(oi, fi) += b.head(fi);
+    }
+    if (fj == D) {
+      h.template block<D, D>(oj, oj) += a;
+      g.template segment<D>(oj) -= b;
+    } else if (fj > 0) {
+      h.block(oj, oj, fj, fj) += a.topLeftCorner(fj, fj);
+      g.segment(oj, fj) -= b.head(fj);
+    }
+    if (fi == D && fj == D) {
+      h.template block<D, D>(oi, oj) -= a;
+      h.template block<D, D>(oj, oi) -= a.transpose();
+    } else if (fi > 0 && fj > 0) {
+      h.block(oi, oj, fi, fj) -= a.topLeftCorner(fi, fj);
+      h.block(oj, oi, fj, fi) -= a.topLeftCorner(fj, fi);
+    }
+  }
+  return total;
+}
+
+/// What one Levenberg–Marquardt run reports.
+struct LmSummary {
+  bool ok = false;         ///< finite start and result
+  bool converged = false;  ///< a convergence test held (not the iteration limit)
+  int iterations = 0;      ///< steps tried, successful or not
+  double cost = 0.0;       ///< final ½ Σ ‖r‖²
+};
+
+/// Levenberg–Marquardt on the normal equations, dense, for problems of up to a few hundred
+/// unknowns: JᵀJ and Jᵀr are assembled term by term (a term's residuals depend on
+/// Δ = p_i − p_j only, so ∂r/∂p_j = −∂r/∂p_i and its three D×D blocks of JᵀJ share one
+/// product A = J_iᵀ J_i: +A at (i,i) and (j,j), −A at (i,j)); no Jacobian matrix is stored.
+/// Step control as Ceres' LM (so both solvers stop alike): (JᵀJ + μ diag(JᵀJ)) δ = −Jᵀr with
+/// diag clamped to [1e-6, 1e32], μ = 1/radius, initial radius 1e4; a step with gain ratio
+/// ρ > 1e-3 is taken and radius /= max(1/3, 1 − (2ρ − 1)³), else radius /= ν, ν ← 2ν.
+/// Stops at |ΔF| ≤ function_tolerance · F, ‖Jᵀr‖∞ ≤ 1e-10 or ‖δ‖ ≤ 1e-8 (‖θ‖ + 1e-8).
+/// The known coordinates of x (gauge.free) are never touched.
+LmSummary dense_lm(const std::vector<Term>& terms, const Gauge& gauge, Points& x, int max_iterations,
+                   double function_tolerance) {
+  const Eigen::Index n = gauge.size;
+  const int m = gauge.node_count();
+  const Eigen::Index dim = gauge.dimension;
+  Eigen::MatrixXd h(n, n);
+  Eigen::VectorXd g(n);
+  // ½ Σ ‖r‖² at y; with `linearize`, JᵀJ into h and Jᵀr into g.
+  auto evaluate = [&](const Points& y, bool linearize) {
+    if (!linearize) return total_cost(terms, y);
+    h.setZero();
+    g.setZero();
+    const double total = dim == 2 ? assemble_normal_equations<2>(terms, gauge, y, h, g)
+                                  : assemble_normal_equations<3>(terms, gauge, y, h, g);
+    return std::isfinite(total) ? total : std::numeric_limits<double>::infinity();
+  };
+  auto theta_norm = [&](const Points& y) {
+    double s = 0.0;
+    for (int k = 0; k < m; ++k) s += y.col(k).head(gauge.free[k]).squaredNorm();
+    return std::sqrt(s);
+  };
+
+  LmSummary out;
+  double cost = evaluate(x, true);
+  if (!std::isfinite(cost) || !g.allFinite() || !h.allFinite()) return out;
+  out.ok = true;
+  out.cost = cost;
+  if (n == 0 || terms.empty()) {
+    out.converged = true;
+    return out;
+  }
+  double radius = 1e4, nu = 2.0;
+  Eigen::MatrixXd a(n, n);
+  Eigen::LLT<Eigen::MatrixXd> llt(n);
+  Points trial = x;
+  for (int it = 0; it < max_iterations; ++it) {
+    if (g.lpNorm<Eigen::Infinity>() <= 1e-10) {
+      out.converged = true;
+      break;
+    }
+    ++out.iterations;
+    a = h;
+    a.diagonal() += (1.0 / radius) * h.diagonal().cwiseMax(1e-6).cwiseMin(1e32);
+    llt.compute(a);
+    bool taken = false;
+    if (llt.info() == Eigen::Success) {
+      const Eigen::VectorXd delta = -llt.solve(g);
+      if (delta.allFinite()) {
+        if (delta.norm() <= 1e-8 * (theta_norm(x) + 1e-8)) {
+          out.converged = true;
+          break;
+        }
+        for (int k = 0; k < m; ++k)
+          if (gauge.free[k] > 0)
+            trial.col(k).head(gauge.free[k]) = x.col(k).head(gauge.free[k]) + delta.segment(gauge.offset[k], gauge.free[k]);
+        const double model_decrease = -(g.dot(delta) + 0.5 * delta.dot(h * delta));
+        const double trial_cost = evaluate(trial, false);
+        const double rho = (cost - trial_cost) / model_decrease;
+        if (std::isfinite(trial_cost) && model_decrease > 0.0 && rho > 1e-3) {
+          taken = true;
+          const double change = cost - trial_cost;
+          x.swap(trial);
+          trial = x;
+          cost = evaluate(x, true);
+          radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3)));
+          nu = 2.0;
+          if (!std::isfinite(cost) || !g.allFinite()) {  // cannot happen after a finite trial; be safe
+            cost = trial_cost;
+            break;
+          }
+          if (std::abs(change) <= function_tolerance * (cost + change)) {
+            out.converged = true;
+            break;
+          }
+        }
+      }
+    }
+    if (!taken) {
+      radius /= nu;
+      nu *= 2.0;
+      if (radius < 1e-32) {
+        out.converged = true;  // Ceres: min_trust_region_radius
+        break;
+      }
+    }
+  }
+  out.cost = cost;
+  return out;
 }
 
 /// The start of least LM cost among `candidates` (and, with bearings, their reflections;
@@ -997,43 +1236,49 @@ LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, int
     init = initialize(z, usable, model, gauge, known, u1, terms, options);
   }
 
-  // 2. Levenberg–Marquardt: one parameter block per node, the known ones constant.
-  Points x = init;  // the parameter blocks live in x's columns
+  // 2. Levenberg–Marquardt: skein's dense normal equations or Ceres (one parameter block
+  // per node, the known ones constant, sparse normal Cholesky for large problems).
+  const bool use_ceres = options.solver == LocalizerOptions::Solver::ceres ||
+                         (options.solver == LocalizerOptions::Solver::automatic && gauge.size > options.dense_max_unknowns);
+  Points x = init;  // Ceres' parameter blocks live in x's columns
   ceres::SubsetManifold z_fixed(3, {2});
-  ceres::Problem::Options problem_options;
-  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.disable_all_safety_checks = true;
-  ceres::Problem problem(problem_options);
-  for (const Term& t : terms) problem.AddResidualBlock(t.cost.get(), nullptr, x.col(t.i).data(), x.col(t.j).data());
-  for (int n = 0; n < node_count; ++n) {
-    double* block = x.col(n).data();
-    if (!problem.HasParameterBlock(block)) continue;
-    if (gauge.free[n] == 0)
-      problem.SetParameterBlockConstant(block);
-    else if (gauge.free[n] < dimension)
-      problem.SetManifold(block, &z_fixed);
-  }
-
+  std::unique_ptr<ceres::Problem> problem;
   ceres::Solver::Options so;
-  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  if (gauge.size <= options.dense_max_unknowns) {
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
-    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE)) {
-    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
-  } else {
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  if (use_ceres) {
+    ceres::Problem::Options problem_options;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.disable_all_safety_checks = true;
+    problem = std::make_unique<ceres::Problem>(problem_options);
+    for (const Term& t : terms) problem->AddResidualBlock(t.cost.get(), nullptr, x.col(t.i).data(), x.col(t.j).data());
+    for (int n = 0; n < node_count; ++n) {
+      double* block = x.col(n).data();
+      if (!problem->HasParameterBlock(block)) continue;
+      if (gauge.free[n] == 0)
+        problem->SetParameterBlockConstant(block);
+      else if (gauge.free[n] < dimension)
+        problem->SetManifold(block, &z_fixed);
+    }
+    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    constexpr int kCeresDenseMax = 64;  // Ceres' own dense/sparse crossover (bench/localizer_bench)
+    if (gauge.size <= kCeresDenseMax) {
+      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
+      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE)) {
+      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+    } else {
+      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    }
+    so.num_threads = 1;
+    so.max_num_iterations = std::max(0, options.max_iterations);
+    so.function_tolerance = options.function_tolerance;
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
   }
-  so.num_threads = 1;
-  so.max_num_iterations = std::max(0, options.max_iterations);
-  so.function_tolerance = options.function_tolerance;
-  so.logging_type = ceres::SILENT;
-  so.minimizer_progress_to_stdout = false;
 
   // LM from `start`: the estimate, or the start itself when LM fails (never a NaN).
   struct Run {
@@ -1048,15 +1293,28 @@ LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, int
     run.estimate = run.start;
     if (terms.empty()) return run;
     x = run.start;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    run.iterations = std::max(0, summary.num_successful_steps) + std::max(0, summary.num_unsuccessful_steps);
-    if (x.allFinite() && std::isfinite(summary.final_cost) && summary.termination_type != ceres::FAILURE) {
-      run.estimate = x;
-      run.converged = summary.termination_type == ceres::CONVERGENCE;
-      run.cost = summary.final_cost;
+    if (use_ceres) {
+      ceres::Solver::Summary summary;
+      ceres::Solve(so, problem.get(), &summary);
+      run.iterations = std::max(0, summary.num_successful_steps) + std::max(0, summary.num_unsuccessful_steps);
+      if (x.allFinite() && std::isfinite(summary.final_cost) && summary.termination_type != ceres::FAILURE) {
+        run.estimate = x;
+        run.converged = summary.termination_type == ceres::CONVERGENCE;
+        run.cost = summary.final_cost;
+      } else {
+        run.cost = total_cost(terms, run.start);
+      }
     } else {
-      run.cost = total_cost(terms, run.start);
+      const LmSummary summary =
+          dense_lm(terms, gauge, x, std::max(0, options.max_iterations), options.function_tolerance);
+      run.iterations = summary.iterations;
+      if (summary.ok && x.allFinite()) {
+        run.estimate = x;
+        run.converged = summary.converged;
+        run.cost = summary.cost;
+      } else {
+        run.cost = total_cost(terms, run.start);
+      }
     }
     pin_known(run.estimate, u1, gauge);
     return run;
@@ -1064,18 +1322,24 @@ LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, int
   Run chosen = solve(init);
   // Robust bearings: graduated non-convexity. From a start far from the truth the Cauchy
   // loss at its nominal scale can lock onto a wrong basin (inlier links treated as outliers);
-  // when the estimate leaves a bearing beyond the loss scale, LM again with an 8× wider
-  // scale, then at the nominal one from there; the lower cost wins.
+  // when the estimate leaves more bearings beyond the loss scale than gaussian noise would
+  // (three times the expected count L·erfc(s/√2), at least one), LM again with an 8× wider
+  // scale, then at the nominal one from there; the lower cost wins. (Any one beyond the scale
+  // would trigger it for every large swarm: 14 of 5050 angles lie beyond 3σ by chance.)
   auto has_bearing_outlier = [&](const Points& at) {
+    int beyond = 0, angles = 0;
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       if (!usable.bearing[l]) continue;
       const Vec phi = bearing_angles(at.col(z.links[l].i), at.col(z.links[l].j));
-      for (Eigen::Index a = 0; a < phi.size(); ++a)
+      for (Eigen::Index a = 0; a < phi.size(); ++a) {
+        ++angles;
         if (std::abs(wrap_angle(z.bearing(a, static_cast<Eigen::Index>(l)) - phi[a])) >
             options.robust_scale * model.sigma_bearing_rad)
-          return true;
+          ++beyond;
+      }
     }
-    return false;
+    const double expected = angles * std::erfc(options.robust_scale / std::numbers::sqrt2);
+    return beyond > 0 && beyond > 3.0 * expected;
   };
   if (model.bearing() && options.robust && options.graduated_robust && !terms.empty() &&
       has_bearing_outlier(chosen.estimate)) {

@@ -39,6 +39,13 @@ std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacl
 }
 
 double wrap_angle(double a) {
+  // Fast path: the difference of two angles in (−π, π] lies in (−2π, 2π); one shift wraps it
+  // (std::remainder is the slowest call of a bearing solve).
+  if (a > -std::numbers::pi && a <= std::numbers::pi) return a;
+  if (a > -3.0 * std::numbers::pi && a <= 3.0 * std::numbers::pi) {
+    const double w = a > 0.0 ? a - kTwoPi : a + kTwoPi;
+    if (w > -std::numbers::pi && w <= std::numbers::pi) return w;
+  }
   double w = std::remainder(a, kTwoPi);  // in [−π, π]
   if (w <= -std::numbers::pi) w += kTwoPi;
   return w;

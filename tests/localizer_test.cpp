@@ -242,6 +242,31 @@ TEST(LocalizerMds, RecoversExactPositionsUpToTheGauge) {
     }
 }
 
+// The MDS start of large swarms takes only the top D eigenpairs (subspace iteration); with
+// noisy distances (an indefinite B) it must give what the full eigensolver gives.
+TEST(LocalizerMds, LargeNoisyMatrixMatchesTheFullEigensolver) {
+  std::mt19937_64 g(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (int dim : {2, 3})
+    for (int count : {30, 101}) {
+      const Points world = test::random_nodes(dim, count, g, 40.0, 2.0);
+      Eigen::MatrixXd d = distance_matrix(world);
+      for (int i = 0; i < count; ++i)
+        for (int j = i + 1; j < count; ++j) d(i, j) = d(j, i) = std::abs(d(i, j) * (1.0 + 0.3 * noise(g)));
+      Eigen::MatrixXd b = d.array().square().matrix();
+      const Eigen::MatrixXd centering =
+          Eigen::MatrixXd::Identity(count, count) - Eigen::MatrixXd::Constant(count, count, 1.0 / count);
+      b = -0.5 * centering * b * centering;
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(b);
+      ASSERT_LT(eig.eigenvalues()[0], 0.0) << "the noisy B should be indefinite";
+      Points reference(dim, count);
+      for (int k = 0; k < dim; ++k)
+        reference.row(k) = std::sqrt(eig.eigenvalues()[count - 1 - k]) * eig.eigenvectors().col(count - 1 - k).transpose();
+      const Points x = classical_mds(d, dim);
+      EXPECT_LT((x - in_gauge(reference)).cwiseAbs().maxCoeff(), 1e-6 * d.maxCoeff()) << dim << "D, " << count;
+    }
+}
+
 TEST(LocalizerMds, RejectsBadInput) {
   EXPECT_THROW(classical_mds(Eigen::MatrixXd::Zero(3, 4), 2), std::invalid_argument);
   EXPECT_THROW(classical_mds(Eigen::MatrixXd::Zero(4, 4), 4), std::invalid_argument);
@@ -653,6 +678,50 @@ TEST(LocalizerBadInput, NeverNan) {
   nan_start(0, 3) = std::numeric_limits<double>::quiet_NaN();
   const LocalizerResult r = localize_ml(f.z, f.model, 2, f.count, f.nodes.col(1), nullptr, &nan_start);
   EXPECT_LT((r.positions - f.nodes).cwiseAbs().maxCoeff(), 1e-5);
+}
+
+// The two Levenberg–Marquardt implementations (skein's dense one, Ceres) minimize the same
+// cost: run to a tight tolerance from the same initialization they reach the same optimum,
+// for every sensing model, at a third of the paper's noise and at the paper's (2-D), at a
+// third (3-D: nine nodes at the paper's noise are barely observable in 3-D — CRLB RMSE
+// 34–57 m on a 60 m swarm — and the cost valley is so flat that both solvers take up to 500
+// iterations and stop millimetres apart at equal cost; measured, not asserted).
+TEST(LocalizerSolvers, DenseAndCeresReachTheSameOptimum) {
+  int cases = 0;
+  for (int dim : {2, 3})
+    for (double divisor : {3.0, 1.0})
+      for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid})
+        for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::lognormal}) {
+          if (sm == SensingModel::bearing && noise == RangingNoise::lognormal) continue;
+          if (dim == 3 && divisor == 1.0) continue;
+          const SensorModel m = model_of(sm, noise, 1, divisor);
+          for (std::uint64_t seed = 0; seed < 4; ++seed) {
+            const Points nodes = dim == 2 ? (seed == 0 ? paper_nodes(9) : random_geometry(seed)) : [&] {
+              std::mt19937_64 g(100 + seed);
+              Points w = test::random_nodes(3, 9, g, 30.0, 5.0);
+              return relative_frame(w)->to_relative(w);
+            }();
+            const auto links = all_links(nodes, {});
+            std::mt19937_64 rng(31 + seed);
+            const Measurements z = measure(nodes, links, m, rng);
+            const int count = static_cast<int>(nodes.cols());
+            LocalizerOptions o = no_covariance();
+            o.function_tolerance = 1e-14;
+            o.max_iterations = 500;
+            o.solver = LocalizerOptions::Solver::dense;
+            const LocalizerResult dense = localize_ml(z, m, dim, count, nodes.col(1), &nodes, nullptr, o);
+            o.solver = LocalizerOptions::Solver::ceres;
+            const LocalizerResult ceres = localize_ml(z, m, dim, count, nodes.col(1), &nodes, nullptr, o);
+            const double scale = nodes.cwiseAbs().maxCoeff();
+            EXPECT_NEAR(dense.cost, ceres.cost, 1e-9 * std::max(1.0, ceres.cost))
+                << dim << "D div " << divisor << " model " << static_cast<int>(sm) << " seed " << seed;
+            EXPECT_LT((dense.positions - ceres.positions).cwiseAbs().maxCoeff(), 1e-6 * scale)
+                << dim << "D div " << divisor << " model " << static_cast<int>(sm) << " seed " << seed;
+            EXPECT_TRUE(dense.converged);
+            ++cases;
+          }
+        }
+  EXPECT_EQ(cases, 3 * 5 * 4);
 }
 
 // A caller's start (a tracker's prediction) skips the initialization and gives the same

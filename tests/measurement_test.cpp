@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "test_util.h"
 
@@ -35,6 +36,19 @@ TEST(Measurement, WrapAngle) {
   EXPECT_NEAR(wrap_angle(3 * pi / 2), -pi / 2, 1e-15);
   EXPECT_NEAR(wrap_angle(-5 * pi / 2), -pi / 2, 1e-14);
   EXPECT_NEAR(wrap_angle(0.3 + 8 * pi), 0.3, 1e-13);
+  // Every angle lands in (−π, π] and differs from the input by a multiple of 2π.
+  std::mt19937_64 g(3);
+  std::uniform_real_distribution<double> u(-12.0 * pi, 12.0 * pi);
+  for (int k = 0; k < 100000; ++k) {
+    const double a = k % 4 == 0 ? u(g) : 0.25 * u(g);  // most within the fast path's ±3π
+    const double w = wrap_angle(a);
+    ASSERT_GT(w, -pi) << a;
+    ASSERT_LE(w, pi) << a;
+    const double turns = (a - w) / (2.0 * pi);
+    ASSERT_NEAR(turns, std::round(turns), 1e-13) << a;
+  }
+  EXPECT_DOUBLE_EQ(wrap_angle(3 * pi), pi);
+  EXPECT_DOUBLE_EQ(wrap_angle(-3 * pi), pi);
 }
 
 // Every geometry on which the Jacobians are checked: random, and near-degenerate ones

@@ -12,7 +12,7 @@
 //      bearings: linear least squares, each LOS bearing u_ij giving (I − u uᵀ)(p_i − p_j) = 0,
 //                iteratively reweighted (Cauchy weights) against NLOS outliers;
 //      or `initial` when the caller has one (a tracker's prediction);
-//   2. Levenberg–Marquardt (Ceres) on −Λ: per link the residuals
+//   2. Levenberg–Marquardt (skein's dense solver, or Ceres for large problems) on −Λ, per link
 //      gaussian  r = (z − d)/(σ0 d) and r' = √(2 ln(d/z) + c), so ½r² + ½r'² = −ln f + const
 //                (exact ML for the distance-dependent variance; c keeps r' real),
 //      lognormal r = (ln z − ln d)/σ0,
@@ -52,9 +52,15 @@ struct LocalizerOptions {
   int max_iterations = 50;        ///< Levenberg–Marquardt iterations
   bool compute_covariance = true; ///< κ at θ̂ (n³ for n unknowns)
   double sigma_max_m = 100.0;     ///< floor of the covariance (see crlb.h)
-  /// Linear solver of each LM step: dense QR up to this many unknowns (length of θ), sparse
-  /// normal Cholesky (SuiteSparse, else Eigen's) above. Measured crossover (bench/localizer_bench).
-  int dense_max_unknowns = 64;
+  /// Levenberg–Marquardt implementation. `dense`: skein's own, on dense normal equations
+  /// assembled link by link (the fast path for the nearly complete graphs of an indoor swarm);
+  /// `ceres`: Ceres Solver's (dense normal Cholesky up to 64 unknowns, sparse normal Cholesky
+  /// through SuiteSparse above: large sparse graphs); `automatic`: dense up to
+  /// `dense_max_unknowns` unknowns (length of θ), Ceres above. Both use the same residuals and
+  /// the same step control and stop tests; they agree to the solver tolerance (tested).
+  enum class Solver { automatic, dense, ceres };
+  Solver solver = Solver::automatic;
+  int dense_max_unknowns = 400;
   /// LM stops when the relative cost decrease falls below this (Ceres' function_tolerance).
   double function_tolerance = 1e-5;
   /// SMACOF iterations refining the MDS start (ranges, no `initial`); the start of least −Λ
