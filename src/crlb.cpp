@@ -1,6 +1,7 @@
 #include "skein/crlb.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -22,9 +23,26 @@ void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& ga
   }
 }
 
+/// The same into triplets (every entry of both off-diagonal blocks; duplicates are summed).
 template <int D>
+void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& gauge,
+             std::vector<Eigen::Triplet<double>>& out) {
+  const int oi = gauge.offset[i], fi = gauge.free[i];
+  const int oj = gauge.offset[j], fj = gauge.free[j];
+  for (int r = 0; r < fi; ++r)
+    for (int c = 0; c < fi; ++c) out.emplace_back(oi + r, oi + c, m(r, c));
+  for (int r = 0; r < fj; ++r)
+    for (int c = 0; c < fj; ++c) out.emplace_back(oj + r, oj + c, m(r, c));
+  for (int r = 0; r < fi; ++r)
+    for (int c = 0; c < fj; ++c) {
+      out.emplace_back(oi + r, oj + c, -m(r, c));
+      out.emplace_back(oj + c, oi + r, -m(c, r));
+    }
+}
+
+template <int D, class Sink>
 void accumulate(const Points& nodes, const std::vector<Link>& links, const SensorModel& model, const Gauge& gauge,
-                double tolerance, Eigen::MatrixXd& fisher, int& skipped) {
+                double tolerance, Sink& fisher, int& skipped) {
   using V = Eigen::Matrix<double, D, 1>;
   using M = Eigen::Matrix<double, D, D>;
   const double inv_sb2 = model.bearing() ? 1.0 / (model.sigma_bearing_rad * model.sigma_bearing_rad) : 0.0;
@@ -63,6 +81,46 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
 }
 
 constexpr Eigen::Index kInverseBlock = 64;
+
+/// anchor_free_crlb's sparse path (see SparseCovariance).
+CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                       const Gauge& gauge, const CrlbOptions& options, CrlbResult result) {
+  const int dim = static_cast<int>(nodes.rows());
+  const int count = static_cast<int>(nodes.cols());
+  result.sparse = true;
+  const SparseCovariance kappa(
+      sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links),
+      options.sigma_max_m);
+  const double max_variance = options.sigma_max_m * options.sigma_max_m;
+  const bool ridged = kappa.bad_pivots() > 0 || !kappa.ok();
+  result.positive_definite = !ridged;
+  result.floored_eigenvalues = kappa.ok() ? kappa.bad_pivots() : gauge.size;
+  double trace = 0.0;
+  for (int n = 2; n < count; ++n) {
+    UavBound b;
+    b.id = n;
+    b.position = nodes.col(n);
+    b.covariance = Eigen::MatrixXd::Zero(dim, dim);
+    const int o = gauge.offset[n], f = gauge.free[n];
+    if (kappa.ok()) {
+      for (int r = 0; r < f; ++r)
+        for (int c = 0; c < f; ++c) b.covariance(r, c) = kappa(o + r, o + c);
+    } else {
+      b.covariance.topLeftCorner(f, f).diagonal().setConstant(max_variance);
+    }
+    b.ellipse = error_ellipse(b.covariance, options.confidence_scale);
+    const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
+    bool floored = false;
+    for (int c = 0; c < f; ++c) floored = floored || kappa.ridged(o + c);
+    b.observable = kappa.ok() && !floored && widest * widest <= (1.0 + 1e-9) * max_variance;
+    if (!b.observable) result.unobservable.push_back(n);
+    trace += b.covariance.trace();
+    result.uavs.push_back(std::move(b));
+  }
+  if (!result.unobservable.empty()) result.positive_definite = false;
+  result.rmse_m = std::sqrt(trace / std::max(1, count - 2));
+  return result;
+}
 
 }  // namespace
 
@@ -105,6 +163,114 @@ Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>&
   if (skipped_out) *skipped_out = skipped;
   return fisher;
 }
+
+Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                                      const SensorModel& model, const Gauge& gauge,
+                                                      double coincident_tolerance_m, int* skipped_out) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(links.size() * 4 * static_cast<std::size_t>(nodes.rows() * nodes.rows()));
+  int skipped = 0;
+  if (nodes.rows() == 2)
+    accumulate<2>(nodes, links, model, gauge, coincident_tolerance_m, triplets, skipped);
+  else
+    accumulate<3>(nodes, links, model, gauge, coincident_tolerance_m, triplets, skipped);
+  if (skipped_out) *skipped_out = skipped;
+  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
+  fisher.setFromTriplets(triplets.begin(), triplets.end());
+  return fisher;
+}
+
+SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m) {
+  const double floor = 1.0 / (sigma_max_m * sigma_max_m);
+  ldlt_.analyzePattern(fisher);
+  ldlt_.factorize(fisher);
+  const double scale = fisher.size() > 0 ? fisher.diagonal().cwiseAbs().maxCoeff() : 0.0;
+  const double pivot_min = std::max(floor, 1e-13 * scale);
+  // Not positive definite: a pivot that vanishes belongs to a coordinate the links leave free
+  // once the earlier ones are eliminated; that coordinate alone gets a prior 1/σ_max² (its
+  // diagonal raised to the floor) and J is factored again, until every pivot passes. A UAV cut
+  // off from the rest then gets exactly σ_max² and nothing else changes (a ridge on all of J
+  // would shift every weakly determined direction).
+  Eigen::SparseMatrix<double> ridged;
+  auto raise = [&](int k) {
+    if (ridged.size() == 0) ridged = fisher;
+    ridged.coeffRef(k, k) += pivot_min;
+    ridged_.push_back(k);
+  };
+  // Coordinates without any information (a UAV nobody measures) first: their zero pivot would
+  // stop the factorization.
+  for (Eigen::Index k = 0; k < fisher.rows(); ++k)
+    if (!(fisher.coeff(k, k) >= pivot_min)) raise(static_cast<int>(k));
+  if (ridged.size() != 0) ldlt_.factorize(ridged);
+  for (Eigen::Index round = 0;; ++round) {
+    const Eigen::VectorXd d = ldlt_.vectorD();
+    const Eigen::VectorXi& perm = ldlt_.permutationP().indices();  // θ index → pivot index
+    // On a numerical failure the factorization stopped at its first zero pivot: only the
+    // pivots before it are valid, and that one is raised.
+    Eigen::Index valid = d.size();
+    if (ldlt_.info() != Eigen::Success) {
+      valid = 0;
+      while (valid < d.size() && d[valid] != 0.0) ++valid;
+    }
+    std::vector<int> bad;
+    for (Eigen::Index k = 0; k < perm.size(); ++k)
+      if (perm[k] <= valid && (perm[k] == valid || !(d[perm[k]] >= pivot_min))) bad.push_back(static_cast<int>(k));
+    if (bad.empty()) break;
+    if (round > fisher.rows()) {
+      ok_ = false;
+      return;
+    }
+    for (int k : bad) raise(k);
+    ldlt_.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
+  }
+  std::sort(ridged_.begin(), ridged_.end());
+  ridged_.erase(std::unique(ridged_.begin(), ridged_.end()), ridged_.end());
+  bad_pivots_ = static_cast<int>(ridged_.size());
+  if (!ok_) return;
+  // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
+  //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
+  // S_j the rows of column j below the diagonal; columns from the last to the first. Every
+  // Z_ik needed lies on the pattern (S_j is a clique of the filled graph).
+  const auto& l = ldlt_.matrixL().nestedExpression();
+  const int* lp = l.outerIndexPtr();
+  const int* li = l.innerIndexPtr();
+  const double* lx = l.valuePtr();
+  const Eigen::VectorXd d = ldlt_.vectorD();
+  const Eigen::Index n = l.cols();
+  lp_.assign(lp, lp + n + 1);
+  li_.assign(li, li + lp[n]);
+  z_.assign(static_cast<std::size_t>(lp[n]), 0.0);
+  zdiag_.resize(n);
+  for (Eigen::Index j = n - 1; j >= 0; --j) {
+    const int begin = lp[j], end = lp[j + 1];
+    for (int p = begin; p < end; ++p) {
+      const int i = li[p];
+      double sum = 0.0;
+      for (int q = begin; q < end; ++q) sum += lx[q] * permuted(i, li[q]);
+      z_[static_cast<std::size_t>(p)] = -sum;
+    }
+    double diag = 1.0 / d[j];
+    for (int p = begin; p < end; ++p) diag -= lx[p] * z_[static_cast<std::size_t>(p)];
+    zdiag_[j] = diag;
+  }
+  perm_ = ldlt_.permutationP().indices();
+}
+
+double SparseCovariance::permuted(int r, int c) const {
+  if (r == c) return zdiag_[r];
+  if (r < c) std::swap(r, c);  // the lower triangle: row r of column c
+  const auto first = li_.begin() + lp_[static_cast<std::size_t>(c)];
+  const auto last = li_.begin() + lp_[static_cast<std::size_t>(c) + 1];
+  const auto it = std::lower_bound(first, last, r);
+  if (it == last || *it != r) return 0.0;  // off the pattern (not needed by the recursion)
+  return z_[static_cast<std::size_t>(it - li_.begin())];
+}
+
+double SparseCovariance::operator()(int r, int c) const { return permuted(perm_[r], perm_[c]); }
+
+double SparseCovariance::trace() const { return zdiag_.sum(); }
+
+bool SparseCovariance::ridged(int k) const { return std::binary_search(ridged_.begin(), ridged_.end(), k); }
 
 void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
   const Eigen::Index n = lower.rows();
@@ -186,6 +352,15 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
   const Gauge gauge = Gauge::anchor_free(dim, count);
   CrlbResult result;
   result.parameters = gauge.size;
+  {
+    const std::vector<int> component = link_components(count, links);
+    result.components = component.empty() ? 0 : 1 + *std::max_element(component.begin(), component.end());
+  }
+  const double pairs = 0.5 * static_cast<double>(count) * static_cast<double>(count - 1);
+  const bool sparse = options.solver == CrlbSolver::sparse ||
+                      (options.solver == CrlbSolver::automatic && gauge.size >= 200 &&
+                       static_cast<double>(links.size()) <= 0.25 * pairs);
+  if (sparse) return sparse_crlb(nodes, links, model, gauge, options, std::move(result));
   Eigen::MatrixXd fisher =
       fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
   const double max_variance = options.sigma_max_m * options.sigma_max_m;

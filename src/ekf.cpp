@@ -239,7 +239,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
     covariance_ = r.covariance;
     if (info) info->unobservable = !r.unobservable.empty();
     if (options_.track_bound) {
-      bound_ = fisher_information(in.truth, all_links(in.frame.to_world(in.truth), obstacles_), model_, gauge_);
+      bound_ = fisher_information(in.truth, links_within(in.frame.to_world(in.truth), obstacles_, model_.max_range_m), model_, gauge_);
       if (info) info->bound_trace = spd_inverse(bound_, floor).trace();
     }
     started_ = true;
@@ -286,7 +286,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
     Eigen::MatrixXd prior_cov = spd_inverse(bound_, floor);
     prior_cov += process_noise(in.truth, gauge_, options_.actuation_noise_m);
     bound_ = spd_inverse(prior_cov, floor) +
-             fisher_information(in.truth, all_links(in.frame.to_world(in.truth), obstacles_), model_, gauge_);
+             fisher_information(in.truth, links_within(in.frame.to_world(in.truth), obstacles_, model_.max_range_m), model_, gauge_);
     if (info) info->bound_trace = spd_inverse(bound_, floor).trace();
   }
   return state_;

@@ -15,7 +15,8 @@ void CrlbEstimator::reset(const Points& initial) {
 Points CrlbEstimator::estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) {
   // Geometry and LOS flags of the previous estimate, LOS tested in the world (obstacle map).
   const std::vector<Link> links =
-      obstacles_.empty() ? all_links(previous_, {}) : all_links(in.frame.to_world(previous_), obstacles_);
+      obstacles_.empty() ? links_within(previous_, {}, model_.max_range_m)
+                        : links_within(in.frame.to_world(previous_), obstacles_, model_.max_range_m);
   const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, min_link_m_), sigma_max_);
   std::normal_distribution<double> n01;
   for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);

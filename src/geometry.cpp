@@ -1,8 +1,11 @@
 #include "skein/geometry.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <map>
 
 namespace skein {
 
@@ -57,6 +60,63 @@ double clearance(const Vec& p, const Box& box, Vec* gradient_out) {
     (*gradient_out)[axis] = sign;
   }
   return -depth;
+}
+
+}  // namespace skein
+
+namespace skein {
+
+std::vector<std::pair<int, int>> pairs_within(const Points& nodes, double radius) {
+  const int m = static_cast<int>(nodes.cols());
+  const Eigen::Index dim = nodes.rows();
+  std::vector<std::pair<int, int>> pairs;
+  if (m < 2) return pairs;
+  const double r2 = radius * radius;
+  // Few nodes, or a radius that covers the whole swarm: every pair, tested.
+  const Vec lo = nodes.rowwise().minCoeff(), hi = nodes.rowwise().maxCoeff();
+  if (m <= 32 || !std::isfinite(radius) || (hi - lo).maxCoeff() <= radius) {
+    for (int i = 0; i < m; ++i)
+      for (int j = i + 1; j < m; ++j)
+        if ((nodes.col(i) - nodes.col(j)).squaredNorm() <= r2) pairs.emplace_back(i, j);
+    return pairs;
+  }
+  // Cells of side `radius`, keyed by their integer coordinates, nodes sorted by cell.
+  using Key = std::array<std::int64_t, 3>;
+  auto key_of = [&](Eigen::Index n) {
+    Key k{0, 0, 0};
+    for (Eigen::Index c = 0; c < dim; ++c)
+      k[static_cast<std::size_t>(c)] = static_cast<std::int64_t>(std::floor((nodes(c, n) - lo[c]) / radius));
+    return k;
+  };
+  std::vector<std::pair<Key, int>> order(static_cast<std::size_t>(m));
+  for (int n = 0; n < m; ++n) order[static_cast<std::size_t>(n)] = {key_of(n), n};
+  std::sort(order.begin(), order.end());
+  std::map<Key, std::pair<std::size_t, std::size_t>> cells;  // key → [begin, end) in order
+  for (std::size_t b = 0; b < order.size();) {
+    std::size_t e = b;
+    while (e < order.size() && order[e].first == order[b].first) ++e;
+    cells.emplace(order[b].first, std::pair{b, e});
+    b = e;
+  }
+  const int reach_z = dim == 3 ? 1 : 0;
+  for (const auto& [key, range] : cells) {
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -reach_z; dz <= reach_z; ++dz) {
+          const Key other{key[0] + dx, key[1] + dy, key[2] + dz};
+          if (other < key) continue;  // each pair of cells once
+          const auto it = cells.find(other);
+          if (it == cells.end()) continue;
+          const bool same = other == key;
+          for (std::size_t a = range.first; a < range.second; ++a)
+            for (std::size_t b = same ? a + 1 : it->second.first; b < it->second.second; ++b) {
+              const int i = order[a].second, j = order[b].second;
+              if ((nodes.col(i) - nodes.col(j)).squaredNorm() <= r2) pairs.emplace_back(std::min(i, j), std::max(i, j));
+            }
+        }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  return pairs;
 }
 
 }  // namespace skein

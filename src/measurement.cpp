@@ -1,6 +1,7 @@
 #include "skein/measurement.h"
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace skein {
@@ -21,6 +22,7 @@ SensorModel SensorModel::from(const Sensing& s) {
   m.sigma0_nlos = ranging_sigma0(s.ranging, false);
   m.sigma_bearing_rad = s.bearing.sigma_deg * std::numbers::pi / 180.0;
   m.xi = s.xi;
+  m.max_range_m = s.max_range_m;
   return m;
 }
 
@@ -36,6 +38,39 @@ std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacl
     for (int j = i + 1; j < m; ++j)
       links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
   return links;
+}
+
+std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m) {
+  if (!(max_range_m < std::numeric_limits<double>::infinity())) return all_links(nodes, obstacles);
+  std::vector<Link> links;
+  for (const auto& [i, j] : pairs_within(nodes, max_range_m))
+    links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
+  return links;
+}
+
+std::vector<int> link_components(int node_count, const std::vector<Link>& links) {
+  std::vector<int> parent(static_cast<std::size_t>(std::max(0, node_count)));
+  for (int n = 0; n < node_count; ++n) parent[static_cast<std::size_t>(n)] = n;
+  auto root = [&](int n) {
+    while (parent[static_cast<std::size_t>(n)] != n) {
+      parent[static_cast<std::size_t>(n)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(n)])];
+      n = parent[static_cast<std::size_t>(n)];
+    }
+    return n;
+  };
+  for (const Link& l : links) {
+    if (l.i < 0 || l.j < 0 || l.i >= node_count || l.j >= node_count) continue;
+    const int a = root(l.i), b = root(l.j);
+    if (a != b) parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);  // the smaller node is the root
+  }
+  std::vector<int> label(parent.size(), -1), component(parent.size(), 0);
+  int next = 0;
+  for (int n = 0; n < node_count; ++n) {
+    const int r = root(n);
+    if (label[static_cast<std::size_t>(r)] < 0) label[static_cast<std::size_t>(r)] = next++;
+    component[static_cast<std::size_t>(n)] = label[static_cast<std::size_t>(r)];
+  }
+  return component;
 }
 
 double wrap_angle(double a) {

@@ -484,7 +484,10 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
 
 void Reader::sensing(const YAML::Node& n, Sensing& out) const {
   const std::string key = "sensing";
-  check_map(n, key, {"model", "ranging", "bearing", "xi"}, "the sensing section");
+  check_map(n, key, {"model", "ranging", "bearing", "xi", "max_range_m"}, "the sensing section");
+  if (const YAML::Node v = n["max_range_m"]) {
+    out.max_range_m = positive(v, "sensing.max_range_m", "a sensing range in m (omit the key for unlimited range)");
+  }
   if (const YAML::Node m = n["model"]) {
     out.model = parse_sensing_model(text(m, "sensing.model", "a sensing model (ranging|bearing|hybrid)"), source_,
                                     "sensing.model");

@@ -151,7 +151,7 @@ void ClosedLoop::observe() {
   EstimatorInput in{truth_, frame_};
   if (measure_) {
     // Measured in the relative frame (the swarm shares its heading), true LOS flags.
-    z_ = measure(truth_, all_links(world_, scenario_->obstacles), SensorModel::from(scenario_->sensing), rng_);
+    z_ = measure(truth_, links_within(world_, scenario_->obstacles, scenario_->sensing.max_range_m), SensorModel::from(scenario_->sensing), rng_);
     in.z = &z_;
   }
   if (k_ > 0) in.commands = &commands_;

@@ -4,8 +4,10 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "skein/frame.h"
 #include "test_util.h"
@@ -445,6 +447,106 @@ TEST(CrlbNumerics, EllipseOfAKnownCovariance) {
   EXPECT_NEAR(e.angle_deg, 0.5 * 180.0 / std::numbers::pi, 1e-9);
   EXPECT_NEAR(error_ellipse(cov, 2.0).semi_major_m, 6.0, 1e-12);
   EXPECT_NEAR(error_ellipse(Eigen::Matrix2d(Eigen::Vector2d(1.0, 4.0).asDiagonal())).angle_deg, 90.0, 1e-12);
+}
+
+// ---------------------------------------------------------------------------------------
+// Range-limited swarms: the sparse path (sparse LDLᵀ + selected inverse) gives the dense
+// path's bound — every κ_i, the RMSE, the unobservable set — 2-D and 3-D, every model.
+
+/// A range-limited swarm: user at the origin, `uavs` UAVs on a jittered grid of `spacing`
+/// m, in the relative frame.
+Points grid_swarm(int dim, int uavs, double spacing, std::mt19937_64& g) {
+  std::uniform_real_distribution<double> jitter(-0.3 * spacing, 0.3 * spacing);
+  const int side = static_cast<int>(std::ceil(std::pow(uavs + 1, 1.0 / dim)));
+  Points p(dim, uavs + 1);
+  for (int n = 0; n <= uavs; ++n) {
+    int rest = n;
+    for (int c = 0; c < dim; ++c) {
+      p(c, n) = spacing * (rest % side) + (n == 0 ? 0.0 : jitter(g));
+      rest /= side;
+    }
+  }
+  p.colwise() -= Vec(p.col(0));
+  return relative_frame(p)->to_relative(p);
+}
+
+TEST(CrlbSparse, EqualsTheDensePath) {
+  std::mt19937_64 g(41);
+  int cases = 0;
+  for (int dim : {2, 3})
+    for (SensingModel m : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
+      const Points nodes = grid_swarm(dim, dim == 2 ? 150 : 120, 4.0, g);
+      const auto links = links_within(nodes, {}, dim == 2 ? 10.0 : 9.0);
+      CrlbOptions dense_options, sparse_options;
+      dense_options.solver = CrlbSolver::dense;
+      sparse_options.solver = CrlbSolver::sparse;
+      const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
+      const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
+      ASSERT_TRUE(sparse.sparse);
+      ASSERT_FALSE(dense.sparse);
+      ASSERT_TRUE(dense.positive_definite) << dim << "D model " << static_cast<int>(m);
+      EXPECT_TRUE(sparse.positive_definite);
+      EXPECT_NEAR(sparse.rmse_m, dense.rmse_m, 1e-9 * dense.rmse_m);
+      double worst = 0.0;
+      for (std::size_t u = 0; u < dense.uavs.size(); ++u)
+        worst = std::max(worst, (sparse.uavs[u].covariance - dense.uavs[u].covariance).norm() /
+                                    dense.uavs[u].covariance.norm());
+      EXPECT_LT(worst, 1e-8) << dim << "D model " << static_cast<int>(m);
+      EXPECT_EQ(sparse.unobservable, dense.unobservable);
+      EXPECT_EQ(sparse.components, 1);
+      ++cases;
+    }
+  EXPECT_EQ(cases, 6);
+}
+
+// A UAV beyond everybody's range: two components, that UAV unobservable on both paths, no
+// NaN, and on the sparse path every other bound exactly what it is without that UAV (its
+// pivots alone are floored). The dense path floors J's eigenvalues below 1/σ_max² once any
+// is singular — here also the weak heading mode of this short-baseline frame — so it moves
+// the others' bounds; checked only for finiteness and the unobservable UAV.
+TEST(CrlbSparse, CutOffUavIsUnobservable) {
+  std::mt19937_64 g(43);
+  const Points swarm = grid_swarm(2, 120, 4.0, g);
+  Points nodes = swarm;
+  nodes.col(77) << 500.0, 500.0;
+  Points without(2, swarm.cols() - 1);
+  without << swarm.leftCols(77), swarm.rightCols(swarm.cols() - 78);
+  const auto links = links_within(nodes, {}, 10.0);
+  CrlbOptions dense_options, sparse_options;
+  dense_options.solver = CrlbSolver::dense;
+  sparse_options.solver = CrlbSolver::sparse;
+  for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+    const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
+    const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
+    const CrlbResult reference = anchor_free_crlb(without, links_within(without, {}, 10.0), model_of(m), dense_options);
+    ASSERT_TRUE(reference.positive_definite);
+    EXPECT_EQ(dense.components, 2);
+    EXPECT_EQ(sparse.components, 2);
+    EXPECT_NE(std::find(dense.unobservable.begin(), dense.unobservable.end(), 77), dense.unobservable.end());
+    EXPECT_EQ(sparse.unobservable, std::vector<int>{77});
+    EXPECT_FALSE(sparse.positive_definite);
+    EXPECT_TRUE(std::isfinite(dense.rmse_m));
+    EXPECT_TRUE(std::isfinite(sparse.rmse_m));
+    for (const UavBound& b : sparse.uavs) {
+      ASSERT_TRUE(b.covariance.allFinite());
+      if (b.id == 77) {
+        EXPECT_NEAR(b.ellipse.semi_major_m, sparse_options.sigma_max_m, 1e-6 * sparse_options.sigma_max_m);
+        continue;
+      }
+      const UavBound& want = reference.uavs[static_cast<std::size_t>(b.id < 77 ? b.id - 2 : b.id - 3)];
+      EXPECT_LT((b.covariance - want.covariance).norm(), 1e-8 * want.covariance.norm()) << b.id;
+    }
+  }
+}
+
+// The automatic choice takes the sparse path for a large range-limited swarm only.
+TEST(CrlbSparse, AutomaticChoice) {
+  std::mt19937_64 g(47);
+  const Points big = grid_swarm(2, 150, 4.0, g);
+  EXPECT_TRUE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging)).sparse);
+  EXPECT_FALSE(anchor_free_crlb(big, all_links(big, {}), model_of(SensingModel::ranging)).sparse);
+  const Points small = paper_nodes(9);
+  EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), model_of(SensingModel::ranging)).sparse);
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "test_util.h"
@@ -78,6 +80,36 @@ TEST(Geometry, ClearanceAndItsGradient) {
       EXPECT_NEAR(grad.norm(), 1.0, 1e-12);
     }
   }
+}
+
+}  // namespace
+}  // namespace skein
+
+namespace skein {
+namespace {
+
+// The grid neighbour search returns exactly the pairs a brute-force scan finds, 2-D and 3-D,
+// for radii from a fraction of the spacing to beyond the swarm, with points on cell borders.
+TEST(Neighbours, GridSearchEqualsBruteForce) {
+  std::mt19937_64 g(17);
+  for (int dim : {2, 3})
+    for (int count : {5, 40, 300})
+      for (double radius : {0.5, 3.0, 10.0, 25.0, 1e3}) {
+        Points p = test::random_nodes(dim, count, g, 30.0, 0.0);
+        // A few points exactly on grid lines and a pair exactly `radius` apart.
+        p.col(0).setZero();
+        p.col(1) = p.col(0);
+        p(0, 1) = radius;
+        if (count > 3) p(0, 2) = std::floor(p(0, 2) / radius) * radius;
+        std::vector<std::pair<int, int>> brute;
+        for (int i = 0; i < count; ++i)
+          for (int j = i + 1; j < count; ++j)
+            if ((p.col(i) - p.col(j)).squaredNorm() <= radius * radius) brute.emplace_back(i, j);
+        EXPECT_EQ(pairs_within(p, radius), brute) << dim << "D, " << count << " nodes, r = " << radius;
+      }
+  const Points p = test::random_nodes(2, 50, g);
+  EXPECT_EQ(pairs_within(p, std::numeric_limits<double>::infinity()).size(), 50u * 49u / 2u);
+  EXPECT_TRUE(pairs_within(Points(2, 1), 1.0).empty());
 }
 
 }  // namespace

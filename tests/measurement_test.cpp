@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -217,6 +218,40 @@ TEST(Measurement, SameSeedSameMeasurements) {
   EXPECT_EQ(za.range, zb.range);
   EXPECT_EQ(za.bearing, zb.bearing);
   EXPECT_EQ(links.size(), 10u);
+}
+
+}  // namespace
+}  // namespace skein
+
+namespace skein {
+namespace {
+
+TEST(SensingRange, LinksWithinRangeAreTheFilteredPairsWithTheirLos) {
+  std::mt19937_64 g(23);
+  const Points p = test::random_nodes(2, 120, g, 40.0, 1.0);
+  const std::vector<Box> boxes{{Eigen::Vector2d(-5, -30), Eigen::Vector2d(5, 30)}};
+  const auto all = all_links(p, boxes);
+  for (double range : {8.0, 20.0}) {
+    std::vector<Link> want;
+    for (const Link& l : all)
+      if ((p.col(l.i) - p.col(l.j)).norm() <= range) want.push_back(l);
+    const auto got = links_within(p, boxes, range);
+    ASSERT_EQ(got.size(), want.size()) << range;
+    for (std::size_t k = 0; k < got.size(); ++k) {
+      EXPECT_EQ(got[k].i, want[k].i);
+      EXPECT_EQ(got[k].j, want[k].j);
+      EXPECT_EQ(got[k].los, want[k].los);
+    }
+  }
+  EXPECT_EQ(links_within(p, boxes, std::numeric_limits<double>::infinity()).size(), all.size());
+}
+
+TEST(SensingRange, ComponentsOfTheMeasurementGraph) {
+  // 0–1–2 and 3–4, node 5 alone.
+  const std::vector<Link> links{{1, 2, true}, {0, 1, true}, {3, 4, false}};
+  EXPECT_EQ(link_components(6, links), (std::vector<int>{0, 0, 0, 1, 1, 2}));
+  EXPECT_EQ(link_components(3, {}), (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(link_components(4, {{2, 3, true}, {0, 3, true}, {1, 2, true}}), (std::vector<int>{0, 0, 0, 0}));
 }
 
 }  // namespace

@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "skein/measurement.h"
+
 namespace skein {
 namespace {
 
@@ -311,6 +313,14 @@ TEST(ScenarioParsing, AcceptsEdgeValues) {
   EXPECT_EQ(s.simulation.trials, 1);
   EXPECT_EQ(s.simulation.seed, 18446744073709551615u);
   EXPECT_EQ(s.target.cols(), 3);
+}
+
+TEST(ScenarioParsing, SensingRange) {
+  const std::string head = "version: 1\nuavs:\n  start: [[2, 0], [2, -2], [2, 2]]\n";
+  EXPECT_TRUE(std::isinf(parse_scenario(head, "<string>").sensing.max_range_m));
+  const Scenario s = parse_scenario(head + "sensing: {max_range_m: 20}\n", "<string>");
+  EXPECT_EQ(s.sensing.max_range_m, 20.0);
+  EXPECT_EQ(SensorModel::from(s.sensing).max_range_m, 20.0);
 }
 
 TEST(ScenarioParsing, ExplicitTargetsAndDegenerateBoxAreAccepted) {

@@ -56,7 +56,7 @@ Command add_crlb_command(CLI::App& app) {
       throw InputError(args->scenario, "uavs.start",
                        "the relative frame is undefined: UAV 1 on the user (or, in 3-D, UAV 2 on the user–UAV 1 line)");
     const Points nodes = frame->to_relative(world);
-    const auto links = all_links(world, s.obstacles);
+    const auto links = links_within(world, s.obstacles, s.sensing.max_range_m);
     CrlbOptions options;
     options.sigma_max_m = args->sigma_max;
     options.confidence_scale = args->scale;

@@ -65,7 +65,7 @@ CrlbResult bound(const Scenario& s, const Points& uavs, const SensorModel& model
   const Points world = s.with_user(uavs);
   const auto frame = relative_frame(world);
   if (!frame) throw std::runtime_error("relative frame undefined for the paper-localization geometry");
-  return anchor_free_crlb(frame->to_relative(world), all_links(world, s.obstacles), model);
+  return anchor_free_crlb(frame->to_relative(world), links_within(world, s.obstacles, s.sensing.max_range_m), model);
 }
 
 struct Fig4 {

@@ -20,8 +20,10 @@
 // bound exceeds σ_max, J is eigen-decomposed, its eigenvalues floored at 1/σ_max² and the
 // UAVs touched by the floored directions reported unobservable: a normal outcome, never a
 // crash or a NaN.
-#include <Eigen/Core>
 #include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
 #include <vector>
 
 #include "skein/frame.h"
@@ -29,7 +31,14 @@
 
 namespace skein {
 
+/// How the bound is computed: `dense` (Cholesky of J as a dense matrix, n³/3), `sparse`
+/// (range-limited swarms: sparse LDLᵀ of J with an AMD ordering, then the selected inverse —
+/// κ only on the pattern of the factor, which holds every κ_i and the diagonal for tr κ),
+/// `automatic`: sparse when θ has ≥ 200 entries and at most a quarter of the pairs measure.
+enum class CrlbSolver { automatic, dense, sparse };
+
 struct CrlbOptions {
+  CrlbSolver solver = CrlbSolver::automatic;
   double sigma_max_m = 100.0;          ///< σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0
   double confidence_scale = 1.0;       ///< ellipse semi-axes = scale · √eig(κ_i); 1 = 1-σ
   double coincident_tolerance_m = 1e-9;///< links shorter than this carry no information
@@ -52,6 +61,43 @@ ErrorEllipse error_ellipse(const Eigen::MatrixXd& cov, double scale = 1.0);
 Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>& links,
                                    const SensorModel& model, const Gauge& gauge,
                                    double coincident_tolerance_m = 1e-9, int* skipped_out = nullptr);
+
+/// The Fisher information of range-limited links as a sparse matrix (both triangles).
+Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                                      const SensorModel& model, const Gauge& gauge,
+                                                      double coincident_tolerance_m = 1e-9,
+                                                      int* skipped_out = nullptr);
+
+/// Selected inverse of a sparse J: P J Pᵀ = L D Lᵀ (Eigen's SimplicialLDLT, AMD ordering),
+/// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
+/// Entries of κ = J⁻¹ are available wherever J (or its fill) is non-zero, in particular every
+/// D × D block κ_i and the diagonal. Where J is not positive definite (a pivot below
+/// max(1/σ_max², 1e-13 max J_kk)), the coordinates whose pivots vanish get that floor added to
+/// their diagonal and J is factored again — the sparse counterpart of the dense path's
+/// eigenvalue floor; ridged(k) tells which (bad_pivots() how many).
+class SparseCovariance {
+ public:
+  SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m);
+  bool ok() const { return ok_; }
+  int bad_pivots() const { return bad_pivots_; }
+  /// Whether θ coordinate k had its pivot floored.
+  bool ridged(int k) const;
+  /// κ_rc, r and c in θ's order; 0 off the factor's pattern (then κ_rc is not computed).
+  double operator()(int r, int c) const;
+  double trace() const;
+
+ private:
+  double permuted(int r, int c) const;
+
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt_;
+  bool ok_ = true;
+  int bad_pivots_ = 0;
+  std::vector<int> ridged_;
+  std::vector<int> lp_, li_;
+  std::vector<double> z_;
+  Eigen::VectorXd zdiag_;
+  Eigen::VectorXi perm_;
+};
 
 /// A factorization of J that serves both the bound (κ blocks, trace) and sampling
 /// ω ~ N(0, κ). Floors J's eigenvalues at 1/σ_max² where J is not positive definite.
@@ -110,6 +156,8 @@ struct CrlbResult {
   int floored_eigenvalues = 0;
   int skipped_links = 0;             ///< links with coincident nodes
   int parameters = 0;                ///< length of θ
+  int components = 1;                ///< connected components of the measurement graph (user's included)
+  bool sparse = false;               ///< computed by the sparse path
 };
 
 /// The anchor-free CRLB at D × M `nodes` (relative frame; column 0 user, 1 UAV 1).

@@ -10,6 +10,10 @@
 //                  ∇_p l = (p − Π_B(p)) / l outside (unit normal away from the obstacle),
 //                  the outward normal of the nearest face inside.
 // These are the l_{i,o_j} and the constraint set T ∩ O = ∅ of the paper's eq. (5).
+//   neighbours     the pairs i < j with ‖p_i − p_j‖ ≤ r, found through a uniform grid of
+//                  cell r (only the occupied cells are stored, so the grid's extent costs nothing): each node's pairs
+//                  lie in its own and the 3^D − 1 adjacent cells, O(M + pairs) for a
+//                  bounded density instead of the M²/2 of all pairs.
 //
 // Dimension: positions are dynamic Eigen vectors (Eigen::VectorXd) and sets of positions
 // are D × M matrices, one column per node. D ∈ {2, 3} is a run-time property of a
@@ -18,6 +22,7 @@
 // kernels, so the dynamic type costs nothing where it matters. 3-D is a dimension change,
 // not a rewrite.
 #include <Eigen/Core>
+#include <utility>
 #include <vector>
 
 namespace skein {
@@ -46,5 +51,10 @@ bool inside(const Vec& p, const Box& box);
 /// Signed clearance of p from the box [m] (negative inside). When gradient_out is given it
 /// receives ∇_p l, a unit vector pointing away from the obstacle.
 double clearance(const Vec& p, const Box& box, Vec* gradient_out = nullptr);
+
+/// The pairs (i, j), i < j, of columns of `nodes` (D × M) within `radius` [m] of each other
+/// (‖p_i − p_j‖ ≤ radius), sorted by (i, j). radius = +∞ gives every pair. Precondition:
+/// radius > 0, finite positions.
+std::vector<std::pair<int, int>> pairs_within(const Points& nodes, double radius);
 
 }  // namespace skein

@@ -22,6 +22,7 @@
 // and the negatives for p_j.
 #include <Eigen/Core>
 #include <random>
+#include <limits>
 #include <vector>
 
 #include "skein/geometry.h"
@@ -37,6 +38,8 @@ struct SensorModel {
   double sigma0_nlos = 0.0;        ///< σ0 on NLOS links [-]
   double sigma_bearing_rad = 0.0;  ///< σ0_b [rad]
   int xi = 1;                      ///< ξ of the Fisher information (DESIGN.md §1)
+  /// Sensing range [m]: pairs farther apart do not measure (+∞: every pair).
+  double max_range_m = std::numeric_limits<double>::infinity();
 
   /// From a scenario's `sensing` block.
   static SensorModel from(const Sensing& sensing);
@@ -57,6 +60,15 @@ struct Link {
 
 /// Every pair i < j of the D × M `nodes`, each with its LOS flag against `obstacles`.
 std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles);
+
+/// The pairs i < j within the sensing range (`sensing.max_range_m`: ‖p_i − p_j‖ ≤ max_range_m),
+/// found by a grid neighbour search (geometry.h), each with its LOS flag; only these are
+/// LOS-tested. max_range_m = +∞: all_links. Sorted by (i, j).
+std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m);
+
+/// Connected components of the measurement graph over `node_count` nodes: component[n] for
+/// every node (0 for the user's), numbered in order of their smallest node.
+std::vector<int> link_components(int node_count, const std::vector<Link>& links);
 
 /// One measurement vector z: one entry per link.
 struct Measurements {

@@ -15,6 +15,7 @@
 // misspelt key.
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -70,6 +71,9 @@ struct Sensing {
   RangingParams ranging;
   BearingParams bearing;
   int xi = 1;  ///< ξ ∈ {0, 1}: model awareness of the distance-dependent ranging variance
+  /// Sensing range [m], > 0: only pairs within it measure (and are LOS-tested). Unlimited
+  /// (+∞, the paper's every-pair model) when the key is absent.
+  double max_range_m = std::numeric_limits<double>::infinity();
 };
 
 /// `control`: the projected-gradient law (paper eq. (13)). Used from the navigation issue on.
