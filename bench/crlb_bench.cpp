@@ -1,13 +1,17 @@
 // Benchmarks of the anchor-free CRLB (DESIGN.md §1, paper eq. (13)–(17)): the Fisher
 // information of all pairs, its Cholesky factor, the κ_i blocks and ellipses and the RMSE,
 // for N UAVs on a circle (ranging, LOS). Goals (issue 2, one core): N = 100 < 1 ms,
-// N = 1000 < 300 ms.
+// N = 1000 < 300 ms. Range-limited swarms (issue 5): N UAVs on a jittered 5 m grid (constant
+// density), 20 m sensing range (≈ 50 neighbours each), the sparse path; goal N = 10 000 < 2 s.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "skein/crlb.h"
+#include "skein/frame.h"
+#include "skein/measurement.h"
 #include "skein/scenario.h"
 
 namespace {
@@ -22,6 +26,32 @@ skein::SensorModel model(skein::SensingModel m) {
   skein::Sensing s;
   s.model = m;
   return skein::SensorModel::from(s);
+}
+
+/// User at the origin, N UAVs on a jittered square grid of 5 m spacing, relative frame.
+skein::Points grid_nodes(int n) {
+  std::mt19937_64 g(5);
+  std::uniform_real_distribution<double> jitter(-1.5, 1.5);
+  const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
+  skein::Points p(2, n + 1);
+  for (int k = 0; k <= n; ++k) p.col(k) << 5.0 * (k % side) + (k ? jitter(g) : 0.0), 5.0 * (k / side) + (k ? jitter(g) : 0.0);
+  p.colwise() -= skein::Vec(p.col(0));
+  return skein::relative_frame(p)->to_relative(p);
+}
+
+void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m) {
+  const int n = static_cast<int>(state.range(0));
+  const skein::Points nodes = grid_nodes(n);
+  const auto links = skein::links_within(nodes, {}, 20.0);
+  const skein::SensorModel sm = model(m);
+  for (auto _ : state) benchmark::DoNotOptimize(skein::anchor_free_crlb(nodes, links, sm).rmse_m);
+  state.counters["links"] = static_cast<double>(links.size());
+}
+
+/// The neighbour search and LOS flags of the range-limited links alone.
+void BM_LinksWithin(benchmark::State& state) {
+  const skein::Points nodes = grid_nodes(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(skein::links_within(nodes, {}, 20.0).size());
 }
 
 void BM_Crlb(benchmark::State& state, skein::SensingModel m) {
@@ -62,6 +92,10 @@ void BM_FactorAndSample(benchmark::State& state) {
 BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging)
+    ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FactorAndSample)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 

@@ -241,16 +241,37 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
   li_.assign(li, li + lp[n]);
   z_.assign(static_cast<std::size_t>(lp[n]), 0.0);
   zdiag_.resize(n);
+  // Column j: with S_j = {i_1 < … < i_m}, Z_{i_a j} = −Σ_b L_{i_b j} Z_{i_a i_b}. Z_{i_a i_b}
+  // (a < b) is stored in column i_a, whose pattern holds every i_b of S_j after i_a; so one scan
+  // of each column i_a (up to i_m), with a marker of S_j's rows, serves both Z_{i_a i_b} and
+  // Z_{i_b i_a} — no searching.
+  std::vector<int> where(static_cast<std::size_t>(n), -1);  // row → its position in S_j
+  std::vector<double> acc;
   for (Eigen::Index j = n - 1; j >= 0; --j) {
-    const int begin = lp[j], end = lp[j + 1];
-    for (int p = begin; p < end; ++p) {
-      const int i = li[p];
-      double sum = 0.0;
-      for (int q = begin; q < end; ++q) sum += lx[q] * permuted(i, li[q]);
-      z_[static_cast<std::size_t>(p)] = -sum;
+    const int begin = lp[j], end = lp[j + 1], m = end - begin;
+    acc.assign(static_cast<std::size_t>(m), 0.0);
+    for (int a = 0; a < m; ++a) where[static_cast<std::size_t>(li[begin + a])] = a;
+    const int last_row = m > 0 ? li[end - 1] : -1;
+    for (int a = 0; a < m; ++a) {
+      const int ia = li[begin + a];
+      const double la = lx[begin + a];
+      acc[static_cast<std::size_t>(a)] += la * zdiag_[ia];
+      for (int p = lp[ia]; p < lp[ia + 1]; ++p) {
+        const int r = li[p];
+        if (r > last_row) break;
+        const int b = where[static_cast<std::size_t>(r)];
+        if (b < 0) continue;
+        const double z = z_[static_cast<std::size_t>(p)];
+        acc[static_cast<std::size_t>(a)] += lx[begin + b] * z;
+        acc[static_cast<std::size_t>(b)] += la * z;
+      }
     }
     double diag = 1.0 / d[j];
-    for (int p = begin; p < end; ++p) diag -= lx[p] * z_[static_cast<std::size_t>(p)];
+    for (int a = 0; a < m; ++a) {
+      where[static_cast<std::size_t>(li[begin + a])] = -1;
+      z_[static_cast<std::size_t>(begin + a)] = -acc[static_cast<std::size_t>(a)];
+      diag += lx[begin + a] * acc[static_cast<std::size_t>(a)];
+    }
     zdiag_[j] = diag;
   }
   perm_ = ldlt_.permutationP().indices();
@@ -358,7 +379,7 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
   }
   const double pairs = 0.5 * static_cast<double>(count) * static_cast<double>(count - 1);
   const bool sparse = options.solver == CrlbSolver::sparse ||
-                      (options.solver == CrlbSolver::automatic && gauge.size >= 200 &&
+                      (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
                        static_cast<double>(links.size()) <= 0.25 * pairs);
   if (sparse) return sparse_crlb(nodes, links, model, gauge, options, std::move(result));
   Eigen::MatrixXd fisher =

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -101,6 +102,22 @@ TEST(Cli, CrlbJson) {
   const CliRun table = run("crlb " + scenario("paper-formation-nlos") + " --model bearing");
   EXPECT_EQ(table.code, 0);
   EXPECT_NE(table.out.find("RMSE ="), std::string::npos);
+}
+
+// With a sensing range, the measurement graph's connectivity is reported and a UAV cut off
+// from the rest is unobservable (never a NaN).
+TEST(Cli, CrlbReportsConnectivityOfARangeLimitedSwarm) {
+  const std::string file = std::string(SKEIN_TEST_DATA) + "/range-limited.yaml";
+  const CliRun r = run("crlb " + file + " --json -");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["components"].get<int>(), 2);
+  EXPECT_FALSE(j["connected"].get<bool>());
+  EXPECT_EQ(j["max_range_m"].get<double>(), 15.0);
+  EXPECT_EQ(j["unobservable"], nlohmann::json::array({6}));
+  EXPECT_TRUE(std::isfinite(j["rmse_m"].get<double>()));
+  const CliRun table = run("crlb " + file);
+  EXPECT_NE(table.out.find("in 2 components"), std::string::npos) << table.out;
 }
 
 std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }

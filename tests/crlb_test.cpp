@@ -539,14 +539,18 @@ TEST(CrlbSparse, CutOffUavIsUnobservable) {
   }
 }
 
-// The automatic choice takes the sparse path for a large range-limited swarm only.
+// The automatic choice takes the sparse path for a large range-limited swarm only (the
+// size threshold lowered here to keep the test small).
 TEST(CrlbSparse, AutomaticChoice) {
   std::mt19937_64 g(47);
+  CrlbOptions o;
+  o.sparse_min_parameters = 200;
   const Points big = grid_swarm(2, 150, 4.0, g);
-  EXPECT_TRUE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging)).sparse);
-  EXPECT_FALSE(anchor_free_crlb(big, all_links(big, {}), model_of(SensingModel::ranging)).sparse);
+  EXPECT_TRUE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging), o).sparse);
+  EXPECT_FALSE(anchor_free_crlb(big, all_links(big, {}), model_of(SensingModel::ranging), o).sparse);
+  EXPECT_FALSE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging)).sparse);
   const Points small = paper_nodes(9);
-  EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), model_of(SensingModel::ranging)).sparse);
+  EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), model_of(SensingModel::ranging), o).sparse);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // `skein crlb SCENARIO`: the anchor-free CRLB at the scenario's start positions.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -67,6 +68,11 @@ Command add_crlb_command(CLI::App& app) {
                  to_string(model.model), model.xi, to_string(model.noise), links.size(),
                  std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; }));
       fmt::print("relative frame: user at the origin, UAV 1 at {} (known)\n", vec_string(nodes.col(1)));
+      if (std::isfinite(model.max_range_m))
+        fmt::print("sensing range {} m: measurement graph {}\n", model.max_range_m,
+                   r.components == 1 ? std::string("connected")
+                                     : fmt::format("in {} components (user's and {} cut off)", r.components,
+                                                   r.components - 1));
       fmt::print("{:>4}  {:>22}  {:>9}  {:>9}  {:>10}  {:>10}  {:>9}\n", "UAV", "position [m]", "sigma_x", "sigma_y",
                  "semi-major", "semi-minor", "angle");
       for (const UavBound& b : r.uavs) {

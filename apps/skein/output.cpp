@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <random>
@@ -69,6 +70,10 @@ nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model) {
   j["positive_definite"] = result.positive_definite;
   j["floored_eigenvalues"] = result.floored_eigenvalues;
   j["skipped_links"] = result.skipped_links;
+  j["components"] = result.components;
+  j["connected"] = result.components == 1;
+  j["solver"] = result.sparse ? "sparse" : "dense";
+  if (std::isfinite(model.max_range_m)) j["max_range_m"] = model.max_range_m;
   j["uavs"] = nlohmann::json::array();
   for (const UavBound& b : result.uavs) {
     nlohmann::json u;
