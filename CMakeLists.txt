@@ -21,6 +21,12 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Ceres 2.1 REQUIRED)
+# METIS (Debian libmetis-dev): the nested-dissection ordering of the sparse CRLB's factor.
+find_path(METIS_INCLUDE_DIR metis.h)
+find_library(METIS_LIBRARY metis)
+if(NOT METIS_INCLUDE_DIR OR NOT METIS_LIBRARY)
+  message(FATAL_ERROR "METIS not found: install Debian's libmetis-dev (scripts/setup.sh does)")
+endif()
 
 # Project-wide compile settings live on an interface target, not in global flags.
 add_library(skein_options INTERFACE)
@@ -51,7 +57,8 @@ add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
-target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres)
+target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres ${METIS_LIBRARY})
+target_include_directories(skein PRIVATE ${METIS_INCLUDE_DIR})
 
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})

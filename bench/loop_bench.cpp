@@ -1,7 +1,12 @@
 // Benchmarks of one closed-loop step (paper estimation model + projected-gradient control +
 // world update; DESIGN.md §1): ClosedLoop::step() for N UAVs with all pairs.
-// Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms.
+// Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms. Range-limited (issue 5): N UAVs
+// on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to the grid scaled by 1.1;
+// goal N = 1000 < 50 ms with the `crlb` estimator.
 #include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <random>
 
 #include "skein/scenario.h"
 #include "skein/simulator.h"
@@ -50,6 +55,35 @@ void BM_ClosedLoopStep(benchmark::State& state, bool obstacles, skein::SensingMo
   }
 }
 
+void BM_ClosedLoopStepRangeLimited(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  skein::Scenario s;
+  s.name = "bench-range-limited";
+  s.dimension = 2;
+  s.user = Eigen::Vector2d::Zero();
+  const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
+  std::mt19937_64 g(3);
+  std::uniform_real_distribution<double> jitter(-1.5, 1.5);
+  s.start.resize(2, n);
+  for (int k = 1; k <= n; ++k)
+    s.start.col(k - 1) << 5.0 * (k % side) + (k == 1 ? 0.0 : jitter(g)), 5.0 * (k / side) + (k == 1 ? 0.0 : jitter(g));
+  s.target = 1.1 * s.start;
+  s.sensing.max_range_m = 20.0;
+  s.simulation.steps = 1 << 30;
+  skein::ClosedLoop loop(s, 0);
+  int k = 0;
+  for (auto _ : state) {
+    loop.step();
+    if (++k == 200) {
+      state.PauseTiming();
+      loop = skein::ClosedLoop(s, 0);
+      k = 0;
+      state.ResumeTiming();
+    }
+  }
+}
+
+BENCHMARK(BM_ClosedLoopStepRangeLimited)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, bearing, false, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);

@@ -2,6 +2,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SparseCholesky>
+#include <iostream>  // Eigen/MetisSupport uses std::cerr without including it
+#include <Eigen/MetisSupport>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -180,10 +182,12 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
   return fisher;
 }
 
-SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m) {
+SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m,
+                                   bool selected_inverse) {
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::MetisOrdering<int>> ldlt;
   const double floor = 1.0 / (sigma_max_m * sigma_max_m);
-  ldlt_.analyzePattern(fisher);
-  ldlt_.factorize(fisher);
+  ldlt.analyzePattern(fisher);
+  ldlt.factorize(fisher);
   const double scale = fisher.size() > 0 ? fisher.diagonal().cwiseAbs().maxCoeff() : 0.0;
   const double pivot_min = std::max(floor, 1e-13 * scale);
   // Not positive definite: a pivot that vanishes belongs to a coordinate the links leave free
@@ -201,14 +205,14 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
   // stop the factorization.
   for (Eigen::Index k = 0; k < fisher.rows(); ++k)
     if (!(fisher.coeff(k, k) >= pivot_min)) raise(static_cast<int>(k));
-  if (ridged.size() != 0) ldlt_.factorize(ridged);
+  if (ridged.size() != 0) ldlt.factorize(ridged);
   for (Eigen::Index round = 0;; ++round) {
-    const Eigen::VectorXd d = ldlt_.vectorD();
-    const Eigen::VectorXi& perm = ldlt_.permutationP().indices();  // θ index → pivot index
+    const Eigen::VectorXd d = ldlt.vectorD();
+    const Eigen::VectorXi& perm = ldlt.permutationP().indices();  // θ index → pivot index
     // On a numerical failure the factorization stopped at its first zero pivot: only the
     // pivots before it are valid, and that one is raised.
     Eigen::Index valid = d.size();
-    if (ldlt_.info() != Eigen::Success) {
+    if (ldlt.info() != Eigen::Success) {
       valid = 0;
       while (valid < d.size() && d[valid] != 0.0) ++valid;
     }
@@ -221,21 +225,25 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
       return;
     }
     for (int k : bad) raise(k);
-    ldlt_.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
+    ldlt.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
   }
   std::sort(ridged_.begin(), ridged_.end());
   ridged_.erase(std::unique(ridged_.begin(), ridged_.end()), ridged_.end());
   bad_pivots_ = static_cast<int>(ridged_.size());
   if (!ok_) return;
+  l_ = ldlt.matrixL().nestedExpression();
+  d_ = ldlt.vectorD();
+  perm_ = ldlt.permutationP().indices();
+  if (!selected_inverse) return;
   // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
   //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
   // S_j the rows of column j below the diagonal; columns from the last to the first. Every
   // Z_ik needed lies on the pattern (S_j is a clique of the filled graph).
-  const auto& l = ldlt_.matrixL().nestedExpression();
+  const auto& l = ldlt.matrixL().nestedExpression();
   const int* lp = l.outerIndexPtr();
   const int* li = l.innerIndexPtr();
   const double* lx = l.valuePtr();
-  const Eigen::VectorXd d = ldlt_.vectorD();
+  const Eigen::VectorXd d = ldlt.vectorD();
   const Eigen::Index n = l.cols();
   lp_.assign(lp, lp + n + 1);
   li_.assign(li, li + lp[n]);
@@ -274,7 +282,6 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
     }
     zdiag_[j] = diag;
   }
-  perm_ = ldlt_.permutationP().indices();
 }
 
 double SparseCovariance::permuted(int r, int c) const {
@@ -290,6 +297,14 @@ double SparseCovariance::permuted(int r, int c) const {
 double SparseCovariance::operator()(int r, int c) const { return permuted(perm_[r], perm_[c]); }
 
 double SparseCovariance::trace() const { return zdiag_.sum(); }
+
+Eigen::VectorXd SparseCovariance::sample(const Eigen::VectorXd& standard_normal) const {
+  Eigen::VectorXd y = standard_normal.cwiseQuotient(d_.cwiseSqrt());
+  l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
+  Eigen::VectorXd omega(y.size());
+  for (Eigen::Index k = 0; k < y.size(); ++k) omega[k] = y[perm_[k]];
+  return omega;
+}
 
 bool SparseCovariance::ridged(int k) const { return std::binary_search(ridged_.begin(), ridged_.end(), k); }
 

@@ -2,6 +2,12 @@
 
 namespace skein {
 
+namespace {
+/// From this length of θ a range-limited J is sampled through its sparse factor (measured:
+/// bench/loop_bench, N = 1000 at 20 m range).
+constexpr int kSparseSamplingParameters = 400;
+}  // namespace
+
 CrlbEstimator::CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m,
                              double min_link_m)
     : model_(model), obstacles_(std::move(obstacles)), sigma_max_(sigma_max_m), min_link_m_(min_link_m) {}
@@ -17,14 +23,27 @@ Points CrlbEstimator::estimate(const EstimatorInput& in, std::mt19937_64& rng, E
   const std::vector<Link> links =
       obstacles_.empty() ? links_within(previous_, {}, model_.max_range_m)
                         : links_within(in.frame.to_world(previous_), obstacles_, model_.max_range_m);
-  const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, min_link_m_), sigma_max_);
   std::normal_distribution<double> n01;
   for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);
-  const Eigen::VectorXd omega = factor.sample(noise_);
+  // Range-limited large swarms: the sparse factor (its sample only, no selected inverse);
+  // otherwise the dense one. Same distribution N(0, κ), where J is definite.
+  const double pairs = 0.5 * static_cast<double>(previous_.cols()) * static_cast<double>(previous_.cols() - 1);
+  Eigen::VectorXd omega;
+  bool definite = true;
+  if (gauge_.size >= kSparseSamplingParameters && static_cast<double>(links.size()) <= 0.25 * pairs) {
+    const SparseCovariance factor(sparse_fisher_information(previous_, links, model_, gauge_, min_link_m_), sigma_max_,
+                                  false);
+    definite = factor.ok() && factor.bad_pivots() == 0;
+    omega = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max_ * noise_);
+  } else {
+    const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, min_link_m_), sigma_max_);
+    definite = factor.positive_definite();
+    omega = factor.sample(noise_);
+  }
   Points est = in.truth;
   for (int n = 0; n < gauge_.node_count(); ++n)
     for (int c = 0; c < gauge_.free[n]; ++c) est(c, n) += omega[gauge_.offset[n] + c];
-  if (info) info->unobservable = !factor.positive_definite();
+  if (info) info->unobservable = !definite;
   previous_ = est;
   return est;
 }

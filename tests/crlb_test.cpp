@@ -539,6 +539,38 @@ TEST(CrlbSparse, CutOffUavIsUnobservable) {
   }
 }
 
+// Samples through the sparse factor have covariance κ (Monte Carlo against the selected
+// inverse: every κ_i block within 4 %, 40 000 draws), also with a floored (cut-off) UAV.
+TEST(CrlbSparse, SamplesHaveCovarianceKappa) {
+  std::mt19937_64 g(53);
+  Points nodes = grid_swarm(2, 40, 4.0, g);
+  nodes.col(17) << 300.0, 300.0;
+  const auto links = links_within(nodes, {}, 9.0);
+  const Gauge gauge = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
+  const auto fisher = sparse_fisher_information(nodes, links, model_of(SensingModel::ranging), gauge);
+  const SparseCovariance kappa(fisher, 100.0);
+  const SparseCovariance factor_only(fisher, 100.0, false);
+  ASSERT_TRUE(kappa.ok());
+  ASSERT_GT(kappa.bad_pivots(), 0);
+  std::normal_distribution<double> n01;
+  const int draws = 40000;
+  Eigen::MatrixXd second = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
+  Eigen::VectorXd n(gauge.size);
+  for (int k = 0; k < draws; ++k) {
+    for (Eigen::Index c = 0; c < n.size(); ++c) n[c] = n01(g);
+    const Eigen::VectorXd w = factor_only.sample(n);
+    second.noalias() += w * w.transpose();
+  }
+  second /= draws;
+  for (int u = 2; u < gauge.node_count(); ++u) {
+    const int o = gauge.offset[u];
+    Eigen::Matrix2d want, got = second.block(o, o, 2, 2);
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 2; ++c) want(r, c) = kappa(o + r, o + c);
+    EXPECT_LT((got - want).norm(), 0.04 * want.norm()) << "UAV " << u;
+  }
+}
+
 // The automatic choice takes the sparse path for a large range-limited swarm only (the
 // size threshold lowered here to keep the test small).
 TEST(CrlbSparse, AutomaticChoice) {
