@@ -149,6 +149,50 @@ Points circle_formation(const Vec& center, double radius, int count) {
   return out;
 }
 
+Points grid_formation(const Vec& center, double spacing, int count, int columns, int rows) {
+  const Eigen::Index dim = center.size();
+  if (dim < 2 || count < 0 || !(spacing > 0.0)) throw std::invalid_argument("grid_formation: bad arguments");
+  const double root = dim == 3 ? std::cbrt(static_cast<double>(count)) : std::sqrt(static_cast<double>(count));
+  if (columns <= 0) columns = std::max(1, static_cast<int>(std::ceil(root - 1e-9)));
+  if (rows <= 0) rows = dim == 3 ? columns : std::numeric_limits<int>::max();
+  Points out(dim, count);
+  for (int k = 0; k < count; ++k) {
+    out.col(k) = center;
+    out(0, k) += spacing * (1 + k % columns);
+    out(1, k) += spacing * ((k / columns) % rows);
+    if (dim == 3) out(2, k) += spacing * (k / columns / rows);
+  }
+  return out;
+}
+
+Points sphere_formation(const Vec& center, double radius, int count) {
+  if (center.size() != 3 || count < 0) throw std::invalid_argument("sphere_formation: needs a 3-D center");
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  Points out(3, count);
+  for (int k = 0; k < count; ++k) {
+    const double polar = count > 1 ? std::numbers::pi * k / (count - 1) : 0.0;
+    const double azimuth = golden * k;
+    out.col(k) = center;
+    out(0, k) += radius * std::cos(polar);
+    out(1, k) += radius * std::sin(polar) * std::cos(azimuth);
+    out(2, k) += radius * std::sin(polar) * std::sin(azimuth);
+  }
+  return out;
+}
+
+Points helix_formation(const Vec& center, double radius, double pitch, double turns, int count) {
+  if (center.size() != 3 || count < 0) throw std::invalid_argument("helix_formation: needs a 3-D center");
+  Points out(3, count);
+  for (int k = 0; k < count; ++k) {
+    const double a = count > 0 ? 2.0 * std::numbers::pi * turns * k / count : 0.0;
+    out.col(k) = center;
+    out(0, k) += radius * std::cos(a);
+    out(1, k) += radius * std::sin(a);
+    out(2, k) += pitch * a / (2.0 * std::numbers::pi);
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------
 // The reader.
 
@@ -450,18 +494,30 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
   }
   if (!n.IsMap()) {
     fail(n, key,
-         fmt::format("expected a list of {}-vectors or a generator {{shape: circle, radius: R{}}}, got {}", dim,
+         fmt::format("expected a list of {}-vectors or a generator {{shape: circle|grid|sphere|helix, …{}}}, got {}", dim,
                      is_start ? ", count: N" : "", describe(n)));
   }
-  check_map(n, key, {"shape", "radius", "count"}, fmt::format("the {} generator", role));
   const YAML::Node shape = n["shape"];
-  if (!shape) fail(n, child_key(key, "shape"), "required key missing: the generator's shape (circle)");
-  if (const std::string s = text(shape, child_key(key, "shape"), "a shape"); s != "circle") {
-    fail(shape, child_key(key, "shape"), fmt::format("expected the shape circle, got \"{}\"", s));
+  if (!shape) fail(n, child_key(key, "shape"), "required key missing: the generator's shape (circle|grid|sphere|helix)");
+  const std::string kind = text(shape, child_key(key, "shape"), "a shape");
+  if (kind != "circle" && kind != "grid" && kind != "sphere" && kind != "helix") {
+    fail(shape, child_key(key, "shape"), fmt::format("expected the shape circle, grid, sphere or helix, got \"{}\"", kind));
   }
-  const YAML::Node radius_node = n["radius"];
-  if (!radius_node) fail(n, child_key(key, "radius"), "required key missing: the circle's radius in m");
-  const double radius = positive(radius_node, child_key(key, "radius"), "a radius in m");
+  if ((kind == "sphere" || kind == "helix") && dim != 3) {
+    fail(shape, child_key(key, "shape"), fmt::format("the {} generator needs dimension: 3, the scenario has {}", kind, dim));
+  }
+  if (kind == "circle" || kind == "sphere") {
+    check_map(n, key, {"shape", "radius", "count"}, fmt::format("the {} generator ({})", role, kind));
+  } else if (kind == "grid") {
+    check_map(n, key, {"shape", "spacing", "count", "columns", "rows"}, fmt::format("the {} generator (grid)", role));
+  } else {
+    check_map(n, key, {"shape", "radius", "pitch", "turns", "count"}, fmt::format("the {} generator (helix)", role));
+  }
+  auto required_positive = [&](const char* name, std::string_view what) {
+    const YAML::Node v = n[name];
+    if (!v) fail(n, child_key(key, name), fmt::format("required key missing: the {}'s {}", kind, what));
+    return positive(v, child_key(key, name), what);
+  };
   const YAML::Node count_node = n["count"];
   int count = uav_count;
   if (is_start) {
@@ -471,14 +527,33 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
     const long long c = integer(count_node, child_key(key, "count"), 0, std::numeric_limits<long long>::max());
     if (c != uav_count) {
       fail(count_node, child_key(key, "count"),
-           fmt::format("must equal the number of UAVs in uavs.start ({}) when given, got {}; a target circle has "
+           fmt::format("must equal the number of UAVs in uavs.start ({}) when given, got {}; a target generator has "
                        "one place per UAV, so count can be left out",
                        uav_count, c));
     }
   }
-  f.points = circle_formation(user, radius, count);
+  if (kind == "circle") {
+    f.points = circle_formation(user, required_positive("radius", "radius in m"), count);
+  } else if (kind == "sphere") {
+    f.points = sphere_formation(user, required_positive("radius", "radius in m"), count);
+  } else if (kind == "grid") {
+    const double spacing = required_positive("spacing", "spacing in m");
+    int columns = 0, rows = 0;
+    if (const YAML::Node v = n["columns"]) columns = static_cast<int>(integer(v, child_key(key, "columns"), 1, kMaxUavs));
+    if (const YAML::Node v = n["rows"]) {
+      if (dim != 3) fail(v, child_key(key, "rows"), "rows sets the layers of a 3-D grid; a 2-D grid has columns only");
+      rows = static_cast<int>(integer(v, child_key(key, "rows"), 1, kMaxUavs));
+    }
+    f.points = grid_formation(user, spacing, count, columns, rows);
+  } else {
+    const double radius = required_positive("radius", "radius in m");
+    const double pitch = required_positive("pitch", "rise per turn in m");
+    double turns = 2.0;
+    if (const YAML::Node v = n["turns"]) turns = positive(v, child_key(key, "turns"), "a number of turns");
+    f.points = helix_formation(user, radius, pitch, turns, count);
+  }
   f.marks.assign(static_cast<std::size_t>(count), n.Mark());
-  f.origin = fmt::format("from the circle generator of {}", key);
+  f.origin = fmt::format("from the {} generator of {}", kind, key);
   return f;
 }
 

@@ -143,6 +143,20 @@ TEST(CanonicalScenario, NlosDiffersFromLosOnlyByObstacles) {
   EXPECT_EQ(nlos.obstacles.size(), 2u);
 }
 
+TEST(CanonicalScenario, Swarm1000) {
+  const Scenario s = load_scenario(canonical("swarm-1000"));
+  EXPECT_EQ(s.uav_count(), 1000);
+  EXPECT_EQ(s.sensing.max_range_m, 20.0);
+  EXPECT_TRUE(s.start.col(0).isApprox(Eigen::Vector2d(5.0, 0.0)));
+  EXPECT_TRUE(s.target.col(0).isApprox(Eigen::Vector2d(6.0, 0.0)));
+  const Points world = s.with_user(s.start);
+  const auto links = links_within(world, s.obstacles, s.sensing.max_range_m);
+  EXPECT_GT(links.size(), 15000u);
+  EXPECT_LT(links.size(), 30000u);  // sparse: ≈ 4 % of the 500 500 pairs
+  const std::vector<int> component = link_components(static_cast<int>(world.cols()), links);
+  EXPECT_EQ(*std::max_element(component.begin(), component.end()), 0) << "the measurement graph is connected";
+}
+
 TEST(CanonicalScenario, EveryKeyIsWrittenOut) {
   const std::vector<std::string> keys = {
       "version:", "name:",        "dimension:",   "user:",          "uavs:",           "start:",
@@ -150,7 +164,7 @@ TEST(CanonicalScenario, EveryKeyIsWrittenOut) {
       "path_loss_exponent:",      "nlos_bias_db:", "noise:",        "bearing:",        "sigma_deg:",
       "xi:",      "control:",     "speed:",       "dt:",            "safety_distance:", "obstacle_distance:",
       "policy:",  "simulation:",  "steps:",       "trials:",        "seed:",           "estimator:"};
-  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos"}) {
+  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos", "swarm-1000"}) {
     const std::string text = read_text(canonical(name));
     ASSERT_FALSE(text.empty()) << name;
     EXPECT_EQ(text.rfind("#", 0), 0u) << name << " should open with a comment header";
@@ -210,6 +224,43 @@ TEST(CircleFormation, FileGeneratorIsCenteredOnTheUser) {
 
 // ---------------------------------------------------------------------------------------
 // Defaults.
+
+// The grid, sphere and helix generators: UAV 1 on +x of the user, the documented layout,
+// no two points closer than the generator's own scale.
+TEST(Generators, GridSphereHelix) {
+  const Vec u2 = Eigen::Vector2d(1.0, -2.0), u3 = Eigen::Vector3d(1.0, -2.0, 3.0);
+  const Points g2 = grid_formation(u2, 5.0, 10);  // 4 columns
+  EXPECT_EQ(g2.cols(), 10);
+  EXPECT_TRUE(g2.col(0).isApprox(u2 + Eigen::Vector2d(5.0, 0.0)));
+  EXPECT_TRUE(g2.col(4).isApprox(u2 + Eigen::Vector2d(5.0, 5.0)));
+  EXPECT_TRUE(g2.col(9).isApprox(u2 + Eigen::Vector2d(10.0, 10.0)));
+  const Points g3 = grid_formation(u3, 2.0, 27, 3, 3);
+  EXPECT_TRUE(g3.col(26).isApprox(u3 + Eigen::Vector3d(6.0, 4.0, 4.0)));
+  const Points sp = sphere_formation(u3, 20.0, 50);
+  EXPECT_TRUE(sp.col(0).isApprox(u3 + Eigen::Vector3d(20.0, 0.0, 0.0)));
+  for (Eigen::Index k = 0; k < sp.cols(); ++k) EXPECT_NEAR((sp.col(k) - u3).norm(), 20.0, 1e-9);
+  const Points hx = helix_formation(u3, 10.0, 4.0, 2.0, 16);
+  EXPECT_TRUE(hx.col(0).isApprox(u3 + Eigen::Vector3d(10.0, 0.0, 0.0)));
+  EXPECT_NEAR(hx(2, 8) - u3[2], 4.0, 1e-12);  // one turn up after half the points
+  for (const Points* p : {&g2, &g3, &sp, &hx})
+    for (Eigen::Index i = 0; i < p->cols(); ++i)
+      for (Eigen::Index j = i + 1; j < p->cols(); ++j) EXPECT_GT((p->col(i) - p->col(j)).norm(), 1.0);
+}
+
+TEST(Generators, FromTheFile) {
+  const Scenario s = parse_scenario(
+      "version: 1\ndimension: 3\nuser: [0, 0, 2]\nuavs:\n  start: {shape: grid, spacing: 3, count: 12, columns: 4, rows: 3}\n"
+      "  target: {shape: helix, radius: 15, pitch: 6, turns: 1.5}\n",
+      "<string>");
+  EXPECT_EQ(s.start.cols(), 12);
+  EXPECT_TRUE(s.start.col(0).isApprox(Eigen::Vector3d(3.0, 0.0, 2.0)));
+  EXPECT_TRUE(s.target.isApprox(helix_formation(s.user, 15.0, 6.0, 1.5, 12)));
+  const Scenario t = parse_scenario(
+      "version: 1\ndimension: 3\nuavs:\n  start: {shape: sphere, radius: 10, count: 20}\n  target: {shape: grid, spacing: 4}\n",
+      "<string>");
+  EXPECT_TRUE(t.start.isApprox(sphere_formation(Eigen::Vector3d::Zero(), 10.0, 20)));
+  EXPECT_TRUE(t.target.isApprox(grid_formation(Eigen::Vector3d::Zero(), 4.0, 20)));
+}
 
 TEST(ScenarioDefaults, OnlyStartGiven) {
   const Scenario s = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\n", "some/dir/minimal.yaml");

@@ -121,4 +121,20 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
 /// around `center` (a D-vector; in 3-D the circle lies in the plane z = center.z).
 Points circle_formation(const Vec& center, double radius, int count);
 
+/// The grid generator {shape: grid, spacing: s, count: N, columns: C, rows: R}: point k
+/// (0-based) at center + s (1 + k mod C, ⌊k/C⌋ mod R[, ⌊k/(C R)⌋]) — rows along +x, so the
+/// first point (UAV 1) lies on +x and the center itself is free. C defaults to ⌈√N⌉ (2-D) or
+/// ⌈∛N⌉ (3-D), R (3-D only) to C. Preconditions: spacing > 0, columns, rows ≥ 1.
+Points grid_formation(const Vec& center, double spacing, int count, int columns = 0, int rows = 0);
+
+/// The sphere generator {shape: sphere, radius: R, count: N} (3-D): a spiral lattice on the
+/// sphere of radius R around center, polar angle π k/(N−1) from +x, azimuth k·(golden angle)
+/// about +x; the first point is center + (R, 0, 0).
+Points sphere_formation(const Vec& center, double radius, int count);
+
+/// The helix generator {shape: helix, radius: R, pitch: h, turns: T, count: N} (3-D): point k
+/// at angle a = 2π T k/N, center + (R cos a, R sin a, h a/(2π)) (h: rise per turn [m]); the
+/// first point is center + (R, 0, 0). T defaults to 2.
+Points helix_formation(const Vec& center, double radius, double pitch, double turns, int count);
+
 }  // namespace skein
