@@ -195,10 +195,25 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
   ControlStats stats;
   Points steps(dim, uavs);
   std::vector<Constraint> cs;
+  // Candidate partners of each UAV: every node, or (large swarms) the neighbours within the
+  // activation distance, ascending as in the full scan.
+  std::vector<std::vector<int>> near;
+  if (nodes >= o.neighbour_search_min_nodes) {
+    const double reach = o.safety_distance_m + (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0);
+    near.resize(static_cast<std::size_t>(nodes));
+    for (const auto& [a, b] : pairs_within(positions, reach * (1.0 + 1e-12) + 1e-12)) {
+      near[static_cast<std::size_t>(a)].push_back(b);
+      near[static_cast<std::size_t>(b)].push_back(a);
+    }
+    for (auto& list : near) std::sort(list.begin(), list.end());
+  }
   for (int i = 1; i <= uavs; ++i) {
     cs.clear();
     const Vec p = positions.col(i);
-    for (int j = 0; j < nodes; ++j) {
+    const std::vector<int>* partners = near.empty() ? nullptr : &near[static_cast<std::size_t>(i)];
+    const int count = partners ? static_cast<int>(partners->size()) : nodes;
+    for (int k = 0; k < count; ++k) {
+      const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
       if (j == i) continue;
       const Vec delta = p - positions.col(j);
       const double d = delta.norm();

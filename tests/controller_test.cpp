@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "test_util.h"
@@ -200,6 +201,49 @@ TEST(Controller, GuardedStepIsSafeFromAnySafeState) {
     }
   }
   EXPECT_GT(tested, 1000);
+}
+
+}  // namespace
+}  // namespace skein
+
+namespace skein {
+namespace {
+
+// The grid neighbour search gives the controller exactly the constraints of the all-pairs
+// scan: bit-identical steps over a crowded 300-UAV swarm flown for 40 steps, both policies,
+// with actuation margin and obstacles.
+TEST(ControllerNeighbours, SameStepsAsAllPairs) {
+  std::mt19937_64 g(61);
+  const int n = 300;
+  std::uniform_real_distribution<double> u(-12.0, 12.0);
+  Points world(2, n + 1);
+  world.col(0).setZero();
+  for (int k = 1; k <= n; ++k) world.col(k) << u(g) + 20.0, u(g);  // ≈ 1.4 m apart on average
+  Points targets(2, n);
+  for (int k = 0; k < n; ++k) targets.col(k) << -world(0, k + 1), world(1, k + 1);
+  const std::vector<Box> boxes{{Eigen::Vector2d(-3, -3), Eigen::Vector2d(3, 3)}};
+  for (ControlPolicy policy : {ControlPolicy::paper, ControlPolicy::guarded}) {
+    ControllerOptions full;
+    full.policy = policy;
+    full.noise_margin_m = 0.05;
+    full.neighbour_search_min_nodes = std::numeric_limits<int>::max();
+    ControllerOptions grid = full;
+    grid.neighbour_search_min_nodes = 0;
+    Controller a(full, n), b(grid, n);
+    Points p = world;
+    int active = 0;
+    for (int step = 0; step < 40; ++step) {
+      Points nominal(2, n);
+      for (int k = 0; k < n; ++k) nominal.col(k) = nominal_step(p.col(k + 1), targets.col(k), full.step_m);
+      ControlStats stats;
+      const Points ua = a.steps(nominal, p, boxes, &stats);
+      const Points ub = b.steps(nominal, p, boxes);
+      ASSERT_EQ(ua, ub) << "policy " << static_cast<int>(policy) << " step " << step;
+      active += stats.activated;
+      p.rightCols(n) += ua;
+    }
+    EXPECT_GT(active, 300) << "the swarm should be crowded enough to activate constraints";
+  }
 }
 
 }  // namespace

@@ -49,6 +49,10 @@ struct ControllerOptions {
   /// user get d + margin, UAV pairs d_S + √2·margin (two independent errors). from() sets
   /// 5 σ_a: a 5-σ excursion per step and axis.
   double noise_margin_m = 0.0;
+  /// From this many nodes (user + UAVs) the pairs that can activate a d_S constraint — closer
+  /// than d_S + √2·margin + 2γ — come from a grid neighbour search (geometry.h) instead of
+  /// all pairs; the constraints, their order and so the steps are identical (tested).
+  int neighbour_search_min_nodes = 64;
 
   static ControllerOptions from(const ControlParams& control);
 };
