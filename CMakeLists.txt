@@ -27,6 +27,12 @@ find_library(METIS_LIBRARY metis)
 if(NOT METIS_INCLUDE_DIR OR NOT METIS_LIBRARY)
   message(FATAL_ERROR "METIS not found: install Debian's libmetis-dev (scripts/setup.sh does)")
 endif()
+# CHOLMOD (Debian libsuitesparse-dev): the supernodal factor the crlb estimator samples through.
+find_path(CHOLMOD_INCLUDE_DIR suitesparse/cholmod.h)
+find_library(CHOLMOD_LIBRARY cholmod)
+if(NOT CHOLMOD_INCLUDE_DIR OR NOT CHOLMOD_LIBRARY)
+  message(FATAL_ERROR "CHOLMOD not found: install Debian's libsuitesparse-dev (scripts/setup.sh does)")
+endif()
 
 # Project-wide compile settings live on an interface target, not in global flags.
 add_library(skein_options INTERFACE)
@@ -57,8 +63,8 @@ add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
-target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres ${METIS_LIBRARY})
-target_include_directories(skein PRIVATE ${METIS_INCLUDE_DIR})
+target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
+target_include_directories(skein PRIVATE ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
 
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})

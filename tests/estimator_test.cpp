@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "skein/crlb.h"
 #include "skein/frame.h"
 #include "test_util.h"
 
@@ -48,6 +49,58 @@ TEST(CrlbEstimator, ErrorCovarianceIsTheBound) {
     EXPECT_LT(test::relative_error(acc_blocks, kappa), 0.02) << to_string(sm);
     EXPECT_NEAR(std::sqrt(acc.trace() / 4.0) / bound.rmse_m, 1.0, 0.01) << to_string(sm);
   }
+}
+
+// A range-limited swarm of 220 UAVs (440 unknowns, 10 m range) is sampled through the sparse
+// supernodal factor: the error's RMSE is the sparse bound's (1500 draws, 5 %) and every UAV's
+// mean squared error its tr κ_i (within 15 %, ≈ 4 standard errors; a permutation mix-up would
+// move most of them by far more); a UAV cut off from the rest takes the floored path.
+TEST(CrlbEstimator, SparseSamplingOfARangeLimitedSwarm) {
+  std::mt19937_64 g(71);
+  std::uniform_real_distribution<double> jitter(-1.2, 1.2);
+  const int uavs = 220, side = 15;
+  Points world(2, uavs + 1);
+  for (int k = 0; k <= uavs; ++k) world.col(k) << 4.0 * (k % side) + (k ? jitter(g) : 0.0), 4.0 * (k / side) + (k ? jitter(g) : 0.0);
+  const Points nodes = relative_frame(world)->to_relative(world);
+  const auto frame = relative_frame(nodes);
+  for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing}) {
+    Sensing sensing;
+    sensing.model = sm;
+    sensing.max_range_m = 10.0;
+    const SensorModel model = SensorModel::from(sensing);
+    CrlbOptions o;
+    o.solver = CrlbSolver::sparse;
+    const CrlbResult bound = anchor_free_crlb(nodes, links_within(nodes, {}, 10.0), model, o);
+    ASSERT_TRUE(bound.unobservable.empty());
+    CrlbEstimator est(model, {});
+    std::mt19937_64 rng(9);
+    const int samples = 1500;
+    Eigen::VectorXd second = Eigen::VectorXd::Zero(uavs + 1);
+    for (int s = 0; s < samples; ++s) {
+      est.reset(nodes);
+      EstimateInfo info;
+      const Points e = est.estimate({nodes, *frame}, rng, &info) - nodes;
+      ASSERT_FALSE(info.unobservable);
+      second += e.colwise().squaredNorm().transpose();
+    }
+    second /= samples;
+    EXPECT_NEAR(std::sqrt(second.sum() / (uavs - 1)) / bound.rmse_m, 1.0, 0.05) << to_string(sm);
+    int off = 0;
+    for (const UavBound& b : bound.uavs) off += std::abs(second[b.id] / b.covariance.trace() - 1.0) > 0.15 ? 1 : 0;
+    EXPECT_LE(off, 2) << to_string(sm) << ": UAVs whose error variance is off their κ_i by > 15 %";
+  }
+  // A UAV beyond everybody's range: not positive definite, reported, finite.
+  Points cut = nodes;
+  cut.col(100) << 400.0, 400.0;
+  Sensing sensing;
+  sensing.max_range_m = 10.0;
+  CrlbEstimator est(SensorModel::from(sensing), {});
+  est.reset(cut);
+  std::mt19937_64 rng(10);
+  EstimateInfo info;
+  const Points e = est.estimate({cut, *relative_frame(cut)}, rng, &info);
+  EXPECT_TRUE(info.unobservable);
+  EXPECT_TRUE(e.allFinite());
 }
 
 TEST(CrlbEstimator, UnobservableStepIsFlooredAndCounted) {

@@ -76,6 +76,9 @@ class CrlbEstimator final : public Estimator {
   /// `min_link_m`: links of the previous estimate shorter than this are left out of J.
   CrlbEstimator(const SensorModel& model, std::vector<Box> obstacles, double sigma_max_m = 100.0,
                 double min_link_m = 1e-9);
+  ~CrlbEstimator() override;
+  CrlbEstimator(CrlbEstimator&&) noexcept;
+  CrlbEstimator& operator=(CrlbEstimator&&) noexcept;
   void reset(const Points& initial) override;
   Points estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) override;
 
@@ -87,6 +90,10 @@ class CrlbEstimator final : public Estimator {
   Points previous_;
   Gauge gauge_;
   Eigen::VectorXd noise_;
+  /// Range-limited large swarms: a supernodal sparse Cholesky (CHOLMOD) kept between steps, its
+  /// symbolic analysis reused while the links stay the same.
+  struct SparseSampler;
+  std::unique_ptr<SparseSampler> sparse_;
 };
 
 /// Snapshot ML on every step (`estimator: ml`).
