@@ -231,7 +231,70 @@ def parse_user(text):
     return pts[0]
 
 
+def read_trajectories_3d(path):
+    """{uav: (k[], x[], y[], z[])} sorted by k, from a k,uav,x,y,z,... CSV (3-D scenarios)."""
+    rows = read_rows(path, ("k", "uav", "x", "y", "z"))
+    by_uav = {}
+    for r, k, x, y, z in zip(rows, column(rows, "k", path, int), column(rows, "x", path), column(rows, "y", path),
+                             column(rows, "z", path)):
+        by_uav.setdefault(r["uav"].strip(), []).append((k, x, y, z))
+    out = {u: tuple(np.array(v) for v in zip(*sorted(pts))) for u, pts in by_uav.items()}
+    return {u: out[u] for u in sorted(out, key=lambda u: (0, int(u)) if u.isdigit() else (1, 0))}
+
+
+def box_edges(b):
+    """The 12 edges of the box (x0, y0, z0, x1, y1, z1) as pairs of 3-D points."""
+    x0, y0, z0, x1, y1, z1 = b
+    c = [(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)]
+    return [(c[i], c[j]) for i in range(8) for j in range(i + 1, 8)
+            if sum(a != b for a, b in zip(c[i], c[j])) == 1]
+
+
+def trajectories_3d(args, header):
+    """A 3-D scene: perspective view and top view side by side."""
+    user = parse_points(args.user, "--user", 3)
+    if len(user) != 1:
+        raise InputError(f"--user: expected one point X,Y,Z, got {args.user!r}")
+    user = user[0]
+    obstacles = parse_points(args.obstacles, "--obstacles", 6)
+    targets = parse_points(args.targets, "--targets", 3)
+    trajs = read_trajectories_3d(args.csv)
+    fig = plt.figure(figsize=(12.8, 6.6))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    cmap = plt.get_cmap("tab10" if len(trajs) <= 10 else "tab20")
+    for b in obstacles:
+        for p, q in box_edges(b):
+            ax3.plot(*zip(p, q), color="0.45", lw=0.8)
+    for i, (k, x, y, z) in enumerate(trajs.values()):
+        ax3.plot(x, y, z, "--", color=cmap(i % cmap.N), lw=1.0)
+    ax3.scatter([t[1][0] for t in trajs.values()], [t[2][0] for t in trajs.values()],
+                [t[3][0] for t in trajs.values()], marker="s", facecolors="white", edgecolors="black", s=25)
+    ax3.scatter([t[1][-1] for t in trajs.values()], [t[2][-1] for t in trajs.values()],
+                [t[3][-1] for t in trajs.values()], marker="s", color="cyan", edgecolors="0.2", s=25)
+    if targets:
+        ax3.scatter(*zip(*targets), marker="+", color="black", s=40)
+    ax3.scatter([user[0]], [user[1]], [user[2]], marker="^", color="red", edgecolors="darkred", s=70)
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.set_title("3-D view")
+    # Top view: the xy-projection, obstacles as their footprints.
+    ax2 = fig.add_subplot(1, 2, 2)
+    flat = {u: (k, x, y) for u, (k, x, y, z) in trajs.items()}
+    handles, labels = draw_trajectories(ax2, flat, user[:2], [(b[0], b[1], b[3], b[4]) for b in obstacles],
+                                        [t[:2] for t in targets], args.every, "top view")
+    if args.title:
+        fig.suptitle(args.title)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    fig.savefig(args.png, dpi=150)
+
+
 def trajectories(args):
+    with open(args.csv, newline="") as f:
+        header = f.readline().strip().split(",")
+    if "z" in header:
+        return trajectories_3d(args, header)
     user = parse_user(args.user)
     obstacles = parse_points(args.obstacles, "--obstacles", 4)
     targets = parse_points(args.targets, "--targets")
@@ -431,11 +494,11 @@ def main(argv):
     s.set_defaults(func=fig5)
 
     s = sub.add_parser("trajectories", help="one navigation scene (a panel of Fig. 6)")
-    s.add_argument("csv", help="k,uav,x,y,x_est,y_est")
+    s.add_argument("csv", help="k,uav,x,y,x_est,y_est (3-D: k,uav,x,y,z,x_est,y_est,z_est: a 3-D and a top view)")
     s.add_argument("png")
-    s.add_argument("--user", required=True, help="user position 'X,Y'")
-    s.add_argument("--obstacles", default="", help="rectangles 'x0,y0,x1,y1;...' or '-'")
-    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...'")
+    s.add_argument("--user", required=True, help="user position 'X,Y' (3-D: 'X,Y,Z')")
+    s.add_argument("--obstacles", default="", help="rectangles 'x0,y0,x1,y1;...' (3-D: boxes 'x0,y0,z0,x1,y1,z1;...') or '-'")
+    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...' (3-D: 'x,y,z;...')")
     s.add_argument("--title", default=None)
     s.add_argument("--every", type=int, default=100, help="intermediate markers every N steps (0: none)")
     s.set_defaults(func=trajectories)

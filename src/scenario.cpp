@@ -24,6 +24,8 @@
 #include <string_view>
 #include <utility>
 
+#include "skein/frame.h"
+
 namespace skein {
 
 namespace {
@@ -158,8 +160,8 @@ Points grid_formation(const Vec& center, double spacing, int count, int columns,
   Points out(dim, count);
   for (int k = 0; k < count; ++k) {
     out.col(k) = center;
-    out(0, k) += spacing * (1 + k % columns);
-    out(1, k) += spacing * ((k / columns) % rows);
+    out(0, k) += spacing * (1 + (k / columns) % rows);
+    out(1, k) += spacing * (k % columns);
     if (dim == 3) out(2, k) += spacing * (k / columns / rows);
   }
   return out;
@@ -719,10 +721,20 @@ Scenario Reader::read(const YAML::Node& root) const {
   const Formation start = formation(start_node, "uavs.start", dim, s.user, true, 0);
   const int n = static_cast<int>(start.points.cols());
   Formation target;
+  // Targets are a formation in the relative frame (user at the origin, UAV 1 on +x, in 3-D
+  // UAV 2 in the xy-plane): a generator builds it around the origin and, in 3-D, turns it
+  // about +x into that frame (a helix or a sphere puts UAV 2 off the xy-plane).
+  const Vec origin = Vec::Zero(dim);
   if (const YAML::Node t = uavs["target"]) {
-    target = formation(t, "uavs.target", dim, s.user, false, n);
+    target = formation(t, "uavs.target", dim, origin, false, n);
+    if (t.IsMap() && dim == 3 && n >= 2) {
+      Points with_origin(dim, n + 1);
+      with_origin << origin, target.points;
+      if (const auto frame = relative_frame(with_origin))
+        target.points = frame->to_relative(with_origin).rightCols(n);
+    }
   } else {
-    target.points = circle_formation(s.user, kDefaultTargetRadius, n);
+    target.points = circle_formation(origin, kDefaultTargetRadius, n);
     target.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
     target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
   }
@@ -743,8 +755,14 @@ Scenario Reader::read(const YAML::Node& root) const {
   check_clear_of_user(start, "uavs.start", s.user, "start");
   check_outside(start, "uavs.start", s.obstacles, "start");
   check_distinct(target, "uavs.target", "target");
-  check_clear_of_user(target, "uavs.target", s.user, "target");
-  check_outside(target, "uavs.target", s.obstacles, "target");
+  check_clear_of_user(target, "uavs.target", origin, "target");
+  // Obstacles are in the world: the targets go there through the start's relative frame (when
+  // the start defines none, the simulator reports it).
+  if (const auto frame = relative_frame(s.with_user(start.points))) {
+    Formation world_target = target;
+    world_target.points = frame->to_world(target.points);
+    check_outside(world_target, "uavs.target", s.obstacles, "target");
+  }
 
   s.start = start.points;
   s.target = target.points;

@@ -211,6 +211,36 @@ TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
   fs::remove_all(out);
 }
 
+// 3-D: the atrium scenario flies with every estimator; trajectories carry z and the figure
+// (a 3-D and a top view) is written.
+TEST(Cli, SimulateThreeDimensional) {
+  const fs::path out = fresh_dir("simulate-3d");
+  const CliRun r = run("simulate " + scenario("indoor-3d") + " --trials 2 --steps 120 --threads 2 --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["separation_violations"].get<int>(), 0);
+  EXPECT_EQ(j["clearance_violations"].get<int>(), 0);
+  EXPECT_TRUE(std::isfinite(j["final_rmse_m"].get<double>()));
+  const std::string traj = read(out / "trajectories.csv");
+  EXPECT_EQ(first_line(traj), "k,uav,x,y,z,x_est,y_est,z_est");
+  EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 121 * 16);
+  EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
+  for (const char* estimator : {"ml", "ekf"}) {
+    const CliRun e = run("simulate " + scenario("indoor-3d") + " --trials 1 --steps 40 --no-plots --estimator " +
+                         estimator + " --out " + out.string());
+    ASSERT_EQ(e.code, 0) << estimator << ": " << e.out;
+    const auto je = nlohmann::json::parse(read(out / "summary.json"));
+    EXPECT_TRUE(std::isfinite(je["final_estimation_rmse_m"].get<double>())) << estimator;
+  }
+  // Ranging only from the coplanar launch: reported unobservable in z, never a NaN.
+  const CliRun c = run("crlb " + scenario("indoor-3d") + " --model ranging --json -");
+  ASSERT_EQ(c.code, 0) << c.out;
+  const auto jc = nlohmann::json::parse(c.out);
+  EXPECT_EQ(jc["unobservable"].size(), 14u);  // UAVs 3..16 (UAV 2's z is the gauge's)
+  EXPECT_TRUE(std::isfinite(jc["rmse_m"].get<double>()));
+  fs::remove_all(out);
+}
+
 TEST(Cli, SimulateRefusesAnUnsafeScenarioBeforeRunning) {
   const fs::path dir = fresh_dir("unsafe");
   fs::create_directories(dir);

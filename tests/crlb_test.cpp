@@ -585,5 +585,60 @@ TEST(CrlbSparse, AutomaticChoice) {
   EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), model_of(SensingModel::ranging), o).sparse);
 }
 
+// ---------------------------------------------------------------------------------------
+// 3-D: a coplanar swarm. Ranges cannot tell z from −z (the reflection through the plane):
+// every UAV off the gauge is unobservable in z. Bearings: the azimuth carries the planar
+// information and the elevation only z, so the x,y block of the 3-D FIM is the 2-D FIM.
+
+Points coplanar_swarm(std::mt19937_64& g, int uavs) {
+  Points flat = test::random_nodes(2, uavs + 1, g, 25.0, 4.0);
+  flat.colwise() -= Vec(flat.col(0));
+  flat = relative_frame(flat)->to_relative(flat);
+  return flat;
+}
+
+TEST(Crlb3d, CoplanarRangingIsUnobservableInZ) {
+  std::mt19937_64 g(81);
+  const Points flat = coplanar_swarm(g, 8);
+  Points nodes = Points::Zero(3, flat.cols());
+  nodes.topRows(2) = flat;
+  const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::ranging));
+  EXPECT_FALSE(r.positive_definite);
+  std::vector<int> want;
+  for (int n = 3; n < nodes.cols(); ++n) want.push_back(n);
+  EXPECT_EQ(r.unobservable, want);  // UAV 2's z is fixed by the gauge
+  EXPECT_TRUE(std::isfinite(r.rmse_m));
+  // Lift three UAVs well off the plane: observable again (every bound below σ_max).
+  nodes(2, 4) = 12.0;
+  nodes(2, 5) = -10.0;
+  nodes(2, 6) = 15.0;
+  EXPECT_TRUE(anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::ranging)).unobservable.empty());
+}
+
+TEST(Crlb3d, CoplanarBearingFisherXyBlockIsThe2dFisher) {
+  std::mt19937_64 g(83);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Points flat = coplanar_swarm(g, 7);
+    Points nodes = Points::Zero(3, flat.cols());
+    nodes.topRows(2) = flat;
+    const SensorModel m = model_of(SensingModel::bearing);
+    const Gauge g3 = Gauge::anchor_free(3, static_cast<int>(nodes.cols()));
+    const Gauge g2 = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
+    const Eigen::MatrixXd j3 = fisher_information(nodes, all_links(nodes, {}), m, g3);
+    const Eigen::MatrixXd j2 = fisher_information(flat, all_links(flat, {}), m, g2);
+    std::vector<int> xy;  // θ₃ indices of every x and y
+    for (int n = 0; n < g3.node_count(); ++n)
+      for (int c = 0; c < std::min(2, g3.free[n]); ++c) xy.push_back(g3.offset[n] + c);
+    ASSERT_EQ(static_cast<int>(xy.size()), g2.size);
+    Eigen::MatrixXd block(g2.size, g2.size);
+    for (int r = 0; r < g2.size; ++r)
+      for (int c = 0; c < g2.size; ++c) block(r, c) = j3(xy[static_cast<std::size_t>(r)], xy[static_cast<std::size_t>(c)]);
+    EXPECT_LT((block - j2).norm(), 1e-12 * j2.norm()) << trial;
+    // And the z rows carry no x,y information (elevation only): the cross terms vanish.
+    for (int n = 3; n < g3.node_count(); ++n)
+      for (int k : xy) EXPECT_NEAR(j3(g3.offset[n] + 2, k), 0.0, 1e-12 * j2.norm());
+  }
+}
+
 }  // namespace
 }  // namespace skein

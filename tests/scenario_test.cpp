@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "skein/frame.h"
 #include "skein/measurement.h"
 
 namespace skein {
@@ -157,6 +158,20 @@ TEST(CanonicalScenario, Swarm1000) {
   EXPECT_EQ(*std::max_element(component.begin(), component.end()), 0) << "the measurement graph is connected";
 }
 
+TEST(CanonicalScenario, Indoor3d) {
+  const Scenario s = load_scenario(canonical("indoor-3d"));
+  EXPECT_EQ(s.dimension, 3);
+  EXPECT_EQ(s.uav_count(), 16);
+  EXPECT_GE(s.obstacles.size(), 4u);
+  EXPECT_EQ(s.sensing.model, SensingModel::hybrid);
+  // UAV 1 on +x and UAV 2 in the xy-plane of the relative frame; two rings 4 m apart.
+  EXPECT_GT(s.target(0, 0), 0.0);
+  EXPECT_EQ(s.target(1, 0), 0.0);
+  EXPECT_EQ(s.target(2, 0), 0.0);
+  EXPECT_EQ(s.target(2, 1), 0.0);
+  EXPECT_NEAR(s.target.row(2).maxCoeff() - s.target.row(2).minCoeff(), 4.0, 1e-12);
+}
+
 TEST(CanonicalScenario, EveryKeyIsWrittenOut) {
   const std::vector<std::string> keys = {
       "version:", "name:",        "dimension:",   "user:",          "uavs:",           "start:",
@@ -164,7 +179,7 @@ TEST(CanonicalScenario, EveryKeyIsWrittenOut) {
       "path_loss_exponent:",      "nlos_bias_db:", "noise:",        "bearing:",        "sigma_deg:",
       "xi:",      "control:",     "speed:",       "dt:",            "safety_distance:", "obstacle_distance:",
       "policy:",  "simulation:",  "steps:",       "trials:",        "seed:",           "estimator:"};
-  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos", "swarm-1000"}) {
+  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos", "swarm-1000", "indoor-3d"}) {
     const std::string text = read_text(canonical(name));
     ASSERT_FALSE(text.empty()) << name;
     EXPECT_EQ(text.rfind("#", 0), 0u) << name << " should open with a comment header";
@@ -210,7 +225,9 @@ TEST(CircleFormation, ThreeDimensionalLiesInThePlaneOfTheCenter) {
   EXPECT_NEAR(p(1, 0), 2.0, 1e-12);
 }
 
-TEST(CircleFormation, FileGeneratorIsCenteredOnTheUser) {
+// The start is in the world (around the user's position); the target is a formation in the
+// relative frame, so its generator is centered on the origin — the user in that frame.
+TEST(CircleFormation, StartAroundTheUserTargetInTheRelativeFrame) {
   const Scenario s = parse_scenario(
       "user: [1, 2]\n"
       "uavs:\n"
@@ -219,7 +236,26 @@ TEST(CircleFormation, FileGeneratorIsCenteredOnTheUser) {
       "<string>");
   const Vec user = (Vec(2) << 1, 2).finished();
   expect_points_near(s.start, circle_formation(user, 10.0, 5));
-  expect_points_near(s.target, circle_formation(user, 30.0, 5));
+  expect_points_near(s.target, circle_formation(Vec::Zero(2), 30.0, 5));
+}
+
+// A 3-D target generator is turned about +x into the relative frame: UAV 1 on +x, UAV 2 in
+// the xy-plane (y ≥ 0), the shape itself unchanged (every pairwise distance kept).
+TEST(Generators, ThreeDimensionalTargetsInTheRelativeFrame) {
+  const Scenario s = parse_scenario(
+      "version: 1\ndimension: 3\nuser: [0, 0, 1]\nuavs:\n  start: {shape: grid, spacing: 3, count: 16, columns: 4, rows: 4}\n"
+      "  target: {shape: helix, radius: 12, pitch: 4, turns: 2}\n",
+      "<string>");
+  const Points helix = helix_formation(Vec::Zero(3), 12.0, 4.0, 2.0, 16);
+  EXPECT_NEAR(s.target(1, 0), 0.0, 1e-12);
+  EXPECT_NEAR(s.target(2, 0), 0.0, 1e-12);
+  EXPECT_NEAR(s.target(2, 1), 0.0, 1e-12);
+  EXPECT_GT(s.target(1, 1), 0.0);
+  for (int i = 0; i < 16; ++i) {
+    EXPECT_NEAR(s.target.col(i).norm(), helix.col(i).norm(), 1e-9);
+    for (int j = i + 1; j < 16; ++j)
+      EXPECT_NEAR((s.target.col(i) - s.target.col(j)).norm(), (helix.col(i) - helix.col(j)).norm(), 1e-9);
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -232,10 +268,16 @@ TEST(Generators, GridSphereHelix) {
   const Points g2 = grid_formation(u2, 5.0, 10);  // 4 columns
   EXPECT_EQ(g2.cols(), 10);
   EXPECT_TRUE(g2.col(0).isApprox(u2 + Eigen::Vector2d(5.0, 0.0)));
-  EXPECT_TRUE(g2.col(4).isApprox(u2 + Eigen::Vector2d(5.0, 5.0)));
-  EXPECT_TRUE(g2.col(9).isApprox(u2 + Eigen::Vector2d(10.0, 10.0)));
+  EXPECT_TRUE(g2.col(1).isApprox(u2 + Eigen::Vector2d(5.0, 5.0)));
+  EXPECT_TRUE(g2.col(4).isApprox(u2 + Eigen::Vector2d(10.0, 0.0)));
+  EXPECT_TRUE(g2.col(9).isApprox(u2 + Eigen::Vector2d(15.0, 5.0)));
   const Points g3 = grid_formation(u3, 2.0, 27, 3, 3);
+  EXPECT_TRUE(g3.col(1).isApprox(u3 + Eigen::Vector3d(2.0, 2.0, 0.0)));
   EXPECT_TRUE(g3.col(26).isApprox(u3 + Eigen::Vector3d(6.0, 4.0, 4.0)));
+  // Both frames are defined by a grid start: UAV 2 is off the user–UAV 1 line.
+  Points with_user(3, g3.cols() + 1);
+  with_user << u3, g3;
+  EXPECT_TRUE(relative_frame(with_user).has_value());
   const Points sp = sphere_formation(u3, 20.0, 50);
   EXPECT_TRUE(sp.col(0).isApprox(u3 + Eigen::Vector3d(20.0, 0.0, 0.0)));
   for (Eigen::Index k = 0; k < sp.cols(); ++k) EXPECT_NEAR((sp.col(k) - u3).norm(), 20.0, 1e-9);
@@ -254,12 +296,13 @@ TEST(Generators, FromTheFile) {
       "<string>");
   EXPECT_EQ(s.start.cols(), 12);
   EXPECT_TRUE(s.start.col(0).isApprox(Eigen::Vector3d(3.0, 0.0, 2.0)));
-  EXPECT_TRUE(s.target.isApprox(helix_formation(s.user, 15.0, 6.0, 1.5, 12)));
+  EXPECT_NEAR((s.target.col(5) - s.target.col(9)).norm(),
+              (helix_formation(Vec::Zero(3), 15.0, 6.0, 1.5, 12).col(5) - helix_formation(Vec::Zero(3), 15.0, 6.0, 1.5, 12).col(9)).norm(), 1e-9);
   const Scenario t = parse_scenario(
       "version: 1\ndimension: 3\nuavs:\n  start: {shape: sphere, radius: 10, count: 20}\n  target: {shape: grid, spacing: 4}\n",
       "<string>");
   EXPECT_TRUE(t.start.isApprox(sphere_formation(Eigen::Vector3d::Zero(), 10.0, 20)));
-  EXPECT_TRUE(t.target.isApprox(grid_formation(Eigen::Vector3d::Zero(), 4.0, 20)));
+  EXPECT_TRUE(t.target.isApprox(grid_formation(Eigen::Vector3d::Zero(), 4.0, 20)));  // already in the frame
 }
 
 TEST(ScenarioDefaults, OnlyStartGiven) {
@@ -326,8 +369,9 @@ TEST(ScenarioDefaults, ThreeDimensionalUserDefaultsToTheOrigin) {
 }
 
 TEST(ScenarioDefaults, DefaultTargetCircleIsAroundTheUser) {
-  const Scenario s = parse_scenario("user: [5, 5]\nuavs:\n  start: [[2, 0], [2, -2], [2, 2]]\n", "<string>");
-  expect_points_near(s.target, circle_formation((Vec(2) << 5, 5).finished(), 45.0, 3));
+  // Around the user in the relative frame: centered on the origin.
+  const Scenario s = parse_scenario("user: [5, 5]\nuavs:\n  start: [[7, 5], [7, 3], [7, 7]]\n", "<string>");
+  expect_points_near(s.target, circle_formation(Vec::Zero(2), 45.0, 3));
 }
 
 TEST(ScenarioDefaults, PartialSectionsKeepTheirOtherDefaults) {

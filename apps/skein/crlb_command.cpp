@@ -73,11 +73,13 @@ Command add_crlb_command(CLI::App& app) {
                    r.components == 1 ? std::string("connected")
                                      : fmt::format("in {} components (user's and {} cut off)", r.components,
                                                    r.components - 1));
-      fmt::print("{:>4}  {:>22}  {:>9}  {:>9}  {:>10}  {:>10}  {:>9}\n", "UAV", "position [m]", "sigma_x", "sigma_y",
-                 "semi-major", "semi-minor", "angle");
+      const bool three = nodes.rows() == 3;
+      fmt::print("{:>4}  {:>22}  {:>9}  {:>9}  {}{:>10}  {:>10}  {:>9}\n", "UAV", "position [m]", "sigma_x", "sigma_y",
+                 three ? fmt::format("{:>9}  ", "sigma_z") : "", "semi-major", "semi-minor", "angle");
       for (const UavBound& b : r.uavs) {
-        fmt::print("{:>4}  {:>22}  {:>9.3f}  {:>9.3f}  {:>10.3f}  {:>10.3f}  {:>8.1f}°{}\n", b.id, vec_string(b.position),
-                   std::sqrt(b.covariance(0, 0)), std::sqrt(b.covariance(1, 1)), b.ellipse.semi_major_m,
+        fmt::print("{:>4}  {:>22}  {:>9.3f}  {:>9.3f}  {}{:>10.3f}  {:>10.3f}  {:>8.1f}°{}\n", b.id,
+                   vec_string(b.position), std::sqrt(b.covariance(0, 0)), std::sqrt(b.covariance(1, 1)),
+                   three ? fmt::format("{:>9.3f}  ", std::sqrt(b.covariance(2, 2))) : "", b.ellipse.semi_major_m,
                    b.ellipse.semi_minor_m, b.ellipse.angle_deg, b.observable ? "" : "  UNOBSERVABLE");
       }
       fmt::print("RMSE = {:.4f} m\n", r.rmse_m);

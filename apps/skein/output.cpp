@@ -127,11 +127,18 @@ void run_plot(const std::string& figure, const std::vector<std::string>& args) {
 namespace skein::cli {
 
 std::string trajectory_csv(const Trajectory& t) {
-  std::string csv = "k,uav,x,y,x_est,y_est\n";
+  const bool three = !t.truth.empty() && t.truth[0].rows() == 3;
+  std::string csv = three ? "k,uav,x,y,z,x_est,y_est,z_est\n" : "k,uav,x,y,x_est,y_est\n";
   for (std::size_t k = 0; k < t.truth.size(); ++k)
-    for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i)
-      csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, t.truth[k](0, i), t.truth[k](1, i),
-                         t.estimate[k](0, i), t.estimate[k](1, i));
+    for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i) {
+      const auto& p = t.truth[k];
+      const auto& e = t.estimate[k];
+      if (three)
+        csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i), p(2, i),
+                           e(0, i), e(1, i), e(2, i));
+      else
+        csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i), e(0, i), e(1, i));
+    }
   return csv;
 }
 
@@ -144,14 +151,20 @@ std::string rmse_csv(const std::vector<double>& rmse) {
 std::string obstacles_arg(const std::vector<Box>& obstacles) {
   if (obstacles.empty()) return "-";
   std::string s;
-  for (const Box& b : obstacles)
-    s += fmt::format("{}{:g},{:g},{:g},{:g}", s.empty() ? "" : ";", b.min[0], b.min[1], b.max[0], b.max[1]);
+  for (const Box& b : obstacles) {
+    s += s.empty() ? "" : ";";
+    for (Eigen::Index c = 0; c < b.min.size(); ++c) s += fmt::format("{:g},", b.min[c]);
+    for (Eigen::Index c = 0; c < b.max.size(); ++c) s += fmt::format("{}{:g}", c ? "," : "", b.max[c]);
+  }
   return s;
 }
 
 std::string points_arg(const Points& p) {
   std::string s;
-  for (Eigen::Index i = 0; i < p.cols(); ++i) s += fmt::format("{}{:.4f},{:.4f}", i ? ";" : "", p(0, i), p(1, i));
+  for (Eigen::Index i = 0; i < p.cols(); ++i) {
+    s += i ? ";" : "";
+    for (Eigen::Index c = 0; c < p.rows(); ++c) s += fmt::format("{}{:.4f}", c ? "," : "", p(c, i));
+  }
   return s;
 }
 

@@ -66,7 +66,7 @@ Command add_simulate_command(CLI::App& app) {
       write_text(dir / "trajectories.csv", trajectory_csv(r.trajectory));
       if (!a->no_plots)
         run_plot("trajectories", {(dir / "trajectories.csv").string(), (dir / "trajectories.png").string(), "--user",
-                                  fmt::format("{},{}", s.user[0], s.user[1]), "--obstacles", obstacles_arg(s.obstacles),
+                                  points_arg(s.user), "--obstacles", obstacles_arg(s.obstacles),
                                   "--targets", points_arg(r.targets_world), "--title",
                                   fmt::format("{}: {} / {} policy, trial 0", s.name, to_string(s.sensing.model),
                                               to_string(s.control.policy))});

@@ -122,9 +122,11 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
 Points circle_formation(const Vec& center, double radius, int count);
 
 /// The grid generator {shape: grid, spacing: s, count: N, columns: C, rows: R}: point k
-/// (0-based) at center + s (1 + k mod C, ⌊k/C⌋ mod R[, ⌊k/(C R)⌋]) — rows along +x, so the
-/// first point (UAV 1) lies on +x and the center itself is free. C defaults to ⌈√N⌉ (2-D) or
-/// ⌈∛N⌉ (3-D), R (3-D only) to C. Preconditions: spacing > 0, columns, rows ≥ 1.
+/// (0-based) at center + s (1 + ⌊k/C⌋ mod R, k mod C[, ⌊k/(C R)⌋]) — rows of C along +y, the
+/// rows stepping along +x, so the first point (UAV 1) lies on +x, the second (UAV 2) off the
+/// user–UAV 1 line (the 3-D frame needs it) and the center itself is free. C defaults to ⌈√N⌉
+/// (2-D) or ⌈∛N⌉ (3-D), R (3-D only: rows per layer) to C. Preconditions: spacing > 0,
+/// columns, rows ≥ 1.
 Points grid_formation(const Vec& center, double spacing, int count, int columns = 0, int rows = 0);
 
 /// The sphere generator {shape: sphere, radius: R, count: N} (3-D): a spiral lattice on the
