@@ -199,7 +199,8 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
   // activation distance, ascending as in the full scan.
   std::vector<std::vector<int>> near;
   if (nodes >= o.neighbour_search_min_nodes) {
-    const double reach = o.safety_distance_m + (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0);
+    const double reach = o.safety_distance_m + o.user_step_m +
+                         (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0);
     near.resize(static_cast<std::size_t>(nodes));
     for (const auto& [a, b] : pairs_within(positions, reach * (1.0 + 1e-12) + 1e-12)) {
       near[static_cast<std::size_t>(a)].push_back(b);
@@ -217,7 +218,8 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
       if (j == i) continue;
       const Vec delta = p - positions.col(j);
       const double d = delta.norm();
-      const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m
+      const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
+                                        (j == 0 ? o.user_step_m : 0.0)
                                   : o.safety_distance_m;
       const double g = d - keep;
       // The user is static: it never closes in, and UAV i may use the whole slack.

@@ -180,9 +180,11 @@ Eigen::MatrixXd process_noise(const Points& nodes, const Gauge& g, double sigma_
 
 }  // namespace
 
-Points predict_positions(const Points& previous, const Points& commands, const Points& known) {
+Points predict_positions(const Points& previous, const Points& commands, const Points& known,
+                         const Vec* user_motion) {
   Points p = previous;
   p.rightCols(commands.cols()) += commands;
+  if (user_motion) p.col(0) += *user_motion;  // the new frame is centred on the user's new place
   // The new frame: origin the user, +x toward UAV 1's commanded position (and UAV 2 in 3-D).
   if (const auto frame = relative_frame(p)) p = frame->to_relative(p);
   p.col(0) = known.col(0);
@@ -198,7 +200,7 @@ MlEstimator::MlEstimator(const SensorModel& model, std::vector<Box> obstacles)
 void MlEstimator::reset(const Points& initial) { previous_ = initial; }
 
 Points MlEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/, EstimateInfo* info) {
-  const Points start = in.commands ? predict_positions(previous_, *in.commands, in.truth) : [&] {
+  const Points start = in.commands ? predict_positions(previous_, *in.commands, in.truth, in.user_motion) : [&] {
     Points p = previous_;
     p.col(1) = in.truth.col(1);
     return p;
@@ -247,7 +249,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
   }
   // Predict (no commands: the UAVs were told to hold).
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
-  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.truth);
+  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.truth, in.user_motion);
   const Eigen::MatrixXd p_pred = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
   const Eigen::MatrixXd y_pred = spd_inverse(p_pred, floor);
   // Update: Gauss–Newton on the MAP cost.

@@ -151,6 +151,18 @@ Points circle_formation(const Vec& center, double radius, int count) {
   return out;
 }
 
+Vec UserPath::at(double t) const {
+  if (waypoints.empty()) return {};
+  double left = std::max(0.0, t) * speed_mps;
+  for (std::size_t k = 0; k + 1 < waypoints.size(); ++k) {
+    const Vec leg = waypoints[k + 1] - waypoints[k];
+    const double length = leg.norm();
+    if (left <= length) return length > 0.0 ? Vec(waypoints[k] + (left / length) * leg) : waypoints[k];
+    left -= length;
+  }
+  return waypoints.back();
+}
+
 Points grid_formation(const Vec& center, double spacing, int count, int columns, int rows) {
   const Eigen::Index dim = center.size();
   if (dim < 2 || count < 0 || !(spacing > 0.0)) throw std::invalid_argument("grid_formation: bad arguments");
@@ -710,7 +722,23 @@ Scenario Reader::read(const YAML::Node& root) const {
   }
   const int dim = s.dimension;
   s.user = Vec::Zero(dim);
-  if (const YAML::Node v = root["user"]) s.user = position(v, "user", dim, "the user's position");
+  if (const YAML::Node v = root["user"]) {
+    if (v.IsMap()) {
+      check_map(v, "user", {"path", "speed"}, "a walking user");
+      const YAML::Node path = v["path"];
+      if (!path) fail(v, "user.path", "required key missing: the user's waypoints, a list of at least 2 positions");
+      if (!path.IsSequence() || path.size() < 2)
+        fail(path, "user.path", fmt::format("expected a list of at least 2 {}-vectors, got {}", dim, describe(path)));
+      for (std::size_t k = 0; k < path.size(); ++k)
+        s.user_path.waypoints.push_back(position(path[k], index_key("user.path", k), dim, "a waypoint of the user"));
+      const YAML::Node speed = v["speed"];
+      if (!speed) fail(v, "user.speed", "required key missing: the user's walking speed in m/s");
+      s.user_path.speed_mps = positive(speed, "user.speed", "a walking speed in m/s");
+      s.user = s.user_path.waypoints.front();
+    } else {
+      s.user = position(v, "user", dim, "the user's position");
+    }
+  }
   if (const YAML::Node v = root["obstacles"]) s.obstacles = obstacles(v, dim);
 
   const YAML::Node uavs = root["uavs"];
@@ -744,6 +772,18 @@ Scenario Reader::read(const YAML::Node& root) const {
   if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
 
   // Cross-field rules.
+  if (s.user_path.moving()) {
+    const YAML::Node u = root["user"];
+    if (!(s.user_path.speed_mps < s.control.speed))
+      fail(u["speed"], "user.speed",
+           fmt::format("expected a walking speed below control.speed = {} m/s (the formation has to keep up), got {}",
+                       s.control.speed, s.user_path.speed_mps));
+    for (std::size_t k = 0; k + 1 < s.user_path.waypoints.size(); ++k)
+      for (std::size_t o = 0; o < s.obstacles.size(); ++o)
+        if (segment_intersects_box(s.user_path.waypoints[k], s.user_path.waypoints[k + 1], s.obstacles[o]))
+          fail(u["path"][k + 1], index_key("user.path", k + 1),
+               fmt::format("the user's walk from waypoint {} to {} crosses obstacles[{}]", k, k + 1, o));
+  }
   for (std::size_t k = 0; k < s.obstacles.size(); ++k) {
     if (inside(s.user, s.obstacles[k])) {
       fail(root["user"], "user",

@@ -123,11 +123,18 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence
   return out;
 }
 
+/// The controller of a scenario; a walking user's step widens its d_S constraint.
+ControllerOptions controller_options(const Scenario& s) {
+  ControllerOptions o = ControllerOptions::from(s.control);
+  if (s.user_path.moving()) o.user_step_m = s.user_path.speed_mps * s.control.dt;
+  return o;
+}
+
 }  // namespace
 
 ClosedLoop::ClosedLoop(const Scenario& s, int trial)
     : scenario_(&s),
-      controller_(ControllerOptions::from(s.control), s.uav_count()),
+      controller_(controller_options(s), s.uav_count()),
       rng_(trial_rng(s.simulation.seed, trial)),
       estimator_(make_estimator(s)),
       world_(s.with_user(s.start)),
@@ -155,6 +162,7 @@ void ClosedLoop::observe() {
     in.z = &z_;
   }
   if (k_ > 0) in.commands = &commands_;
+  if (k_ > 0 && scenario_->user_path.moving()) in.user_motion = &user_motion_;
   estimate_ = estimator_->estimate(in, rng_, &info);
   unobservable_ = info.unobservable;
   bound_trace_ = info.bound_trace;
@@ -175,6 +183,11 @@ void ClosedLoop::step() {
       for (Eigen::Index d = 0; d < world_.rows(); ++d) world_(d, c) += s.control.actuation_noise_m * n01(rng_);
   }
   commands_ = frame_.rotation * u;  // what the user sent, in its frame
+  if (s.user_path.moving()) {  // the user walks on; it knows its own step
+    const Vec next = s.user_path.at(static_cast<double>(k_ + 1) * s.control.dt);
+    user_motion_ = frame_.rotation * (next - world_.col(0));
+    world_.col(0) = next;
+  }
   ++k_;
   observe();
 }

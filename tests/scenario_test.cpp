@@ -179,7 +179,7 @@ TEST(CanonicalScenario, EveryKeyIsWrittenOut) {
       "path_loss_exponent:",      "nlos_bias_db:", "noise:",        "bearing:",        "sigma_deg:",
       "xi:",      "control:",     "speed:",       "dt:",            "safety_distance:", "obstacle_distance:",
       "policy:",  "simulation:",  "steps:",       "trials:",        "seed:",           "estimator:"};
-  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos", "swarm-1000", "indoor-3d"}) {
+  for (const char* name : {"paper-localization", "paper-formation-los", "paper-formation-nlos", "swarm-1000", "indoor-3d", "corridor-walk"}) {
     const std::string text = read_text(canonical(name));
     ASSERT_FALSE(text.empty()) << name;
     EXPECT_EQ(text.rfind("#", 0), 0u) << name << " should open with a comment header";

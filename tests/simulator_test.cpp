@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "skein/frame.h"
+#include "skein/scenario.h"
 
 namespace skein {
 namespace {
@@ -172,6 +174,44 @@ TEST(Simulator, UnsafeScenariosAreRefusedBeforeAnyTrial) {
   s = base;
   s.target.col(1) << 0.2, 0;  // 0.2 m from the user
   expect_error(s, "uavs.target[1]");
+}
+
+// A user walking 60 m down a corridor at 0.5 m/s, 9 UAVs holding a 10 m circle around it:
+// the relative frame moves with the user and the formation follows it. Its RMSE stays bounded
+// while the user walks (no growth from the first to the last third of the walk), settles once
+// the user stops, and nobody comes within d_S of the user or d_O of the walls. The EKF knows
+// the user's own steps: its formation error stays below 2 m throughout.
+TEST(Simulator, FormationFollowsAWalkingUser) {
+  const Scenario s = parse_scenario(
+      "version: 1\nname: corridor-walk\n"
+      "user: {path: [[0, 0], [60, 0]], speed: 0.5}\n"
+      "uavs:\n  start: {shape: circle, radius: 10, count: 9}\n  target: {shape: circle, radius: 10}\n"
+      "obstacles:\n  - {min: [-20, 16], max: [90, 20]}\n  - {min: [-20, -20], max: [90, -16]}\n"
+      "sensing: {model: ranging}\n"
+      "simulation: {steps: 1500, trials: 8, seed: 3, estimator: crlb}\n",
+      "<string>");
+  ASSERT_TRUE(s.user_path.moving());
+  EXPECT_TRUE(s.user_path.at(60.0).isApprox(Eigen::Vector2d(30.0, 0.0)));
+  EXPECT_TRUE(s.user_path.at(1e6).isApprox(Eigen::Vector2d(60.0, 0.0)));
+  for (EstimatorKind e : {EstimatorKind::crlb, EstimatorKind::ekf}) {
+    Scenario run = s;
+    run.simulation.estimator = e;
+    const SimulationResult r = simulate(run);
+    EXPECT_EQ(r.separation_violations, 0) << to_string(e);
+    EXPECT_EQ(r.clearance_violations, 0) << to_string(e);
+    auto mean = [&](int a, int b) {
+      double m = 0.0;
+      for (int k = a; k < b; ++k) m += r.rmse_m[static_cast<std::size_t>(k)];
+      return m / (b - a);
+    };
+    // The walk lasts 1200 steps (60 m at 0.05 m per step).
+    const double early = mean(300, 600), late = mean(900, 1200), settled = mean(1400, 1501);
+    EXPECT_LT(late, 1.3 * early) << to_string(e) << ": the error must not grow while the user walks";
+    EXPECT_LT(settled, 1.5) << to_string(e);
+    double worst = 0.0;
+    for (int k = 100; k <= 1500; ++k) worst = std::max(worst, r.rmse_m[static_cast<std::size_t>(k)]);
+    EXPECT_LT(worst, e == EstimatorKind::ekf ? 2.0 : 6.0) << to_string(e);
+  }
 }
 
 TEST(ClosedLoop, StepsUntilDone) {

@@ -53,6 +53,10 @@ struct ControllerOptions {
   /// than d_S + √2·margin + 2γ — come from a grid neighbour search (geometry.h) instead of
   /// all pairs; the constraints, their order and so the steps are identical (tested).
   int neighbour_search_min_nodes = 64;
+  /// A walking user's step per control step [m] (v_user Δt; 0: static). The user may close in
+  /// by that much while a UAV steps, so the d_S constraint with the user keeps it in addition
+  /// (and the user is then no longer treated as a node that never closes in).
+  double user_step_m = 0.0;
 
   static ControllerOptions from(const ControlParams& control);
 };

@@ -58,6 +58,9 @@ struct EstimatorInput {
   const RelativeFrame& frame; ///< this step's relative frame (world ↔ relative)
   const Measurements* z = nullptr;   ///< this step's measurements (relative frame), ml/ekf
   const Points* commands = nullptr;  ///< D × N steps sent at k − 1 (previous frame); null at k = 0
+  /// A walking user's own step since k − 1 in the previous frame (it knows where it walks);
+  /// null for a static user. The prediction moves the origin by it.
+  const Vec* user_motion = nullptr;
 };
 
 /// A position estimator of the closed loop. One instance per Monte Carlo trial.
@@ -140,7 +143,8 @@ class EkfEstimator final : public Estimator {
 
 /// θ̂⁽ᵏ⁻¹⁾ moved by the commands and turned into the frame that UAV 1's commanded position
 /// defines, with the known nodes of `known` (D × ≥2: user, UAV 1) put in place.
-Points predict_positions(const Points& previous, const Points& commands, const Points& known);
+Points predict_positions(const Points& previous, const Points& commands, const Points& known,
+                         const Vec* user_motion = nullptr);
 
 /// The estimator a scenario asks for.
 std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);

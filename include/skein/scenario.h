@@ -96,10 +96,23 @@ struct SimulationParams {
   EstimatorKind estimator = EstimatorKind::crlb;  ///< crlb (the paper's model) | ml | ekf
 };
 
+/// A walking user (`user: {path: [[x, y], …], speed: v}`, the paper's future work): at time t
+/// the user is at the point of the polyline `waypoints` reached after walking v t from the first
+/// waypoint, and stays at the last one. Empty: a static user.
+struct UserPath {
+  std::vector<Vec> waypoints;  ///< ≥ 2 D-vectors [m]
+  double speed_mps = 0.0;      ///< v [m/s], 0 < v < control.speed (the formation must keep up)
+
+  bool moving() const { return waypoints.size() >= 2; }
+  /// The user's position after t seconds.
+  Vec at(double t) const;
+};
+
 struct Scenario {
   std::string name;                 ///< `name`; default: the file's stem
   int dimension = 2;                ///< `dimension` D ∈ {2, 3}; default 2
-  Vec user;                         ///< `user`, D-vector [m]; default the origin
+  Vec user;                         ///< `user`, D-vector [m] (a walking user: its start); default the origin
+  UserPath user_path;               ///< `user: {path, speed}`; empty for a static user
   Points start;                     ///< `uavs.start`, D × N [m], column i−1 is UAV i; required
   Points target;                    ///< `uavs.target`, D × N [m]; default {shape: circle, radius: 45}
   std::vector<Box> obstacles;       ///< `obstacles`; default none

@@ -115,6 +115,7 @@ class ClosedLoop {
   ControlStats stats_;
   Measurements z_;          ///< this step's measurements (ml, ekf)
   Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
+  Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
   double bound_trace_ = -1.0;
   bool measure_ = false;
   int k_ = 0;
