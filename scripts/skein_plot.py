@@ -250,7 +250,7 @@ def box_edges(b):
             if sum(a != b for a, b in zip(c[i], c[j])) == 1]
 
 
-def trajectories_3d(args, header):
+def trajectories_3d(args):
     """A 3-D scene: perspective view and top view side by side."""
     user = parse_points(args.user, "--user", 3)
     if len(user) != 1:
@@ -294,7 +294,7 @@ def trajectories(args):
     with open(args.csv, newline="") as f:
         header = f.readline().strip().split(",")
     if "z" in header:
-        return trajectories_3d(args, header)
+        return trajectories_3d(args)
     user = parse_user(args.user)
     obstacles = parse_points(args.obstacles, "--obstacles", 4)
     targets = parse_points(args.targets, "--targets")

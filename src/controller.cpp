@@ -222,7 +222,8 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
                                         (j == 0 ? o.user_step_m : 0.0)
                                   : o.safety_distance_m;
       const double g = d - keep;
-      // The user is static: it never closes in, and UAV i may use the whole slack.
+      // The user never steps toward a UAV (static, or walking with its step already in `keep`),
+      // so UAV i may use the whole slack.
       const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
       if (g >= margin) continue;
       const double share = j == 0 ? 1.0 : 0.5;

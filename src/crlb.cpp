@@ -84,6 +84,17 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
 
 constexpr Eigen::Index kInverseBlock = 64;
 
+/// UAV n's bound from its D × D block κ_n (zero rows for gauge-fixed coordinates); the caller
+/// decides `observable`.
+UavBound uav_bound(const Points& nodes, int n, Eigen::MatrixXd covariance, double confidence_scale) {
+  UavBound b;
+  b.id = n;
+  b.position = nodes.col(n);
+  b.covariance = std::move(covariance);
+  b.ellipse = error_ellipse(b.covariance, confidence_scale);
+  return b;
+}
+
 /// anchor_free_crlb's sparse path (see SparseCovariance).
 CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                        const Gauge& gauge, const CrlbOptions& options, CrlbResult result) {
@@ -99,18 +110,15 @@ CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, cons
   result.floored_eigenvalues = kappa.ok() ? kappa.bad_pivots() : gauge.size;
   double trace = 0.0;
   for (int n = 2; n < count; ++n) {
-    UavBound b;
-    b.id = n;
-    b.position = nodes.col(n);
-    b.covariance = Eigen::MatrixXd::Zero(dim, dim);
     const int o = gauge.offset[n], f = gauge.free[n];
+    Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
     if (kappa.ok()) {
       for (int r = 0; r < f; ++r)
-        for (int c = 0; c < f; ++c) b.covariance(r, c) = kappa(o + r, o + c);
+        for (int c = 0; c < f; ++c) cov(r, c) = kappa(o + r, o + c);
     } else {
-      b.covariance.topLeftCorner(f, f).diagonal().setConstant(max_variance);
+      cov.topLeftCorner(f, f).diagonal().setConstant(max_variance);
     }
-    b.ellipse = error_ellipse(b.covariance, options.confidence_scale);
+    UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
     const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
     bool floored = false;
     for (int c = 0; c < f; ++c) floored = floored || kappa.ridged(o + c);
@@ -164,6 +172,11 @@ Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>&
     accumulate<3>(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped);
   if (skipped_out) *skipped_out = skipped;
   return fisher;
+}
+
+bool sparse_links(std::size_t links, int node_count) {
+  const double pairs = 0.5 * static_cast<double>(node_count) * static_cast<double>(node_count - 1);
+  return static_cast<double>(links) <= 0.25 * pairs;
 }
 
 Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
@@ -296,8 +309,6 @@ double SparseCovariance::permuted(int r, int c) const {
 
 double SparseCovariance::operator()(int r, int c) const { return permuted(perm_[r], perm_[c]); }
 
-double SparseCovariance::trace() const { return zdiag_.sum(); }
-
 Eigen::VectorXd SparseCovariance::sample(const Eigen::VectorXd& standard_normal) const {
   Eigen::VectorXd y = standard_normal.cwiseQuotient(d_.cwiseSqrt());
   l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
@@ -392,10 +403,9 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
     const std::vector<int> component = link_components(count, links);
     result.components = component.empty() ? 0 : 1 + *std::max_element(component.begin(), component.end());
   }
-  const double pairs = 0.5 * static_cast<double>(count) * static_cast<double>(count - 1);
   const bool sparse = options.solver == CrlbSolver::sparse ||
                       (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
-                       static_cast<double>(links.size()) <= 0.25 * pairs);
+                       sparse_links(links.size(), count));
   if (sparse) return sparse_crlb(nodes, links, model, gauge, options, std::move(result));
   Eigen::MatrixXd fisher =
       fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
@@ -411,14 +421,11 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
     result.unobservable.clear();
     bool too_wide = false;
     for (int n = 2; n < count; ++n) {
-      UavBound b;
-      b.id = n;
-      b.position = nodes.col(n);
-      b.covariance = Eigen::MatrixXd::Zero(dim, dim);
       const int o = gauge.offset[n], f = gauge.free[n];
       const auto cols = r.middleCols(o, f);
-      b.covariance.topLeftCorner(f, f).noalias() = cols.transpose() * cols;
-      b.ellipse = error_ellipse(b.covariance, options.confidence_scale);
+      Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
+      cov.topLeftCorner(f, f).noalias() = cols.transpose() * cols;
+      UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
       const double weak = weak_weight.segment(o, f).sum();
       const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
       too_wide = too_wide || widest * widest > max_variance;

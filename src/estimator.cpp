@@ -9,13 +9,13 @@
 namespace skein {
 
 /// ω ~ N(0, J⁻¹) through CHOLMOD's supernodal factor P J Pᵀ = L Lᵀ: ω = Pᵀ L⁻ᵀ n. The
-/// symbolic analysis (METIS ordering, supernodes) is kept while the link pattern is unchanged
-/// (a pair crossing the sensing range changes it). sample() returns false when J is not
-/// positive definite; the caller then takes the floored path.
+/// symbolic analysis (METIS ordering, supernodes) is kept while J's sparsity pattern is
+/// unchanged (a pair crossing the sensing range changes it). sample() returns false when J is
+/// not positive definite; the caller then takes the floored path.
 struct CrlbEstimator::SparseSampler {
   cholmod_common common{};
   cholmod_factor* factor = nullptr;
-  std::vector<std::pair<int, int>> pattern;
+  std::vector<int> pattern_outer, pattern_inner;  ///< the analysed lower triangle's pattern
 
   SparseSampler() {
     cholmod_start(&common);
@@ -32,8 +32,8 @@ struct CrlbEstimator::SparseSampler {
   SparseSampler(const SparseSampler&) = delete;
   SparseSampler& operator=(const SparseSampler&) = delete;
 
-  bool sample(const Eigen::SparseMatrix<double>& fisher, const std::vector<Link>& links, const Eigen::VectorXd& n,
-              double pivot_floor, Eigen::VectorXd& omega) {
+  bool sample(const Eigen::SparseMatrix<double>& fisher, const Eigen::VectorXd& n, double pivot_floor,
+              Eigen::VectorXd& omega) {
     // The lower triangle as a CHOLMOD matrix (stype −1), no copy of the values.
     Eigen::SparseMatrix<double> lower = fisher.triangularView<Eigen::Lower>();
     lower.makeCompressed();
@@ -49,13 +49,17 @@ struct CrlbEstimator::SparseSampler {
     a.dtype = CHOLMOD_DOUBLE;
     a.sorted = 1;
     a.packed = 1;
-    std::vector<std::pair<int, int>> now;
-    now.reserve(links.size());
-    for (const Link& l : links) now.emplace_back(l.i, l.j);
-    if (!factor || now != pattern) {
+    const int* outer = lower.outerIndexPtr();
+    const int* inner = lower.innerIndexPtr();
+    const bool same = factor && pattern_outer.size() == static_cast<std::size_t>(lower.cols() + 1) &&
+                      pattern_inner.size() == static_cast<std::size_t>(lower.nonZeros()) &&
+                      std::equal(pattern_outer.begin(), pattern_outer.end(), outer) &&
+                      std::equal(pattern_inner.begin(), pattern_inner.end(), inner);
+    if (!same) {
       if (factor) cholmod_free_factor(&factor, &common);
       factor = cholmod_analyze(&a, &common);
-      pattern = std::move(now);
+      pattern_outer.assign(outer, outer + lower.cols() + 1);
+      pattern_inner.assign(inner, inner + lower.nonZeros());
       if (!factor) return false;
     }
     if (!cholmod_factorize(&a, factor, &common) || common.status != CHOLMOD_OK || factor->minor < factor->n)
@@ -67,8 +71,8 @@ struct CrlbEstimator::SparseSampler {
     if (!(cholmod_rcond(factor, &common) * max_diagonal >= std::max(pivot_floor, 1e-13 * max_diagonal)))
       return false;
     cholmod_dense b{};
-    b.nrow = b.ncol = 1;
     b.nrow = static_cast<std::size_t>(n.size());
+    b.ncol = 1;
     b.d = b.nzmax = b.nrow;
     b.x = const_cast<double*>(n.data());
     b.xtype = CHOLMOD_REAL;
@@ -113,13 +117,12 @@ Points CrlbEstimator::estimate(const EstimatorInput& in, std::mt19937_64& rng, E
   for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);
   // Range-limited large swarms: the sparse factor (its sample only, no selected inverse);
   // otherwise the dense one. Same distribution N(0, κ), where J is definite.
-  const double pairs = 0.5 * static_cast<double>(previous_.cols()) * static_cast<double>(previous_.cols() - 1);
   Eigen::VectorXd omega;
   bool definite = true;
-  if (gauge_.size >= kSparseSamplingParameters && static_cast<double>(links.size()) <= 0.25 * pairs) {
+  if (gauge_.size >= kSparseSamplingParameters && sparse_links(links.size(), static_cast<int>(previous_.cols()))) {
     const Eigen::SparseMatrix<double> fisher = sparse_fisher_information(previous_, links, model_, gauge_, min_link_m_);
     if (!sparse_) sparse_ = std::make_unique<SparseSampler>();
-    if (!sparse_->sample(fisher, links, noise_, 1.0 / (sigma_max_ * sigma_max_), omega)) {  // not positive definite: the pivot floor
+    if (!sparse_->sample(fisher, noise_, 1.0 / (sigma_max_ * sigma_max_), omega)) {  // not definite: the pivot floor
       const SparseCovariance factor(fisher, sigma_max_, false);
       definite = false;
       omega = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max_ * noise_);

@@ -895,9 +895,8 @@ LmSummary dense_lm(const std::vector<Term>& terms, const Gauge& gauge, Points& x
   const Eigen::Index dim = gauge.dimension;
   Eigen::MatrixXd h(n, n);
   Eigen::VectorXd g(n);
-  // ½ Σ ‖r‖² at y; with `linearize`, JᵀJ into h and Jᵀr into g.
-  auto evaluate = [&](const Points& y, bool linearize) {
-    if (!linearize) return total_cost(terms, y);
+  // ½ Σ ‖r‖² at y, JᵀJ into h and Jᵀr into g.
+  auto linearize = [&](const Points& y) {
     h.setZero();
     g.setZero();
     const double total = dim == 2 ? assemble_normal_equations<2>(terms, gauge, y, h, g)
@@ -911,7 +910,7 @@ LmSummary dense_lm(const std::vector<Term>& terms, const Gauge& gauge, Points& x
   };
 
   LmSummary out;
-  double cost = evaluate(x, true);
+  double cost = linearize(x);
   if (!std::isfinite(cost) || !g.allFinite() || !h.allFinite()) return out;
   out.ok = true;
   out.cost = cost;
@@ -944,14 +943,14 @@ LmSummary dense_lm(const std::vector<Term>& terms, const Gauge& gauge, Points& x
           if (gauge.free[k] > 0)
             trial.col(k).head(gauge.free[k]) = x.col(k).head(gauge.free[k]) + delta.segment(gauge.offset[k], gauge.free[k]);
         const double model_decrease = -(g.dot(delta) + 0.5 * delta.dot(h * delta));
-        const double trial_cost = evaluate(trial, false);
+        const double trial_cost = total_cost(terms, trial);
         const double rho = (cost - trial_cost) / model_decrease;
         if (std::isfinite(trial_cost) && model_decrease > 0.0 && rho > 1e-3) {
           taken = true;
           const double change = cost - trial_cost;
           x.swap(trial);
           trial = x;
-          cost = evaluate(x, true);
+          cost = linearize(x);
           radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3)));
           nu = 2.0;
           if (!std::isfinite(cost) || !g.allFinite()) {  // cannot happen after a finite trial; be safe

@@ -140,6 +140,7 @@ ClosedLoop::ClosedLoop(const Scenario& s, int trial)
       world_(s.with_user(s.start)),
       nominal_(s.dimension, s.uav_count()),
       frame_(*relative_frame(world_)),
+      sensor_(SensorModel::from(s.sensing)),
       measure_(s.simulation.estimator != EstimatorKind::crlb),
       steps_(s.simulation.steps) {
   estimator_->reset(frame_.to_relative(world_));
@@ -158,7 +159,7 @@ void ClosedLoop::observe() {
   EstimatorInput in{truth_, frame_};
   if (measure_) {
     // Measured in the relative frame (the swarm shares its heading), true LOS flags.
-    z_ = measure(truth_, links_within(world_, scenario_->obstacles, scenario_->sensing.max_range_m), SensorModel::from(scenario_->sensing), rng_);
+    z_ = measure(truth_, links_within(world_, scenario_->obstacles, sensor_.max_range_m), sensor_, rng_);
     in.z = &z_;
   }
   if (k_ > 0) in.commands = &commands_;

@@ -64,6 +64,10 @@ Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>&
                                    const SensorModel& model, const Gauge& gauge,
                                    double coincident_tolerance_m = 1e-9, int* skipped_out = nullptr);
 
+/// Whether `links` over `node_count` nodes are sparse enough for the sparse paths: at most a
+/// quarter of the pairs measure.
+bool sparse_links(std::size_t links, int node_count);
+
 /// The Fisher information of range-limited links as a sparse matrix (both triangles).
 Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
                                                       const SensorModel& model, const Gauge& gauge,
@@ -74,7 +78,7 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
 /// dissection, which for a geometric graph fills far less than AMD: 1.7–2× faster measured),
 /// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
 /// Entries of κ = J⁻¹ are available wherever J (or its fill) is non-zero, in particular every
-/// D × D block κ_i and the diagonal. Where J is not positive definite (a pivot below
+/// D × D block κ_i (so tr κ). Where J is not positive definite (a pivot below
 /// max(1/σ_max², 1e-13 max J_kk)), the coordinates whose pivots vanish get that floor added to
 /// their diagonal and J is factored again — the sparse counterpart of the dense path's
 /// eigenvalue floor; ridged(k) tells which (bad_pivots() how many).
@@ -90,7 +94,6 @@ class SparseCovariance {
   bool ridged(int k) const;
   /// κ_rc, r and c in θ's order; 0 off the factor's pattern (then κ_rc is not computed).
   double operator()(int r, int c) const;
-  double trace() const;
 
  private:
   double permuted(int r, int c) const;

@@ -113,6 +113,7 @@ class ClosedLoop {
   RelativeFrame frame_;
   bool unobservable_ = false;
   ControlStats stats_;
+  SensorModel sensor_;      ///< the scenario's sensing, for the measurements (ml, ekf)
   Measurements z_;          ///< this step's measurements (ml, ekf)
   Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
   Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
