@@ -39,12 +39,14 @@ skein::Points grid_nodes(int n) {
   return skein::relative_frame(p)->to_relative(p);
 }
 
-void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m) {
+void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m, skein::CrlbSolver solver) {
   const int n = static_cast<int>(state.range(0));
   const skein::Points nodes = grid_nodes(n);
   const auto links = skein::links_within(nodes, {}, 20.0);
   const skein::SensorModel sm = model(m);
-  for (auto _ : state) benchmark::DoNotOptimize(skein::anchor_free_crlb(nodes, links, sm).rmse_m);
+  skein::CrlbOptions options;
+  options.solver = solver;
+  for (auto _ : state) benchmark::DoNotOptimize(skein::anchor_free_crlb(nodes, links, sm, options).rmse_m);
   state.counters["links"] = static_cast<double>(links.size());
 }
 
@@ -92,9 +94,14 @@ void BM_FactorAndSample(benchmark::State& state) {
 BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging)
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging, skein::CrlbSolver::automatic)
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_sparse, skein::SensingModel::ranging, skein::CrlbSolver::sparse)
+    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_dense, skein::SensingModel::ranging, skein::CrlbSolver::dense)
+    ->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, skein::CrlbSolver::automatic)
+    ->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FactorAndSample)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);

@@ -35,7 +35,7 @@ namespace skein {
 /// κ only on the pattern of the factor, which holds every κ_i and the diagonal for tr κ),
 /// `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at most a quarter of
 /// the pairs measure. Measured (bench/crlb_bench, 5 m grid, 20 m range, ranging): N = 1000
-/// dense ≈ 0.14 s, sparse 0.22 s; N = 10 000 sparse 18 s, dense out of reach (n³).
+/// dense 0.13 s, sparse 0.17 s; N = 10 000 sparse 10.5 s, dense out of reach (n³).
 enum class CrlbSolver { automatic, dense, sparse };
 
 struct CrlbOptions {
