@@ -97,9 +97,9 @@ BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging, skein::CrlbSolver::automatic)
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_sparse, skein::SensingModel::ranging, skein::CrlbSolver::sparse)
-    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+    ->Arg(100)->Arg(200)->Arg(400)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_dense, skein::SensingModel::ranging, skein::CrlbSolver::dense)
-    ->Arg(1000)->Unit(benchmark::kMillisecond);
+    ->Arg(100)->Arg(200)->Arg(400)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, skein::CrlbSolver::automatic)
     ->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);

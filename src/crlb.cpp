@@ -6,7 +6,11 @@
 #include <Eigen/MetisSupport>
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numbers>
+#include <stdexcept>
+
+#include "skein/sparse.h"
 
 namespace skein {
 namespace {
@@ -25,21 +29,115 @@ void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& ga
   }
 }
 
-/// The same into triplets (every entry of both off-diagonal blocks; duplicates are summed).
+/// Per-link information blocks, for the sparse assembly (assemble_sparse).
 template <int D>
-void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& gauge,
-             std::vector<Eigen::Triplet<double>>& out) {
-  const int oi = gauge.offset[i], fi = gauge.free[i];
-  const int oj = gauge.offset[j], fj = gauge.free[j];
-  for (int r = 0; r < fi; ++r)
-    for (int c = 0; c < fi; ++c) out.emplace_back(oi + r, oi + c, m(r, c));
-  for (int r = 0; r < fj; ++r)
-    for (int c = 0; c < fj; ++c) out.emplace_back(oj + r, oj + c, m(r, c));
-  for (int r = 0; r < fi; ++r)
-    for (int c = 0; c < fj; ++c) {
-      out.emplace_back(oi + r, oj + c, -m(r, c));
-      out.emplace_back(oj + c, oi + r, -m(c, r));
+struct LinkBlock {
+  int i, j;
+  Eigen::Matrix<double, D, D> m;
+};
+
+template <int D>
+void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& /*gauge*/,
+             std::vector<LinkBlock<D>>& out) {
+  out.push_back({i, j, m});
+}
+
+/// J from per-link blocks, written straight into compressed columns (both triangles): node n's
+/// columns share one row structure — n and its measured neighbours, ascending — so each block
+/// lands at a known place; no triplet sort. Repeated pairs are summed.
+template <int D>
+Eigen::SparseMatrix<double> assemble_sparse(const std::vector<LinkBlock<D>>& blocks, const Gauge& gauge) {
+  const int count = gauge.node_count();
+  for (int n = 0, next = 0; n < count; ++n) {  // the columns are written node by node
+    if (gauge.free[static_cast<std::size_t>(n)] == 0) continue;
+    if (gauge.offset[static_cast<std::size_t>(n)] != next)
+      throw std::logic_error("sparse_fisher_information: the gauge's unknowns are not in node order");
+    next += gauge.free[static_cast<std::size_t>(n)];
+  }
+  // Incidence of each free node: (neighbour, block, or −1 for the node's own diagonal).
+  std::vector<int> start(static_cast<std::size_t>(count) + 1, 0);
+  auto free_node = [&](int n) { return gauge.free[static_cast<std::size_t>(n)] > 0; };
+  for (const auto& b : blocks) {
+    if (free_node(b.i)) ++start[static_cast<std::size_t>(b.i) + 1];
+    if (free_node(b.j)) ++start[static_cast<std::size_t>(b.j) + 1];
+  }
+  for (int n = 0; n < count; ++n) start[static_cast<std::size_t>(n) + 1] += start[static_cast<std::size_t>(n)];
+  struct Incidence {
+    int other, block;
+  };
+  std::vector<Incidence> inc(static_cast<std::size_t>(start.back()));
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
+      const auto& b = blocks[static_cast<std::size_t>(k)];
+      if (free_node(b.i)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.i)]++)] = {b.j, k};
+      if (free_node(b.j)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.j)]++)] = {b.i, k};
     }
+  }
+  // Row structure of node n's columns: sorted distinct free neighbours and n itself.
+  std::vector<std::vector<int>> rows_of(static_cast<std::size_t>(count));
+  Eigen::Index nnz = 0;
+  for (int n = 0; n < count; ++n) {
+    if (!free_node(n)) continue;
+    auto first = inc.begin() + start[static_cast<std::size_t>(n)];
+    auto last = inc.begin() + start[static_cast<std::size_t>(n) + 1];
+    std::sort(first, last, [&](const Incidence& a, const Incidence& b) {
+      return gauge.offset[static_cast<std::size_t>(a.other)] < gauge.offset[static_cast<std::size_t>(b.other)];
+    });
+    std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
+    bool self = false;
+    for (auto it = first; it != last; ++it) {
+      if (!free_node(it->other)) continue;
+      if (!self && gauge.offset[static_cast<std::size_t>(it->other)] > gauge.offset[static_cast<std::size_t>(n)]) {
+        r.push_back(n);
+        self = true;
+      }
+      if (r.empty() || r.back() != it->other) r.push_back(it->other);
+    }
+    if (!self) r.push_back(n);
+    int height = 0;
+    for (int k : r) height += gauge.free[static_cast<std::size_t>(k)];
+    nnz += static_cast<Eigen::Index>(height) * gauge.free[static_cast<std::size_t>(n)];
+  }
+  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
+  fisher.resizeNonZeros(nnz);
+  int* outer = fisher.outerIndexPtr();
+  int* inner = fisher.innerIndexPtr();
+  double* value = fisher.valuePtr();
+  std::fill(value, value + nnz, 0.0);
+  outer[0] = 0;
+  std::vector<int> place(static_cast<std::size_t>(count), -1);  // neighbour → its first row in the column
+  for (int n = 0; n < count; ++n) {
+    if (!free_node(n)) continue;
+    const int on = gauge.offset[static_cast<std::size_t>(n)], fn = gauge.free[static_cast<std::size_t>(n)];
+    const std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
+    int height = 0;
+    for (int k : r) {
+      place[static_cast<std::size_t>(k)] = height;
+      height += gauge.free[static_cast<std::size_t>(k)];
+    }
+    const int base = outer[on];
+    for (int c = 0; c < fn; ++c) {
+      outer[on + c + 1] = base + (c + 1) * height;
+      int row = base + c * height;
+      for (int k : r)
+        for (int e = 0; e < gauge.free[static_cast<std::size_t>(k)]; ++e) inner[row++] = gauge.offset[static_cast<std::size_t>(k)] + e;
+    }
+    // Column c of node n, row block of node k: value[base + c·height + place[k] + e].
+    for (int q = start[static_cast<std::size_t>(n)]; q < start[static_cast<std::size_t>(n) + 1]; ++q) {
+      const Incidence& in = inc[static_cast<std::size_t>(q)];
+      const auto& m = blocks[static_cast<std::size_t>(in.block)].m;
+      const int self_at = place[static_cast<std::size_t>(n)];
+      for (int c = 0; c < fn; ++c)
+        for (int e = 0; e < fn; ++e) value[base + c * height + self_at + e] += m(e, c);
+      if (!free_node(in.other)) continue;
+      const int other_at = place[static_cast<std::size_t>(in.other)];
+      const int fk = gauge.free[static_cast<std::size_t>(in.other)];
+      for (int c = 0; c < fn; ++c)
+        for (int e = 0; e < fk; ++e) value[base + c * height + other_at + e] -= m(e, c);
+    }
+  }
+  return fisher;
 }
 
 template <int D, class Sink>
@@ -95,34 +193,43 @@ UavBound uav_bound(const Points& nodes, int n, Eigen::MatrixXd covariance, doubl
   return b;
 }
 
-/// anchor_free_crlb's sparse path (see SparseCovariance).
+/// anchor_free_crlb's sparse path: the supernodal factor's selected inverse (sparse.h) where
+/// J is positive definite above the floor, else the pivot-floor path (SparseCovariance).
 CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                        const Gauge& gauge, const CrlbOptions& options, CrlbResult result) {
   const int dim = static_cast<int>(nodes.rows());
   const int count = static_cast<int>(nodes.cols());
   result.sparse = true;
-  const SparseCovariance kappa(
-      sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links),
-      options.sigma_max_m);
+  const Eigen::SparseMatrix<double> fisher =
+      sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
   const double max_variance = options.sigma_max_m * options.sigma_max_m;
-  const bool ridged = kappa.bad_pivots() > 0 || !kappa.ok();
+  SupernodalCholesky supernodal;
+  std::unique_ptr<SparseCovariance> floored;
+  if (supernodal.factorize(fisher, 1.0 / max_variance)) {
+    supernodal.selected_inverse();
+  } else {
+    floored = std::make_unique<SparseCovariance>(fisher, options.sigma_max_m);
+  }
+  const bool ok = !floored || floored->ok();
+  const bool ridged = floored && (floored->bad_pivots() > 0 || !floored->ok());
   result.positive_definite = !ridged;
-  result.floored_eigenvalues = kappa.ok() ? kappa.bad_pivots() : gauge.size;
+  result.floored_eigenvalues = !floored ? 0 : floored->ok() ? floored->bad_pivots() : gauge.size;
+  auto kappa = [&](int r, int c) { return floored ? (*floored)(r, c) : supernodal.inverse(r, c); };
   double trace = 0.0;
   for (int n = 2; n < count; ++n) {
     const int o = gauge.offset[n], f = gauge.free[n];
     Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
-    if (kappa.ok()) {
+    if (ok) {
       for (int r = 0; r < f; ++r)
-        for (int c = 0; c < f; ++c) cov(r, c) = kappa(o + r, o + c);
+        for (int c = 0; c <= r; ++c) cov(r, c) = cov(c, r) = kappa(o + r, o + c);
     } else {
       cov.topLeftCorner(f, f).diagonal().setConstant(max_variance);
     }
     UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
     const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
-    bool floored = false;
-    for (int c = 0; c < f; ++c) floored = floored || kappa.ridged(o + c);
-    b.observable = kappa.ok() && !floored && widest * widest <= (1.0 + 1e-9) * max_variance;
+    bool floored_here = false;
+    for (int c = 0; floored && c < f; ++c) floored_here = floored_here || floored->ridged(o + c);
+    b.observable = ok && !floored_here && widest * widest <= (1.0 + 1e-9) * max_variance;
     if (!b.observable) result.unobservable.push_back(n);
     trace += b.covariance.trace();
     result.uavs.push_back(std::move(b));
@@ -182,16 +289,16 @@ bool sparse_links(std::size_t links, int node_count) {
 Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
                                                       const SensorModel& model, const Gauge& gauge,
                                                       double coincident_tolerance_m, int* skipped_out) {
-  std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(links.size() * 4 * static_cast<std::size_t>(nodes.rows() * nodes.rows()));
   int skipped = 0;
-  if (nodes.rows() == 2)
-    accumulate<2>(nodes, links, model, gauge, coincident_tolerance_m, triplets, skipped);
-  else
-    accumulate<3>(nodes, links, model, gauge, coincident_tolerance_m, triplets, skipped);
+  auto build = [&]<int D>(std::integral_constant<int, D>) {
+    std::vector<LinkBlock<D>> blocks;
+    blocks.reserve(links.size());
+    accumulate<D>(nodes, links, model, gauge, coincident_tolerance_m, blocks, skipped);
+    return assemble_sparse<D>(blocks, gauge);
+  };
+  Eigen::SparseMatrix<double> fisher =
+      nodes.rows() == 2 ? build(std::integral_constant<int, 2>{}) : build(std::integral_constant<int, 3>{});
   if (skipped_out) *skipped_out = skipped;
-  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
-  fisher.setFromTriplets(triplets.begin(), triplets.end());
   return fisher;
 }
 

@@ -31,16 +31,18 @@
 namespace skein {
 
 /// How the bound is computed: `dense` (Cholesky of J as a dense matrix, n³/3), `sparse`
-/// (range-limited swarms: sparse LDLᵀ of J with an AMD ordering, then the selected inverse —
-/// κ only on the pattern of the factor, which holds every κ_i and the diagonal for tr κ),
-/// `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at most a quarter of
-/// the pairs measure. Measured (bench/crlb_bench, 5 m grid, 20 m range, ranging): N = 1000
-/// dense 0.13 s, sparse 0.17 s; N = 10 000 sparse 10.5 s, dense out of reach (n³).
+/// (range-limited swarms: the supernodal Cholesky factor of J with a METIS ordering, then its
+/// selected inverse, sparse.h — κ only on the pattern of the factor, which holds every κ_i
+/// and the diagonal for tr κ; where J is not definite above the floor, the pivot-floor path
+/// SparseCovariance), `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at
+/// most a quarter of the pairs measure. Measured (bench/crlb_bench, one thread, 5 m grid,
+/// 20 m range, ranging): N = 400 dense 9.8 ms, sparse 10.0 ms; N = 1000 dense 125 ms, sparse
+/// 38 ms; N = 10 000 sparse 1.2 s, dense out of reach (n³).
 enum class CrlbSolver { automatic, dense, sparse };
 
 struct CrlbOptions {
   CrlbSolver solver = CrlbSolver::automatic;
-  int sparse_min_parameters = 4000;    ///< automatic: the sparse path from this length of θ
+  int sparse_min_parameters = 800;     ///< automatic: the sparse path from this length of θ
   double sigma_max_m = 100.0;          ///< σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0
   double confidence_scale = 1.0;       ///< ellipse semi-axes = scale · √eig(κ_i); 1 = 1-σ
   double coincident_tolerance_m = 1e-9;///< links shorter than this carry no information

@@ -41,6 +41,7 @@
 #include "skein/frame.h"
 #include "skein/measurement.h"
 #include "skein/scenario.h"
+#include "skein/sparse.h"
 
 namespace skein {
 
@@ -93,10 +94,9 @@ class CrlbEstimator final : public Estimator {
   Points previous_;
   Gauge gauge_;
   Eigen::VectorXd noise_;
-  /// Range-limited large swarms: a supernodal sparse Cholesky (CHOLMOD) kept between steps, its
-  /// symbolic analysis reused while the links stay the same.
-  struct SparseSampler;
-  std::unique_ptr<SparseSampler> sparse_;
+  /// Range-limited large swarms: a supernodal sparse Cholesky (CHOLMOD, sparse.h) kept between
+  /// steps, its symbolic analysis reused while J's pattern stays the same.
+  std::unique_ptr<SupernodalCholesky> sparse_;
 };
 
 /// Snapshot ML on every step (`estimator: ml`).

@@ -9,3 +9,4 @@
 #include "skein/measurement.h"
 #include "skein/scenario.h"
 #include "skein/simulator.h"
+#include "skein/sparse.h"
