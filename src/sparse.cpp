@@ -17,6 +17,15 @@ struct SupernodalCholesky::Impl {
   std::vector<int> col_super;                      ///< pivot column → its supernode
   std::vector<int> iperm;                          ///< A's index → pivot index
   bool ok = false, reused = false, inverted = false;
+  // The factor's pattern in A's order (built on demand): per stored lower entry of L, its
+  // place in L's storage and in the pattern's values (the entry and its transpose).
+  bool pattern_built = false;
+  Eigen::SparseMatrix<double> fpattern;
+  std::vector<int> layout_pos, csc_lo, csc_hi;
+  // Scratch of the supernodal sweeps.
+  std::vector<int> where;  ///< pivot row → its position in the scattered supernode's rows
+  int scattered = -1;
+  std::vector<double> buf_a, buf_b, buf_c, product_values;
 
   Impl() {
     cholmod_start(&common);
@@ -64,18 +73,127 @@ struct SupernodalCholesky::Impl {
     return true;
   }
 
-  /// Z's entry at pivot row p ≥ pivot column q; 0 off the pattern.
-  double z_at(int p, int q) const {
+  /// Place in L's storage of pivot row p ≥ pivot column q; −1 off the pattern.
+  long place(int p, int q) const {
     const int t = col_super[static_cast<std::size_t>(q)];
     const int* first = rows() + pi()[t];
     const int* last = rows() + pi()[t + 1];
     const int* it = std::lower_bound(first, last, p);
-    if (it == last || *it != p) return 0.0;
-    const auto nr = static_cast<std::size_t>(last - first);
-    return x()[static_cast<std::size_t>(px()[t]) + static_cast<std::size_t>(q - super()[t]) * nr +
-             static_cast<std::size_t>(it - first)];
+    if (it == last || *it != p) return -1;
+    const auto nr = static_cast<long>(last - first);
+    return static_cast<long>(px()[t]) + static_cast<long>(q - super()[t]) * nr + static_cast<long>(it - first);
+  }
+  /// Z's entry at pivot row p ≥ pivot column q; 0 off the pattern.
+  double z_at(int p, int q) const {
+    const long k = place(p, q);
+    return k < 0 ? 0.0 : x()[k];
+  }
+
+  /// Gathers the dense lower triangle of the block on supernode s's rows below its columns
+  /// (R × R) from the storage `v` of the later supernodes that own R's columns.
+  void gather(const double* v, int s, Eigen::Ref<Eigen::MatrixXd> out) {
+    const int c = super()[s + 1] - super()[s];
+    const int r = pi()[s + 1] - pi()[s] - c;
+    const int* rr = rows() + pi()[s] + c;
+    for (int b = 0; b < r; ++b) {
+      const int q = rr[b];
+      const int t = col_super[static_cast<std::size_t>(q)];
+      const int* trows = rows() + pi()[t];
+      const int tn = pi()[t + 1] - pi()[t];
+      if (t != scattered) {
+        for (int k = 0; k < tn; ++k) where[static_cast<std::size_t>(trows[k])] = k;
+        scattered = t;
+      }
+      const double* vt = v + px()[t] + static_cast<std::size_t>(q - super()[t]) * static_cast<std::size_t>(tn);
+      for (int a = b; a < r; ++a) {
+        const int k = where[static_cast<std::size_t>(rr[a])];
+        if (k < 0 || trows[k] != rr[a])  // R is a clique of the filled graph: cannot happen
+          throw std::logic_error("SupernodalCholesky: a row outside the factor's pattern");
+        out(a, b) = vt[k];
+      }
+    }
+  }
+  void start_sweep() {
+    where.assign(static_cast<std::size_t>(factor->n), -1);
+    scattered = -1;
+  }
+
+  void build_pattern() {
+    if (pattern_built) return;
+    const int* perm = static_cast<const int*>(factor->Perm);
+    struct Entry {
+      int row, col, lo;  // lo: index into layout_pos
+      bool upper;
+    };
+    std::vector<Entry> entries;
+    layout_pos.clear();
+    for (int s = 0; s < nsuper(); ++s) {
+      const int k1 = super()[s], c = super()[s + 1] - k1, nr = pi()[s + 1] - pi()[s];
+      const int* rs = rows() + pi()[s];
+      for (int jj = 0; jj < c; ++jj)
+        for (int a = jj; a < nr; ++a) {
+          const int k = static_cast<int>(layout_pos.size());
+          layout_pos.push_back(px()[s] + jj * nr + a);
+          const int r = perm[rs[a]], cc = perm[k1 + jj];
+          entries.push_back({r, cc, k, false});
+          if (r != cc) entries.push_back({cc, r, k, true});
+        }
+    }
+    std::sort(entries.begin(), entries.end(),
+              [](const Entry& a, const Entry& b) { return a.col != b.col ? a.col < b.col : a.row < b.row; });
+    const auto n = static_cast<Eigen::Index>(factor->n);
+    fpattern = Eigen::SparseMatrix<double>(n, n);
+    fpattern.resizeNonZeros(static_cast<Eigen::Index>(entries.size()));
+    csc_lo.assign(layout_pos.size(), -1);
+    csc_hi.assign(layout_pos.size(), -1);
+    int* outer = fpattern.outerIndexPtr();
+    std::fill(outer, outer + n + 1, 0);
+    for (std::size_t e = 0; e < entries.size(); ++e) {
+      const Entry& en = entries[e];
+      ++outer[en.col + 1];
+      fpattern.innerIndexPtr()[e] = en.row;
+      fpattern.valuePtr()[e] = 0.0;
+      (en.upper ? csc_hi : csc_lo)[static_cast<std::size_t>(en.lo)] = static_cast<int>(e);
+    }
+    for (Eigen::Index k = 0; k < n; ++k) outer[k + 1] += outer[k];
+    for (std::size_t k = 0; k < csc_hi.size(); ++k)
+      if (csc_hi[k] < 0) csc_hi[k] = csc_lo[k];
+    pattern_built = true;
   }
 };
+
+namespace {
+/// A as a CHOLMOD matrix with stype −1: CHOLMOD reads the lower triangle and ignores the
+/// upper one, so both triangles can be passed as they are (no copy). `a` must be compressed.
+cholmod_sparse sparse_view(const Eigen::SparseMatrix<double>& a) {
+  cholmod_sparse v{};
+  v.nrow = v.ncol = static_cast<std::size_t>(a.rows());
+  v.nzmax = static_cast<std::size_t>(a.nonZeros());
+  v.p = const_cast<int*>(a.outerIndexPtr());
+  v.i = const_cast<int*>(a.innerIndexPtr());
+  v.x = const_cast<double*>(a.valuePtr());
+  v.stype = -1;
+  v.itype = CHOLMOD_INT;
+  v.xtype = CHOLMOD_REAL;
+  v.dtype = CHOLMOD_DOUBLE;
+  v.sorted = 1;
+  v.packed = 1;
+  return v;
+}
+
+bool same_pattern(const Eigen::SparseMatrix<double>& a, const std::vector<int>& outer, const std::vector<int>& inner) {
+  return outer.size() == static_cast<std::size_t>(a.cols() + 1) &&
+         inner.size() == static_cast<std::size_t>(a.nonZeros()) &&
+         std::equal(outer.begin(), outer.end(), a.outerIndexPtr()) &&
+         std::equal(inner.begin(), inner.end(), a.innerIndexPtr());
+}
+
+bool same_pattern(const Eigen::SparseMatrix<double>& a, const Eigen::SparseMatrix<double>& b) {
+  return a.rows() == b.rows() && a.nonZeros() == b.nonZeros() &&
+         std::equal(a.outerIndexPtr(), a.outerIndexPtr() + a.cols() + 1, b.outerIndexPtr()) &&
+         std::equal(a.innerIndexPtr(), a.innerIndexPtr() + a.nonZeros(), b.innerIndexPtr());
+}
+}  // namespace
 
 SupernodalCholesky::SupernodalCholesky() : impl_(std::make_unique<Impl>()) {}
 SupernodalCholesky::~SupernodalCholesky() = default;
@@ -88,12 +206,62 @@ Eigen::Index SupernodalCholesky::size() const {
   return impl_->factor ? static_cast<Eigen::Index>(impl_->factor->n) : 0;
 }
 
-bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, double pivot_floor) {
+bool SupernodalCholesky::analyze(const Eigen::SparseMatrix<double>& pattern_in, const std::vector<int>* ordering) {
   Impl& m = *impl_;
   m.ok = m.inverted = m.reused = false;
+  m.pattern_built = false;
+  if (pattern_in.rows() != pattern_in.cols()) throw std::invalid_argument("SupernodalCholesky: the matrix is not square");
+  if (ordering && ordering->size() != static_cast<std::size_t>(pattern_in.rows()))
+    throw std::invalid_argument("SupernodalCholesky::analyze: the ordering's length is not the matrix's");
+  Eigen::SparseMatrix<double> compressed;
+  const Eigen::SparseMatrix<double>* source = &pattern_in;
+  if (!pattern_in.isCompressed()) {
+    compressed = pattern_in;
+    compressed.makeCompressed();
+    source = &compressed;
+  }
+  if (m.factor) cholmod_free_factor(&m.factor, &m.common);
+  m.pattern_outer.clear();
+  m.pattern_inner.clear();
+  cholmod_sparse a = sparse_view(*source);
+  if (ordering) {
+    m.common.method[0].ordering = CHOLMOD_GIVEN;
+    m.common.postorder = 0;
+    m.factor = cholmod_analyze_p(&a, const_cast<int*>(ordering->data()), nullptr, 0, &m.common);
+    m.common.method[0].ordering = CHOLMOD_METIS;
+    m.common.postorder = 1;
+  } else {
+    m.factor = cholmod_analyze(&a, &m.common);
+  }
+  if (!m.factor) return false;
+  // Numeric storage for the supernodal layout, so that values can be written before (or
+  // instead of) a numeric factorization.
+  if (!cholmod_change_factor(CHOLMOD_REAL, 1, 1, 1, 1, m.factor, &m.common) || !m.factor->x || !m.index()) {
+    cholmod_free_factor(&m.factor, &m.common);
+    return false;
+  }
+  m.pattern_outer.assign(source->outerIndexPtr(), source->outerIndexPtr() + source->cols() + 1);
+  m.pattern_inner.assign(source->innerIndexPtr(), source->innerIndexPtr() + source->nonZeros());
+  return true;
+}
+
+std::vector<int> SupernodalCholesky::ordering() const {
+  const Impl& m = *impl_;
+  if (!m.factor) return {};
+  const int* perm = static_cast<const int*>(m.factor->Perm);
+  return std::vector<int>(perm, perm + m.factor->n);
+}
+
+const Eigen::SparseMatrix<double>& SupernodalCholesky::factor_pattern() const {
+  Impl& m = *impl_;
+  if (!m.factor) throw std::logic_error("SupernodalCholesky::factor_pattern: no analysis");
+  m.build_pattern();
+  return m.fpattern;
+}
+
+bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, double pivot_floor) {
+  Impl& m = *impl_;
   if (a_in.rows() != a_in.cols()) throw std::invalid_argument("SupernodalCholesky: the matrix is not square");
-  // A as a CHOLMOD matrix with stype −1: CHOLMOD reads the lower triangle and ignores the
-  // upper one, so both triangles can be passed as they are (no copy).
   const Eigen::SparseMatrix<double>* source = &a_in;
   Eigen::SparseMatrix<double> compressed;
   if (!a_in.isCompressed()) {
@@ -101,43 +269,16 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
     compressed.makeCompressed();
     source = &compressed;
   }
-  cholmod_sparse a{};
-  a.nrow = a.ncol = static_cast<std::size_t>(source->rows());
-  a.nzmax = static_cast<std::size_t>(source->nonZeros());
-  a.p = const_cast<int*>(source->outerIndexPtr());
-  a.i = const_cast<int*>(source->innerIndexPtr());
-  a.x = const_cast<double*>(source->valuePtr());
-  a.stype = -1;
-  a.itype = CHOLMOD_INT;
-  a.xtype = CHOLMOD_REAL;
-  a.dtype = CHOLMOD_DOUBLE;
-  a.sorted = 1;
-  a.packed = 1;
-  const int* outer = source->outerIndexPtr();
-  const int* inner = source->innerIndexPtr();
-  const auto& lower = *source;
-  m.reused = m.factor && m.pattern_outer.size() == static_cast<std::size_t>(lower.cols() + 1) &&
-             m.pattern_inner.size() == static_cast<std::size_t>(lower.nonZeros()) &&
-             std::equal(m.pattern_outer.begin(), m.pattern_outer.end(), outer) &&
-             std::equal(m.pattern_inner.begin(), m.pattern_inner.end(), inner);
-  if (!m.reused) {
-    if (m.factor) cholmod_free_factor(&m.factor, &m.common);
-    m.pattern_outer.clear();
-    m.pattern_inner.clear();
-    m.factor = cholmod_analyze(&a, &m.common);
-    if (!m.factor) return false;
-    if (!cholmod_factorize(&a, m.factor, &m.common) || !m.index()) {  // the first numeric pass fixes the layout
-      cholmod_free_factor(&m.factor, &m.common);
-      return false;
-    }
-    m.pattern_outer.assign(outer, outer + lower.cols() + 1);
-    m.pattern_inner.assign(inner, inner + lower.nonZeros());
-  } else if (!cholmod_factorize(&a, m.factor, &m.common)) {
-    return false;
-  }
+  const bool reuse = m.factor && (same_pattern(*source, m.pattern_outer, m.pattern_inner) ||
+                                  (m.pattern_built && same_pattern(*source, m.fpattern)));
+  if (!reuse && !analyze(*source)) return false;
+  m.ok = m.inverted = false;
+  m.reused = reuse;
+  cholmod_sparse a = sparse_view(*source);
+  if (!cholmod_factorize(&a, m.factor, &m.common)) return false;
   if (m.common.status != CHOLMOD_OK || m.factor->minor < m.factor->n) return false;
   // Every pivot L_kk² against the floor (as SparseCovariance: max(floor, 1e-13 max A_kk)).
-  const double max_diagonal = lower.rows() > 0 ? a_in.diagonal().cwiseAbs().maxCoeff() : 0.0;
+  const double max_diagonal = a_in.rows() > 0 ? a_in.diagonal().cwiseAbs().maxCoeff() : 0.0;
   const double pivot_min = std::max(pivot_floor, 1e-13 * max_diagonal);
   for (int s = 0; s < m.nsuper(); ++s) {
     const int c = m.super()[s + 1] - m.super()[s];
@@ -195,13 +336,9 @@ void SupernodalCholesky::selected_inverse() {
   Impl& m = *impl_;
   if (!m.ok || m.inverted) throw std::logic_error("SupernodalCholesky::selected_inverse: no valid factor");
   using Stride = Eigen::OuterStride<>;
-  using ConstBlock = Eigen::Map<const Eigen::MatrixXd, 0, Stride>;
   using Block = Eigen::Map<Eigen::MatrixXd, 0, Stride>;
-  const auto n = static_cast<std::size_t>(m.factor->n);
   double* z = static_cast<double*>(m.factor->x);  // Z overwrites L, supernode by supernode
-  std::vector<int> where(n, -1);  // pivot row → its position in the scattered supernode's rows
-  int scattered = -1;
-  std::vector<double> linv_buf, u_buf, zrr_buf;
+  m.start_sweep();
   for (int s = m.nsuper() - 1; s >= 0; --s) {
     const int c = m.super()[s + 1] - m.super()[s];
     const int nr = m.pi()[s + 1] - m.pi()[s];
@@ -209,46 +346,172 @@ void SupernodalCholesky::selected_inverse() {
     // L_s is read into U and L_SS⁻¹ before Z_s is written over it; the later supernodes'
     // storage already holds Z.
     Block zs(z + m.px()[s], nr, c, Stride(nr));
-    const ConstBlock ls(z + m.px()[s], nr, c, Stride(nr));
-    linv_buf.resize(static_cast<std::size_t>(c) * static_cast<std::size_t>(c));
-    Eigen::Map<Eigen::MatrixXd> linv(linv_buf.data(), c, c);
+    m.buf_a.resize(static_cast<std::size_t>(c) * static_cast<std::size_t>(c));
+    Eigen::Map<Eigen::MatrixXd> linv(m.buf_a.data(), c, c);
     linv.setIdentity();
-    ls.topRows(c).triangularView<Eigen::Lower>().solveInPlace(linv);  // L_SS⁻¹
+    zs.topRows(c).triangularView<Eigen::Lower>().solveInPlace(linv);  // L_SS⁻¹
     if (r == 0) {
       zs.topRows(c).noalias() = linv.transpose() * linv.triangularView<Eigen::Lower>();
       continue;
     }
-    u_buf.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(c));
-    Eigen::Map<Eigen::MatrixXd> u(u_buf.data(), r, c);
-    u.noalias() = ls.bottomRows(r) * linv.triangularView<Eigen::Lower>();  // U = L_RS L_SS⁻¹
-    // Gather Z_RR (lower triangle) from the later supernodes that own R's columns.
-    zrr_buf.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(r));
-    Eigen::Map<Eigen::MatrixXd> zrr(zrr_buf.data(), r, r);
-    const int* rr = m.rows() + m.pi()[s] + c;
-    for (int b = 0; b < r; ++b) {
-      const int q = rr[b];
-      const int t = m.col_super[static_cast<std::size_t>(q)];
-      const int* trows = m.rows() + m.pi()[t];
-      const int tn = m.pi()[t + 1] - m.pi()[t];
-      if (t != scattered) {
-        for (int k = 0; k < tn; ++k) where[static_cast<std::size_t>(trows[k])] = k;
-        scattered = t;
-      }
-      const double* zt = z + m.px()[t] + static_cast<std::size_t>(q - m.super()[t]) * static_cast<std::size_t>(tn);
-      for (int a = b; a < r; ++a) {
-        const int k = where[static_cast<std::size_t>(rr[a])];
-        if (k < 0 || trows[k] != rr[a])  // R is a clique of the filled graph: cannot happen
-          throw std::logic_error("SupernodalCholesky::selected_inverse: row outside the factor's pattern");
-        zrr(a, b) = zt[k];
-      }
-    }
+    m.buf_b.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(c));
+    Eigen::Map<Eigen::MatrixXd> u(m.buf_b.data(), r, c);
+    u.noalias() = zs.bottomRows(r) * linv.triangularView<Eigen::Lower>();  // U = L_RS L_SS⁻¹
+    m.buf_c.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(r));
+    Eigen::Map<Eigen::MatrixXd> zrr(m.buf_c.data(), r, r);
+    m.gather(z, s, zrr);
     auto zrs = zs.bottomRows(r);
     zrs.noalias() = -(zrr.selfadjointView<Eigen::Lower>() * u);  // Z_RS = −Z_RR U
     auto zss = zs.topRows(c);
     zss.noalias() = linv.transpose() * linv.triangularView<Eigen::Lower>();
     zss.noalias() -= u.transpose() * zrs;  // Z_SS = L_SS⁻ᵀ L_SS⁻¹ − Uᵀ Z_RS
   }
+  m.ok = false;
   m.inverted = true;
+}
+
+void SupernodalCholesky::add_to_inverse(double q, const Eigen::VectorXd& v, double c) {
+  Impl& m = *impl_;
+  if (!m.inverted) throw std::logic_error("SupernodalCholesky::add_to_inverse: no selected inverse");
+  const bool rank_one = v.size() > 0 && c != 0.0;
+  if (rank_one && v.size() != static_cast<Eigen::Index>(m.factor->n))
+    throw std::invalid_argument("SupernodalCholesky::add_to_inverse: v has the wrong length");
+  const int* perm = static_cast<const int*>(m.factor->Perm);
+  double* z = static_cast<double*>(m.factor->x);
+  for (int s = 0; s < m.nsuper(); ++s) {
+    const int k1 = m.super()[s], cs = m.super()[s + 1] - k1, nr = m.pi()[s + 1] - m.pi()[s];
+    const int* rs = m.rows() + m.pi()[s];
+    double* zs = z + m.px()[s];
+    for (int jj = 0; jj < cs; ++jj) {
+      zs[static_cast<std::size_t>(jj) * static_cast<std::size_t>(nr) + static_cast<std::size_t>(jj)] += q;
+      if (!rank_one) continue;
+      const double vc = c * v[perm[k1 + jj]];
+      for (int a = jj; a < nr; ++a)
+        zs[static_cast<std::size_t>(jj) * static_cast<std::size_t>(nr) + static_cast<std::size_t>(a)] += vc * v[perm[rs[a]]];
+    }
+  }
+}
+
+bool SupernodalCholesky::copy_inverse_from(const SupernodalCholesky& other_cholesky) {
+  Impl& m = *impl_;
+  const Impl& o = *other_cholesky.impl_;
+  if (!o.inverted) throw std::logic_error("SupernodalCholesky::copy_inverse_from: the other has no selected inverse");
+  if (!m.factor || m.factor->n != o.factor->n)
+    throw std::logic_error("SupernodalCholesky::copy_inverse_from: no analysis of the same size");
+  m.ok = m.inverted = false;
+  const int* perm = static_cast<const int*>(m.factor->Perm);
+  double* z = static_cast<double*>(m.factor->x);
+  for (int s = 0; s < m.nsuper(); ++s) {
+    const int k1 = m.super()[s], cs = m.super()[s + 1] - k1, nr = m.pi()[s + 1] - m.pi()[s];
+    const int* rs = m.rows() + m.pi()[s];
+    double* zs = z + m.px()[s];
+    for (int jj = 0; jj < cs; ++jj)
+      for (int a = jj; a < nr; ++a) {
+        int p = o.iperm[static_cast<std::size_t>(perm[rs[a]])], q = o.iperm[static_cast<std::size_t>(perm[k1 + jj])];
+        if (p < q) std::swap(p, q);
+        const long k = o.place(p, q);
+        if (k < 0) return false;
+        zs[static_cast<std::size_t>(jj) * static_cast<std::size_t>(nr) + static_cast<std::size_t>(a)] = o.x()[k];
+      }
+  }
+  m.inverted = true;
+  return true;
+}
+
+bool SupernodalCholesky::complete() {
+  Impl& m = *impl_;
+  if (!m.inverted) throw std::logic_error("SupernodalCholesky::complete: no covariance on the pattern");
+  m.inverted = false;
+  using Stride = Eigen::OuterStride<>;
+  using Block = Eigen::Map<Eigen::MatrixXd, 0, Stride>;
+  double* v = static_cast<double*>(m.factor->x);
+  m.start_sweep();
+  // First to last: supernode s reads C on its rows R from the later supernodes, which still
+  // hold C; then s's own storage is overwritten by L_s.
+  for (int s = 0; s < m.nsuper(); ++s) {
+    const int c = m.super()[s + 1] - m.super()[s];
+    const int nr = m.pi()[s + 1] - m.pi()[s];
+    const int r = nr - c;
+    Block vs(v + m.px()[s], nr, c, Stride(nr));
+    m.buf_a.resize(static_cast<std::size_t>(c) * static_cast<std::size_t>(c));
+    Eigen::Map<Eigen::MatrixXd> schur(m.buf_a.data(), c, c);  // C_SS − C_RSᵀ C_RR⁻¹ C_RS
+    schur = vs.topRows(c).selfadjointView<Eigen::Lower>();
+    if (r > 0) {
+      m.buf_c.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(r));
+      Eigen::Map<Eigen::MatrixXd> crr(m.buf_c.data(), r, r);
+      m.gather(v, s, crr);
+      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(crr);  // in place
+      if (llt.info() != Eigen::Success) return false;
+      m.buf_b.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(c));
+      Eigen::Map<Eigen::MatrixXd> w(m.buf_b.data(), r, c);  // C_RR⁻¹ C_RS
+      w = vs.bottomRows(r);
+      llt.solveInPlace(w);
+      schur.noalias() -= vs.bottomRows(r).transpose() * w;
+      // L_SS with L_SS L_SSᵀ = schur⁻¹: reversing the order (J the exchange matrix),
+      // J schur J = K Kᵀ gives schur⁻¹ = (J K⁻ᵀ J)(J K⁻ᵀ J)ᵀ with J K⁻ᵀ J lower triangular.
+      const Eigen::MatrixXd rev = schur.reverse();
+      Eigen::LLT<Eigen::MatrixXd> k(rev);
+      if (k.info() != Eigen::Success) return false;
+      Eigen::MatrixXd kinvt = Eigen::MatrixXd::Identity(c, c);
+      k.matrixU().solveInPlace(kinvt);  // K⁻ᵀ (upper)
+      const Eigen::MatrixXd lss = kinvt.reverse();
+      vs.bottomRows(r).noalias() = -w * lss;  // L_RS = −C_RR⁻¹ C_RS L_SS
+      vs.topRows(c) = lss.triangularView<Eigen::Lower>();
+    } else {
+      const Eigen::MatrixXd rev = schur.reverse();
+      Eigen::LLT<Eigen::MatrixXd> k(rev);
+      if (k.info() != Eigen::Success) return false;
+      Eigen::MatrixXd kinvt = Eigen::MatrixXd::Identity(c, c);
+      k.matrixU().solveInPlace(kinvt);
+      vs.topRows(c) = kinvt.reverse().triangularView<Eigen::Lower>();
+    }
+  }
+  m.ok = true;
+  return true;
+}
+
+Eigen::SparseMatrix<double> SupernodalCholesky::product() const {
+  Impl& m = *impl_;
+  if (!m.ok) throw std::logic_error("SupernodalCholesky::product: no valid factor");
+  m.build_pattern();
+  m.product_values.assign(m.factor->xsize, 0.0);
+  double* y = m.product_values.data();
+  m.start_sweep();
+  for (int s = 0; s < m.nsuper(); ++s) {
+    const int c = m.super()[s + 1] - m.super()[s];
+    const int nr = m.pi()[s + 1] - m.pi()[s];
+    const Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>> l(m.x() + m.px()[s], nr, c, Eigen::OuterStride<>(nr));
+    m.buf_c.resize(static_cast<std::size_t>(nr) * static_cast<std::size_t>(nr));
+    Eigen::Map<Eigen::MatrixXd> w(m.buf_c.data(), nr, nr);
+    w.setZero();
+    w.selfadjointView<Eigen::Lower>().rankUpdate(l.triangularView<Eigen::Lower>().toDenseMatrix());
+    // Scatter the lower triangle of L_s L_sᵀ (rows × rows of s) into the owners' storage.
+    const int* rs = m.rows() + m.pi()[s];
+    for (int b = 0; b < nr; ++b) {
+      const int q = rs[b];
+      const int t = m.col_super[static_cast<std::size_t>(q)];
+      const int* trows = m.rows() + m.pi()[t];
+      const int tn = m.pi()[t + 1] - m.pi()[t];
+      if (t != m.scattered) {
+        for (int k = 0; k < tn; ++k) m.where[static_cast<std::size_t>(trows[k])] = k;
+        m.scattered = t;
+      }
+      double* yt = y + m.px()[t] + static_cast<std::size_t>(q - m.super()[t]) * static_cast<std::size_t>(tn);
+      for (int a = b; a < nr; ++a) {
+        const int k = m.where[static_cast<std::size_t>(rs[a])];
+        if (k < 0 || trows[k] != rs[a]) throw std::logic_error("SupernodalCholesky::product: a row outside the pattern");
+        yt[k] += w(a, b);
+      }
+    }
+  }
+  Eigen::SparseMatrix<double> out = m.fpattern;
+  double* val = out.valuePtr();
+  for (std::size_t k = 0; k < m.layout_pos.size(); ++k) {
+    const double yk = y[m.layout_pos[k]];
+    val[m.csc_lo[k]] = yk;
+    val[m.csc_hi[k]] = yk;
+  }
+  return out;
 }
 
 double SupernodalCholesky::inverse(Eigen::Index r, Eigen::Index c) const {

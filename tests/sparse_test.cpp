@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -150,6 +151,94 @@ TEST(SupernodalCholesky, CrlbOfARangeLimitedSwarmMatchesTheDensePath) {
   double trace = 0.0;
   for (Eigen::Index k = 0; k < gauge.size; ++k) trace += f.inverse(k, k);
   EXPECT_NEAR(trace, kappa.trace(), 1e-9 * kappa.trace());
+}
+
+/// Dense A⁻¹ compared with `f`'s pattern entries of a matrix of factor pattern `pattern`.
+double worst_on_pattern(const Eigen::SparseMatrix<double>& pattern, const Eigen::MatrixXd& want,
+                        const std::function<double(Eigen::Index, Eigen::Index)>& got) {
+  double worst = 0.0;
+  for (int k = 0; k < pattern.outerSize(); ++k)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(pattern, k); it; ++it)
+      worst = std::max(worst, std::abs(got(it.row(), it.col()) - want(it.row(), it.col())));
+  return worst;
+}
+
+TEST(SupernodalCholesky, CompletionInvertsTheSelectedInverse) {
+  // Y with a chordal pattern F: the maximum-determinant completion of (Y⁻¹)_F is Y itself.
+  for (const auto& [count, radius] : std::vector<std::pair<int, double>>{{80, 12.0}, {150, 9.0}, {40, 300.0}}) {
+    const Eigen::SparseMatrix<double> a = geometric_spd(count, 2, 100.0, radius, 21u + static_cast<unsigned>(count));
+    SupernodalCholesky f;
+    ASSERT_TRUE(f.analyze(a));
+    const Eigen::SparseMatrix<double>& pattern = f.factor_pattern();
+    // F ⊇ A's pattern, and a matrix with F's structure reuses the analysis.
+    EXPECT_EQ(Eigen::SparseMatrix<double>(a.cwiseAbs() + pattern).nonZeros(), pattern.nonZeros());
+    const Eigen::SparseMatrix<double> af = a + pattern;
+    ASSERT_TRUE(f.factorize(af));
+    EXPECT_TRUE(f.reused_analysis());
+    const Eigen::SparseMatrix<double> y = f.product();  // L Lᵀ = A on F
+    EXPECT_LT((Eigen::MatrixXd(y) - Eigen::MatrixXd(a)).cwiseAbs().maxCoeff(), 1e-12 * Eigen::MatrixXd(a).cwiseAbs().maxCoeff());
+    f.selected_inverse();
+    ASSERT_TRUE(f.complete());
+    const Eigen::MatrixXd back = Eigen::MatrixXd(f.product());
+    EXPECT_LT((back - Eigen::MatrixXd(a)).cwiseAbs().maxCoeff(), 1e-9 * Eigen::MatrixXd(a).cwiseAbs().maxCoeff())
+        << count << " nodes";
+    // The completed factor is a factor again: solve() works.
+    const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(a.rows(), 1.0, 2.0);
+    EXPECT_LT((Eigen::MatrixXd(a) * f.solve(b) - b).norm(), 1e-8 * b.norm());
+  }
+}
+
+TEST(SupernodalCholesky, CompletionMatchesTheCovarianceOnThePattern) {
+  // C = (Y⁻¹ + q I + c v vᵀ) on F, the prediction of a random-walk information filter: the
+  // completion W has pattern F and (W⁻¹)_F = C_F exactly, while W ≠ (Y⁻¹ + Q)⁻¹ off F.
+  const Eigen::SparseMatrix<double> a = geometric_spd(120, 2, 100.0, 11.0, 4u);
+  const Eigen::MatrixXd inv = Eigen::MatrixXd(a).llt().solve(Eigen::MatrixXd::Identity(a.rows(), a.cols()));
+  const double q = 0.3 * inv.diagonal().mean();
+  const Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(a.rows(), -1.0, 1.0);
+  const double c = 0.05;
+  const Eigen::MatrixXd cov = inv + q * Eigen::MatrixXd::Identity(a.rows(), a.cols()) + c * v * v.transpose();
+  SupernodalCholesky f;
+  ASSERT_TRUE(f.factorize(a));
+  f.selected_inverse();
+  f.add_to_inverse(q, v, c);
+  EXPECT_LT(worst_on_pattern(f.factor_pattern(), cov, [&](Eigen::Index r, Eigen::Index k) { return f.inverse(r, k); }),
+            1e-10 * cov.cwiseAbs().maxCoeff());
+  ASSERT_TRUE(f.complete());
+  const Eigen::SparseMatrix<double> w = f.product();
+  const Eigen::MatrixXd winv = Eigen::MatrixXd(w).llt().solve(Eigen::MatrixXd::Identity(a.rows(), a.cols()));
+  EXPECT_LT(worst_on_pattern(f.factor_pattern(), cov, [&](Eigen::Index r, Eigen::Index k) { return winv(r, k); }),
+            1e-8 * cov.cwiseAbs().maxCoeff());
+  // Max-entropy: log det W⁻¹ ≥ log det of the true covariance (any completion) — equality only
+  // if the true information had pattern F.
+  EXPECT_GT(winv.llt().matrixLLT().diagonal().array().log().sum(), cov.llt().matrixLLT().diagonal().array().log().sum());
+}
+
+TEST(SupernodalCholesky, CopiesAnInverseAcrossOrderings) {
+  // A filter moving to a new pattern: Z of A (METIS on A) onto the analysis of a sub-pattern
+  // with another ordering (A's own reversed elimination is not needed: any superset works).
+  const Eigen::SparseMatrix<double> a = geometric_spd(90, 2, 80.0, 12.0, 8u);
+  const Eigen::MatrixXd inv = Eigen::MatrixXd(a).llt().solve(Eigen::MatrixXd::Identity(a.rows(), a.cols()));
+  SupernodalCholesky sub;
+  const Eigen::SparseMatrix<double> smaller = geometric_spd(90, 2, 80.0, 8.0, 8u);  // same points, fewer links
+  ASSERT_TRUE(sub.analyze(smaller));
+  // The big one factored with the sub-analysis' ordering holds the sub-pattern's entries.
+  const std::vector<int> order = sub.ordering();
+  SupernodalCholesky big;
+  const Eigen::SparseMatrix<double> a_on = a + sub.factor_pattern();
+  ASSERT_TRUE(big.analyze(a_on, &order));
+  EXPECT_EQ(big.ordering(), order);
+  ASSERT_TRUE(big.factorize(a_on));
+  big.selected_inverse();
+  ASSERT_TRUE(sub.copy_inverse_from(big));
+  EXPECT_LT(worst_on_pattern(sub.factor_pattern(), inv, [&](Eigen::Index r, Eigen::Index k) { return sub.inverse(r, k); }),
+            1e-10 * inv.cwiseAbs().maxCoeff());
+  // The other way round an entry is missing: refused.
+  SupernodalCholesky tiny;
+  ASSERT_TRUE(tiny.factorize(smaller));
+  tiny.selected_inverse();
+  SupernodalCholesky wide;
+  ASSERT_TRUE(wide.analyze(a));
+  EXPECT_FALSE(wide.copy_inverse_from(tiny));
 }
 
 }  // namespace

@@ -16,11 +16,20 @@
 //   factorization itself, in dense kernels (Eigen) — against Σ_j |L_{:,j}|² scalar operations
 //   in the simplicial form (SparseCovariance in crlb.h). The κ = J⁻¹ blocks the CRLB reports
 //   (paper eq. (16)–(17): κ_i and tr κ) are entries of Z.
+//
+// The sparse information filter (ekf estimator, estimator.h) also needs the inverse map: from
+// a covariance C given only on the chordal pattern F of L, the information matrix Y with
+// pattern F whose inverse agrees with C on F — the maximum-determinant (maximum-entropy)
+// completion of C, the Gaussian closest to N(0, C) in Kullback–Leibler divergence among those
+// whose information has pattern F (Dempster 1972; Andersen, Dahl, Vandenberghe 2013). Its
+// Cholesky factor follows supernode by supernode, first to last, by inverting the recursion:
+//     (L_SS L_SSᵀ)⁻¹ = C_SS − C_RSᵀ C_RR⁻¹ C_RS,     L_RS = −C_RR⁻¹ C_RS L_SS.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <memory>
+#include <vector>
 
 namespace skein {
 
@@ -39,6 +48,14 @@ class SupernodalCholesky {
   /// L_kk² falls below `pivot_floor` (the callers' 1/σ_max² floor; they then take the exact
   /// pivot-floor path, SparseCovariance). Precondition: A square, both triangles or the lower.
   bool factorize(const Eigen::SparseMatrix<double>& a, double pivot_floor = 0.0);
+  /// Symbolic analysis only, of `pattern`'s structure: with METIS, or with `ordering` as given
+  /// (pivot k is A's index ordering[k]; no postordering). factorize() then reuses it for a
+  /// matrix of `pattern`'s structure or of factor_pattern()'s. False on a CHOLMOD failure.
+  bool analyze(const Eigen::SparseMatrix<double>& pattern, const std::vector<int>* ordering = nullptr);
+  /// The pivot order of the analysis: pivot k is A's index ordering()[k].
+  std::vector<int> ordering() const;
+  /// The factor's pattern F in A's order, both triangles, values 0 (F ⊇ A's pattern; chordal).
+  const Eigen::SparseMatrix<double>& factor_pattern() const;
   bool ok() const;
   Eigen::Index size() const;
   /// Whether the last factorize() reused the previous symbolic analysis.
@@ -60,6 +77,23 @@ class SupernodalCholesky {
   double inverse(Eigen::Index r, Eigen::Index c) const;
   /// The block of A⁻¹ on rows and columns first … first + size − 1.
   Eigen::MatrixXd inverse_block(Eigen::Index first, Eigen::Index size) const;
+
+  // The covariance steps of the sparse information filter, on the factor's own storage.
+  /// After selected_inverse(): Z += q I + c v vᵀ on the pattern (the process noise of a
+  /// random walk, estimator.h). `v` empty: no rank-one term.
+  void add_to_inverse(double q, const Eigen::VectorXd& v, double c);
+  /// The selected inverse of `other` (any ordering, its pattern a superset of this factor's
+  /// pattern) as this factor's Z, e.g. to move a filter onto a new pattern. False if an entry
+  /// of this pattern is missing from other's.
+  bool copy_inverse_from(const SupernodalCholesky& other);
+  /// Replaces Z (a covariance C on the pattern, after selected_inverse()/add_to_inverse()/
+  /// copy_inverse_from()) by the Cholesky factor of the information of C's maximum-determinant
+  /// completion (see the header); solve() and sample() are available again. False — and the
+  /// object unusable until the next factorize() — when C is not positive definite on a clique.
+  bool complete();
+  /// L Lᵀ on the factor's pattern, in A's order (both triangles): the information after
+  /// complete(), with the structure of factor_pattern().
+  Eigen::SparseMatrix<double> product() const;
   /// Non-zeros of L (its lower triangle, diagonal included).
   double factor_nonzeros() const;
 
