@@ -2,7 +2,7 @@
 // world update; DESIGN.md §1): ClosedLoop::step() for N UAVs with all pairs.
 // Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms. Range-limited (issue 5): N UAVs
 // on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to the grid scaled by 1.1;
-// goal N = 1000 < 50 ms with the `crlb` estimator.
+// goals N = 1000 < 50 ms with the `crlb` estimator, < 100 ms with `ekf`.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -55,7 +55,7 @@ void BM_ClosedLoopStep(benchmark::State& state, bool obstacles, skein::SensingMo
   }
 }
 
-void BM_ClosedLoopStepRangeLimited(benchmark::State& state) {
+void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind estimator, bool bound) {
   const int n = static_cast<int>(state.range(0));
   skein::Scenario s;
   s.name = "bench-range-limited";
@@ -70,6 +70,8 @@ void BM_ClosedLoopStepRangeLimited(benchmark::State& state) {
   s.target = 1.1 * s.start;
   s.sensing.max_range_m = 20.0;
   s.simulation.steps = 1 << 30;
+  s.simulation.estimator = estimator;
+  s.simulation.bound = bound;
   skein::ClosedLoop loop(s, 0);
   int k = 0;
   for (auto _ : state) {
@@ -83,7 +85,14 @@ void BM_ClosedLoopStepRangeLimited(benchmark::State& state) {
   }
 }
 
-BENCHMARK(BM_ClosedLoopStepRangeLimited)->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, crlb, skein::EstimatorKind::crlb, false)
+    ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
+// The EKF (its first step, the snapshot ML start, is in the untimed set-up), without and with
+// its posterior-CRLB recursion (scenario key simulation.bound).
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf, false)
+    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind::ekf, true)
+    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, bearing, false, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);

@@ -29,24 +29,18 @@ void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& ga
   }
 }
 
-/// Per-link information blocks, for the sparse assembly (assemble_sparse).
-template <int D>
-struct LinkBlock {
-  int i, j;
-  Eigen::Matrix<double, D, D> m;
-};
-
 template <int D>
 void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& /*gauge*/,
-             std::vector<LinkBlock<D>>& out) {
+             std::vector<LinkInformation<D>>& out) {
   out.push_back({i, j, m});
 }
 
-/// J from per-link blocks, written straight into compressed columns (both triangles): node n's
-/// columns share one row structure — n and its measured neighbours, ascending — so each block
-/// lands at a known place; no triplet sort. Repeated pairs are summed.
+}  // namespace
+
+// Node n's columns share one row structure — n and its measured neighbours, ascending — so
+// each block lands at a known place; no triplet sort. Repeated pairs are summed.
 template <int D>
-Eigen::SparseMatrix<double> assemble_sparse(const std::vector<LinkBlock<D>>& blocks, const Gauge& gauge) {
+Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge) {
   const int count = gauge.node_count();
   for (int n = 0, next = 0; n < count; ++n) {  // the columns are written node by node
     if (gauge.free[static_cast<std::size_t>(n)] == 0) continue;
@@ -139,6 +133,11 @@ Eigen::SparseMatrix<double> assemble_sparse(const std::vector<LinkBlock<D>>& blo
   }
   return fisher;
 }
+
+template Eigen::SparseMatrix<double> assemble_link_information<2>(const std::vector<LinkInformation<2>>&, const Gauge&);
+template Eigen::SparseMatrix<double> assemble_link_information<3>(const std::vector<LinkInformation<3>>&, const Gauge&);
+
+namespace {
 
 template <int D, class Sink>
 void accumulate(const Points& nodes, const std::vector<Link>& links, const SensorModel& model, const Gauge& gauge,
@@ -291,10 +290,10 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
                                                       double coincident_tolerance_m, int* skipped_out) {
   int skipped = 0;
   auto build = [&]<int D>(std::integral_constant<int, D>) {
-    std::vector<LinkBlock<D>> blocks;
+    std::vector<LinkInformation<D>> blocks;
     blocks.reserve(links.size());
     accumulate<D>(nodes, links, model, gauge, coincident_tolerance_m, blocks, skipped);
-    return assemble_sparse<D>(blocks, gauge);
+    return assemble_link_information<D>(blocks, gauge);
   };
   Eigen::SparseMatrix<double> fisher =
       nodes.rows() == 2 ? build(std::integral_constant<int, 2>{}) : build(std::integral_constant<int, 3>{});

@@ -70,6 +70,7 @@ std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
     case EstimatorKind::ekf: {
       EkfOptions o;
       o.actuation_noise_m = s.control.actuation_noise_m;
+      o.track_bound = s.simulation.bound;
       return std::make_unique<EkfEstimator>(model, s.obstacles, o);
     }
     case EstimatorKind::crlb:

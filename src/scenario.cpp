@@ -641,7 +641,7 @@ void Reader::control(const YAML::Node& n, ControlParams& out) const {
 
 void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   const std::string key = "simulation";
-  check_map(n, key, {"steps", "trials", "seed", "estimator"}, "the simulation section");
+  check_map(n, key, {"steps", "trials", "seed", "estimator", "bound"}, "the simulation section");
   constexpr long long int_max = std::numeric_limits<int>::max();
   if (const YAML::Node v = n["steps"]) out.steps = static_cast<int>(integer(v, "simulation.steps", 1, int_max));
   if (const YAML::Node v = n["trials"]) out.trials = static_cast<int>(integer(v, "simulation.trials", 1, int_max));
@@ -649,6 +649,11 @@ void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   if (const YAML::Node v = n["estimator"]) {
     out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (crlb|ml|ekf)"), source_,
                                     "simulation.estimator");
+  }
+  if (const YAML::Node v = n["bound"]) {
+    const std::string b = text(v, "simulation.bound", "true or false");
+    if (b != "true" && b != "false") fail(v, "simulation.bound", fmt::format("expected true or false, got '{}'", b));
+    out.bound = b == "true";
   }
 }
 

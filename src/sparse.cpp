@@ -89,13 +89,12 @@ struct SupernodalCholesky::Impl {
     return k < 0 ? 0.0 : x()[k];
   }
 
-  /// Gathers the dense lower triangle of the block on supernode s's rows below its columns
-  /// (R × R) from the storage `v` of the later supernodes that own R's columns.
-  void gather(const double* v, int s, Eigen::Ref<Eigen::MatrixXd> out) {
-    const int c = super()[s + 1] - super()[s];
-    const int r = pi()[s + 1] - pi()[s] - c;
-    const int* rr = rows() + pi()[s] + c;
-    for (int b = 0; b < r; ++b) {
+  /// Visits, for rows rr[0..count) of some supernode (ascending; a clique of the filled graph),
+  /// every pair a ≥ b with the storage slot of entry (rr[a], rr[b]) in the later supernode
+  /// owning column rr[b]: f(a, b, slot).
+  template <class F>
+  void walk(const int* rr, int count, double* v, F&& f) {
+    for (int b = 0; b < count; ++b) {
       const int q = rr[b];
       const int t = col_super[static_cast<std::size_t>(q)];
       const int* trows = rows() + pi()[t];
@@ -104,18 +103,54 @@ struct SupernodalCholesky::Impl {
         for (int k = 0; k < tn; ++k) where[static_cast<std::size_t>(trows[k])] = k;
         scattered = t;
       }
-      const double* vt = v + px()[t] + static_cast<std::size_t>(q - super()[t]) * static_cast<std::size_t>(tn);
-      for (int a = b; a < r; ++a) {
+      double* vt = v + px()[t] + static_cast<std::size_t>(q - super()[t]) * static_cast<std::size_t>(tn);
+      for (int a = b; a < count; ++a) {
         const int k = where[static_cast<std::size_t>(rr[a])];
-        if (k < 0 || trows[k] != rr[a])  // R is a clique of the filled graph: cannot happen
+        if (k < 0 || trows[k] != rr[a])  // rr is a clique of the filled graph: cannot happen
           throw std::logic_error("SupernodalCholesky: a row outside the factor's pattern");
-        out(a, b) = vt[k];
+        f(a, b, vt[k]);
       }
     }
+  }
+
+  /// Gathers the dense lower triangle of the block on supernode s's rows below its columns
+  /// (R × R) from the storage `v` of the later supernodes that own R's columns.
+  void gather(double* v, int s, Eigen::Ref<Eigen::MatrixXd> out) {
+    const int c = super()[s + 1] - super()[s];
+    walk(rows() + pi()[s] + c, pi()[s + 1] - pi()[s] - c, v, [&](int a, int b, double& slot) { out(a, b) = slot; });
   }
   void start_sweep() {
     where.assign(static_cast<std::size_t>(factor->n), -1);
     scattered = -1;
+  }
+
+  /// Right-looking supernodal Cholesky in L's storage from the values of A on the factor's
+  /// pattern (`values` in factor_pattern()'s order): per supernode L_SS = chol(A_SS),
+  /// L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into the later supernodes.
+  bool numeric(const double* values) {
+    double* l = static_cast<double*>(factor->x);
+    std::fill(l, l + factor->xsize, 0.0);
+    for (std::size_t k = 0; k < layout_pos.size(); ++k) l[layout_pos[k]] = values[csc_lo[k]];
+    start_sweep();
+    using Stride = Eigen::OuterStride<>;
+    for (int s = 0; s < nsuper(); ++s) {
+      const int c = super()[s + 1] - super()[s];
+      const int nr = pi()[s + 1] - pi()[s];
+      const int r = nr - c;
+      Eigen::Map<Eigen::MatrixXd, 0, Stride> ls(l + px()[s], nr, c, Stride(nr));
+      Eigen::Ref<Eigen::MatrixXd, 0, Stride> top = ls.topRows(c);
+      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd, 0, Stride>> llt(top);  // in place
+      if (llt.info() != Eigen::Success) return false;
+      ls.topRows(c).triangularView<Eigen::StrictlyUpper>().setZero();
+      if (r == 0) continue;
+      ls.topRows(c).triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(ls.bottomRows(r));
+      buf_c.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(r));
+      Eigen::Map<Eigen::MatrixXd> w(buf_c.data(), r, r);
+      w.triangularView<Eigen::Lower>().setZero();
+      w.selfadjointView<Eigen::Lower>().rankUpdate(ls.bottomRows(r));
+      walk(rows() + pi()[s] + c, r, l, [&](int a, int b, double& slot) { slot -= w(a, b); });
+    }
+    return true;
   }
 
   void build_pattern() {
@@ -269,14 +304,21 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
     compressed.makeCompressed();
     source = &compressed;
   }
-  const bool reuse = m.factor && (same_pattern(*source, m.pattern_outer, m.pattern_inner) ||
-                                  (m.pattern_built && same_pattern(*source, m.fpattern)));
+  const bool on_factor_pattern = m.factor && m.pattern_built && same_pattern(*source, m.fpattern);
+  const bool reuse = on_factor_pattern || (m.factor && same_pattern(*source, m.pattern_outer, m.pattern_inner));
   if (!reuse && !analyze(*source)) return false;
   m.ok = m.inverted = false;
   m.reused = reuse;
-  cholmod_sparse a = sparse_view(*source);
-  if (!cholmod_factorize(&a, m.factor, &m.common)) return false;
-  if (m.common.status != CHOLMOD_OK || m.factor->minor < m.factor->n) return false;
+  if (on_factor_pattern) {
+    // A on the factor's own pattern: its values go straight into L's storage and the
+    // factorization runs there (right-looking, supernode by supernode): no CHOLMOD transpose
+    // and scatter of A.
+    if (!m.numeric(source->valuePtr())) return false;
+  } else {
+    cholmod_sparse a = sparse_view(*source);
+    if (!cholmod_factorize(&a, m.factor, &m.common)) return false;
+    if (m.common.status != CHOLMOD_OK || m.factor->minor < m.factor->n) return false;
+  }
   // Every pivot L_kk² against the floor (as SparseCovariance: max(floor, 1e-13 max A_kk)).
   const double max_diagonal = a_in.rows() > 0 ? a_in.diagonal().cwiseAbs().maxCoeff() : 0.0;
   const double pivot_min = std::max(pivot_floor, 1e-13 * max_diagonal);
@@ -486,23 +528,7 @@ Eigen::SparseMatrix<double> SupernodalCholesky::product() const {
     w.setZero();
     w.selfadjointView<Eigen::Lower>().rankUpdate(l.triangularView<Eigen::Lower>().toDenseMatrix());
     // Scatter the lower triangle of L_s L_sᵀ (rows × rows of s) into the owners' storage.
-    const int* rs = m.rows() + m.pi()[s];
-    for (int b = 0; b < nr; ++b) {
-      const int q = rs[b];
-      const int t = m.col_super[static_cast<std::size_t>(q)];
-      const int* trows = m.rows() + m.pi()[t];
-      const int tn = m.pi()[t + 1] - m.pi()[t];
-      if (t != m.scattered) {
-        for (int k = 0; k < tn; ++k) m.where[static_cast<std::size_t>(trows[k])] = k;
-        m.scattered = t;
-      }
-      double* yt = y + m.px()[t] + static_cast<std::size_t>(q - m.super()[t]) * static_cast<std::size_t>(tn);
-      for (int a = b; a < nr; ++a) {
-        const int k = m.where[static_cast<std::size_t>(rs[a])];
-        if (k < 0 || trows[k] != rs[a]) throw std::logic_error("SupernodalCholesky::product: a row outside the pattern");
-        yt[k] += w(a, b);
-      }
-    }
+    m.walk(m.rows() + m.pi()[s], nr, y, [&](int a, int b, double& slot) { slot += w(a, b); });
   }
   Eigen::SparseMatrix<double> out = m.fpattern;
   double* val = out.valuePtr();

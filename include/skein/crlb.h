@@ -70,6 +70,20 @@ Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>&
 /// quarter of the pairs measure.
 bool sparse_links(std::size_t links, int node_count);
 
+/// One link's D × D information M with respect to p_i (p_j enters with −M: the link adds
+/// [M −M; −M M] on the rows and columns of nodes i and j).
+template <int D>
+struct LinkInformation {
+  int i = 0, j = 0;
+  Eigen::Matrix<double, D, D> m;
+};
+
+/// Σ over `blocks` of their [M −M; −M M] on θ's free coordinates (gauge), as a compressed
+/// sparse matrix (both triangles, rows ascending); repeated pairs are summed. Instantiated for
+/// D = 2, 3. Precondition: the gauge's unknowns are numbered in node order.
+template <int D>
+Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge);
+
 /// The Fisher information of range-limited links as a sparse matrix (both triangles).
 Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
                                                       const SensorModel& model, const Gauge& gauge,

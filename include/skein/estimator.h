@@ -112,24 +112,52 @@ class MlEstimator final : public Estimator {
   Points previous_;
 };
 
+/// How the EKF stores its information: `dense` (the exact filter, P as a dense matrix, n³
+/// per step), `sparse` (range-limited swarms: the information on a chordal pattern, see the
+/// header), `automatic`: sparse from `sparse_min_parameters` unknowns when at most a quarter
+/// of the pairs measure at the first step.
+enum class EkfSolver { automatic, dense, sparse };
+
 struct EkfOptions {
   double actuation_noise_m = 0.05;  ///< σ_a of the process model [m per step]
   int iterations = 3;               ///< Gauss–Newton iterations of the update
   double gate_sigma = 5.0;          ///< innovations beyond this many σ are rejected
   bool track_bound = true;          ///< run the posterior CRLB recursion beside the filter
   double sigma_max_m = 100.0;
+  EkfSolver solver = EkfSolver::automatic;
+  int sparse_min_parameters = 800;  ///< automatic: the sparse filter from this length of θ
+  /// Sparse filter: the pattern holds every pair within the sensing range plus this margin
+  /// [m] (at the positions where it was chosen), so that it is re-chosen only when a pair
+  /// closes in by more than the margin.
+  double pattern_margin_m = 2.0;
+  /// Sparse filter: links off the pattern are left out of the update while they are at most
+  /// this fraction of the step's links; beyond it the pattern is chosen again.
+  double repattern_fraction = 0.01;
 };
 
 /// Iterated EKF in information form (`estimator: ekf`).
 class EkfEstimator final : public Estimator {
  public:
   EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options = {});
+  ~EkfEstimator() override;
+  EkfEstimator(EkfEstimator&&) noexcept;
+  EkfEstimator& operator=(EkfEstimator&&) noexcept;
   void reset(const Points& initial) override;
   Points estimate(const EstimatorInput& in, std::mt19937_64& rng, EstimateInfo* info) override;
-  /// Covariance of the current estimate (gauge.size²).
+  /// Covariance of the current estimate (gauge.size²); empty on the sparse path (use
+  /// node_covariance()).
   const Eigen::MatrixXd& covariance() const { return covariance_; }
+  /// Node n's D × D covariance block (zero rows for its known coordinates), either path.
+  Eigen::MatrixXd node_covariance(int n) const;
+  /// Whether the filter runs on the sparse path (decided at its first step).
+  bool sparse() const { return sparse_ != nullptr; }
+  /// Sparse path: how often the pattern was chosen (1 at the start, +1 per re-choice).
+  int pattern_choices() const;
 
  private:
+  struct Sparse;
+  Points estimate_sparse(const EstimatorInput& in, EstimateInfo* info);
+  std::unique_ptr<Sparse> sparse_;
   SensorModel model_;
   std::vector<Box> obstacles_;
   EkfOptions options_;

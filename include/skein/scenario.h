@@ -94,6 +94,9 @@ struct SimulationParams {
   int trials = 100;       ///< N_MC, ≥ 1
   std::uint64_t seed = 1; ///< RNG seed, ≥ 0
   EstimatorKind estimator = EstimatorKind::crlb;  ///< crlb (the paper's model) | ml | ekf
+  /// ekf: run its posterior CRLB recursion beside the filter (the `bound` column); false
+  /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
+  bool bound = true;
 };
 
 /// A walking user (`user: {path: [[x, y], …], speed: v}`, the paper's future work): at time t
