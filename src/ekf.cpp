@@ -236,6 +236,7 @@ Eigen::SparseMatrix<double> add_on_pattern(const Eigen::SparseMatrix<double>& ba
 struct Chain {
   SupernodalCholesky factor;
   Eigen::SparseMatrix<double> information;
+  Eigen::SparseMatrix<double> fallback;  ///< predicted_information() where the completion fails
   int choices = 0;
 
   /// Indices of the links between free nodes that lie off the pattern (all of them before
@@ -308,7 +309,7 @@ struct Chain {
   /// determinant completion of Z (sparse.h). Where the completion fails (Z not definite on a
   /// clique: round-off), each node's own block of Z is inverted alone (the correlations
   /// dropped — a weaker prior, never a stronger one).
-  Eigen::SparseMatrix<double> predicted_information(const Gauge& gauge) {
+  const Eigen::SparseMatrix<double>& predicted_information(const Gauge& gauge) {
     std::vector<Eigen::Triplet<double>> diag;
     for (int n = 0; n < gauge.node_count(); ++n) {
       const int o = gauge.offset[n], f = gauge.free[n];
@@ -320,7 +321,8 @@ struct Chain {
     if (factor.complete()) return factor.product();
     Eigen::SparseMatrix<double> y(gauge.size, gauge.size);
     y.setFromTriplets(diag.begin(), diag.end());
-    return y + factor.factor_pattern();
+    fallback = add_on_pattern(factor.factor_pattern(), y);
+    return fallback;
   }
 
   double trace() const {
@@ -567,7 +569,7 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
   }
   // The predicted covariance's blocks for the gate, then the predicted information.
   std::vector<Eigen::MatrixXd> node_p(static_cast<std::size_t>(count)), cross_p;
-  const Eigen::SparseMatrix<double> y_pred = [&] {
+  const Eigen::SparseMatrix<double>& y_pred = [&]() -> const Eigen::SparseMatrix<double>& {
     sp.filter.add_process_noise(sa, predicted, gauge_);
     for (int n = 0; n < count; ++n)
       if (gauge_.free[n] > 0) node_p[n] = sp.filter.factor.inverse_block(gauge_.offset[n], gauge_.free[n]);
@@ -628,7 +630,7 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
       }
     }
     sp.bound.add_process_noise(sa, in.truth, gauge_);
-    const Eigen::SparseMatrix<double> j_pred = sp.bound.predicted_information(gauge_);
+    const Eigen::SparseMatrix<double>& j_pred = sp.bound.predicted_information(gauge_);
     if (!sp.bound.set_information(add_on_pattern(j_pred, sparse_fisher_information(in.truth, bound_links, model_, gauge_)), floor))
       fail("the bound cannot be factored");
     if (info) info->bound_trace = sp.bound.trace();

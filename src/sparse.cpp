@@ -20,12 +20,13 @@ struct SupernodalCholesky::Impl {
   // The factor's pattern in A's order (built on demand): per stored lower entry of L, its
   // place in L's storage and in the pattern's values (the entry and its transpose).
   bool pattern_built = false;
-  Eigen::SparseMatrix<double> fpattern;
+  Eigen::SparseMatrix<double> fpattern;  // (product_matrix below is reset with it)
   std::vector<int> layout_pos, csc_lo, csc_hi;
   // Scratch of the supernodal sweeps.
   std::vector<int> where;  ///< pivot row → its position in the scattered supernode's rows
   int scattered = -1;
   std::vector<double> buf_a, buf_b, buf_c, product_values;
+  Eigen::SparseMatrix<double> product_matrix;  ///< product()'s result, on fpattern's structure
 
   Impl() {
     cholmod_start(&common);
@@ -128,8 +129,9 @@ struct SupernodalCholesky::Impl {
   /// pattern (`values` in factor_pattern()'s order): per supernode L_SS = chol(A_SS),
   /// L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into the later supernodes.
   bool numeric(const double* values) {
+    // Every stored lower entry is written; the diagonal blocks' upper parts are never read
+    // before they are zeroed below.
     double* l = static_cast<double*>(factor->x);
-    std::fill(l, l + factor->xsize, 0.0);
     for (std::size_t k = 0; k < layout_pos.size(); ++k) l[layout_pos[k]] = values[csc_lo[k]];
     start_sweep();
     using Stride = Eigen::OuterStride<>;
@@ -193,6 +195,7 @@ struct SupernodalCholesky::Impl {
     for (Eigen::Index k = 0; k < n; ++k) outer[k + 1] += outer[k];
     for (std::size_t k = 0; k < csc_hi.size(); ++k)
       if (csc_hi[k] < 0) csc_hi[k] = csc_lo[k];
+    product_matrix = Eigen::SparseMatrix<double>();
     pattern_built = true;
   }
 };
@@ -512,7 +515,7 @@ bool SupernodalCholesky::complete() {
   return true;
 }
 
-Eigen::SparseMatrix<double> SupernodalCholesky::product() const {
+const Eigen::SparseMatrix<double>& SupernodalCholesky::product() const {
   Impl& m = *impl_;
   if (!m.ok) throw std::logic_error("SupernodalCholesky::product: no valid factor");
   m.build_pattern();
@@ -530,7 +533,8 @@ Eigen::SparseMatrix<double> SupernodalCholesky::product() const {
     // Scatter the lower triangle of L_s L_sᵀ (rows × rows of s) into the owners' storage.
     m.walk(m.rows() + m.pi()[s], nr, y, [&](int a, int b, double& slot) { slot += w(a, b); });
   }
-  Eigen::SparseMatrix<double> out = m.fpattern;
+  if (m.product_matrix.nonZeros() != m.fpattern.nonZeros()) m.product_matrix = m.fpattern;
+  Eigen::SparseMatrix<double>& out = m.product_matrix;
   double* val = out.valuePtr();
   for (std::size_t k = 0; k < m.layout_pos.size(); ++k) {
     const double yk = y[m.layout_pos[k]];

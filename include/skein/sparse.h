@@ -92,8 +92,9 @@ class SupernodalCholesky {
   /// object unusable until the next factorize() — when C is not positive definite on a clique.
   bool complete();
   /// L Lᵀ on the factor's pattern, in A's order (both triangles): the information after
-  /// complete(), with the structure of factor_pattern().
-  Eigen::SparseMatrix<double> product() const;
+  /// complete(), with the structure of factor_pattern(). The reference stays valid, and its
+  /// values unchanged, until the next product() or analysis.
+  const Eigen::SparseMatrix<double>& product() const;
   /// Non-zeros of L (its lower triangle, diagonal included).
   double factor_nonzeros() const;
 
