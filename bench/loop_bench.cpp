@@ -89,10 +89,11 @@ BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, crlb, skein::EstimatorKind::crl
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 // The EKF (its first step, the snapshot ML start, is in the untimed set-up), without and with
 // its posterior-CRLB recursion (scenario key simulation.bound).
+// At least 3 s each, so that N = 1000 averages over its first ≈ 30 steps, not the first few.
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf, false)
-    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+    ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind::ekf, true)
-    ->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+    ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, bearing, false, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);

@@ -110,7 +110,8 @@ struct Tracked {
   int choices = 0;          ///< pattern choices of the last trial (sparse)
 };
 
-Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, int trials, double shrink = 0.0) {
+Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, int trials, double shrink = 0.0,
+              int dim = 2) {
   Sensing sensing;
   sensing.model = m;
   sensing.max_range_m = range;
@@ -124,8 +125,12 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
     std::uniform_real_distribution<double> jitter(-1.5, 1.5);
     std::normal_distribution<double> w(0.0, 0.05);
     const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
-    Points p(2, n + 1);
-    for (int k = 0; k <= n; ++k) p.col(k) << 5.0 * (k % side) + (k ? jitter(g) : 0.0), 5.0 * (k / side) + (k ? jitter(g) : 0.0);
+    Points p = Points::Zero(dim, n + 1);
+    for (int k = 0; k <= n; ++k) {
+      p(0, k) = 5.0 * (k % side) + (k ? jitter(g) : 0.0);
+      p(1, k) = 5.0 * (k / side) + (k ? jitter(g) : 0.0);
+      if (dim == 3) p(2, k) = k ? 2.0 * jitter(g) : 0.0;  // a layer ±3 m thick
+    }
     p.colwise() -= Vec(p.col(0));
     Points truth = relative_frame(p)->to_relative(p);
     const RelativeFrame frame = *relative_frame(truth);
@@ -133,13 +138,14 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
     o.solver = solver;
     EkfEstimator ekf(model, {}, o);
     ekf.reset(truth);
-    Points commands = Points::Zero(2, n);
+    Points commands = Points::Zero(dim, n);
     for (int k = 0; k < steps; ++k) {
       if (k > 0) {
         // Shrinking keeps UAV 1 on the x-axis (a radial move): the frame's heading is kept.
         commands = -shrink * truth.rightCols(n);
         truth.rightCols(n) += commands;
-        for (int c = 2; c <= n; ++c) truth.col(c) += Vec(Eigen::Vector2d(w(walk), w(walk)));
+        for (int c = 2; c <= n; ++c)
+          for (int d = 0; d < dim; ++d) truth(d, c) += w(walk);
       }
       const Measurements z = measure(truth, links_within(truth, {}, range), model, rng);
       EstimateInfo info;
@@ -175,6 +181,17 @@ TEST(EkfSparse, TracksAsTheExactFilterDoes) {
     EXPECT_EQ(sparse.choices, 1);  // a random walk of 5 cm never closes a pair in by 2 m
     RecordProperty(std::string("rmse_") + to_string(m), std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
   }
+}
+
+// 3-D (azimuth and elevation with the ranges; UAV 2 in the xy-plane, the gauge's partly free
+// node): the same agreement.
+TEST(EkfSparse, TracksAsTheExactFilterDoesIn3d) {
+  const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
+  EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.03);
+  RecordProperty("rmse", std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
+  RecordProperty("bound", std::to_string(sparse.bound) + " vs " + std::to_string(dense.bound));
 }
 
 // Hybrid sensing (the well-conditioned case): the covariance the sparse filter claims for its

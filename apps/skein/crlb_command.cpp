@@ -22,6 +22,7 @@ struct CrlbArgs {
   std::string json;
   double sigma_max = 100.0;
   double scale = 1.0;
+  std::string solver = "automatic";
 };
 
 std::string vec_string(const Vec& v) {
@@ -46,6 +47,10 @@ Command add_crlb_command(CLI::App& app) {
   cmd->add_option("--sigma-max", args->sigma_max, "σ_max [m]: a UAV whose bound exceeds it is unobservable")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--scale", args->scale, "ellipse confidence scale (1 = 1-sigma)")->check(CLI::PositiveNumber);
+  cmd->add_option("--solver", args->solver,
+                  "dense (eigenvalues of J below 1/sigma_max^2 floored), sparse (supernodal selected inverse; "
+                  "only vanishing pivots floored) or automatic (sparse for large range-limited swarms)")
+      ->check(CLI::IsMember({"automatic", "dense", "sparse"}));
   return [args]() -> int {
     Scenario s = load_scenario(args->scenario);
     if (!args->model.empty()) s.sensing.model = parse_sensing_model(args->model, "--model", "--model");
@@ -61,6 +66,9 @@ Command add_crlb_command(CLI::App& app) {
     CrlbOptions options;
     options.sigma_max_m = args->sigma_max;
     options.confidence_scale = args->scale;
+    options.solver = args->solver == "dense"    ? CrlbSolver::dense
+                     : args->solver == "sparse" ? CrlbSolver::sparse
+                                                : CrlbSolver::automatic;
     const CrlbResult r = anchor_free_crlb(nodes, links, model, options);
     const nlohmann::json j = crlb_json(r, model);
     if (args->json != "-") {

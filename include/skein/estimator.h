@@ -33,6 +33,20 @@
 //   J_k = (Q + J_{k−1}⁻¹)⁻¹ + J_z(θ_k),   J_0 = J_z(θ_0),
 // J_z the Fisher information of the step's measurements at the true state (crlb.h); the
 // estimator reports tr(J_k⁻¹) each step (EstimateInfo::bound_trace).
+// Range-limited swarms (EkfSolver::sparse; automatic from 800 unknowns): the information Y
+// is kept on F, the chordal fill of the pairs within the sensing range + a margin under a
+// METIS ordering (sparse.h). The exact prediction (Y⁻¹ + Q)⁻¹ is dense; it is replaced by the
+// information of the maximum-determinant completion of (Y⁻¹ + Q) given on F — the Gaussian
+// nearest to the exact prediction in Kullback–Leibler divergence among those with pattern F,
+// exact in every covariance entry on F (each UAV's block, each measured pair's cross block,
+// which is all the gate reads). The update is the same Gauss–Newton on sparse matrices
+// (stopped once a step is below 0.03 σ RMS; the last iterate's factor is the posterior's).
+// Links off F (a pair closed in beyond the margin) are left out while they are ≤ 1 % of the
+// step's links; beyond that F is chosen again and Y moved onto it through the selected
+// inverse of a factor holding both patterns. The bound runs the same projected recursion
+// (so on this path it is the bound of that recursion, not the exact PCRLB). Measured against
+// the exact filter on the same draws (2-D, hybrid, 5 m grid, 20 m range): N = 300 RMSE
+// +3 %, N = 1000 +8 %; the bound 2–4 % lower.
 #include <memory>
 #include <random>
 #include <vector>
