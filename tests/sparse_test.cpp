@@ -130,6 +130,18 @@ TEST(SupernodalCholesky, RefusesAnIndefiniteOrBarelyDefiniteMatrix) {
   weak.insert(2, 2) = 1e-6;
   EXPECT_TRUE(f.factorize(weak, 1e-7));
   EXPECT_FALSE(f.factorize(weak, 1e-4));
+  // The same on skein's own numeric factor (A with the factor's pattern).
+  SupernodalCholesky own;
+  ASSERT_TRUE(own.analyze(a));
+  const Eigen::SparseMatrix<double> good = a + own.factor_pattern();
+  ASSERT_TRUE(own.factorize(good));
+  EXPECT_TRUE(own.reused_analysis());
+  Eigen::SparseMatrix<double> bad_on = good;
+  bad_on.coeffRef(10, 10) = -1.0;
+  EXPECT_FALSE(own.factorize(bad_on));
+  EXPECT_TRUE(own.reused_analysis());
+  EXPECT_TRUE(own.factorize(good, 1e-4));
+  EXPECT_FALSE(own.factorize(good, 1e6 * good.diagonal().maxCoeff()));  // every pivot below the floor
 }
 
 TEST(SupernodalCholesky, CrlbOfARangeLimitedSwarmMatchesTheDensePath) {

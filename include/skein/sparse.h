@@ -42,11 +42,14 @@ class SupernodalCholesky {
   SupernodalCholesky(const SupernodalCholesky&) = delete;
   SupernodalCholesky& operator=(const SupernodalCholesky&) = delete;
 
-  /// Factors the symmetric A (its lower triangle is read; the upper one, if stored, is ignored). The symbolic analysis (ordering,
-  /// supernodes) is kept while A's lower-triangle pattern equals the last one analysed.
-  /// Returns false — and the factor is unusable — when A is not positive definite or a pivot
-  /// L_kk² falls below `pivot_floor` (the callers' 1/σ_max² floor; they then take the exact
-  /// pivot-floor path, SparseCovariance). Precondition: A square, both triangles or the lower.
+  /// Factors the symmetric A (its lower triangle is read; the upper one, if stored, is
+  /// ignored). The symbolic analysis (ordering, supernodes) is kept while A's stored pattern
+  /// equals the last one analysed, or equals factor_pattern() — then the numeric factor is
+  /// skein's own (right-looking, supernode by supernode, A's values written straight into
+  /// L's storage), else CHOLMOD's. Returns false — and the factor is unusable — when A is not
+  /// positive definite or a pivot L_kk² falls below max(`pivot_floor`, 1e-13 max A_kk) (the
+  /// callers' 1/σ_max² floor; they then take the exact pivot-floor path, SparseCovariance).
+  /// Precondition: A square, both triangles or the lower.
   bool factorize(const Eigen::SparseMatrix<double>& a, double pivot_floor = 0.0);
   /// Symbolic analysis only, of `pattern`'s structure: with METIS, or with `ordering` as given
   /// (pivot k is A's index ordering[k]; no postordering). factorize() then reuses it for a
