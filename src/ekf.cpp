@@ -209,10 +209,20 @@ bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, doubl
   return false;
 }
 
-/// base + extra where extra's pattern lies in base's (both compressed, rows ascending): base's
-/// structure is kept and extra's columns are merged into it — no new structure is built.
-Eigen::SparseMatrix<double> add_on_pattern(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra) {
-  Eigen::SparseMatrix<double> out = base;
+/// out = base + extra where extra's pattern lies in base's (both compressed, rows ascending):
+/// base's structure is kept and extra's columns are merged into it — no new structure is
+/// built, and where `out` already has base's structure only the values are copied (no fresh
+/// allocation, whose first touch costs more here than the merge).
+void add_on_pattern(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra,
+                    Eigen::SparseMatrix<double>& out) {
+  const bool same = out.rows() == base.rows() && out.nonZeros() == base.nonZeros() && out.isCompressed() &&
+                    std::equal(base.outerIndexPtr(), base.outerIndexPtr() + base.cols() + 1, out.outerIndexPtr()) &&
+                    std::equal(base.innerIndexPtr(), base.innerIndexPtr() + base.nonZeros(), out.innerIndexPtr());
+  if (same) {
+    std::copy(base.valuePtr(), base.valuePtr() + base.nonZeros(), out.valuePtr());
+  } else {
+    out = base;
+  }
   const int* bo = out.outerIndexPtr();
   const int* bi = out.innerIndexPtr();
   double* bv = out.valuePtr();
@@ -227,6 +237,11 @@ Eigen::SparseMatrix<double> add_on_pattern(const Eigen::SparseMatrix<double>& ba
       bv[p] += ev[q];
     }
   }
+}
+
+Eigen::SparseMatrix<double> add_on_pattern(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra) {
+  Eigen::SparseMatrix<double> out;
+  add_on_pattern(base, extra, out);
   return out;
 }
 
@@ -285,18 +300,20 @@ struct Chain {
     return true;
   }
 
-  /// Y = `a` on the pattern, factored (the floor added to the diagonal if it is not definite
-  /// above it), and Z = Y⁻¹ on the pattern. False if even the floored Y fails.
-  bool set_information(const Eigen::SparseMatrix<double>& a, double floor) {
-    information = add_on_pattern(factor.factor_pattern(), a);
+  /// Y = base + extra on the pattern (base with the pattern's structure, or the pattern
+  /// itself), factored — the floor added to the diagonal if it is not definite above it —
+  /// and Z = Y⁻¹ on the pattern. False if even the floored Y fails.
+  bool set_information(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra, double floor) {
+    add_on_pattern(base, extra, information);
     if (!factor.factorize(information, floor)) {
-      Eigen::SparseMatrix<double> ridge(information.rows(), information.cols());
-      ridge.setIdentity();
-      information += floor * ridge;
+      for (Eigen::Index k = 0; k < information.rows(); ++k) information.coeffRef(k, k) += floor;
       if (!factor.factorize(information)) return false;
     }
     factor.selected_inverse();
     return true;
+  }
+  bool set_information(const Eigen::SparseMatrix<double>& a, double floor) {
+    return set_information(factor.factor_pattern(), a, floor);
   }
 
   /// Z += Q (process_noise) on the pattern: the predicted covariance.
@@ -591,12 +608,12 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
   // < 1e-3, A the information it was solved with); the factor of the last A is the
   // posterior's (the IEKF's covariance takes the Jacobian of the last iterate).
   Eigen::VectorXd b;
-  Eigen::SparseMatrix<double> a;
+  Eigen::SparseMatrix<double>& a = sp.filter.information;  // the posterior's, when factored
   bool factored = false;
   for (int it = 0; it < options_.iterations; ++it) {
     const Eigen::SparseMatrix<double> h = normal_equations_sparse(nodes, predicted, z, &node_p, &cross_p, b);
     b -= y_pred * (theta - theta_pred);
-    a = add_on_pattern(y_pred, h);
+    add_on_pattern(y_pred, h, a);
     factored = sp.filter.factor.factorize(a, floor);
     if (!factored) break;
     const Eigen::VectorXd delta = sp.filter.factor.solve(b);
@@ -606,11 +623,10 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     if (delta.dot(b) < 1e-3 * static_cast<double>(gauge_.size)) break;
   }
   if (factored) {
-    sp.filter.information = std::move(a);
     sp.filter.factor.selected_inverse();
   } else {
     const Eigen::SparseMatrix<double> h = normal_equations_sparse(nodes, predicted, z, &node_p, &cross_p, b);
-    if (!sp.filter.set_information(add_on_pattern(y_pred, h), floor)) fail("the posterior information cannot be factored");
+    if (!sp.filter.set_information(y_pred, h, floor)) fail("the posterior information cannot be factored");
   }
   state_ = nodes;
   if (info) info->unobservable = any_weak(own, gauge_, floor);
@@ -631,7 +647,7 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     }
     sp.bound.add_process_noise(sa, in.truth, gauge_);
     const Eigen::SparseMatrix<double>& j_pred = sp.bound.predicted_information(gauge_);
-    if (!sp.bound.set_information(add_on_pattern(j_pred, sparse_fisher_information(in.truth, bound_links, model_, gauge_)), floor))
+    if (!sp.bound.set_information(j_pred, sparse_fisher_information(in.truth, bound_links, model_, gauge_), floor))
       fail("the bound cannot be factored");
     if (info) info->bound_trace = sp.bound.trace();
   }
