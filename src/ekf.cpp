@@ -164,20 +164,7 @@ Eigen::MatrixXd spd_inverse(const Eigen::MatrixXd& m, double floor) {
 /// own actuation error σ_a² I, plus the frame's rotation: UAV 1's lateral error w turns the
 /// frame by δψ ≈ w/d1, moving every UAV by δψ·p_i⊥ — one common rank-1 term (2-D; in 3-D
 /// the rotation about z is kept, the others are small for a near-planar swarm).
-Eigen::MatrixXd process_noise(const Points& nodes, const Gauge& g, double sigma_a) {
-  const double d1 = std::max(1e-3, nodes.col(1).norm());
-  Eigen::MatrixXd q = Eigen::MatrixXd::Identity(g.size, g.size) * (sigma_a * sigma_a);
-  Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
-  for (int n = 0; n < g.node_count(); ++n) {
-    if (g.free[n] < 2) continue;
-    v[g.offset[n]] = -nodes(1, n);
-    v[g.offset[n] + 1] = nodes(0, n);
-  }
-  q.noalias() += (sigma_a * sigma_a / (d1 * d1)) * v * v.transpose();
-  return q;
-}
-
-/// The direction v = (p_i⊥)_i of the frame's rotation in the process noise (process_noise):
+/// The direction v = (p_i⊥)_i of the frame's rotation in the process noise (below):
 /// Q = σ_a² I + (σ_a / d1)² v vᵀ.
 Eigen::VectorXd rotation_direction(const Points& nodes, const Gauge& g) {
   Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
@@ -188,6 +175,15 @@ Eigen::VectorXd rotation_direction(const Points& nodes, const Gauge& g) {
   }
   return v;
 }
+
+Eigen::MatrixXd process_noise(const Points& nodes, const Gauge& g, double sigma_a) {
+  const double d1 = std::max(1e-3, nodes.col(1).norm());
+  Eigen::MatrixXd q = Eigen::MatrixXd::Identity(g.size, g.size) * (sigma_a * sigma_a);
+  const Eigen::VectorXd v = rotation_direction(nodes, g);
+  q.noalias() += (sigma_a * sigma_a / (d1 * d1)) * v * v.transpose();
+  return q;
+}
+
 
 /// Whether the compressed `m` stores an entry at (r, c).
 bool has_entry(const Eigen::SparseMatrix<double>& m, int r, int c) {
@@ -252,16 +248,13 @@ struct Chain {
   SupernodalCholesky factor;
   Eigen::SparseMatrix<double> information;
   Eigen::SparseMatrix<double> fallback;  ///< predicted_information() where the completion fails
+  std::vector<Eigen::Matrix3d> node_cov;  ///< each node's block of Z after add_process_noise() (zero-padded)
   int choices = 0;
 
-  /// Indices of the links between free nodes that lie off the pattern (all of them before
-  /// the first choice).
+  /// Indices of the links between free nodes that lie off the pattern. Precondition: a
+  /// pattern was chosen.
   std::vector<std::size_t> off_pattern(const std::vector<Link>& links, const Gauge& gauge) const {
     std::vector<std::size_t> off;
-    if (choices == 0) {
-      for (std::size_t l = 0; l < links.size(); ++l) off.push_back(l);
-      return off;
-    }
     const Eigen::SparseMatrix<double>& f = factor.factor_pattern();
     for (std::size_t l = 0; l < links.size(); ++l) {
       const Link& k = links[l];
@@ -316,10 +309,16 @@ struct Chain {
     return set_information(factor.factor_pattern(), a, floor);
   }
 
-  /// Z += Q (process_noise) on the pattern: the predicted covariance.
+  /// Z += Q (process_noise) on the pattern: the predicted covariance; its node blocks are
+  /// kept in node_cov (the gate's, and the fallback of predicted_information()).
   void add_process_noise(double sigma_a, const Points& nodes, const Gauge& gauge) {
     const double d1 = std::max(1e-3, nodes.col(1).norm());
     factor.add_to_inverse(sigma_a * sigma_a, rotation_direction(nodes, gauge), sigma_a * sigma_a / (d1 * d1));
+    node_cov.assign(static_cast<std::size_t>(gauge.node_count()), Eigen::Matrix3d::Zero());
+    for (int n = 0; n < gauge.node_count(); ++n) {
+      const int f = gauge.free[n];
+      if (f > 0) node_cov[n].topLeftCorner(f, f) = factor.inverse_block(gauge.offset[n], f);
+    }
   }
 
   /// The predicted information on the pattern, after add_process_noise(): the maximum-
@@ -327,15 +326,15 @@ struct Chain {
   /// clique: round-off), each node's own block of Z is inverted alone (the correlations
   /// dropped — a weaker prior, never a stronger one).
   const Eigen::SparseMatrix<double>& predicted_information(const Gauge& gauge) {
+    if (factor.complete()) return factor.product();
     std::vector<Eigen::Triplet<double>> diag;
     for (int n = 0; n < gauge.node_count(); ++n) {
       const int o = gauge.offset[n], f = gauge.free[n];
       if (f == 0) continue;
-      const Eigen::MatrixXd inv = factor.inverse_block(o, f).inverse();
+      const Eigen::MatrixXd inv = node_cov[n].topLeftCorner(f, f).inverse();
       for (int r = 0; r < f; ++r)
         for (int c = 0; c < f; ++c) diag.emplace_back(o + r, o + c, inv(r, c));
     }
-    if (factor.complete()) return factor.product();
     Eigen::SparseMatrix<double> y(gauge.size, gauge.size);
     y.setFromTriplets(diag.begin(), diag.end());
     fallback = add_on_pattern(factor.factor_pattern(), y);
@@ -508,8 +507,8 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
   // blocks (node blocks and each link's cross block, read off the selected inverse).
   std::vector<Eigen::MatrixXd> own;
   auto normal = [&]<int D>(std::integral_constant<int, D>, const Points& nodes, const Points& reference,
-                           const Measurements& z, const std::vector<Eigen::MatrixXd>* node_p,
-                           const std::vector<Eigen::MatrixXd>* cross_p, Eigen::VectorXd& b) {
+                           const Measurements& z, const std::vector<Eigen::Matrix3d>* node_p,
+                           const std::vector<Eigen::Matrix3d>* cross_p, Eigen::VectorXd& b) {
     using V = Eigen::Matrix<double, D, 1>;
     using M = Eigen::Matrix<double, D, D>;
     std::vector<LinkInformation<D>> blocks;
@@ -520,9 +519,9 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
       double s = 1.0;
       if (!node_p) return s;
       const int fi = gauge_.free[i], fj = gauge_.free[j];
-      if (fi > 0) s += g.head(fi).dot((*node_p)[i] * g.head(fi));
-      if (fj > 0) s += g.head(fj).dot((*node_p)[j] * g.head(fj));
-      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot((*cross_p)[l] * g.head(fj));
+      if (fi > 0) s += g.head(fi).dot((*node_p)[i].topLeftCorner(fi, fi) * g.head(fi));
+      if (fj > 0) s += g.head(fj).dot((*node_p)[j].topLeftCorner(fj, fj) * g.head(fj));
+      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot((*cross_p)[l].topLeftCorner(fi, fj) * g.head(fj));
       return s;
     };
     auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
@@ -531,8 +530,8 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     return assemble_link_information<D>(blocks, gauge_);
   };
   auto normal_equations_sparse = [&](const Points& nodes, const Points& reference, const Measurements& z,
-                                     const std::vector<Eigen::MatrixXd>* node_p,
-                                     const std::vector<Eigen::MatrixXd>* cross_p, Eigen::VectorXd& b) {
+                                     const std::vector<Eigen::Matrix3d>* node_p,
+                                     const std::vector<Eigen::Matrix3d>* cross_p, Eigen::VectorXd& b) {
     return dim == 2 ? normal(std::integral_constant<int, 2>{}, nodes, reference, z, node_p, cross_p, b)
                     : normal(std::integral_constant<int, 3>{}, nodes, reference, z, node_p, cross_p, b);
   };
@@ -585,17 +584,15 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     }
   }
   // The predicted covariance's blocks for the gate, then the predicted information.
-  std::vector<Eigen::MatrixXd> node_p(static_cast<std::size_t>(count)), cross_p;
+  std::vector<Eigen::Matrix3d> cross_p;  // each link's cross block (zero-padded)
+  const std::vector<Eigen::Matrix3d>& node_p = sp.filter.node_cov;
   const Eigen::SparseMatrix<double>& y_pred = [&]() -> const Eigen::SparseMatrix<double>& {
     sp.filter.add_process_noise(sa, predicted, gauge_);
-    for (int n = 0; n < count; ++n)
-      if (gauge_.free[n] > 0) node_p[n] = sp.filter.factor.inverse_block(gauge_.offset[n], gauge_.free[n]);
-    cross_p.resize(z.links.size());
+    cross_p.assign(z.links.size(), Eigen::Matrix3d::Zero());
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
       if (fi == 0 || fj == 0) continue;
-      Eigen::MatrixXd& c = cross_p[l];
-      c.resize(fi, fj);
+      Eigen::Matrix3d& c = cross_p[l];
       for (int r = 0; r < fi; ++r)
         for (int k = 0; k < fj; ++k) c(r, k) = sp.filter.factor.inverse(gauge_.offset[i] + r, gauge_.offset[j] + k);
     }

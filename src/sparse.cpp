@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace skein {
@@ -240,9 +241,6 @@ SupernodalCholesky& SupernodalCholesky::operator=(SupernodalCholesky&&) noexcept
 
 bool SupernodalCholesky::ok() const { return impl_->ok; }
 bool SupernodalCholesky::reused_analysis() const { return impl_->reused; }
-Eigen::Index SupernodalCholesky::size() const {
-  return impl_->factor ? static_cast<Eigen::Index>(impl_->factor->n) : 0;
-}
 
 bool SupernodalCholesky::analyze(const Eigen::SparseMatrix<double>& pattern_in, const std::vector<int>* ordering) {
   Impl& m = *impl_;
@@ -339,42 +337,35 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
 }
 
 namespace {
-/// A dense CHOLMOD view of a vector (no copy).
-cholmod_dense dense_view(const Eigen::VectorXd& v) {
+/// x = (system of `sys`) b through CHOLMOD's factor, as an Eigen vector (b is not copied).
+Eigen::VectorXd cholmod_solve_vector(int sys, cholmod_factor* factor, const Eigen::VectorXd& b_in,
+                                     cholmod_common& common, const char* who) {
   cholmod_dense b{};
-  b.nrow = static_cast<std::size_t>(v.size());
+  b.nrow = static_cast<std::size_t>(b_in.size());
   b.ncol = 1;
   b.d = b.nzmax = b.nrow;
-  b.x = const_cast<double*>(v.data());
+  b.x = const_cast<double*>(b_in.data());
   b.xtype = CHOLMOD_REAL;
   b.dtype = CHOLMOD_DOUBLE;
-  return b;
+  cholmod_dense* x = cholmod_solve(sys, factor, &b, &common);
+  if (!x) throw std::runtime_error(std::string(who) + ": CHOLMOD failed");
+  Eigen::VectorXd out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(x->x), b_in.size());
+  cholmod_free_dense(&x, &common);
+  return out;
 }
 }  // namespace
 
-Eigen::VectorXd SupernodalCholesky::solve(const Eigen::VectorXd& b_in) const {
+Eigen::VectorXd SupernodalCholesky::solve(const Eigen::VectorXd& b) const {
   Impl& m = *impl_;
   if (!m.ok || m.inverted) throw std::logic_error("SupernodalCholesky::solve: no valid factor");
-  cholmod_dense b = dense_view(b_in);
-  cholmod_dense* x = cholmod_solve(CHOLMOD_A, m.factor, &b, &m.common);
-  if (!x) throw std::runtime_error("SupernodalCholesky::solve: CHOLMOD failed");
-  Eigen::VectorXd out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(x->x), b_in.size());
-  cholmod_free_dense(&x, &m.common);
-  return out;
+  return cholmod_solve_vector(CHOLMOD_A, m.factor, b, m.common, "SupernodalCholesky::solve");
 }
 
 Eigen::VectorXd SupernodalCholesky::sample(const Eigen::VectorXd& n) const {
   Impl& m = *impl_;
   if (!m.ok || m.inverted) throw std::logic_error("SupernodalCholesky::sample: no valid factor");
-  cholmod_dense b = dense_view(n);
-  cholmod_dense* x = cholmod_solve(CHOLMOD_Lt, m.factor, &b, &m.common);
-  if (!x) throw std::runtime_error("SupernodalCholesky::sample: CHOLMOD failed");
-  cholmod_dense* w = cholmod_solve(CHOLMOD_Pt, m.factor, x, &m.common);
-  cholmod_free_dense(&x, &m.common);
-  if (!w) throw std::runtime_error("SupernodalCholesky::sample: CHOLMOD failed");
-  Eigen::VectorXd omega = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(w->x), n.size());
-  cholmod_free_dense(&w, &m.common);
-  return omega;
+  const Eigen::VectorXd y = cholmod_solve_vector(CHOLMOD_Lt, m.factor, n, m.common, "SupernodalCholesky::sample");
+  return cholmod_solve_vector(CHOLMOD_Pt, m.factor, y, m.common, "SupernodalCholesky::sample");
 }
 
 void SupernodalCholesky::selected_inverse() {
@@ -481,35 +472,28 @@ bool SupernodalCholesky::complete() {
     m.buf_a.resize(static_cast<std::size_t>(c) * static_cast<std::size_t>(c));
     Eigen::Map<Eigen::MatrixXd> schur(m.buf_a.data(), c, c);  // C_SS − C_RSᵀ C_RR⁻¹ C_RS
     schur = vs.topRows(c).selfadjointView<Eigen::Lower>();
+    m.buf_b.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(c));
+    Eigen::Map<Eigen::MatrixXd> w(m.buf_b.data(), r, c);  // C_RR⁻¹ C_RS
     if (r > 0) {
       m.buf_c.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(r));
       Eigen::Map<Eigen::MatrixXd> crr(m.buf_c.data(), r, r);
       m.gather(v, s, crr);
       Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(crr);  // in place
       if (llt.info() != Eigen::Success) return false;
-      m.buf_b.resize(static_cast<std::size_t>(r) * static_cast<std::size_t>(c));
-      Eigen::Map<Eigen::MatrixXd> w(m.buf_b.data(), r, c);  // C_RR⁻¹ C_RS
       w = vs.bottomRows(r);
       llt.solveInPlace(w);
       schur.noalias() -= vs.bottomRows(r).transpose() * w;
-      // L_SS with L_SS L_SSᵀ = schur⁻¹: reversing the order (J the exchange matrix),
-      // J schur J = K Kᵀ gives schur⁻¹ = (J K⁻ᵀ J)(J K⁻ᵀ J)ᵀ with J K⁻ᵀ J lower triangular.
-      const Eigen::MatrixXd rev = schur.reverse();
-      Eigen::LLT<Eigen::MatrixXd> k(rev);
-      if (k.info() != Eigen::Success) return false;
-      Eigen::MatrixXd kinvt = Eigen::MatrixXd::Identity(c, c);
-      k.matrixU().solveInPlace(kinvt);  // K⁻ᵀ (upper)
-      const Eigen::MatrixXd lss = kinvt.reverse();
-      vs.bottomRows(r).noalias() = -w * lss;  // L_RS = −C_RR⁻¹ C_RS L_SS
-      vs.topRows(c) = lss.triangularView<Eigen::Lower>();
-    } else {
-      const Eigen::MatrixXd rev = schur.reverse();
-      Eigen::LLT<Eigen::MatrixXd> k(rev);
-      if (k.info() != Eigen::Success) return false;
-      Eigen::MatrixXd kinvt = Eigen::MatrixXd::Identity(c, c);
-      k.matrixU().solveInPlace(kinvt);
-      vs.topRows(c) = kinvt.reverse().triangularView<Eigen::Lower>();
     }
+    // L_SS with L_SS L_SSᵀ = schur⁻¹: reversing the order (J the exchange matrix),
+    // J schur J = K Kᵀ gives schur⁻¹ = (J K⁻ᵀ J)(J K⁻ᵀ J)ᵀ with J K⁻ᵀ J lower triangular.
+    const Eigen::MatrixXd rev = schur.reverse();
+    Eigen::LLT<Eigen::MatrixXd> k(rev);
+    if (k.info() != Eigen::Success) return false;
+    Eigen::MatrixXd kinvt = Eigen::MatrixXd::Identity(c, c);
+    k.matrixU().solveInPlace(kinvt);  // K⁻ᵀ (upper)
+    const Eigen::MatrixXd lss = kinvt.reverse();
+    if (r > 0) vs.bottomRows(r).noalias() = -w * lss;  // L_RS = −C_RR⁻¹ C_RS L_SS
+    vs.topRows(c) = lss.triangularView<Eigen::Lower>();
   }
   m.ok = true;
   return true;
@@ -557,18 +541,6 @@ Eigen::MatrixXd SupernodalCholesky::inverse_block(Eigen::Index first, Eigen::Ind
   for (Eigen::Index i = 0; i < size; ++i)
     for (Eigen::Index j = 0; j <= i; ++j) out(i, j) = out(j, i) = inverse(first + i, first + j);
   return out;
-}
-
-double SupernodalCholesky::factor_nonzeros() const {
-  const Impl& m = *impl_;
-  if (!m.factor) return 0.0;
-  double nnz = 0.0;
-  for (int s = 0; s < m.nsuper(); ++s) {
-    const double c = m.super()[s + 1] - m.super()[s];
-    const double nr = m.pi()[s + 1] - m.pi()[s];
-    nnz += c * nr - c * (c - 1.0) / 2.0;
-  }
-  return nnz;
 }
 
 }  // namespace skein

@@ -169,8 +169,8 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
 
 // Each prediction of the sparse filter keeps the covariance exactly on the pattern and drops
 // the conditional dependence off it; measured against the exact filter on the same draws:
-// the error and the bound agree to a few per cent (here 100 UAVs at 15 m: ranging RMSE
-// 5.82 vs 5.88 m, hybrid 0.327 vs 0.335 m; bounds within 1.5 %).
+// the error and the bound agree to a few per cent (this set-up, 90 UAVs at 15 m, measured:
+// ranging RMSE 4.21 vs 4.04 m, hybrid 0.279 vs 0.274 m).
 TEST(EkfSparse, TracksAsTheExactFilterDoes) {
   for (SensingModel m : {SensingModel::hybrid, SensingModel::ranging}) {
     SCOPED_TRACE(to_string(m));

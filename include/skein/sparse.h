@@ -60,7 +60,6 @@ class SupernodalCholesky {
   /// The factor's pattern F in A's order, both triangles, values 0 (F ⊇ A's pattern; chordal).
   const Eigen::SparseMatrix<double>& factor_pattern() const;
   bool ok() const;
-  Eigen::Index size() const;
   /// Whether the last factorize() reused the previous symbolic analysis.
   bool reused_analysis() const;
 
@@ -98,8 +97,6 @@ class SupernodalCholesky {
   /// complete(), with the structure of factor_pattern(). The reference stays valid, and its
   /// values unchanged, until the next product() or analysis.
   const Eigen::SparseMatrix<double>& product() const;
-  /// Non-zeros of L (its lower triangle, diagonal included).
-  double factor_nonzeros() const;
 
  private:
   struct Impl;
