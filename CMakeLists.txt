@@ -57,14 +57,15 @@ if(SKEIN_SANITIZE)
   target_link_options(skein_options INTERFACE -fsanitize=address,undefined)
 endif()
 
-file(GLOB SKEIN_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+file(GLOB_RECURSE SKEIN_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 add_library(skein ${SKEIN_SOURCES})
 add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
-set_source_files_properties(${PROJECT_SOURCE_DIR}/src/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
-target_include_directories(skein PRIVATE ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
+# src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
+target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
 
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})

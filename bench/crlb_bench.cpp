@@ -9,10 +9,11 @@
 #include <numbers>
 #include <random>
 
-#include "skein/crlb.h"
-#include "skein/frame.h"
-#include "skein/measurement.h"
-#include "skein/scenario.h"
+#include "skein/bounds/crlb.h"
+#include "bounds/fisher.h"
+#include "skein/core/frame.h"
+#include "skein/sensing/measurement.h"
+#include "skein/io/scenario.h"
 
 namespace {
 

@@ -3,9 +3,9 @@
 // N = 100 < 5 ms.
 #include <benchmark/benchmark.h>
 
-#include "skein/estimator.h"
-#include "skein/frame.h"
-#include "skein/scenario.h"
+#include "skein/estimation/estimator.h"
+#include "skein/core/frame.h"
+#include "skein/io/scenario.h"
 
 namespace {
 

@@ -9,8 +9,9 @@
 #include <random>
 #include <vector>
 
-#include "skein/localizer.h"
-#include "skein/scenario.h"
+#include "skein/estimation/localizer.h"
+#include "estimation/localizer_internal.h"
+#include "skein/io/scenario.h"
 
 namespace {
 

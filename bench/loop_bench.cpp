@@ -8,8 +8,8 @@
 #include <cmath>
 #include <random>
 
-#include "skein/scenario.h"
-#include "skein/simulator.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/simulator.h"
 
 namespace {
 

@@ -1,10 +1,26 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
-file(GLOB SKEIN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+file(GLOB_RECURSE SKEIN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(skein_tests ${SKEIN_TEST_SOURCES})
+target_include_directories(skein_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtest_main nlohmann_json::nlohmann_json)
 target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")
 add_dependencies(skein_tests skein_cli)
-gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60)
+# Two labels: `statistical` — the Monte Carlo tests (an estimator or a bound against thousands of
+# draws, closed-loop runs over many trials, the whole reproduction) — and `unit`, every other
+# test. `ctest -L unit` is the quick loop while working; CI runs both. A new Monte Carlo test
+# joins the list below.
+set(SKEIN_STATISTICAL_TESTS
+    *ScoreMonteCarlo.*:*LocalizerEfficiency.*:CrlbErrata.PrintedCoefficient*
+    CrlbEstimator.ErrorCovarianceIsTheBound:CrlbEstimator.SparseSampling*
+    CrlbNumerics.SamplesThroughTheFactor*:CrlbSparse.SamplesHaveCovarianceKappa
+    SupernodalCholesky.SamplesHave*:Ekf.Rmse*:EkfSparse.*:MlEstimator.InTheLoop*
+    Measurement.NoiseLawsHaveTheirMoments:Measurement.BearingsLosGaussianNlosUniform
+    Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*)
+list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
+gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
+                     PROPERTIES LABELS statistical)
+gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SKEIN_STATISTICAL_FILTER}"
+                     PROPERTIES LABELS unit)
 

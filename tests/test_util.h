@@ -4,7 +4,7 @@
 #include <functional>
 #include <random>
 
-#include "skein/geometry.h"
+#include "skein/core/geometry.h"
 
 namespace skein::test {
 

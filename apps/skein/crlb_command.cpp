@@ -8,9 +8,9 @@
 
 #include "commands.h"
 #include "output.h"
-#include "skein/crlb.h"
-#include "skein/frame.h"
-#include "skein/scenario.h"
+#include "skein/bounds/crlb.h"
+#include "skein/core/frame.h"
+#include "skein/io/scenario.h"
 
 namespace skein::cli {
 namespace {

@@ -8,7 +8,7 @@
 
 #include "commands.h"
 #include "output.h"
-#include "skein/scenario.h"
+#include "skein/io/scenario.h"
 
 int main(int argc, char** argv) {
   using namespace skein::cli;

@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "skein/crlb.h"
-#include "skein/scenario.h"
-#include "skein/simulator.h"
+#include "skein/bounds/crlb.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/simulator.h"
 
 namespace skein::cli {
 

@@ -20,10 +20,10 @@
 
 #include "commands.h"
 #include "output.h"
-#include "skein/crlb.h"
-#include "skein/frame.h"
-#include "skein/scenario.h"
-#include "skein/simulator.h"
+#include "skein/bounds/crlb.h"
+#include "skein/core/frame.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/simulator.h"
 
 namespace fs = std::filesystem;
 

@@ -7,7 +7,7 @@
 
 #include "commands.h"
 #include "output.h"
-#include "skein/simulator.h"
+#include "skein/sim/simulator.h"
 
 namespace fs = std::filesystem;
 

@@ -1,12 +1,13 @@
 #pragma once
 // skein: joint anchor-free localization and formation navigation of UAV swarms.
-// Umbrella header: the whole public API.
-#include "skein/controller.h"
-#include "skein/crlb.h"
-#include "skein/estimator.h"
-#include "skein/frame.h"
-#include "skein/geometry.h"
-#include "skein/measurement.h"
-#include "skein/scenario.h"
-#include "skein/simulator.h"
-#include "skein/sparse.h"
+// Umbrella header: the whole public API, by layer (each layer uses only those above it).
+#include "skein/core/error.h"
+#include "skein/core/frame.h"
+#include "skein/core/geometry.h"
+#include "skein/sensing/measurement.h"
+#include "skein/bounds/crlb.h"
+#include "skein/estimation/estimator.h"
+#include "skein/estimation/localizer.h"
+#include "skein/control/controller.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/simulator.h"

@@ -1,0 +1,92 @@
+#pragma once
+// The anchor-free Cramér–Rao lower bound (paper §III-B, eq. (13)–(16), with the errata of
+// DESIGN.md §1).
+//
+// Fisher information built from the measurement Jacobians, over the unknowns θ only:
+//   J = Σ_links Σ_measurements A · g gᵀ,   g = ∂h/∂θ
+//   ranging  g from ∂d/∂p_i = Δ/d,  A = (1 + 2 ξ σ0²) / (σ0 d)²     (erratum 1: σ0², not σ0)
+//            ξ = 1 adds ½ tr(Q⁻¹∂Q Q⁻¹∂Q): exact for the gaussian law; ξ = 0 exact for lognormal
+//   bearing  g from ∂φ/∂p_i = (−Δy, Δx)/d²,  A = 1/σ0_b²; NLOS bearings carry no information
+//            (erratum 2: J_xx collects Δy²/d⁴, J_yy Δx²/d⁴, J_xy −ΔxΔy/d⁴)
+//   hybrid   the sum.
+// Bound: E[(θ̂ − θ)(θ̂ − θ)ᵀ] ⪰ κ = J⁻¹ (eq. (13)); κ_i the D × D block of UAV i (eq. (16));
+//   RMSE = √(tr κ / N_u) (eq. (17)); 1-σ ellipse of UAV i: semi-axes √eig(κ_i) (erratum 3),
+//   directions the eigenvectors.
+//
+// Numerics: J = L Lᵀ (Cholesky). κ = L⁻ᵀ L⁻¹ is never formed by inverting J: tr κ = ‖L⁻¹‖_F²
+// and κ_i are dot products of columns of L⁻¹, obtained by a recursive blocked triangular
+// inverse (n³/3 flops); samples ω ~ N(0, κ) are ω = L⁻ᵀ n (one triangular solve).
+// When J is not positive definite (a pivot below max(1/σ_max², ε·max J_kk)) or a UAV's
+// bound exceeds σ_max, J is eigen-decomposed, its eigenvalues floored at 1/σ_max² and the
+// UAVs touched by the floored directions reported unobservable: a normal outcome, never a
+// crash or a NaN.
+#include <Eigen/Core>
+#include <vector>
+
+#include "skein/core/frame.h"
+#include "skein/sensing/measurement.h"
+
+namespace skein {
+
+/// How the bound is computed: `dense` (Cholesky of J as a dense matrix, n³/3), `sparse`
+/// (range-limited swarms: the supernodal Cholesky factor of J with a METIS ordering, then its
+/// selected inverse, sparse.h — κ only on the pattern of the factor, which holds every κ_i
+/// and the diagonal for tr κ; where J is not definite above the floor, the pivot-floor path
+/// SparseCovariance), `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at
+/// most a quarter of the pairs measure. Measured (bench/crlb_bench, one thread, 5 m grid,
+/// 20 m range, ranging): N = 400 dense 9.8 ms, sparse 10.0 ms; N = 1000 dense 125 ms, sparse
+/// 38 ms; N = 10 000 sparse 1.2 s, dense out of reach (n³).
+enum class CrlbSolver { automatic, dense, sparse };
+
+struct CrlbOptions {
+  CrlbSolver solver = CrlbSolver::automatic;
+  int sparse_min_parameters = 800;     ///< automatic: the sparse path from this length of θ
+  double sigma_max_m = 100.0;          ///< σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0
+  double confidence_scale = 1.0;       ///< ellipse semi-axes = scale · √eig(κ_i); 1 = 1-σ
+  double coincident_tolerance_m = 1e-9;///< links shorter than this carry no information
+};
+
+/// The uncertainty ellipse (ellipsoid in 3-D) of one UAV.
+struct ErrorEllipse {
+  Vec semi_axes_m;        ///< D semi-axes, largest first [m]
+  Eigen::MatrixXd axes;   ///< D × D, column k the unit direction of semi_axes_m[k]
+  double semi_major_m = 0.0;
+  double semi_minor_m = 0.0;  ///< smallest semi-axis
+  double angle_deg = 0.0;     ///< major axis from +x in (−90, 90] (of the xy-projection in 3-D)
+};
+
+/// κ_i → ellipse. Precondition: cov symmetric positive semi-definite.
+ErrorEllipse error_ellipse(const Eigen::MatrixXd& cov, double scale = 1.0);
+
+/// The Fisher information J (gauge.size × gauge.size) of the links at D × M `nodes`
+/// (positions in the relative frame). `skipped_out` counts links with coincident nodes.
+Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                   const SensorModel& model, const Gauge& gauge,
+                                   double coincident_tolerance_m = 1e-9, int* skipped_out = nullptr);
+
+struct UavBound {
+  int id = 0;                  ///< UAV number 2..N
+  Vec position;                ///< in the relative frame [m]
+  Eigen::MatrixXd covariance;  ///< κ_i, D × D [m²] (zero rows for gauge-fixed coordinates)
+  ErrorEllipse ellipse;
+  bool observable = true;
+};
+
+/// Result of anchor_free_crlb.
+struct CrlbResult {
+  double rmse_m = 0.0;               ///< √(tr κ / N_u)
+  std::vector<UavBound> uavs;        ///< the unknown UAVs, id order
+  std::vector<int> unobservable;     ///< ids of UAVs that the links cannot fix
+  bool positive_definite = true;     ///< J positive definite (no flooring)
+  int floored_eigenvalues = 0;
+  int skipped_links = 0;             ///< links with coincident nodes
+  int parameters = 0;                ///< length of θ
+  int components = 1;                ///< connected components of the measurement graph (user's included)
+  bool sparse = false;               ///< computed by the sparse path
+};
+
+/// The anchor-free CRLB at D × M `nodes` (relative frame; column 0 user, 1 UAV 1).
+CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                            const CrlbOptions& options = {});
+
+}  // namespace skein

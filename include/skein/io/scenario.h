@@ -1,0 +1,111 @@
+#pragma once
+// Scenario files: YAML, version 1 (DESIGN.md §3).
+//
+// A scenario fixes the world (user position, obstacles), the swarm (start and target
+// positions of UAVs 1..N, UAV 1 first: it defines the relative frame's x-axis), the
+// sensing model (paper §III-A, eq. (10)–(12)), the control law's parameters (paper
+// §IV, eq. (13)) and the Monte Carlo set-up.
+//
+// Defaults: every optional key takes the value of the canonical formation scenarios
+// (DESIGN.md §2); `uavs.start` is the only required key. Each default is written next to
+// its field below. Strictness: an unknown key, a wrong type, a non-finite number, a value
+// out of range, a dimension mismatch, fewer than 3 UAVs, coincident positions, an inverted
+// box or a start/target inside an obstacle raise InputError naming the file, the key
+// path (e.g. `uavs.start[3]`) and what was expected. Nothing is silently defaulted for a
+// misspelt key.
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "skein/control/controller.h"
+#include "skein/core/error.h"
+#include "skein/core/geometry.h"
+#include "skein/sensing/measurement.h"
+
+namespace skein {
+
+enum class EstimatorKind { crlb, ml, ekf };
+const char* to_string(EstimatorKind e);
+
+
+/// Parse helpers used by the scenario reader and the CLI; throw InputError(file, key, …).
+SensingModel parse_sensing_model(const std::string& s, const std::string& file, const std::string& key);
+RangingNoise parse_ranging_noise(const std::string& s, const std::string& file, const std::string& key);
+ControlPolicy parse_control_policy(const std::string& s, const std::string& file, const std::string& key);
+EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key);
+
+
+
+
+
+/// `simulation`: Monte Carlo set-up.
+struct SimulationParams {
+  int steps = 1200;       ///< K, ≥ 1
+  int trials = 100;       ///< N_MC, ≥ 1
+  std::uint64_t seed = 1; ///< RNG seed, ≥ 0
+  EstimatorKind estimator = EstimatorKind::crlb;  ///< crlb (the paper's model) | ml | ekf
+  /// ekf: run its posterior CRLB recursion beside the filter (the `bound` column); false
+  /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
+  bool bound = true;
+};
+
+/// A walking user (`user: {path: [[x, y], …], speed: v}`, the paper's future work): at time t
+/// the user is at the point of the polyline `waypoints` reached after walking v t from the first
+/// waypoint, and stays at the last one. Empty: a static user.
+struct UserPath {
+  std::vector<Vec> waypoints;  ///< ≥ 2 D-vectors [m]
+  double speed_mps = 0.0;      ///< v [m/s], 0 < v < control.speed (the formation must keep up)
+
+  bool moving() const { return waypoints.size() >= 2; }
+  /// The user's position after t seconds.
+  Vec at(double t) const;
+};
+
+struct Scenario {
+  std::string name;                 ///< `name`; default: the file's stem
+  int dimension = 2;                ///< `dimension` D ∈ {2, 3}; default 2
+  Vec user;                         ///< `user`, D-vector [m] (a walking user: its start); default the origin
+  UserPath user_path;               ///< `user: {path, speed}`; empty for a static user
+  Points start;                     ///< `uavs.start`, D × N [m], column i−1 is UAV i; required
+  Points target;                    ///< `uavs.target`, D × N [m]; default {shape: circle, radius: 45}
+  std::vector<Box> obstacles;       ///< `obstacles`; default none
+  Sensing sensing;
+  ControlParams control;
+  SimulationParams simulation;
+
+  int uav_count() const { return static_cast<int>(start.cols()); }
+  /// D × (N+1) matrix: column 0 the user, columns 1..N the UAVs at `positions` (D × N).
+  Points with_user(const Points& positions) const;
+};
+
+/// Reads and validates a scenario file. Throws InputError.
+Scenario load_scenario(const std::filesystem::path& file);
+/// Same, from text; `source` names it in errors (a file name, or "<string>").
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source);
+
+/// The circle generator of DESIGN.md §3: N points at angle 2π(i−1)/N from +x, radius R
+/// around `center` (a D-vector; in 3-D the circle lies in the plane z = center.z).
+Points circle_formation(const Vec& center, double radius, int count);
+
+/// The grid generator {shape: grid, spacing: s, count: N, columns: C, rows: R}: point k
+/// (0-based) at center + s (1 + ⌊k/C⌋ mod R, k mod C[, ⌊k/(C R)⌋]) — rows of C along +y, the
+/// rows stepping along +x, so the first point (UAV 1) lies on +x, the second (UAV 2) off the
+/// user–UAV 1 line (the 3-D frame needs it) and the center itself is free. C defaults to ⌈√N⌉
+/// (2-D) or ⌈∛N⌉ (3-D), R (3-D only: rows per layer) to C. Preconditions: spacing > 0,
+/// columns, rows ≥ 1.
+Points grid_formation(const Vec& center, double spacing, int count, int columns = 0, int rows = 0);
+
+/// The sphere generator {shape: sphere, radius: R, count: N} (3-D): a spiral lattice on the
+/// sphere of radius R around center, polar angle π k/(N−1) from +x, azimuth k·(golden angle)
+/// about +x; the first point is center + (R, 0, 0).
+Points sphere_formation(const Vec& center, double radius, int count);
+
+/// The helix generator {shape: helix, radius: R, pitch: h, turns: T, count: N} (3-D): point k
+/// at angle a = 2π T k/N, center + (R cos a, R sin a, h a/(2π)) (h: rise per turn [m]); the
+/// first point is center + (R, 0, 0). T defaults to 2.
+Points helix_formation(const Vec& center, double radius, double pitch, double turns, int count);
+
+}  // namespace skein

@@ -1,0 +1,129 @@
+#pragma once
+// Measurement models of the paper §III-A (eq. (8)–(12)) with DESIGN.md §1's additions.
+//
+// One measurement per link (unordered pair i < j, node 0 the user), Δ = p_i − p_j,
+// d = ‖Δ‖, p_ij the LOS flag.
+//
+//   ranging (RSS)   σ0 = ln10/(10 α) · (σ_sh + (1 − p_ij) σ_b)                  eq. (11)
+//       gaussian    z = d + v,        v ~ N(0, (σ0 d)²)                          eq. (8),(10)
+//                   ln f = −ln(√(2π) σ0 d) − (z − d)² / (2 σ0² d²)
+//       lognormal   z = d · exp(σ0 n), n ~ N(0, 1)    (physical RSS: ln z ~ N(ln d, σ0²))
+//                   ln f = −ln(√(2π) σ0 z) − (ln z − ln d)² / (2 σ0²)
+//   bearing (AOA)   2-D: z = wrap(atan2(Δy, Δx) + v), v ~ N(0, σ0_b²), wrap to (−π, π]
+//                   3-D: azimuth as above and elevation ε = atan2(Δz, ‖Δ_xy‖), each + v
+//                   NLOS: z ~ U(0, 2π) (an outlier, wrapped), ln f = −ln 2π per angle
+//                   LOS:  ln f = −ln(√(2π) σ0_b) − wrap(z − φ)² / (2 σ0_b²)
+//   hybrid          both on every link, independent.
+//   Λ(z | θ) = Σ_{i<j} ln f(z_ij | θ)                                            eq. (12)
+//
+// Jacobians (the g of the Fisher information, DESIGN.md §1):
+//   ∂d/∂p_i = Δ/d,  ∂φ/∂p_i = (−Δy, Δx)/‖Δ_xy‖²,
+//   ∂ε/∂p_i = (−Δx Δz/(ρ d²), −Δy Δz/(ρ d²), ρ/d²) with ρ = ‖Δ_xy‖,
+// and the negatives for p_j.
+#include <Eigen/Core>
+#include <random>
+#include <limits>
+#include <vector>
+
+#include "skein/core/geometry.h"
+
+namespace skein {
+
+enum class SensingModel { ranging, bearing, hybrid };
+enum class RangingNoise { gaussian, lognormal };
+const char* to_string(SensingModel m);
+const char* to_string(RangingNoise n);
+
+/// `sensing.ranging`: RSS ranging, σ0 = ln10/(10 α) (σ_sh + (1 − p_ij) σ_b).
+struct RangingParams {
+  double sigma_sh_db = 3.4;          ///< shadowing σ_sh [dB], > 0
+  double path_loss_exponent = 2.0;   ///< α [-], > 0
+  double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
+  RangingNoise noise = RangingNoise::gaussian;  ///< law of the range error
+};
+
+/// `sensing.bearing`: AOA, z = atan2(Δy, Δx) + v, v ~ N(0, σ0_b²).
+struct BearingParams {
+  double sigma_deg = 10.0;  ///< σ0_b [deg], > 0
+};
+
+/// `sensing`.
+struct Sensing {
+  SensingModel model = SensingModel::ranging;
+  RangingParams ranging;
+  BearingParams bearing;
+  int xi = 1;  ///< ξ ∈ {0, 1}: model awareness of the distance-dependent ranging variance
+  /// Sensing range [m], > 0: only pairs within it measure (and are LOS-tested). Unlimited
+  /// (+∞, the paper's every-pair model) when the key is absent.
+  double max_range_m = std::numeric_limits<double>::infinity();
+};
+
+
+/// The numbers of the sensing model that the measurement, likelihood and Fisher code need.
+struct SensorModel {
+  SensingModel model = SensingModel::ranging;
+  RangingNoise noise = RangingNoise::gaussian;
+  double sigma0_los = 0.0;         ///< σ0 on LOS links [-] (std of ln z, or of z/d)
+  double sigma0_nlos = 0.0;        ///< σ0 on NLOS links [-]
+  double sigma_bearing_rad = 0.0;  ///< σ0_b [rad]
+  int xi = 1;                      ///< ξ of the Fisher information (DESIGN.md §1)
+  /// Sensing range [m]: pairs farther apart do not measure (+∞: every pair).
+  double max_range_m = std::numeric_limits<double>::infinity();
+
+  /// From a scenario's `sensing` block.
+  static SensorModel from(const Sensing& sensing);
+  bool ranging() const { return model != SensingModel::bearing; }
+  bool bearing() const { return model != SensingModel::ranging; }
+  double sigma0(bool los) const { return los ? sigma0_los : sigma0_nlos; }
+};
+
+/// σ0 = ln10/(10 α) (σ_sh + (1 − p) σ_b), paper eq. (11).
+double ranging_sigma0(const RangingParams& params, bool los);
+
+/// A measured pair, i < j node indices (0 = user), with its LOS flag.
+struct Link {
+  int i = 0;
+  int j = 0;
+  bool los = true;
+};
+
+/// Every pair i < j of the D × M `nodes`, each with its LOS flag against `obstacles`.
+std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles);
+
+/// The pairs i < j within the sensing range (`sensing.max_range_m`: ‖p_i − p_j‖ ≤ max_range_m),
+/// found by a grid neighbour search (geometry.h), each with its LOS flag; only these are
+/// LOS-tested. max_range_m = +∞: all_links. Sorted by (i, j).
+std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m);
+
+/// Connected components of the measurement graph over `node_count` nodes: component[n] for
+/// every node (0 for the user's), numbered in order of their smallest node.
+std::vector<int> link_components(int node_count, const std::vector<Link>& links);
+
+/// One measurement vector z: one entry per link.
+struct Measurements {
+  std::vector<Link> links;
+  Eigen::VectorXd range;    ///< z of ranging per link [m]; empty without ranging
+  Eigen::MatrixXd bearing;  ///< (D−1) × links angles [rad] in (−π, π]; empty without bearing
+};
+
+/// Draws z for every link (paper eq. (8)). `nodes` D × M, positions in the frame in which
+/// bearings are referenced. Deterministic for a given rng state.
+Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                     std::mt19937_64& rng);
+
+/// Λ(z | θ) of eq. (12) at the D × M `nodes`. With gradient_out, also ∇Λ with respect to
+/// every node position (D × M; the caller keeps the entries of the unknowns).
+/// Links with coincident nodes (d < 1e-12 m) contribute nothing.
+double log_likelihood(const Measurements& z, const Points& nodes, const SensorModel& model,
+                      Points* gradient_out = nullptr);
+
+/// ∂d_ij/∂p_i = (p_i − p_j)/d_ij. Precondition: p_i ≠ p_j.
+Vec range_gradient(const Vec& pi, const Vec& pj);
+/// (D−1) × D: rows ∂φ/∂p_i (and ∂ε/∂p_i in 3-D). Precondition: ‖Δ_xy‖ > 0.
+Eigen::MatrixXd bearing_jacobian(const Vec& pi, const Vec& pj);
+/// Angles of Δ = p_i − p_j: (φ) in 2-D, (φ, ε) in 3-D [rad].
+Vec bearing_angles(const Vec& pi, const Vec& pj);
+/// Wraps an angle to (−π, π].
+double wrap_angle(double a);
+
+}  // namespace skein

@@ -1,0 +1,139 @@
+#pragma once
+// Closed-loop Monte Carlo simulation of joint localization and formation control
+// (paper §II and §IV-B; DESIGN.md §1 "Metrics").
+//
+// One trial, for k = 0..K:
+//   1. the relative frame of the true positions: origin the user, +x toward UAV 1;
+//      θ⁽ᵏ⁾ the true relative positions, metrics recorded (below);
+//   2. the estimator returns θ̂⁽ᵏ⁾ (relative frame);
+//   (ml, ekf: the measurements z⁽ᵏ⁾ are drawn at the true relative positions, with the true
+//   LOS flags; the estimators see only z, the commands and the known nodes);
+//   3. the controller turns θ̂⁽ᵏ⁾ and the targets θ* (a formation in the relative frame)
+//      into nominal steps, expressed in the relative frame and executed by the UAVs in it
+//      (they share its heading): the simulator maps them to the world, applies the safety
+//      constraints there on the true positions (proximity sensing; obstacles are
+//      axis-aligned boxes in the world) and moves the UAVs, each by u + N(0, σ_a² I)
+//      (control.actuation_noise_m).
+// Metrics over N_MC trials:
+//   RMSE⁽ᵏ⁾ = (1/N) Σ_i √( (1/N_MC) Σ_m ‖θ_im⁽ᵏ⁾ − θ*_i‖² )   (eq. (22), true positions, all N UAVs)
+//   minimum inter-UAV distance and the number of steps with some d_ij < d_S; minimum obstacle
+//   clearance and the steps with some clearance < d_O; steps whose FIM was floored.
+// Determinism: trial m draws from its own generator seeded by (seed, m) and the trials are
+// reduced in trial order, so a result is bit-identical whatever the thread count.
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "skein/control/controller.h"
+#include "skein/estimation/estimator.h"
+#include "skein/core/frame.h"
+#include "skein/sensing/measurement.h"
+#include "skein/io/scenario.h"
+
+namespace skein {
+
+struct SimulationOptions {
+  int threads = 0;             ///< worker threads; 0 = all cores
+  bool record_trajectory = true;  ///< keep trial 0's trajectory
+  double convergence_m = 5.0;  ///< a UAV has converged when it ends within this of its target [m]
+  /// Called after each finished trial with (finished, total); from worker threads, serialized.
+  std::function<void(int, int)> progress;
+};
+
+/// Trial 0's trajectory in the world frame: entry k is D × N.
+struct Trajectory {
+  std::vector<Points> truth;
+  std::vector<Points> estimate;
+};
+
+struct SimulationResult {
+  std::vector<double> rmse_m;          ///< RMSE⁽ᵏ⁾, k = 0..K
+  /// Estimation error per step: √( (1/N_MC) Σ_m (1/N_u) Σ_{i≥2} ‖θ̂_im − θ_im‖² ), the
+  /// quantity the CRLB's RMSE √(tr κ / N_u) bounds.
+  std::vector<double> estimation_rmse_m;
+  /// Monte Carlo standard error of estimation_rmse_m (from the spread over trials).
+  std::vector<double> estimation_rmse_se_m;
+  /// √( (1/N_MC) Σ_m tr J_k⁻¹ / N_u ): the estimator's bound (posterior CRLB for ekf); empty if none.
+  std::vector<double> bound_rmse_m;
+  double final_rmse_m = 0.0;           ///< RMSE⁽ᴷ⁾
+  double min_separation_m = 0.0;       ///< over all trials and steps (UAV pairs)
+  long separation_violations = 0;      ///< steps (summed over trials) with some d_ij < d_S
+  double min_clearance_m = 0.0;        ///< over all trials, steps, UAVs and obstacles (+inf without obstacles)
+  long clearance_violations = 0;       ///< steps with some clearance < d_O
+  long unobservable_steps = 0;         ///< steps whose Fisher information was floored
+  int trials = 0;
+  int steps = 0;
+  int not_converged_trials = 0;        ///< trials with some UAV ending beyond convergence_m
+  std::vector<int> not_converged_uavs; ///< per UAV (index i−1): trials in which it did not converge
+  ControlStats control;                ///< summed over trials
+  double seconds = 0.0;                ///< wall time
+  int threads = 1;                     ///< threads used
+  Trajectory trajectory;               ///< trial 0 (when recorded)
+  Points targets_world;                ///< D × N targets mapped to the world with the start frame
+};
+
+/// One trial of the closed loop, step by step (setup → step → done?):
+///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
+///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
+/// Precondition: validate_navigation passed.
+class ClosedLoop {
+ public:
+  ClosedLoop(const Scenario& scenario, int trial);
+  ~ClosedLoop();
+  ClosedLoop(ClosedLoop&&) noexcept;
+  ClosedLoop& operator=(ClosedLoop&&) noexcept;
+
+  /// Control from the current estimate, world update, then frame and estimate of k + 1.
+  void step();
+  bool done() const { return k_ >= steps_; }
+  int k() const { return k_; }
+  /// D × (N+1) true positions in the world (column 0 the user).
+  const Points& world() const { return world_; }
+  /// This step's relative frame and the true and estimated positions in it.
+  const RelativeFrame& frame() const { return frame_; }
+  const Points& truth() const { return truth_; }
+  const Points& estimate() const { return estimate_; }
+  /// Some UAV was not fixed by this step's links (the estimator floored or carried it).
+  bool unobservable() const { return unobservable_; }
+  /// tr of the estimator's bound at this step (the posterior CRLB of `ekf`), −1 if none.
+  double bound_trace() const { return bound_trace_; }
+  const ControlStats& control_stats() const { return stats_; }
+
+ private:
+  void observe();
+
+  const Scenario* scenario_;
+  Controller controller_;
+  std::mt19937_64 rng_;
+  std::unique_ptr<class Estimator> estimator_;
+  Points world_, truth_, estimate_, nominal_;
+  RelativeFrame frame_;
+  bool unobservable_ = false;
+  ControlStats stats_;
+  SensorModel sensor_;      ///< the scenario's sensing, for the measurements (ml, ekf)
+  Measurements z_;          ///< this step's measurements (ml, ekf)
+  Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
+  Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
+  double bound_trace_ = -1.0;
+  bool measure_ = false;
+  int k_ = 0;
+  int steps_ = 0;
+};
+
+/// The estimator a scenario asks for (`simulation.estimator`).
+std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);
+
+/// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
+/// targets closer than d_S to each other or to the user, or within d_O of an obstacle; an
+/// unsafe start; UAV 1's target off the frame's +x axis (UAV 1 defines it).
+void validate_navigation(const Scenario& scenario, const std::string& file);
+
+/// Runs scenario.simulation.trials trials of scenario.simulation.steps steps.
+/// Precondition: validate_navigation passed.
+SimulationResult simulate(const Scenario& scenario, const SimulationOptions& options = {});
+
+}  // namespace skein

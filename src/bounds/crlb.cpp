@@ -1,0 +1,561 @@
+#include "skein/bounds/crlb.h"
+#include "bounds/fisher.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SparseCholesky>
+#include <iostream>  // Eigen/MetisSupport uses std::cerr without including it
+#include <Eigen/MetisSupport>
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <stdexcept>
+
+#include "linalg/sparse.h"
+
+namespace skein {
+namespace {
+
+/// Adds the per-link information M (w.r.t. p_i; p_j enters with −g) to the free
+/// coordinates of nodes i and j.
+template <int D>
+void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& gauge, Eigen::MatrixXd& fisher) {
+  const int oi = gauge.offset[i], fi = gauge.free[i];
+  const int oj = gauge.offset[j], fj = gauge.free[j];
+  if (fi > 0) fisher.block(oi, oi, fi, fi) += m.topLeftCorner(fi, fi);
+  if (fj > 0) fisher.block(oj, oj, fj, fj) += m.topLeftCorner(fj, fj);
+  if (fi > 0 && fj > 0) {
+    fisher.block(oi, oj, fi, fj) -= m.topLeftCorner(fi, fj);
+    fisher.block(oj, oi, fj, fi) -= m.topLeftCorner(fj, fi);
+  }
+}
+
+template <int D>
+void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& /*gauge*/,
+             std::vector<LinkInformation<D>>& out) {
+  out.push_back({i, j, m});
+}
+
+}  // namespace
+
+// Node n's columns share one row structure — n and its measured neighbours, ascending — so
+// each block lands at a known place; no triplet sort. Repeated pairs are summed.
+template <int D>
+Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge) {
+  const int count = gauge.node_count();
+  for (int n = 0, next = 0; n < count; ++n) {  // the columns are written node by node
+    if (gauge.free[static_cast<std::size_t>(n)] == 0) continue;
+    if (gauge.offset[static_cast<std::size_t>(n)] != next)
+      throw std::logic_error("sparse_fisher_information: the gauge's unknowns are not in node order");
+    next += gauge.free[static_cast<std::size_t>(n)];
+  }
+  // Incidence of each free node: (neighbour, block, or −1 for the node's own diagonal).
+  std::vector<int> start(static_cast<std::size_t>(count) + 1, 0);
+  auto free_node = [&](int n) { return gauge.free[static_cast<std::size_t>(n)] > 0; };
+  for (const auto& b : blocks) {
+    if (free_node(b.i)) ++start[static_cast<std::size_t>(b.i) + 1];
+    if (free_node(b.j)) ++start[static_cast<std::size_t>(b.j) + 1];
+  }
+  for (int n = 0; n < count; ++n) start[static_cast<std::size_t>(n) + 1] += start[static_cast<std::size_t>(n)];
+  struct Incidence {
+    int other, block;
+  };
+  std::vector<Incidence> inc(static_cast<std::size_t>(start.back()));
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
+      const auto& b = blocks[static_cast<std::size_t>(k)];
+      if (free_node(b.i)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.i)]++)] = {b.j, k};
+      if (free_node(b.j)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.j)]++)] = {b.i, k};
+    }
+  }
+  // Row structure of node n's columns: sorted distinct free neighbours and n itself.
+  std::vector<std::vector<int>> rows_of(static_cast<std::size_t>(count));
+  Eigen::Index nnz = 0;
+  for (int n = 0; n < count; ++n) {
+    if (!free_node(n)) continue;
+    auto first = inc.begin() + start[static_cast<std::size_t>(n)];
+    auto last = inc.begin() + start[static_cast<std::size_t>(n) + 1];
+    std::sort(first, last, [&](const Incidence& a, const Incidence& b) {
+      return gauge.offset[static_cast<std::size_t>(a.other)] < gauge.offset[static_cast<std::size_t>(b.other)];
+    });
+    std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
+    bool self = false;
+    for (auto it = first; it != last; ++it) {
+      if (!free_node(it->other)) continue;
+      if (!self && gauge.offset[static_cast<std::size_t>(it->other)] > gauge.offset[static_cast<std::size_t>(n)]) {
+        r.push_back(n);
+        self = true;
+      }
+      if (r.empty() || r.back() != it->other) r.push_back(it->other);
+    }
+    if (!self) r.push_back(n);
+    int height = 0;
+    for (int k : r) height += gauge.free[static_cast<std::size_t>(k)];
+    nnz += static_cast<Eigen::Index>(height) * gauge.free[static_cast<std::size_t>(n)];
+  }
+  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
+  fisher.resizeNonZeros(nnz);
+  int* outer = fisher.outerIndexPtr();
+  int* inner = fisher.innerIndexPtr();
+  double* value = fisher.valuePtr();
+  std::fill(value, value + nnz, 0.0);
+  outer[0] = 0;
+  std::vector<int> place(static_cast<std::size_t>(count), -1);  // neighbour → its first row in the column
+  for (int n = 0; n < count; ++n) {
+    if (!free_node(n)) continue;
+    const int on = gauge.offset[static_cast<std::size_t>(n)], fn = gauge.free[static_cast<std::size_t>(n)];
+    const std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
+    int height = 0;
+    for (int k : r) {
+      place[static_cast<std::size_t>(k)] = height;
+      height += gauge.free[static_cast<std::size_t>(k)];
+    }
+    const int base = outer[on];
+    for (int c = 0; c < fn; ++c) {
+      outer[on + c + 1] = base + (c + 1) * height;
+      int row = base + c * height;
+      for (int k : r)
+        for (int e = 0; e < gauge.free[static_cast<std::size_t>(k)]; ++e) inner[row++] = gauge.offset[static_cast<std::size_t>(k)] + e;
+    }
+    // Column c of node n, row block of node k: value[base + c·height + place[k] + e].
+    for (int q = start[static_cast<std::size_t>(n)]; q < start[static_cast<std::size_t>(n) + 1]; ++q) {
+      const Incidence& in = inc[static_cast<std::size_t>(q)];
+      const auto& m = blocks[static_cast<std::size_t>(in.block)].m;
+      const int self_at = place[static_cast<std::size_t>(n)];
+      for (int c = 0; c < fn; ++c)
+        for (int e = 0; e < fn; ++e) value[base + c * height + self_at + e] += m(e, c);
+      if (!free_node(in.other)) continue;
+      const int other_at = place[static_cast<std::size_t>(in.other)];
+      const int fk = gauge.free[static_cast<std::size_t>(in.other)];
+      for (int c = 0; c < fn; ++c)
+        for (int e = 0; e < fk; ++e) value[base + c * height + other_at + e] -= m(e, c);
+    }
+  }
+  return fisher;
+}
+
+template Eigen::SparseMatrix<double> assemble_link_information<2>(const std::vector<LinkInformation<2>>&, const Gauge&);
+template Eigen::SparseMatrix<double> assemble_link_information<3>(const std::vector<LinkInformation<3>>&, const Gauge&);
+
+namespace {
+
+template <int D, class Sink>
+void accumulate(const Points& nodes, const std::vector<Link>& links, const SensorModel& model, const Gauge& gauge,
+                double tolerance, Sink& fisher, int& skipped) {
+  using V = Eigen::Matrix<double, D, 1>;
+  using M = Eigen::Matrix<double, D, D>;
+  const double inv_sb2 = model.bearing() ? 1.0 / (model.sigma_bearing_rad * model.sigma_bearing_rad) : 0.0;
+  for (const Link& link : links) {
+    if (gauge.free[link.i] == 0 && gauge.free[link.j] == 0) continue;  // both known: no information on θ
+    const V delta = nodes.col(link.i).template head<D>() - nodes.col(link.j).template head<D>();
+    const double d2 = delta.squaredNorm();
+    if (d2 < tolerance * tolerance) {
+      ++skipped;
+      continue;
+    }
+    M info = M::Zero();
+    if (model.ranging()) {
+      const double s0 = model.sigma0(link.los);
+      // A g gᵀ with g = Δ/d and A = (1 + 2ξσ0²)/(σ0 d)² (erratum 1).
+      const double a = (1.0 + 2.0 * model.xi * s0 * s0) / (s0 * s0 * d2);
+      info.noalias() += (a / d2) * delta * delta.transpose();
+    }
+    if (model.bearing() && link.los) {
+      const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
+      if (rho2 > tolerance * tolerance) {
+        V g_az = V::Zero();
+        g_az[0] = -delta[1] / rho2;
+        g_az[1] = delta[0] / rho2;
+        info.noalias() += inv_sb2 * g_az * g_az.transpose();
+        if constexpr (D == 3) {
+          const double rho = std::sqrt(rho2);
+          const double dd = rho2 + delta[2] * delta[2];
+          const V g_el(-delta[0] * delta[2] / (rho * dd), -delta[1] * delta[2] / (rho * dd), rho / dd);
+          info.noalias() += inv_sb2 * g_el * g_el.transpose();
+        }
+      }
+    }
+    scatter<D>(info, link.i, link.j, gauge, fisher);
+  }
+}
+
+constexpr Eigen::Index kInverseBlock = 64;
+
+/// UAV n's bound from its D × D block κ_n (zero rows for gauge-fixed coordinates); the caller
+/// decides `observable`.
+UavBound uav_bound(const Points& nodes, int n, Eigen::MatrixXd covariance, double confidence_scale) {
+  UavBound b;
+  b.id = n;
+  b.position = nodes.col(n);
+  b.covariance = std::move(covariance);
+  b.ellipse = error_ellipse(b.covariance, confidence_scale);
+  return b;
+}
+
+/// anchor_free_crlb's sparse path: the supernodal factor's selected inverse (sparse.h) where
+/// J is positive definite above the floor, else the pivot-floor path (SparseCovariance).
+CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                       const Gauge& gauge, const CrlbOptions& options, CrlbResult result) {
+  const int dim = static_cast<int>(nodes.rows());
+  const int count = static_cast<int>(nodes.cols());
+  result.sparse = true;
+  const Eigen::SparseMatrix<double> fisher =
+      sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
+  const double max_variance = options.sigma_max_m * options.sigma_max_m;
+  SupernodalCholesky supernodal;
+  std::unique_ptr<SparseCovariance> floored;
+  if (supernodal.factorize(fisher, 1.0 / max_variance)) {
+    supernodal.selected_inverse();
+  } else {
+    floored = std::make_unique<SparseCovariance>(fisher, options.sigma_max_m);
+  }
+  const bool ok = !floored || floored->ok();
+  const bool ridged = floored && (floored->bad_pivots() > 0 || !floored->ok());
+  result.positive_definite = !ridged;
+  result.floored_eigenvalues = !floored ? 0 : floored->ok() ? floored->bad_pivots() : gauge.size;
+  auto kappa = [&](int r, int c) { return floored ? (*floored)(r, c) : supernodal.inverse(r, c); };
+  double trace = 0.0;
+  for (int n = 2; n < count; ++n) {
+    const int o = gauge.offset[n], f = gauge.free[n];
+    Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
+    if (ok) {
+      for (int r = 0; r < f; ++r)
+        for (int c = 0; c <= r; ++c) cov(r, c) = cov(c, r) = kappa(o + r, o + c);
+    } else {
+      cov.topLeftCorner(f, f).diagonal().setConstant(max_variance);
+    }
+    UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
+    const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
+    bool floored_here = false;
+    for (int c = 0; floored && c < f; ++c) floored_here = floored_here || floored->ridged(o + c);
+    b.observable = ok && !floored_here && widest * widest <= (1.0 + 1e-9) * max_variance;
+    if (!b.observable) result.unobservable.push_back(n);
+    trace += b.covariance.trace();
+    result.uavs.push_back(std::move(b));
+  }
+  if (!result.unobservable.empty()) result.positive_definite = false;
+  result.rmse_m = std::sqrt(trace / std::max(1, count - 2));
+  return result;
+}
+
+}  // namespace
+
+ErrorEllipse error_ellipse(const Eigen::MatrixXd& cov, double scale) {
+  const Eigen::Index dim = cov.rows();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(cov);
+  ErrorEllipse e;
+  e.semi_axes_m.resize(dim);
+  e.axes.resize(dim, dim);
+  for (Eigen::Index k = 0; k < dim; ++k) {  // eigenvalues ascending → largest first
+    const Eigen::Index src = dim - 1 - k;
+    e.semi_axes_m[k] = scale * std::sqrt(std::max(0.0, eig.eigenvalues()[src]));
+    e.axes.col(k) = eig.eigenvectors().col(src);
+  }
+  e.semi_major_m = e.semi_axes_m[0];
+  e.semi_minor_m = e.semi_axes_m[dim - 1];
+  // Major axis of the xy-projection (the whole ellipse in 2-D), angle in (−90°, 90°].
+  Eigen::Vector2d major;
+  if (dim == 2) {
+    major = e.axes.col(0);
+  } else {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> xy(cov.topLeftCorner<2, 2>());
+    major = xy.eigenvectors().col(1);
+  }
+  double angle = std::atan2(major[1], major[0]) * 180.0 / std::numbers::pi;
+  if (angle > 90.0) angle -= 180.0;
+  if (angle <= -90.0) angle += 180.0;
+  e.angle_deg = std::abs(angle) < 1e-9 ? 0.0 : angle;  // no "−0.0" in tables
+  return e;
+}
+
+Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                                   const Gauge& gauge, double coincident_tolerance_m, int* skipped_out) {
+  Eigen::MatrixXd fisher = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
+  int skipped = 0;
+  if (nodes.rows() == 2)
+    accumulate<2>(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped);
+  else
+    accumulate<3>(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped);
+  if (skipped_out) *skipped_out = skipped;
+  return fisher;
+}
+
+bool sparse_links(std::size_t links, int node_count) {
+  const double pairs = 0.5 * static_cast<double>(node_count) * static_cast<double>(node_count - 1);
+  return static_cast<double>(links) <= 0.25 * pairs;
+}
+
+Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                                      const SensorModel& model, const Gauge& gauge,
+                                                      double coincident_tolerance_m, int* skipped_out) {
+  int skipped = 0;
+  auto build = [&]<int D>(std::integral_constant<int, D>) {
+    std::vector<LinkInformation<D>> blocks;
+    blocks.reserve(links.size());
+    accumulate<D>(nodes, links, model, gauge, coincident_tolerance_m, blocks, skipped);
+    return assemble_link_information<D>(blocks, gauge);
+  };
+  Eigen::SparseMatrix<double> fisher =
+      nodes.rows() == 2 ? build(std::integral_constant<int, 2>{}) : build(std::integral_constant<int, 3>{});
+  if (skipped_out) *skipped_out = skipped;
+  return fisher;
+}
+
+SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m,
+                                   bool selected_inverse) {
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::MetisOrdering<int>> ldlt;
+  const double floor = 1.0 / (sigma_max_m * sigma_max_m);
+  ldlt.analyzePattern(fisher);
+  ldlt.factorize(fisher);
+  const double scale = fisher.size() > 0 ? fisher.diagonal().cwiseAbs().maxCoeff() : 0.0;
+  const double pivot_min = std::max(floor, 1e-13 * scale);
+  // Not positive definite: a pivot that vanishes belongs to a coordinate the links leave free
+  // once the earlier ones are eliminated; that coordinate alone gets a prior 1/σ_max² (its
+  // diagonal raised to the floor) and J is factored again, until every pivot passes. A UAV cut
+  // off from the rest then gets exactly σ_max² and nothing else changes (a ridge on all of J
+  // would shift every weakly determined direction).
+  Eigen::SparseMatrix<double> ridged;
+  auto raise = [&](int k) {
+    if (ridged.size() == 0) ridged = fisher;
+    ridged.coeffRef(k, k) += pivot_min;
+    ridged_.push_back(k);
+  };
+  // Coordinates without any information (a UAV nobody measures) first: their zero pivot would
+  // stop the factorization.
+  for (Eigen::Index k = 0; k < fisher.rows(); ++k)
+    if (!(fisher.coeff(k, k) >= pivot_min)) raise(static_cast<int>(k));
+  if (ridged.size() != 0) ldlt.factorize(ridged);
+  for (Eigen::Index round = 0;; ++round) {
+    const Eigen::VectorXd d = ldlt.vectorD();
+    const Eigen::VectorXi& perm = ldlt.permutationP().indices();  // θ index → pivot index
+    // On a numerical failure the factorization stopped at its first zero pivot: only the
+    // pivots before it are valid, and that one is raised.
+    Eigen::Index valid = d.size();
+    if (ldlt.info() != Eigen::Success) {
+      valid = 0;
+      while (valid < d.size() && d[valid] != 0.0) ++valid;
+    }
+    std::vector<int> bad;
+    for (Eigen::Index k = 0; k < perm.size(); ++k)
+      if (perm[k] <= valid && (perm[k] == valid || !(d[perm[k]] >= pivot_min))) bad.push_back(static_cast<int>(k));
+    if (bad.empty()) break;
+    if (round > fisher.rows()) {
+      ok_ = false;
+      return;
+    }
+    for (int k : bad) raise(k);
+    ldlt.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
+  }
+  std::sort(ridged_.begin(), ridged_.end());
+  ridged_.erase(std::unique(ridged_.begin(), ridged_.end()), ridged_.end());
+  bad_pivots_ = static_cast<int>(ridged_.size());
+  if (!ok_) return;
+  l_ = ldlt.matrixL().nestedExpression();
+  d_ = ldlt.vectorD();
+  perm_ = ldlt.permutationP().indices();
+  if (!selected_inverse) return;
+  // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
+  //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
+  // S_j the rows of column j below the diagonal; columns from the last to the first. Every
+  // Z_ik needed lies on the pattern (S_j is a clique of the filled graph).
+  const auto& l = ldlt.matrixL().nestedExpression();
+  const int* lp = l.outerIndexPtr();
+  const int* li = l.innerIndexPtr();
+  const double* lx = l.valuePtr();
+  const Eigen::VectorXd d = ldlt.vectorD();
+  const Eigen::Index n = l.cols();
+  lp_.assign(lp, lp + n + 1);
+  li_.assign(li, li + lp[n]);
+  z_.assign(static_cast<std::size_t>(lp[n]), 0.0);
+  zdiag_.resize(n);
+  // Column j: with S_j = {i_1 < … < i_m}, Z_{i_a j} = −Σ_b L_{i_b j} Z_{i_a i_b}. Z_{i_a i_b}
+  // (a < b) is stored in column i_a, whose pattern holds every i_b of S_j after i_a; so one scan
+  // of each column i_a (up to i_m), with a marker of S_j's rows, serves both Z_{i_a i_b} and
+  // Z_{i_b i_a} — no searching.
+  std::vector<int> where(static_cast<std::size_t>(n), -1);  // row → its position in S_j
+  std::vector<double> acc;
+  for (Eigen::Index j = n - 1; j >= 0; --j) {
+    const int begin = lp[j], end = lp[j + 1], m = end - begin;
+    acc.assign(static_cast<std::size_t>(m), 0.0);
+    for (int a = 0; a < m; ++a) where[static_cast<std::size_t>(li[begin + a])] = a;
+    const int last_row = m > 0 ? li[end - 1] : -1;
+    for (int a = 0; a < m; ++a) {
+      const int ia = li[begin + a];
+      const double la = lx[begin + a];
+      acc[static_cast<std::size_t>(a)] += la * zdiag_[ia];
+      for (int p = lp[ia]; p < lp[ia + 1]; ++p) {
+        const int r = li[p];
+        if (r > last_row) break;
+        const int b = where[static_cast<std::size_t>(r)];
+        if (b < 0) continue;
+        const double z = z_[static_cast<std::size_t>(p)];
+        acc[static_cast<std::size_t>(a)] += lx[begin + b] * z;
+        acc[static_cast<std::size_t>(b)] += la * z;
+      }
+    }
+    double diag = 1.0 / d[j];
+    for (int a = 0; a < m; ++a) {
+      where[static_cast<std::size_t>(li[begin + a])] = -1;
+      z_[static_cast<std::size_t>(begin + a)] = -acc[static_cast<std::size_t>(a)];
+      diag += lx[begin + a] * acc[static_cast<std::size_t>(a)];
+    }
+    zdiag_[j] = diag;
+  }
+}
+
+double SparseCovariance::permuted(int r, int c) const {
+  if (r == c) return zdiag_[r];
+  if (r < c) std::swap(r, c);  // the lower triangle: row r of column c
+  const auto first = li_.begin() + lp_[static_cast<std::size_t>(c)];
+  const auto last = li_.begin() + lp_[static_cast<std::size_t>(c) + 1];
+  const auto it = std::lower_bound(first, last, r);
+  if (it == last || *it != r) return 0.0;  // off the pattern (not needed by the recursion)
+  return z_[static_cast<std::size_t>(it - li_.begin())];
+}
+
+double SparseCovariance::operator()(int r, int c) const { return permuted(perm_[r], perm_[c]); }
+
+Eigen::VectorXd SparseCovariance::sample(const Eigen::VectorXd& standard_normal) const {
+  Eigen::VectorXd y = standard_normal.cwiseQuotient(d_.cwiseSqrt());
+  l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
+  Eigen::VectorXd omega(y.size());
+  for (Eigen::Index k = 0; k < y.size(); ++k) omega[k] = y[perm_[k]];
+  return omega;
+}
+
+bool SparseCovariance::ridged(int k) const { return std::binary_search(ridged_.begin(), ridged_.end(), k); }
+
+void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
+  const Eigen::Index n = lower.rows();
+  if (n <= kInverseBlock) {
+    Eigen::MatrixXd inv = Eigen::MatrixXd::Identity(n, n);
+    lower.triangularView<Eigen::Lower>().solveInPlace(inv);
+    lower = inv.triangularView<Eigen::Lower>();
+    return;
+  }
+  // [A 0; B C]⁻¹ = [A⁻¹ 0; −C⁻¹ B A⁻¹  C⁻¹]
+  const Eigen::Index n1 = n / 2, n2 = n - n1;
+  invert_lower_triangular(lower.topLeftCorner(n1, n1));
+  invert_lower_triangular(lower.bottomRightCorner(n2, n2));
+  Eigen::MatrixXd t = lower.bottomRightCorner(n2, n2).triangularView<Eigen::Lower>() * lower.bottomLeftCorner(n2, n1);
+  lower.bottomLeftCorner(n2, n1).noalias() = -(t * lower.topLeftCorner(n1, n1).triangularView<Eigen::Lower>());
+  lower.topRightCorner(n1, n2).setZero();
+}
+
+FisherFactor::FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor)
+    : floor_(1.0 / (sigma_max_m * sigma_max_m)),
+      storage_(std::move(fisher)),
+      diagonal_(storage_.diagonal()),
+      weak_(Eigen::VectorXd::Zero(storage_.rows())) {
+  if (storage_.rows() == 0) return;
+  if (!force_floor) {
+    // In place: only the lower triangle is read and overwritten with L.
+    Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(storage_);
+    if (llt.info() == Eigen::Success) {
+      // A pivot L_kk² bounds λ_min(J) from above: a small one means J is (numerically) singular.
+      const double scale = diagonal_.maxCoeff();
+      const double min_pivot = storage_.diagonal().array().square().minCoeff();
+      if (min_pivot >= std::max(floor_, 1e-12 * scale)) return;
+    }
+    storage_ = fisher_from_upper();
+  }
+  floor_eigenvalues();
+}
+
+Eigen::MatrixXd FisherFactor::fisher_from_upper() const {
+  Eigen::MatrixXd j = storage_.triangularView<Eigen::StrictlyUpper>();
+  j.triangularView<Eigen::StrictlyLower>() = j.transpose();
+  j.diagonal() = diagonal_;
+  return j;
+}
+
+void FisherFactor::floor_eigenvalues() {
+  floored_ = true;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(storage_);
+  Eigen::VectorXd lambda = eig.eigenvalues();
+  floored_count_ = 0;
+  for (Eigen::Index k = 0; k < lambda.size(); ++k) {
+    if (!(lambda[k] >= floor_)) {  // also catches a NaN eigenvalue
+      lambda[k] = floor_;
+      ++floored_count_;
+      weak_ += eig.eigenvectors().col(k).cwiseAbs2();
+    }
+  }
+  // R = Λ^{-1/2} Vᵀ, κ = Rᵀ R = V Λ⁻¹ Vᵀ.
+  storage_ = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+}
+
+Eigen::VectorXd FisherFactor::sample(const Eigen::VectorXd& standard_normal) const {
+  if (floored_) return storage_.transpose() * standard_normal;
+  // Lᵀ ω = n  ⇒  ω = L⁻ᵀ n
+  return storage_.triangularView<Eigen::Lower>().transpose().solve(standard_normal);
+}
+
+Eigen::MatrixXd FisherFactor::covariance_factor() const& { return FisherFactor(*this).covariance_factor(); }
+
+Eigen::MatrixXd FisherFactor::covariance_factor() && {
+  if (!floored_) invert_lower_triangular(storage_);  // also zeroes the strict upper triangle
+  return std::move(storage_);
+}
+
+CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                            const CrlbOptions& options) {
+  const int dim = static_cast<int>(nodes.rows());
+  const int count = static_cast<int>(nodes.cols());
+  const Gauge gauge = Gauge::anchor_free(dim, count);
+  CrlbResult result;
+  result.parameters = gauge.size;
+  {
+    const std::vector<int> component = link_components(count, links);
+    result.components = component.empty() ? 0 : 1 + *std::max_element(component.begin(), component.end());
+  }
+  const bool sparse = options.solver == CrlbSolver::sparse ||
+                      (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
+                       sparse_links(links.size(), count));
+  if (sparse) return sparse_crlb(nodes, links, model, gauge, options, std::move(result));
+  Eigen::MatrixXd fisher =
+      fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
+  const double max_variance = options.sigma_max_m * options.sigma_max_m;
+
+  // Fills result from the factor (consumed); true when some UAV's bound exceeds σ_max.
+  auto evaluate = [&](FisherFactor&& factor) {
+    const bool pd = factor.positive_definite();
+    const int floored = factor.floored_eigenvalues();
+    const Eigen::VectorXd weak_weight = factor.unobservable_weight();
+    const Eigen::MatrixXd r = std::move(factor).covariance_factor();
+    result.uavs.clear();
+    result.unobservable.clear();
+    bool too_wide = false;
+    for (int n = 2; n < count; ++n) {
+      const int o = gauge.offset[n], f = gauge.free[n];
+      const auto cols = r.middleCols(o, f);
+      Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
+      cov.topLeftCorner(f, f).noalias() = cols.transpose() * cols;
+      UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
+      const double weak = weak_weight.segment(o, f).sum();
+      const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
+      too_wide = too_wide || widest * widest > max_variance;
+      b.observable = weak < 1e-3 && widest * widest <= max_variance * (1.0 + 1e-9);
+      if (!b.observable) result.unobservable.push_back(n);
+      result.uavs.push_back(std::move(b));
+    }
+    result.positive_definite = pd;
+    result.floored_eigenvalues = floored;
+    const int unknown_uavs = std::max(1, count - 2);
+    result.rmse_m = std::sqrt(r.squaredNorm() / unknown_uavs);
+    return too_wide;
+  };
+
+  FisherFactor factor(std::move(fisher), options.sigma_max_m);
+  const bool was_definite = factor.positive_definite();
+  if (evaluate(std::move(factor)) && was_definite) {
+    // Numerically definite, yet a UAV's bound exceeds σ_max: floor J after all (rare; J
+    // is rebuilt rather than kept, so the common path holds one n × n matrix).
+    evaluate(FisherFactor(fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m),
+                          options.sigma_max_m, true));
+  }
+  return result;
+}
+
+}  // namespace skein

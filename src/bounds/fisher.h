@@ -1,0 +1,117 @@
+#pragma once
+// Internal machinery of the bound (not installed): the sparse Fisher information of
+// range-limited swarms, and the factorizations of J that serve the bound and the sampling of
+// ω ~ N(0, κ) — the dense FisherFactor, the simplicial SparseCovariance with its pivot floor,
+// the recursive triangular inverse. The mathematics is that of skein/bounds/crlb.h.
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <vector>
+
+#include "skein/bounds/crlb.h"
+
+namespace skein {
+
+/// Whether `links` over `node_count` nodes are sparse enough for the sparse paths: at most a
+/// quarter of the pairs measure.
+bool sparse_links(std::size_t links, int node_count);
+
+/// One link's D × D information M with respect to p_i (p_j enters with −M: the link adds
+/// [M −M; −M M] on the rows and columns of nodes i and j).
+template <int D>
+struct LinkInformation {
+  int i = 0, j = 0;
+  Eigen::Matrix<double, D, D> m;
+};
+
+/// Σ over `blocks` of their [M −M; −M M] on θ's free coordinates (gauge), as a compressed
+/// sparse matrix (both triangles, rows ascending); repeated pairs are summed. Instantiated for
+/// D = 2, 3. Precondition: the gauge's unknowns are numbered in node order.
+template <int D>
+Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge);
+
+/// The Fisher information of range-limited links as a sparse matrix (both triangles).
+Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
+                                                      const SensorModel& model, const Gauge& gauge,
+                                                      double coincident_tolerance_m = 1e-9,
+                                                      int* skipped_out = nullptr);
+
+/// Selected inverse of a sparse J: P J Pᵀ = L D Lᵀ (Eigen's SimplicialLDLT; P a METIS nested
+/// dissection, which for a geometric graph fills far less than AMD: 1.7–2× faster measured),
+/// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
+/// Entries of κ = J⁻¹ are available wherever J (or its fill) is non-zero, in particular every
+/// D × D block κ_i (so tr κ). Where J is not positive definite (a pivot below
+/// max(1/σ_max², 1e-13 max J_kk)), the coordinates whose pivots vanish get that floor added to
+/// their diagonal and J is factored again — the sparse counterpart of the dense path's
+/// eigenvalue floor; ridged(k) tells which (bad_pivots() how many).
+class SparseCovariance {
+ public:
+  /// `selected_inverse` false: factor only (for sample(); operator() and trace() unavailable).
+  SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m, bool selected_inverse = true);
+  bool ok() const { return ok_; }
+  /// ω ~ N(0, κ) from a standard normal n (length of θ): ω = Pᵀ L⁻ᵀ D^{-1/2} n.
+  Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
+  int bad_pivots() const { return bad_pivots_; }
+  /// Whether θ coordinate k had its pivot floored.
+  bool ridged(int k) const;
+  /// κ_rc, r and c in θ's order; 0 off the factor's pattern (then κ_rc is not computed).
+  double operator()(int r, int c) const;
+
+ private:
+  double permuted(int r, int c) const;
+
+  bool ok_ = true;
+  int bad_pivots_ = 0;
+  std::vector<int> ridged_;
+  Eigen::SparseMatrix<double> l_;  ///< strictly lower L (unit diagonal implied)
+  Eigen::VectorXd d_;
+  std::vector<int> lp_, li_;
+  std::vector<double> z_;
+  Eigen::VectorXd zdiag_;
+  Eigen::VectorXi perm_;
+};
+
+/// A factorization of J that serves both the bound (κ blocks, trace) and sampling
+/// ω ~ N(0, κ). Floors J's eigenvalues at 1/σ_max² where J is not positive definite.
+class FisherFactor {
+ public:
+  /// Factors J (taken by value: pass an rvalue and it is factored in place, no copy).
+  /// `force_floor` takes the eigen path even when the Cholesky pivots pass (used when a
+  /// UAV's bound exceeds σ_max although J is numerically definite).
+  FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor = false);
+
+  /// False when J had to be floored (some direction unobservable).
+  bool positive_definite() const { return !floored_; }
+  /// Number of eigenvalues raised to the floor.
+  int floored_eigenvalues() const { return floored_count_; }
+  /// Per parameter: weight in the floored directions (0 when J is positive definite).
+  const Eigen::VectorXd& unobservable_weight() const { return weak_; }
+  /// ω = Rᵀ n with κ = Rᵀ R (a triangular solve Lᵀ ω = n on the Cholesky path).
+  /// n: standard normal, length size().
+  Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
+  /// R with κ = Rᵀ R (size × size): R = L⁻¹, or Λ^{-1/2} Vᵀ when floored. Column k of R
+  /// belongs to parameter k, so κ's block of parameters [o, o+f) is R.middleCols(o, f)ᵀ ·
+  /// R.middleCols(o, f) and tr κ = ‖R‖_F². Costs n³/3 flops on the Cholesky path.
+  Eigen::MatrixXd covariance_factor() const&;
+  /// The same, consuming the factor (inverts in place: no n × n copy).
+  Eigen::MatrixXd covariance_factor() &&;
+  int size() const { return static_cast<int>(weak_.size()); }
+
+ private:
+  void floor_eigenvalues();
+  Eigen::MatrixXd fisher_from_upper() const;
+
+  double floor_;
+  bool floored_ = false;
+  int floored_count_ = 0;
+  /// Cholesky path: lower triangle L, strict upper triangle J's (untouched by the in-place
+  /// factorization), so J can be rebuilt with diagonal_. Floored path: Λ^{-1/2} Vᵀ.
+  Eigen::MatrixXd storage_;
+  Eigen::VectorXd diagonal_;  ///< diag(J)
+  Eigen::VectorXd weak_;
+};
+
+/// In-place inverse of a lower-triangular matrix (recursive, GEMM-based, n³/3 flops).
+void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower);
+
+}  // namespace skein

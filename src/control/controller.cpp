@@ -1,0 +1,264 @@
+#include "skein/control/controller.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+namespace skein {
+
+const char* to_string(ControlPolicy p) {
+  switch (p) {
+    case ControlPolicy::paper: return "paper";
+    case ControlPolicy::guarded: return "guarded";
+  }
+  return "?";
+}
+namespace {
+
+/// One activated constraint in the form nᵀu ≥ b (guarded) with its raw g (paper).
+struct Constraint {
+  Vec n;
+  double g = 0.0;
+  double b = 0.0;
+};
+
+/// Moore–Penrose pseudo-inverse of a small symmetric positive semi-definite matrix.
+Eigen::MatrixXd pinv_sym(const Eigen::MatrixXd& g) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(g);
+  const Eigen::VectorXd& l = eig.eigenvalues();
+  const double cut = 1e-10 * std::max(1.0, l.cwiseAbs().maxCoeff());
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(l.size());
+  for (Eigen::Index k = 0; k < l.size(); ++k)
+    if (l[k] > cut) inv[k] = 1.0 / l[k];
+  return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+}
+
+Eigen::MatrixXd normals(const std::vector<Constraint>& cs, const std::vector<int>& idx, Eigen::Index dim) {
+  Eigen::MatrixXd n(dim, static_cast<Eigen::Index>(idx.size()));
+  for (std::size_t k = 0; k < idx.size(); ++k) n.col(static_cast<Eigen::Index>(k)) = cs[idx[k]].n;
+  return n;
+}
+
+/// argmin ‖u − s‖ subject to nᵀu = b on the set `idx` (min-norm correction).
+Vec project_equal(const Vec& s, const std::vector<Constraint>& cs, const std::vector<int>& idx,
+                  Eigen::VectorXd* multipliers = nullptr) {
+  if (idx.empty()) return s;
+  const Eigen::MatrixXd n = normals(cs, idx, s.size());
+  Eigen::VectorXd rhs(static_cast<Eigen::Index>(idx.size()));
+  for (std::size_t k = 0; k < idx.size(); ++k) rhs[static_cast<Eigen::Index>(k)] = cs[idx[k]].b - cs[idx[k]].n.dot(s);
+  const Eigen::VectorXd lambda = pinv_sym(n.transpose() * n) * rhs;
+  if (multipliers) *multipliers = lambda;
+  return s + n * lambda;
+}
+
+bool feasible(const Vec& u, const std::vector<Constraint>& cs, double tol) {
+  return std::all_of(cs.begin(), cs.end(), [&](const Constraint& c) { return c.n.dot(u) >= c.b - tol; });
+}
+
+/// Greedy active-set projection of s onto {u : nᵀu ≥ b for all constraints}; the result is
+/// feasible whenever u = 0 is (all b ≤ 0): it is scaled back into the polytope if needed.
+Vec project_feasible(const Vec& s, const std::vector<Constraint>& cs, double tol, int* projected) {
+  std::vector<int> active;
+  Vec u = s;
+  const int max_iter = static_cast<int>(cs.size()) + 2 * static_cast<int>(s.size()) + 2;
+  for (int iter = 0; iter < max_iter; ++iter) {
+    int worst = -1;
+    double worst_gap = tol;
+    for (int c = 0; c < static_cast<int>(cs.size()); ++c) {
+      if (std::find(active.begin(), active.end(), c) != active.end()) continue;
+      const double gap = cs[c].b - cs[c].n.dot(u);
+      if (gap > worst_gap) { worst_gap = gap; worst = c; }
+    }
+    if (worst < 0) break;
+    active.push_back(worst);
+    Eigen::VectorXd lambda;
+    u = project_equal(s, cs, active, &lambda);
+    // KKT: a constraint with a negative multiplier is not binding; drop it.
+    for (Eigen::Index k = lambda.size() - 1; k >= 0; --k)
+      if (lambda[k] < -1e-12 && active.size() > 1) active.erase(active.begin() + k);
+    if (static_cast<Eigen::Index>(active.size()) != lambda.size()) u = project_equal(s, cs, active);
+  }
+  if (projected) *projected += static_cast<int>(active.size());
+  if (feasible(u, cs, tol)) return u;
+  // Scale back: t u with the largest t ∈ [0, 1] inside every half-space containing 0.
+  double t = 1.0;
+  for (const Constraint& c : cs) {
+    const double nu = c.n.dot(u);
+    if (nu < c.b - tol && nu < 0.0) t = std::min(t, std::max(0.0, c.b / nu));
+  }
+  return t * u;
+}
+
+/// Unit normal from j to i; a fixed direction for coincident nodes (never NaN).
+Vec pair_normal(const Vec& delta, double d, int i, int j) {
+  if (d > 1e-12) return delta / d;
+  Vec n = Vec::Zero(delta.size());
+  n[0] = i > j ? 1.0 : -1.0;
+  return n;
+}
+
+Vec paper_step(const Vec& s, const std::vector<Constraint>& cs) {
+  if (cs.empty()) return s;
+  std::vector<int> all(cs.size());
+  for (std::size_t k = 0; k < cs.size(); ++k) all[k] = static_cast<int>(k);
+  const Eigen::MatrixXd n = normals(cs, all, s.size());
+  Eigen::VectorXd g(static_cast<Eigen::Index>(cs.size()));
+  for (std::size_t k = 0; k < cs.size(); ++k) g[static_cast<Eigen::Index>(k)] = cs[k].g;
+  const Eigen::MatrixXd gp = pinv_sym(n.transpose() * n);
+  // u = P s − N (NᵀN)⁺ g,  P = I − N (NᵀN)⁺ Nᵀ
+  return s - n * (gp * (n.transpose() * s)) - n * (gp * g);
+}
+
+/// "Keep right": s turned by −90° in the xy-plane.
+Vec right_of(const Vec& s) {
+  Vec r = Vec::Zero(s.size());
+  r[0] = s[1];
+  r[1] = -s[0];
+  return r;
+}
+
+/// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out).
+Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, double tol, bool& sliding,
+                 ControlStats& stats) {
+  // A violated constraint (g < 0: actuation error pushed the UAV in) has b > 0: the
+  // projection then moves out while keeping the nominal step's tangential part, so a UAV
+  // jostled at a boundary still progresses along it. Only if that fails, restore alone: the
+  // min-norm step onto every violated boundary.
+  Vec u = project_feasible(s, cs, tol, &stats.projected);
+  if (!feasible(u, cs, tol)) {
+    std::vector<int> bad;
+    for (int c = 0; c < static_cast<int>(cs.size()); ++c)
+      if (cs[c].b > 0.0) bad.push_back(c);
+    u = project_equal(Vec::Zero(s.size()), cs, bad);
+  }
+  const double sn = s.norm();
+  if (sn <= tol) {
+    sliding = false;
+    return u;
+  }
+  // Deadlock escape (wall following). The projected gradient has local minima: in front
+  // of an obstacle face with the target behind it, or two UAVs head-on, the tangential part
+  // of s points back to the axis from either side and the UAV chatters in place. A UAV
+  // starts sliding when a constraint at its boundary meets s more than 60° head-on, and
+  // keeps sliding — along the tangent on the right of s, consistently — while an activated
+  // constraint still opposes s (sᵀn < 0); then it leaves the wall, like the Bug algorithms.
+  const Constraint* block = nullptr;
+  double most = 0.0;
+  for (const Constraint& c : cs) {
+    const double opposed = -c.n.dot(s);
+    if (opposed <= most) continue;
+    const bool blocks = sliding || (c.b > -1e-6 && c.n.dot(u) <= c.b + 1e-9 && opposed > 0.5 * sn);
+    if (blocks) {
+      most = opposed;
+      block = &c;
+    }
+  }
+  sliding = block != nullptr;
+  if (block) {
+    const Vec r = right_of(s);
+    Vec t = r - r.dot(block->n) * block->n;
+    if (t.norm() > 1e-12 * sn) {
+      t *= sn / t.norm();
+      u = project_feasible(t, cs, tol, &stats.projected);
+      ++stats.slides;
+    }
+  }
+  if (u.norm() < 1e-3 * sn) ++stats.stopped;
+  // At most γ. Scaling toward 0 stays feasible: every half-space here contains u = 0.
+  const double len = u.norm();
+  if (len > gamma) u *= gamma / len;
+  return u;
+}
+
+}  // namespace
+
+ControllerOptions ControllerOptions::from(const ControlParams& c) {
+  ControllerOptions o;
+  o.step_m = c.speed * c.dt;
+  o.safety_distance_m = c.safety_distance;
+  o.obstacle_distance_m = c.obstacle_distance;
+  o.policy = c.policy;
+  o.noise_margin_m = 5.0 * c.actuation_noise_m;
+  return o;
+}
+
+Vec nominal_step(const Vec& estimate, const Vec& target, double step_m) {
+  const Vec e = estimate - target;
+  const double d = e.norm();
+  if (d <= 0.0) return Vec::Zero(e.size());
+  return -std::min(step_m, d) * e / d;
+}
+
+Controller::Controller(const ControllerOptions& options, int uav_count)
+    : options_(options), sliding_(static_cast<std::size_t>(uav_count), 0) {}
+
+Points Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
+                         ControlStats* stats_out) {
+  const ControllerOptions& o = options_;
+  const Eigen::Index dim = positions.rows();
+  const int uavs = static_cast<int>(nominal.cols());
+  const int nodes = static_cast<int>(positions.cols());
+  const bool guarded = o.policy == ControlPolicy::guarded;
+  const double gamma = o.step_m;
+  ControlStats stats;
+  Points steps(dim, uavs);
+  std::vector<Constraint> cs;
+  // Candidate partners of each UAV: every node, or (large swarms) the neighbours within the
+  // activation distance, ascending as in the full scan.
+  std::vector<std::vector<int>> near;
+  if (nodes >= o.neighbour_search_min_nodes) {
+    const double reach = o.safety_distance_m + o.user_step_m +
+                         (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0);
+    near.resize(static_cast<std::size_t>(nodes));
+    for (const auto& [a, b] : pairs_within(positions, reach * (1.0 + 1e-12) + 1e-12)) {
+      near[static_cast<std::size_t>(a)].push_back(b);
+      near[static_cast<std::size_t>(b)].push_back(a);
+    }
+    for (auto& list : near) std::sort(list.begin(), list.end());
+  }
+  for (int i = 1; i <= uavs; ++i) {
+    cs.clear();
+    const Vec p = positions.col(i);
+    const std::vector<int>* partners = near.empty() ? nullptr : &near[static_cast<std::size_t>(i)];
+    const int count = partners ? static_cast<int>(partners->size()) : nodes;
+    for (int k = 0; k < count; ++k) {
+      const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
+      if (j == i) continue;
+      const Vec delta = p - positions.col(j);
+      const double d = delta.norm();
+      const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
+                                        (j == 0 ? o.user_step_m : 0.0)
+                                  : o.safety_distance_m;
+      const double g = d - keep;
+      // The user never steps toward a UAV (static, or walking with its step already in `keep`),
+      // so UAV i may use the whole slack.
+      const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
+      if (g >= margin) continue;
+      const double share = j == 0 ? 1.0 : 0.5;
+      cs.push_back({pair_normal(delta, d, i, j), g, g < 0.0 ? std::min(gamma, -g * share) : -share * g});
+    }
+    for (const Box& box : obstacles) {
+      Vec grad;
+      const double l = clearance(p, box, &grad);
+      const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
+      if (g >= (guarded ? gamma : 0.0)) continue;
+      cs.push_back({grad, g, g < 0.0 ? std::min(gamma, -g) : -g});
+    }
+    stats.activated += static_cast<int>(cs.size());
+    const Vec s = nominal.col(i - 1);
+    bool sliding = sliding_[i - 1] != 0;
+    Vec u = guarded ? guarded_step(s, cs, gamma, o.tolerance, sliding, stats) : paper_step(s, cs);
+    sliding_[i - 1] = sliding;
+    if (!u.allFinite()) u.setZero();  // cannot happen by construction; never let a NaN through
+    steps.col(i - 1) = u;
+  }
+  if (stats_out) {
+    stats_out->activated += stats.activated;
+    stats_out->projected += stats.projected;
+    stats_out->slides += stats.slides;
+    stats_out->stopped += stats.stopped;
+  }
+  return steps;
+}
+
+}  // namespace skein

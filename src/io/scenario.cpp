@@ -1,0 +1,810 @@
+// Scenario files: YAML, version 1 (DESIGN.md §3). See skein/scenario.h for the contract.
+//
+// The reader is strict by construction: every map is checked against its list of allowed
+// keys before any value is read, every scalar is converted through one helper that knows
+// the expected type, unit and range, and every error names the file, the full key path
+// (`sensing.ranging.sigma_sh_db`, `uavs.start[3]`, `obstacles[1].min`) and what was
+// expected, plus the YAML line when one is known. Cross-field rules (coincident positions,
+// positions inside obstacles, target count) run after the whole file has been read.
+#include "skein/io/scenario.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <fstream>
+#include <initializer_list>
+#include <limits>
+#include <numbers>
+#include <set>
+#include <sstream>
+#include <string_view>
+#include <utility>
+
+#include "skein/core/frame.h"
+
+namespace skein {
+
+// ---------------------------------------------------------------------------------------
+// Enumerations.
+
+const char* to_string(EstimatorKind e) {
+  switch (e) {
+    case EstimatorKind::crlb: return "crlb";
+    case EstimatorKind::ml: return "ml";
+    case EstimatorKind::ekf: return "ekf";
+  }
+  return "?";
+}
+
+namespace {
+
+/// Exact-spelling lookup of `s` among the values of an enumeration; throws InputError
+/// listing the accepted spellings.
+template <typename Enum>
+Enum parse_enum(const std::string& s, std::initializer_list<Enum> values, const std::string& file,
+                const std::string& key) {
+  std::string accepted;
+  for (Enum v : values) {
+    if (s == to_string(v)) return v;
+    if (!accepted.empty()) accepted += '|';
+    accepted += to_string(v);
+  }
+  throw InputError(file, key, fmt::format("expected one of {}, got \"{}\"", accepted, s));
+}
+
+}  // namespace
+
+SensingModel parse_sensing_model(const std::string& s, const std::string& file, const std::string& key) {
+  return parse_enum(s, {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}, file, key);
+}
+
+RangingNoise parse_ranging_noise(const std::string& s, const std::string& file, const std::string& key) {
+  return parse_enum(s, {RangingNoise::gaussian, RangingNoise::lognormal}, file, key);
+}
+
+ControlPolicy parse_control_policy(const std::string& s, const std::string& file, const std::string& key) {
+  return parse_enum(s, {ControlPolicy::paper, ControlPolicy::guarded}, file, key);
+}
+
+EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key) {
+  return parse_enum(s, {EstimatorKind::crlb, EstimatorKind::ml, EstimatorKind::ekf}, file, key);
+}
+
+// ---------------------------------------------------------------------------------------
+// Geometry helpers.
+
+Points Scenario::with_user(const Points& positions) const {
+  // A default-constructed Scenario has an empty `user`: it counts as the origin.
+  const Vec u = user.size() == 0 ? Vec::Zero(positions.rows()) : user;
+  if (u.size() != positions.rows()) {
+    throw std::invalid_argument(fmt::format("Scenario::with_user: positions have {} rows, the user has {}",
+                                            positions.rows(), u.size()));
+  }
+  Points out(positions.rows(), positions.cols() + 1);
+  out.col(0) = u;
+  out.rightCols(positions.cols()) = positions;
+  return out;
+}
+
+Points circle_formation(const Vec& center, double radius, int count) {
+  if (center.size() < 2) {
+    throw std::invalid_argument("circle_formation: the center needs at least 2 coordinates");
+  }
+  if (count < 0) throw std::invalid_argument("circle_formation: negative count");
+  Points out(center.size(), count);
+  for (int i = 0; i < count; ++i) {
+    const double angle = 2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(count);
+    out.col(i) = center;
+    out(0, i) += radius * std::cos(angle);
+    out(1, i) += radius * std::sin(angle);
+  }
+  return out;
+}
+
+Vec UserPath::at(double t) const {
+  if (waypoints.empty()) return {};
+  double left = std::max(0.0, t) * speed_mps;
+  for (std::size_t k = 0; k + 1 < waypoints.size(); ++k) {
+    const Vec leg = waypoints[k + 1] - waypoints[k];
+    const double length = leg.norm();
+    if (left <= length) return length > 0.0 ? Vec(waypoints[k] + (left / length) * leg) : waypoints[k];
+    left -= length;
+  }
+  return waypoints.back();
+}
+
+Points grid_formation(const Vec& center, double spacing, int count, int columns, int rows) {
+  const Eigen::Index dim = center.size();
+  if (dim < 2 || count < 0 || !(spacing > 0.0)) throw std::invalid_argument("grid_formation: bad arguments");
+  const double root = dim == 3 ? std::cbrt(static_cast<double>(count)) : std::sqrt(static_cast<double>(count));
+  if (columns <= 0) columns = std::max(1, static_cast<int>(std::ceil(root - 1e-9)));
+  if (rows <= 0) rows = dim == 3 ? columns : std::numeric_limits<int>::max();
+  Points out(dim, count);
+  for (int k = 0; k < count; ++k) {
+    out.col(k) = center;
+    out(0, k) += spacing * (1 + (k / columns) % rows);
+    out(1, k) += spacing * (k % columns);
+    if (dim == 3) out(2, k) += spacing * (k / columns / rows);
+  }
+  return out;
+}
+
+Points sphere_formation(const Vec& center, double radius, int count) {
+  if (center.size() != 3 || count < 0) throw std::invalid_argument("sphere_formation: needs a 3-D center");
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  Points out(3, count);
+  for (int k = 0; k < count; ++k) {
+    const double polar = count > 1 ? std::numbers::pi * k / (count - 1) : 0.0;
+    const double azimuth = golden * k;
+    out.col(k) = center;
+    out(0, k) += radius * std::cos(polar);
+    out(1, k) += radius * std::sin(polar) * std::cos(azimuth);
+    out(2, k) += radius * std::sin(polar) * std::sin(azimuth);
+  }
+  return out;
+}
+
+Points helix_formation(const Vec& center, double radius, double pitch, double turns, int count) {
+  if (center.size() != 3 || count < 0) throw std::invalid_argument("helix_formation: needs a 3-D center");
+  Points out(3, count);
+  for (int k = 0; k < count; ++k) {
+    const double a = count > 0 ? 2.0 * std::numbers::pi * turns * k / count : 0.0;
+    out.col(k) = center;
+    out(0, k) += radius * std::cos(a);
+    out(1, k) += radius * std::sin(a);
+    out(2, k) += pitch * a / (2.0 * std::numbers::pi);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// The reader.
+
+namespace {
+
+using Keys = std::initializer_list<std::string_view>;
+
+constexpr double kCoincidenceTolerance = 1e-9;  // [m], DESIGN.md: "coincident" positions
+constexpr long long kMaxUavs = 1'000'000;       // guards against a typo allocating gigabytes
+constexpr double kDefaultTargetRadius = 45.0;   // [m], DESIGN.md §2
+
+std::string child_key(const std::string& parent, std::string_view name) {
+  return parent.empty() ? std::string(name) : fmt::format("{}.{}", parent, name);
+}
+
+std::string index_key(const std::string& parent, std::size_t i) { return fmt::format("{}[{}]", parent, i); }
+
+std::string join(Keys keys, std::string_view separator = ", ") {
+  std::string out;
+  for (std::string_view k : keys) {
+    if (!out.empty()) out += separator;
+    out += k;
+  }
+  return out;
+}
+
+/// What a node is, for "expected X, got Y" messages.
+std::string describe(const YAML::Node& n) {
+  switch (n.Type()) {
+    case YAML::NodeType::Null: return "an empty value (null)";
+    case YAML::NodeType::Sequence: return "a list";
+    case YAML::NodeType::Map: return "a map";
+    case YAML::NodeType::Scalar:
+      return n.Tag() == "!" ? fmt::format("the quoted string \"{}\"", n.Scalar())
+                            : fmt::format("\"{}\"", n.Scalar());
+    case YAML::NodeType::Undefined: break;
+  }
+  return "nothing";
+}
+
+std::string format_vec(const Vec& v) {
+  std::string out = "(";
+  for (Eigen::Index k = 0; k < v.size(); ++k) out += fmt::format("{}{}", k ? ", " : "", v[k]);
+  return out + ")";
+}
+
+std::string format_box(const Box& b) {
+  std::string out;
+  for (Eigen::Index k = 0; k < b.min.size(); ++k) out += fmt::format("{}[{}, {}]", k ? "×" : "", b.min[k], b.max[k]);
+  return out;
+}
+
+/// Levenshtein distance, for "did you mean" hints on misspelt keys.
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0u : 1u)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+/// " (did you mean `x`?)" when one allowed key is close to `name`, else "".
+std::string suggestion(std::string_view name, Keys allowed) {
+  std::string_view best;
+  std::size_t best_distance = std::numeric_limits<std::size_t>::max();
+  for (std::string_view k : allowed) {
+    const bool prefix = !name.empty() && (k.starts_with(name) || name.starts_with(k));
+    const std::size_t d = prefix ? 1 : edit_distance(name, k);
+    if (d < best_distance) {
+      best_distance = d;
+      best = k;
+    }
+  }
+  const std::size_t limit = std::max<std::size_t>(2, name.size() / 3);
+  return best_distance <= limit ? fmt::format(" (did you mean `{}`?)", best) : std::string();
+}
+
+/// ‖a − b‖ for two D-vectors [m]. A plain loop: GCC 12 reports a false "maybe
+/// uninitialized" inside Eigen's AVX-512 reduction for short dynamic columns.
+template <typename A, typename B>
+double distance(const A& a, const B& b) {
+  double sum = 0.0;
+  for (Eigen::Index k = 0; k < a.size(); ++k) sum += (a[k] - b[k]) * (a[k] - b[k]);
+  return std::sqrt(sum);
+}
+
+/// A set of positions read from `uavs.start` or `uavs.target`, with where each came from.
+struct Formation {
+  Points points;
+  std::vector<YAML::Mark> marks;  ///< per column: the list item, or the generator map
+  std::string origin;             ///< "" for an explicit list, else where the circle came from
+};
+
+/// Reads one scenario document. Holds only the source name; every error goes through fail().
+class Reader {
+ public:
+  explicit Reader(std::string source) : source_(std::move(source)) {}
+
+  Scenario read(const YAML::Node& root) const;
+
+ private:
+  [[noreturn]] void fail(const YAML::Mark& mark, const std::string& key, const std::string& message) const {
+    if (mark.is_null()) throw InputError(source_, key, message);
+    throw InputError(source_, key, fmt::format("{} (line {})", message, mark.line + 1));
+  }
+  [[noreturn]] void fail(const YAML::Node& at, const std::string& key, const std::string& message) const {
+    // yaml-cpp marks an empty (null) value at the token after it: leave such lines out.
+    fail(at.IsDefined() && !at.IsNull() ? at.Mark() : YAML::Mark::null_mark(), key, message);
+  }
+
+  /// Requires a map whose keys are all in `allowed`, scalar and unique.
+  void check_map(const YAML::Node& n, const std::string& key, Keys allowed, std::string_view what) const;
+  /// A finite number; `what` reads like "a number in m/s".
+  double number(const YAML::Node& n, const std::string& key, std::string_view what) const;
+  double positive(const YAML::Node& n, const std::string& key, std::string_view what) const;
+  double non_negative(const YAML::Node& n, const std::string& key, std::string_view what) const;
+  /// An integer in [lo, hi]; 1.5 or "1" are type errors, 1e3 is 1000. `what` overrides the
+  /// description of the expected value ("an integer in [lo, hi]") in messages.
+  long long integer(const YAML::Node& n, const std::string& key, long long lo, long long hi,
+                    std::string_view what = {}) const;
+  std::uint64_t seed(const YAML::Node& n, const std::string& key) const;
+  std::string text(const YAML::Node& n, const std::string& key, std::string_view what) const;
+  Vec position(const YAML::Node& n, const std::string& key, int dim, const std::string& who) const;
+
+  std::vector<Box> obstacles(const YAML::Node& n, int dim) const;
+  Formation formation(const YAML::Node& n, const std::string& key, int dim, const Vec& user,
+                      bool is_start, int uav_count) const;
+  void sensing(const YAML::Node& n, Sensing& out) const;
+  void control(const YAML::Node& n, ControlParams& out) const;
+  void simulation(const YAML::Node& n, SimulationParams& out) const;
+
+  void check_distinct(const Formation& f, const std::string& key, std::string_view what) const;
+  void check_clear_of_user(const Formation& f, const std::string& key, const Vec& user,
+                           std::string_view what) const;
+  void check_outside(const Formation& f, const std::string& key, const std::vector<Box>& boxes,
+                     std::string_view what) const;
+
+  std::string source_;
+};
+
+void Reader::check_map(const YAML::Node& n, const std::string& key, Keys allowed, std::string_view what) const {
+  if (!n.IsMap()) fail(n, key, fmt::format("expected {} (a map with keys {}), got {}", what, join(allowed), describe(n)));
+  std::set<std::string> seen;
+  for (const auto& entry : n) {  // yaml-cpp iterators yield pairs by value: copy the key node
+    const YAML::Node k = entry.first;
+    if (!k.IsScalar()) fail(k, key, fmt::format("expected scalar keys in {}, got {} as a key", what, describe(k)));
+    const std::string& name = k.Scalar();
+    const std::string path = child_key(key, name);
+    if (std::find(allowed.begin(), allowed.end(), name) == allowed.end()) {
+      fail(k, path, fmt::format("unknown key `{}` in {}{}; allowed keys: {}", name, what, suggestion(name, allowed),
+                                join(allowed)));
+    }
+    if (!seen.insert(name).second) fail(k, path, fmt::format("duplicate key `{}` in {}", name, what));
+  }
+}
+
+double Reader::number(const YAML::Node& n, const std::string& key, std::string_view what) const {
+  if (!n.IsScalar() || n.Tag() == "!") fail(n, key, fmt::format("expected {}, got {}", what, describe(n)));
+  double v = 0.0;
+  try {
+    v = n.as<double>();
+  } catch (const YAML::BadConversion&) {
+    fail(n, key, fmt::format("expected {}, got {}", what, describe(n)));
+  }
+  if (!std::isfinite(v)) fail(n, key, fmt::format("expected {}, got {}: numbers must be finite", what, n.Scalar()));
+  return v;
+}
+
+double Reader::positive(const YAML::Node& n, const std::string& key, std::string_view what) const {
+  const double v = number(n, key, what);
+  if (!(v > 0.0)) fail(n, key, fmt::format("expected {} greater than 0, got {}", what, n.Scalar()));
+  return v;
+}
+
+double Reader::non_negative(const YAML::Node& n, const std::string& key, std::string_view what) const {
+  const double v = number(n, key, what);
+  if (v < 0.0) fail(n, key, fmt::format("expected {} ≥ 0, got {}", what, n.Scalar()));
+  return v;
+}
+
+long long Reader::integer(const YAML::Node& n, const std::string& key, long long lo, long long hi,
+                          std::string_view what) const {
+  const auto range = [&] {
+    if (!what.empty()) return std::string(what);
+    return hi == std::numeric_limits<long long>::max() ? fmt::format("an integer ≥ {}", lo)
+                                                       : fmt::format("an integer in [{}, {}]", lo, hi);
+  };
+  if (!n.IsScalar() || n.Tag() == "!") fail(n, key, fmt::format("expected {}, got {}", range(), describe(n)));
+  long long v = 0;
+  try {
+    v = n.as<long long>();
+  } catch (const YAML::BadConversion&) {
+    // Not an integer literal: accept an integral floating-point literal such as 1e3.
+    double d = std::numeric_limits<double>::quiet_NaN();
+    try {
+      d = n.as<double>();
+    } catch (const YAML::BadConversion&) {
+      fail(n, key, fmt::format("expected {}, got {}", range(), describe(n)));
+    }
+    if (!std::isfinite(d) || d != std::floor(d) || std::fabs(d) > 9.0e15) {
+      fail(n, key, fmt::format("expected {}, got {} (not an integer)", range(), n.Scalar()));
+    }
+    v = static_cast<long long>(d);
+  }
+  if (v < lo || v > hi) fail(n, key, fmt::format("expected {}, got {}", range(), n.Scalar()));
+  return v;
+}
+
+std::uint64_t Reader::seed(const YAML::Node& n, const std::string& key) const {
+  // Values above 2^63 − 1 are valid seeds: try the unsigned conversion first (it rejects a
+  // leading minus sign), then fall back to the signed reader for its error messages.
+  if (n.IsScalar() && n.Tag() != "!") {
+    try {
+      return n.as<std::uint64_t>();
+    } catch (const YAML::BadConversion&) {
+    }
+  }
+  return static_cast<std::uint64_t>(integer(n, key, 0, std::numeric_limits<long long>::max()));
+}
+
+std::string Reader::text(const YAML::Node& n, const std::string& key, std::string_view what) const {
+  if (!n.IsScalar()) fail(n, key, fmt::format("expected {}, got {}", what, describe(n)));
+  return n.Scalar();
+}
+
+Vec Reader::position(const YAML::Node& n, const std::string& key, int dim, const std::string& who) const {
+  const char* form = dim == 2 ? "[x, y]" : "[x, y, z]";
+  if (!n.IsSequence()) fail(n, key, fmt::format("expected {} as a {}-vector {}, got {}", who, dim, form, describe(n)));
+  if (n.size() != static_cast<std::size_t>(dim)) {
+    fail(n, key, fmt::format("expected {} with {} coordinates {} (dimension {}), got {}", who, dim, form, dim, n.size()));
+  }
+  Vec v(dim);
+  for (int k = 0; k < dim; ++k) {
+    v[k] = number(n[static_cast<std::size_t>(k)], index_key(key, static_cast<std::size_t>(k)),
+                  fmt::format("a coordinate of {} in m", who));
+  }
+  return v;
+}
+
+std::vector<Box> Reader::obstacles(const YAML::Node& n, int dim) const {
+  const std::string key = "obstacles";
+  if (!n.IsSequence()) {
+    fail(n, key, fmt::format("expected a list of boxes [{{min: [..], max: [..]}}, ...] (use [] for none), got {}",
+                             describe(n)));
+  }
+  std::vector<Box> boxes;
+  for (std::size_t k = 0; k < n.size(); ++k) {
+    const YAML::Node item = n[k];
+    const std::string item_key = index_key(key, k);
+    const std::string who = fmt::format("obstacle {}", k + 1);
+    check_map(item, item_key, {"min", "max"}, fmt::format("{} (an axis-aligned box)", who));
+    Box box;
+    for (const char* corner : {"min", "max"}) {
+      const YAML::Node c = item[corner];
+      const std::string corner_key = child_key(item_key, corner);
+      if (!c) fail(item, corner_key, fmt::format("required key missing: the {} corner of {}", corner, who));
+      (std::string_view(corner) == "min" ? box.min : box.max) =
+          position(c, corner_key, dim, fmt::format("the {} corner of {}", corner, who));
+    }
+    for (int a = 0; a < dim; ++a) {
+      if (box.min[a] > box.max[a]) {
+        fail(item, item_key,
+             fmt::format("{} is inverted: min > max on axis {} ({} > {}); expected min ≤ max on every axis", who,
+                         "xyz"[a], box.min[a], box.max[a]));
+      }
+    }
+    boxes.push_back(std::move(box));
+  }
+  return boxes;
+}
+
+Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim, const Vec& user, bool is_start,
+                            int uav_count) const {
+  const std::string_view role = is_start ? "start" : "target";
+  Formation f;
+  if (n.IsSequence()) {
+    const auto count = static_cast<long long>(n.size());
+    if (is_start && count < 3) fail(n, key, fmt::format("expected at least 3 UAVs, got {}", count));
+    if (is_start && count > kMaxUavs) fail(n, key, fmt::format("expected at most {} UAVs, got {}", kMaxUavs, count));
+    if (!is_start && count != uav_count) {
+      fail(n, key,
+           fmt::format("expected {} target positions, one per UAV of uavs.start, got {}", uav_count, count));
+    }
+    f.points.resize(dim, count);
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      const YAML::Node item = n[i];
+      f.points.col(static_cast<Eigen::Index>(i)) =
+          position(item, index_key(key, i), dim, fmt::format("UAV {}'s {} position", i + 1, role));
+      f.marks.push_back(item.Mark());
+    }
+    return f;
+  }
+  if (!n.IsMap()) {
+    fail(n, key,
+         fmt::format("expected a list of {}-vectors or a generator {{shape: circle|grid|sphere|helix, …{}}}, got {}", dim,
+                     is_start ? ", count: N" : "", describe(n)));
+  }
+  const YAML::Node shape = n["shape"];
+  if (!shape) fail(n, child_key(key, "shape"), "required key missing: the generator's shape (circle|grid|sphere|helix)");
+  const std::string kind = text(shape, child_key(key, "shape"), "a shape");
+  if (kind != "circle" && kind != "grid" && kind != "sphere" && kind != "helix") {
+    fail(shape, child_key(key, "shape"), fmt::format("expected the shape circle, grid, sphere or helix, got \"{}\"", kind));
+  }
+  if ((kind == "sphere" || kind == "helix") && dim != 3) {
+    fail(shape, child_key(key, "shape"), fmt::format("the {} generator needs dimension: 3, the scenario has {}", kind, dim));
+  }
+  if (kind == "circle" || kind == "sphere") {
+    check_map(n, key, {"shape", "radius", "count"}, fmt::format("the {} generator ({})", role, kind));
+  } else if (kind == "grid") {
+    check_map(n, key, {"shape", "spacing", "count", "columns", "rows"}, fmt::format("the {} generator (grid)", role));
+  } else {
+    check_map(n, key, {"shape", "radius", "pitch", "turns", "count"}, fmt::format("the {} generator (helix)", role));
+  }
+  auto required_positive = [&](const char* name, std::string_view what) {
+    const YAML::Node v = n[name];
+    if (!v) fail(n, child_key(key, name), fmt::format("required key missing: the {}'s {}", kind, what));
+    return positive(v, child_key(key, name), what);
+  };
+  const YAML::Node count_node = n["count"];
+  int count = uav_count;
+  if (is_start) {
+    if (!count_node) fail(n, child_key(key, "count"), "required key missing: the number of UAVs (an integer ≥ 3)");
+    count = static_cast<int>(integer(count_node, child_key(key, "count"), 3, kMaxUavs));
+  } else if (count_node) {
+    const long long c = integer(count_node, child_key(key, "count"), 0, std::numeric_limits<long long>::max());
+    if (c != uav_count) {
+      fail(count_node, child_key(key, "count"),
+           fmt::format("must equal the number of UAVs in uavs.start ({}) when given, got {}; a target generator has "
+                       "one place per UAV, so count can be left out",
+                       uav_count, c));
+    }
+  }
+  if (kind == "circle") {
+    f.points = circle_formation(user, required_positive("radius", "radius in m"), count);
+  } else if (kind == "sphere") {
+    f.points = sphere_formation(user, required_positive("radius", "radius in m"), count);
+  } else if (kind == "grid") {
+    const double spacing = required_positive("spacing", "spacing in m");
+    int columns = 0, rows = 0;
+    if (const YAML::Node v = n["columns"]) columns = static_cast<int>(integer(v, child_key(key, "columns"), 1, kMaxUavs));
+    if (const YAML::Node v = n["rows"]) {
+      if (dim != 3) fail(v, child_key(key, "rows"), "rows sets the layers of a 3-D grid; a 2-D grid has columns only");
+      rows = static_cast<int>(integer(v, child_key(key, "rows"), 1, kMaxUavs));
+    }
+    f.points = grid_formation(user, spacing, count, columns, rows);
+  } else {
+    const double radius = required_positive("radius", "radius in m");
+    const double pitch = required_positive("pitch", "rise per turn in m");
+    double turns = 2.0;
+    if (const YAML::Node v = n["turns"]) turns = positive(v, child_key(key, "turns"), "a number of turns");
+    f.points = helix_formation(user, radius, pitch, turns, count);
+  }
+  f.marks.assign(static_cast<std::size_t>(count), n.Mark());
+  f.origin = fmt::format("from the {} generator of {}", kind, key);
+  return f;
+}
+
+void Reader::sensing(const YAML::Node& n, Sensing& out) const {
+  const std::string key = "sensing";
+  check_map(n, key, {"model", "ranging", "bearing", "xi", "max_range_m"}, "the sensing section");
+  if (const YAML::Node v = n["max_range_m"]) {
+    out.max_range_m = positive(v, "sensing.max_range_m", "a sensing range in m (omit the key for unlimited range)");
+  }
+  if (const YAML::Node m = n["model"]) {
+    out.model = parse_sensing_model(text(m, "sensing.model", "a sensing model (ranging|bearing|hybrid)"), source_,
+                                    "sensing.model");
+  }
+  if (const YAML::Node r = n["ranging"]) {
+    const std::string rk = "sensing.ranging";
+    check_map(r, rk, {"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise"}, "the ranging parameters");
+    if (const YAML::Node v = r["sigma_sh_db"]) {
+      out.ranging.sigma_sh_db = positive(v, child_key(rk, "sigma_sh_db"), "a shadowing standard deviation in dB");
+    }
+    if (const YAML::Node v = r["path_loss_exponent"]) {
+      out.ranging.path_loss_exponent = positive(v, child_key(rk, "path_loss_exponent"), "a path-loss exponent");
+    }
+    if (const YAML::Node v = r["nlos_bias_db"]) {
+      out.ranging.nlos_bias_db = non_negative(v, child_key(rk, "nlos_bias_db"), "an NLOS bias in dB");
+    }
+    if (const YAML::Node v = r["noise"]) {
+      out.ranging.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"),
+                                              source_, child_key(rk, "noise"));
+    }
+  }
+  if (const YAML::Node b = n["bearing"]) {
+    const std::string bk = "sensing.bearing";
+    check_map(b, bk, {"sigma_deg"}, "the bearing parameters");
+    if (const YAML::Node v = b["sigma_deg"]) {
+      out.bearing.sigma_deg = positive(v, child_key(bk, "sigma_deg"), "a bearing standard deviation in degrees");
+    }
+  }
+  if (const YAML::Node v = n["xi"]) {
+    if (!v.IsScalar() || v.Tag() == "!") fail(v, "sensing.xi", fmt::format("expected 0 or 1, got {}", describe(v)));
+    double d = 0.0;
+    try {
+      d = v.as<double>();
+    } catch (const YAML::BadConversion&) {
+      fail(v, "sensing.xi", fmt::format("expected 0 or 1, got {}", describe(v)));
+    }
+    if (d != 0.0 && d != 1.0) fail(v, "sensing.xi", fmt::format("expected 0 or 1, got {}", v.Scalar()));
+    out.xi = d == 1.0 ? 1 : 0;
+  }
+}
+
+void Reader::control(const YAML::Node& n, ControlParams& out) const {
+  const std::string key = "control";
+  check_map(n, key, {"speed", "dt", "safety_distance", "obstacle_distance", "policy", "actuation_noise_m"},
+            "the control section");
+  if (const YAML::Node v = n["actuation_noise_m"]) {
+    out.actuation_noise_m = non_negative(v, "control.actuation_noise_m", "an actuation error std in m per step");
+  }
+  if (const YAML::Node v = n["speed"]) out.speed = positive(v, "control.speed", "a speed in m/s");
+  if (const YAML::Node v = n["dt"]) out.dt = positive(v, "control.dt", "a time step in s");
+  if (const YAML::Node v = n["safety_distance"]) {
+    out.safety_distance = positive(v, "control.safety_distance", "an inter-UAV safety distance in m");
+  }
+  if (const YAML::Node v = n["obstacle_distance"]) {
+    out.obstacle_distance = positive(v, "control.obstacle_distance", "an obstacle distance in m");
+  }
+  if (const YAML::Node v = n["policy"]) {
+    out.policy = parse_control_policy(text(v, "control.policy", "a control policy (paper|guarded)"), source_,
+                                      "control.policy");
+  }
+}
+
+void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
+  const std::string key = "simulation";
+  check_map(n, key, {"steps", "trials", "seed", "estimator", "bound"}, "the simulation section");
+  constexpr long long int_max = std::numeric_limits<int>::max();
+  if (const YAML::Node v = n["steps"]) out.steps = static_cast<int>(integer(v, "simulation.steps", 1, int_max));
+  if (const YAML::Node v = n["trials"]) out.trials = static_cast<int>(integer(v, "simulation.trials", 1, int_max));
+  if (const YAML::Node v = n["seed"]) out.seed = seed(v, "simulation.seed");
+  if (const YAML::Node v = n["estimator"]) {
+    out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (crlb|ml|ekf)"), source_,
+                                    "simulation.estimator");
+  }
+  if (const YAML::Node v = n["bound"]) {
+    const std::string b = text(v, "simulation.bound", "true or false");
+    if (b != "true" && b != "false") fail(v, "simulation.bound", fmt::format("expected true or false, got '{}'", b));
+    out.bound = b == "true";
+  }
+}
+
+void Reader::check_distinct(const Formation& f, const std::string& key, std::string_view what) const {
+  // Sort-and-sweep on x: only pairs closer than the tolerance in x are compared, so a large
+  // swarm costs O(N log N) unless many UAVs share an x coordinate. Report the first UAV (in
+  // file order) that coincides with an earlier one, whatever the sweep order.
+  const Points& p = f.points;
+  const Eigen::Index n = p.cols();
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) order[static_cast<std::size_t>(i)] = i;
+  std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return p(0, a) < p(0, b); });
+  std::pair<Eigen::Index, Eigen::Index> worst{n, n};  // (later, earlier)
+  for (std::size_t a = 0; a < order.size(); ++a) {
+    for (std::size_t b = a + 1; b < order.size(); ++b) {
+      const Eigen::Index i = order[a], j = order[b];
+      if (p(0, j) - p(0, i) >= kCoincidenceTolerance) break;
+      if (distance(p.col(i), p.col(j)) < kCoincidenceTolerance) {
+        worst = std::min(worst, std::pair{std::max(i, j), std::min(i, j)});
+      }
+    }
+  }
+  if (worst.first == n) return;
+  const auto [later, earlier] = worst;
+  fail(f.marks[static_cast<std::size_t>(later)], index_key(key, static_cast<std::size_t>(later)),
+       fmt::format("UAV {}'s {} position {} coincides with UAV {}'s (distance < 1e-9 m); expected distinct positions",
+                   later + 1, what, format_vec(p.col(later)), earlier + 1));
+}
+
+void Reader::check_clear_of_user(const Formation& f, const std::string& key, const Vec& user,
+                                 std::string_view what) const {
+  for (Eigen::Index i = 0; i < f.points.cols(); ++i) {
+    if (distance(f.points.col(i), user) < kCoincidenceTolerance) {
+      fail(f.marks[static_cast<std::size_t>(i)], index_key(key, static_cast<std::size_t>(i)),
+           fmt::format("UAV {}'s {} position {} coincides with the user at {}; expected a position away from the user",
+                       i + 1, what, format_vec(f.points.col(i)), format_vec(user)));
+    }
+  }
+}
+
+void Reader::check_outside(const Formation& f, const std::string& key, const std::vector<Box>& boxes,
+                           std::string_view what) const {
+  for (Eigen::Index i = 0; i < f.points.cols(); ++i) {
+    for (std::size_t k = 0; k < boxes.size(); ++k) {
+      if (!inside(f.points.col(i), boxes[k])) continue;
+      fail(f.marks[static_cast<std::size_t>(i)], index_key(key, static_cast<std::size_t>(i)),
+           fmt::format("UAV {}'s {} position {}{} is inside obstacle {} (obstacles[{}], {}); expected a free position",
+                       i + 1, what, format_vec(f.points.col(i)),
+                       f.origin.empty() ? std::string() : fmt::format(" ({})", f.origin), k + 1, k,
+                       format_box(boxes[k])));
+    }
+  }
+}
+
+Scenario Reader::read(const YAML::Node& root) const {
+  if (root.IsNull()) fail(YAML::Mark::null_mark(), "", "empty file: expected a scenario map with at least uavs.start");
+  check_map(root, "", {"version", "name", "dimension", "user", "uavs", "obstacles", "sensing", "control", "simulation"},
+            "the top level of the scenario");
+
+  Scenario s;
+  if (const YAML::Node v = root["version"]) {
+    integer(v, "version", 1, 1, "1 (the only scenario format version)");
+  }
+  s.name = std::filesystem::path(source_).stem().string();
+  if (const YAML::Node v = root["name"]) {
+    s.name = text(v, "name", "a scenario name");
+    if (s.name.empty()) fail(v, "name", "expected a non-empty scenario name");
+  }
+  if (const YAML::Node v = root["dimension"]) {
+    s.dimension = static_cast<int>(integer(v, "dimension", 2, 3, "2 or 3"));
+  }
+  const int dim = s.dimension;
+  s.user = Vec::Zero(dim);
+  if (const YAML::Node v = root["user"]) {
+    if (v.IsMap()) {
+      check_map(v, "user", {"path", "speed"}, "a walking user");
+      const YAML::Node path = v["path"];
+      if (!path) fail(v, "user.path", "required key missing: the user's waypoints, a list of at least 2 positions");
+      if (!path.IsSequence() || path.size() < 2)
+        fail(path, "user.path", fmt::format("expected a list of at least 2 {}-vectors, got {}", dim, describe(path)));
+      for (std::size_t k = 0; k < path.size(); ++k)
+        s.user_path.waypoints.push_back(position(path[k], index_key("user.path", k), dim, "a waypoint of the user"));
+      const YAML::Node speed = v["speed"];
+      if (!speed) fail(v, "user.speed", "required key missing: the user's walking speed in m/s");
+      s.user_path.speed_mps = positive(speed, "user.speed", "a walking speed in m/s");
+      s.user = s.user_path.waypoints.front();
+    } else {
+      s.user = position(v, "user", dim, "the user's position");
+    }
+  }
+  if (const YAML::Node v = root["obstacles"]) s.obstacles = obstacles(v, dim);
+
+  const YAML::Node uavs = root["uavs"];
+  if (!uavs) fail(root, "uavs.start", "required key missing: the UAVs' start positions");
+  check_map(uavs, "uavs", {"start", "target"}, "the uavs section");
+  const YAML::Node start_node = uavs["start"];
+  if (!start_node) fail(uavs, "uavs.start", "required key missing: the UAVs' start positions");
+  const Formation start = formation(start_node, "uavs.start", dim, s.user, true, 0);
+  const int n = static_cast<int>(start.points.cols());
+  Formation target;
+  // Targets are a formation in the relative frame (user at the origin, UAV 1 on +x, in 3-D
+  // UAV 2 in the xy-plane): a generator builds it around the origin and, in 3-D, turns it
+  // about +x into that frame (a helix or a sphere puts UAV 2 off the xy-plane).
+  const Vec origin = Vec::Zero(dim);
+  if (const YAML::Node t = uavs["target"]) {
+    target = formation(t, "uavs.target", dim, origin, false, n);
+    if (t.IsMap() && dim == 3 && n >= 2) {
+      Points with_origin(dim, n + 1);
+      with_origin << origin, target.points;
+      if (const auto frame = relative_frame(with_origin))
+        target.points = frame->to_relative(with_origin).rightCols(n);
+    }
+  } else {
+    target.points = circle_formation(origin, kDefaultTargetRadius, n);
+    target.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
+    target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
+  }
+
+  if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
+  if (const YAML::Node v = root["control"]) control(v, s.control);
+  if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
+
+  // Cross-field rules.
+  if (s.user_path.moving()) {
+    const YAML::Node u = root["user"];
+    if (!(s.user_path.speed_mps < s.control.speed))
+      fail(u["speed"], "user.speed",
+           fmt::format("expected a walking speed below control.speed = {} m/s (the formation has to keep up), got {}",
+                       s.control.speed, s.user_path.speed_mps));
+    for (std::size_t k = 0; k + 1 < s.user_path.waypoints.size(); ++k)
+      for (std::size_t o = 0; o < s.obstacles.size(); ++o)
+        if (segment_intersects_box(s.user_path.waypoints[k], s.user_path.waypoints[k + 1], s.obstacles[o]))
+          fail(u["path"][k + 1], index_key("user.path", k + 1),
+               fmt::format("the user's walk from waypoint {} to {} crosses obstacles[{}]", k, k + 1, o));
+  }
+  for (std::size_t k = 0; k < s.obstacles.size(); ++k) {
+    if (inside(s.user, s.obstacles[k])) {
+      fail(root["user"], "user",
+           fmt::format("the user at {} is inside obstacle {} (obstacles[{}], {}); expected a free position",
+                       format_vec(s.user), k + 1, k, format_box(s.obstacles[k])));
+    }
+  }
+  check_distinct(start, "uavs.start", "start");
+  check_clear_of_user(start, "uavs.start", s.user, "start");
+  check_outside(start, "uavs.start", s.obstacles, "start");
+  check_distinct(target, "uavs.target", "target");
+  check_clear_of_user(target, "uavs.target", origin, "target");
+  // Obstacles are in the world: the targets go there through the start's relative frame (when
+  // the start defines none, the simulator reports it).
+  if (const auto frame = relative_frame(s.with_user(start.points))) {
+    Formation world_target = target;
+    world_target.points = frame->to_world(target.points);
+    check_outside(world_target, "uavs.target", s.obstacles, "target");
+  }
+
+  s.start = start.points;
+  s.target = target.points;
+  return s;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+// Entry points.
+
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
+  std::vector<YAML::Node> documents;
+  try {
+    documents = YAML::LoadAll(yaml_text);
+  } catch (const YAML::Exception& e) {
+    const std::string where =
+        e.mark.is_null() ? std::string() : fmt::format(" at line {}, column {}", e.mark.line + 1, e.mark.column + 1);
+    throw InputError(source, "", fmt::format("YAML syntax error{}: {}", where, e.msg));
+  }
+  if (documents.size() > 1) {
+    throw InputError(source, "", fmt::format("expected one YAML document, got {}", documents.size()));
+  }
+  const YAML::Node root = documents.empty() ? YAML::Node(YAML::NodeType::Null) : documents.front();
+  try {
+    return Reader(source).read(root);
+  } catch (const YAML::Exception& e) {
+    // Never reached by a well-formed reader; kept so that no yaml-cpp exception escapes.
+    throw InputError(source, "", fmt::format("unexpected YAML error: {}", e.what()));
+  }
+}
+
+Scenario load_scenario(const std::filesystem::path& file) {
+  const std::string source = file.string();
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) throw InputError(source, "", "file not found");
+  if (std::filesystem::is_directory(file, ec)) throw InputError(source, "", "is a directory, expected a scenario file");
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw InputError(source, "", "cannot open the file for reading");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw InputError(source, "", "cannot read the file");
+  return parse_scenario(text.str(), source);
+}
+
+}  // namespace skein

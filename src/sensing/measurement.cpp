@@ -1,0 +1,219 @@
+#include "skein/sensing/measurement.h"
+
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace skein {
+
+const char* to_string(SensingModel m) {
+  switch (m) {
+    case SensingModel::ranging: return "ranging";
+    case SensingModel::bearing: return "bearing";
+    case SensingModel::hybrid: return "hybrid";
+  }
+  return "?";
+}
+
+const char* to_string(RangingNoise n) {
+  switch (n) {
+    case RangingNoise::gaussian: return "gaussian";
+    case RangingNoise::lognormal: return "lognormal";
+  }
+  return "?";
+}
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+constexpr double kCoincident = 1e-12;
+
+double ln_sqrt_two_pi() { return 0.5 * std::log(kTwoPi); }
+
+}  // namespace
+
+SensorModel SensorModel::from(const Sensing& s) {
+  SensorModel m;
+  m.model = s.model;
+  m.noise = s.ranging.noise;
+  m.sigma0_los = ranging_sigma0(s.ranging, true);
+  m.sigma0_nlos = ranging_sigma0(s.ranging, false);
+  m.sigma_bearing_rad = s.bearing.sigma_deg * std::numbers::pi / 180.0;
+  m.xi = s.xi;
+  m.max_range_m = s.max_range_m;
+  return m;
+}
+
+double ranging_sigma0(const RangingParams& p, bool los) {
+  return std::log(10.0) / (10.0 * p.path_loss_exponent) * (p.sigma_sh_db + (los ? 0.0 : p.nlos_bias_db));
+}
+
+std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles) {
+  const int m = static_cast<int>(nodes.cols());
+  std::vector<Link> links;
+  links.reserve(static_cast<std::size_t>(m) * (m - 1) / 2);
+  for (int i = 0; i < m; ++i)
+    for (int j = i + 1; j < m; ++j)
+      links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
+  return links;
+}
+
+std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m) {
+  if (!(max_range_m < std::numeric_limits<double>::infinity())) return all_links(nodes, obstacles);
+  std::vector<Link> links;
+  for (const auto& [i, j] : pairs_within(nodes, max_range_m))
+    links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
+  return links;
+}
+
+std::vector<int> link_components(int node_count, const std::vector<Link>& links) {
+  std::vector<int> parent(static_cast<std::size_t>(std::max(0, node_count)));
+  for (int n = 0; n < node_count; ++n) parent[static_cast<std::size_t>(n)] = n;
+  auto root = [&](int n) {
+    while (parent[static_cast<std::size_t>(n)] != n) {
+      parent[static_cast<std::size_t>(n)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(n)])];
+      n = parent[static_cast<std::size_t>(n)];
+    }
+    return n;
+  };
+  for (const Link& l : links) {
+    if (l.i < 0 || l.j < 0 || l.i >= node_count || l.j >= node_count) continue;
+    const int a = root(l.i), b = root(l.j);
+    if (a != b) parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);  // the smaller node is the root
+  }
+  std::vector<int> label(parent.size(), -1), component(parent.size(), 0);
+  int next = 0;
+  for (int n = 0; n < node_count; ++n) {
+    const int r = root(n);
+    if (label[static_cast<std::size_t>(r)] < 0) label[static_cast<std::size_t>(r)] = next++;
+    component[static_cast<std::size_t>(n)] = label[static_cast<std::size_t>(r)];
+  }
+  return component;
+}
+
+double wrap_angle(double a) {
+  // Fast path: the difference of two angles in (−π, π] lies in (−2π, 2π); one shift wraps it
+  // (std::remainder is the slowest call of a bearing solve).
+  if (a > -std::numbers::pi && a <= std::numbers::pi) return a;
+  if (a > -3.0 * std::numbers::pi && a <= 3.0 * std::numbers::pi) {
+    const double w = a > 0.0 ? a - kTwoPi : a + kTwoPi;
+    if (w > -std::numbers::pi && w <= std::numbers::pi) return w;
+  }
+  double w = std::remainder(a, kTwoPi);  // in [−π, π]
+  if (w <= -std::numbers::pi) w += kTwoPi;
+  return w;
+}
+
+Vec range_gradient(const Vec& pi, const Vec& pj) {
+  const Vec delta = pi - pj;
+  return delta / delta.norm();
+}
+
+Vec bearing_angles(const Vec& pi, const Vec& pj) {
+  const Vec delta = pi - pj;
+  Vec a(delta.size() - 1);
+  a[0] = std::atan2(delta[1], delta[0]);
+  if (delta.size() == 3) a[1] = std::atan2(delta[2], std::hypot(delta[0], delta[1]));
+  return a;
+}
+
+Eigen::MatrixXd bearing_jacobian(const Vec& pi, const Vec& pj) {
+  const Vec delta = pi - pj;
+  const Eigen::Index dim = delta.size();
+  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(dim - 1, dim);
+  const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
+  jac(0, 0) = -delta[1] / rho2;
+  jac(0, 1) = delta[0] / rho2;
+  if (dim == 3) {
+    const double rho = std::sqrt(rho2);
+    const double d2 = rho2 + delta[2] * delta[2];
+    jac(1, 0) = -delta[0] * delta[2] / (rho * d2);
+    jac(1, 1) = -delta[1] * delta[2] / (rho * d2);
+    jac(1, 2) = rho / d2;
+  }
+  return jac;
+}
+
+Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                     std::mt19937_64& rng) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, kTwoPi);
+  const Eigen::Index angles = nodes.rows() - 1;
+  Measurements z;
+  z.links = links;
+  if (model.ranging()) z.range.resize(static_cast<Eigen::Index>(links.size()));
+  if (model.bearing()) z.bearing.resize(angles, static_cast<Eigen::Index>(links.size()));
+  for (std::size_t l = 0; l < links.size(); ++l) {
+    const Link& link = links[l];
+    const auto e = static_cast<Eigen::Index>(l);
+    const Vec pi = nodes.col(link.i), pj = nodes.col(link.j);
+    if (model.ranging()) {
+      const double d = (pi - pj).norm();
+      const double s0 = model.sigma0(link.los);
+      const double n = normal(rng);
+      z.range[e] = model.noise == RangingNoise::gaussian ? d + s0 * d * n : d * std::exp(s0 * n);
+    }
+    if (model.bearing()) {
+      const Vec phi = bearing_angles(pi, pj);
+      for (Eigen::Index a = 0; a < angles; ++a)
+        z.bearing(a, e) = link.los ? wrap_angle(phi[a] + model.sigma_bearing_rad * normal(rng))
+                                   : wrap_angle(uniform(rng));
+    }
+  }
+  return z;
+}
+
+double log_likelihood(const Measurements& z, const Points& nodes, const SensorModel& model,
+                      Points* gradient_out) {
+  if (gradient_out) *gradient_out = Points::Zero(nodes.rows(), nodes.cols());
+  const Eigen::Index angles = nodes.rows() - 1;
+  const double sb2 = model.sigma_bearing_rad * model.sigma_bearing_rad;
+  double total = 0.0;
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
+    const auto e = static_cast<Eigen::Index>(l);
+    const Vec pi = nodes.col(link.i), pj = nodes.col(link.j);
+    const Vec delta = pi - pj;
+    const double d = delta.norm();
+    if (d < kCoincident) continue;
+    if (model.ranging() && z.range.size() > 0) {
+      const double s0 = model.sigma0(link.los);
+      const double zr = z.range[e];
+      double dlnf_dd = 0.0;
+      if (model.noise == RangingNoise::gaussian) {
+        const double r = zr - d;
+        const double s2 = s0 * s0 * d * d;
+        total += -ln_sqrt_two_pi() - std::log(s0 * d) - r * r / (2.0 * s2);
+        dlnf_dd = -1.0 / d + r / s2 + r * r / (s2 * d);
+      } else {
+        const double r = std::log(zr) - std::log(d);
+        total += -ln_sqrt_two_pi() - std::log(s0 * zr) - r * r / (2.0 * s0 * s0);
+        dlnf_dd = r / (s0 * s0 * d);
+      }
+      if (gradient_out) {
+        const Vec g = dlnf_dd * delta / d;
+        gradient_out->col(link.i) += g;
+        gradient_out->col(link.j) -= g;
+      }
+    }
+    if (model.bearing() && z.bearing.size() > 0) {
+      if (!link.los) {
+        total -= static_cast<double>(angles) * std::log(kTwoPi);
+        continue;
+      }
+      if (std::hypot(delta[0], delta[1]) < kCoincident) continue;  // azimuth undefined (3-D pole)
+      const Vec phi = bearing_angles(pi, pj);
+      Vec residual(angles);
+      for (Eigen::Index a = 0; a < angles; ++a) residual[a] = wrap_angle(z.bearing(a, e) - phi[a]);
+      total += -static_cast<double>(angles) * (ln_sqrt_two_pi() + std::log(model.sigma_bearing_rad)) -
+               residual.squaredNorm() / (2.0 * sb2);
+      if (gradient_out) {
+        const Vec g = bearing_jacobian(pi, pj).transpose() * residual / sb2;
+        gradient_out->col(link.i) += g;
+        gradient_out->col(link.j) -= g;
+      }
+    }
+  }
+  return total;
+}
+
+}  // namespace skein

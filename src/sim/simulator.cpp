@@ -1,0 +1,341 @@
+#include "skein/sim/simulator.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <exception>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <thread>
+
+#include "skein/estimation/estimator.h"
+#include "skein/core/frame.h"
+#include "skein/sensing/measurement.h"
+
+namespace skein {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string vec_text(const Vec& v) {
+  std::string s = "(";
+  for (Eigen::Index k = 0; k < v.size(); ++k) s += fmt::format("{}{:g}", k ? ", " : "", v[k]);
+  return s + ")";
+}
+
+/// Trial m's generator: a function of (seed, m) only.
+std::mt19937_64 trial_rng(std::uint64_t seed, int trial) {
+  std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
+                    static_cast<std::uint32_t>(trial), 0x5eedu};
+  return std::mt19937_64(seq);
+}
+
+struct TrialOut {
+  std::vector<double> err2;  // (K+1) × N, row-major in k
+  std::vector<double> est2;  // (K+1): Σ_{i≥2} ‖θ̂_i − θ_i‖² / N_u
+  std::vector<double> bound; // (K+1): tr J_k⁻¹ / N_u, or empty
+  double min_separation = kInf;
+  long separation_violations = 0;
+  double min_clearance = kInf;
+  long clearance_violations = 0;
+  long unobservable = 0;
+  std::vector<char> not_converged;
+  ControlStats control;
+  Trajectory trajectory;
+};
+
+/// Positions must be safe (pairs ≥ d_S, user ≥ d_S, obstacles ≥ d_O). Throws InputError.
+void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obstacles, const ControlParams& c,
+                const std::string& file, const std::string& key, const char* what) {
+  const int n = static_cast<int>(uavs.cols());
+  for (int i = 0; i < n; ++i) {
+    const std::string k = fmt::format("{}[{}]", key, i);
+    const double du = (uavs.col(i) - user).norm();
+    if (du < c.safety_distance)
+      throw InputError(file, k, fmt::format("UAV {}'s {} {} is {:.3g} m from the user; expected at least "
+                                            "control.safety_distance = {:g} m",
+                                            i + 1, what, vec_text(uavs.col(i)), du, c.safety_distance));
+    for (int j = 0; j < i; ++j) {
+      const double d = (uavs.col(i) - uavs.col(j)).norm();
+      if (d < c.safety_distance)
+        throw InputError(file, k, fmt::format("UAV {}'s {} is {:.3g} m from UAV {}'s; expected at least "
+                                              "control.safety_distance = {:g} m",
+                                              i + 1, what, d, j + 1, c.safety_distance));
+    }
+    for (std::size_t o = 0; o < obstacles.size(); ++o) {
+      const double l = clearance(uavs.col(i), obstacles[o]);
+      if (l < c.obstacle_distance)
+        throw InputError(file, k, fmt::format("UAV {}'s {} {} is {:.3g} m from obstacle {} (obstacles[{}]); expected "
+                                              "at least control.obstacle_distance = {:g} m",
+                                              i + 1, what, vec_text(uavs.col(i)), l, o + 1, o, c.obstacle_distance));
+    }
+  }
+}
+
+TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence_m) {
+  const int n = s.uav_count();
+  const int steps = s.simulation.steps;
+  TrialOut out;
+  out.err2.assign(static_cast<std::size_t>(steps + 1) * n, 0.0);
+  out.est2.assign(static_cast<std::size_t>(steps + 1), 0.0);
+  out.not_converged.assign(static_cast<std::size_t>(n), 0);
+  ClosedLoop loop(s, trial);
+  const double unknown = std::max(1, n - 1);
+  for (;;) {
+    const int k = loop.k();
+    const Points& world = loop.world();
+    double* e2 = out.err2.data() + static_cast<std::size_t>(k) * n;
+    for (int i = 1; i <= n; ++i) e2[i - 1] = (loop.truth().col(i) - s.target.col(i - 1)).squaredNorm();
+    out.est2[k] = (loop.estimate().rightCols(n - 1) - loop.truth().rightCols(n - 1)).squaredNorm() / unknown;
+    if (loop.bound_trace() >= 0.0) {
+      if (out.bound.empty()) out.bound.assign(static_cast<std::size_t>(steps + 1), 0.0);
+      out.bound[k] = loop.bound_trace() / unknown;
+    }
+    double sep = kInf;
+    for (int i = 1; i <= n; ++i)
+      for (int j = i + 1; j <= n; ++j) sep = std::min(sep, (world.col(i) - world.col(j)).squaredNorm());
+    sep = std::sqrt(sep);
+    out.min_separation = std::min(out.min_separation, sep);
+    out.separation_violations += sep < s.control.safety_distance;
+    if (!s.obstacles.empty()) {
+      double clear = kInf;
+      for (int i = 1; i <= n; ++i)
+        for (const Box& b : s.obstacles) clear = std::min(clear, clearance(world.col(i), b));
+      out.min_clearance = std::min(out.min_clearance, clear);
+      out.clearance_violations += clear < s.control.obstacle_distance;
+    }
+    out.unobservable += loop.unobservable();
+    if (record) {
+      out.trajectory.truth.push_back(world.rightCols(n));
+      out.trajectory.estimate.push_back(loop.frame().to_world(loop.estimate()).rightCols(n));
+    }
+    if (loop.done()) break;
+    loop.step();
+  }
+  out.control = loop.control_stats();
+  const double* last = out.err2.data() + static_cast<std::size_t>(steps) * n;
+  for (int i = 0; i < n; ++i) out.not_converged[i] = last[i] > convergence_m * convergence_m;
+  return out;
+}
+
+/// The controller of a scenario; a walking user's step widens its d_S constraint.
+ControllerOptions controller_options(const Scenario& s) {
+  ControllerOptions o = ControllerOptions::from(s.control);
+  if (s.user_path.moving()) o.user_step_m = s.user_path.speed_mps * s.control.dt;
+  return o;
+}
+
+}  // namespace
+
+std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
+  const SensorModel model = SensorModel::from(s.sensing);
+  switch (s.simulation.estimator) {
+    case EstimatorKind::ml:
+      return std::make_unique<MlEstimator>(model, s.obstacles);
+    case EstimatorKind::ekf: {
+      EkfOptions o;
+      o.actuation_noise_m = s.control.actuation_noise_m;
+      o.track_bound = s.simulation.bound;
+      return std::make_unique<EkfEstimator>(model, s.obstacles, o);
+    }
+    case EstimatorKind::crlb:
+      break;
+  }
+  // Estimated links shorter than d_S/2 are artifacts of the previous draw (the true
+  // separation is ≥ d_S); with σ = σ0 d they would claim near-infinite information and wreck
+  // the conditioning of J (eigenvalue round-off of 1e14-sized entries floors real directions).
+  return std::make_unique<CrlbEstimator>(model, s.obstacles, 100.0, 0.5 * s.control.safety_distance);
+}
+
+ClosedLoop::ClosedLoop(const Scenario& s, int trial)
+    : scenario_(&s),
+      controller_(controller_options(s), s.uav_count()),
+      rng_(trial_rng(s.simulation.seed, trial)),
+      estimator_(make_estimator(s)),
+      world_(s.with_user(s.start)),
+      nominal_(s.dimension, s.uav_count()),
+      frame_(*relative_frame(world_)),
+      sensor_(SensorModel::from(s.sensing)),
+      measure_(s.simulation.estimator != EstimatorKind::crlb),
+      steps_(s.simulation.steps) {
+  estimator_->reset(frame_.to_relative(world_));
+  observe();
+}
+
+ClosedLoop::~ClosedLoop() = default;
+ClosedLoop::ClosedLoop(ClosedLoop&&) noexcept = default;
+ClosedLoop& ClosedLoop::operator=(ClosedLoop&&) noexcept = default;
+
+void ClosedLoop::observe() {
+  // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
+  if (auto f = relative_frame(world_)) frame_ = std::move(*f);
+  truth_ = frame_.to_relative(world_);
+  EstimateInfo info;
+  EstimatorInput in{truth_, frame_};
+  if (measure_) {
+    // Measured in the relative frame (the swarm shares its heading), true LOS flags.
+    z_ = measure(truth_, links_within(world_, scenario_->obstacles, sensor_.max_range_m), sensor_, rng_);
+    in.z = &z_;
+  }
+  if (k_ > 0) in.commands = &commands_;
+  if (k_ > 0 && scenario_->user_path.moving()) in.user_motion = &user_motion_;
+  estimate_ = estimator_->estimate(in, rng_, &info);
+  unobservable_ = info.unobservable;
+  bound_trace_ = info.bound_trace;
+}
+
+void ClosedLoop::step() {
+  const Scenario& s = *scenario_;
+  const int n = s.uav_count();
+  for (int i = 1; i <= n; ++i)
+    nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_.options().step_m);
+  // Commands are expressed in the relative frame; the UAVs share its heading.
+  const Points nominal_world = frame_.rotation.transpose() * nominal_;
+  const Points u = controller_.steps(nominal_world, world_, s.obstacles, &stats_);
+  world_.rightCols(n) += u;
+  if (s.control.actuation_noise_m > 0.0) {
+    std::normal_distribution<double> n01;
+    for (Eigen::Index c = 1; c < world_.cols(); ++c)
+      for (Eigen::Index d = 0; d < world_.rows(); ++d) world_(d, c) += s.control.actuation_noise_m * n01(rng_);
+  }
+  commands_ = frame_.rotation * u;  // what the user sent, in its frame
+  if (s.user_path.moving()) {  // the user walks on; it knows its own step
+    const Vec next = s.user_path.at(static_cast<double>(k_ + 1) * s.control.dt);
+    user_motion_ = frame_.rotation * (next - world_.col(0));
+    world_.col(0) = next;
+  }
+  ++k_;
+  observe();
+}
+
+void validate_navigation(const Scenario& s, const std::string& file) {
+  const Points world = s.with_user(s.start);
+  const auto frame = relative_frame(world);
+  if (!frame)
+    throw InputError(file, "uavs.start",
+                     "the relative frame is undefined at the start (UAV 1 on the user, or in 3-D UAV 2 on the "
+                     "user–UAV 1 line)");
+  check_safe(s.start, s.user, s.obstacles, s.control, file, "uavs.start", "start");
+  // Targets are a formation in the relative frame; fly-ability is checked in the world
+  // through the start frame.
+  const Points tw = frame->to_world(s.target);
+  check_safe(tw, s.user, s.obstacles, s.control, file, "uavs.target", "target");
+  const Vec t1 = s.target.col(0);
+  const double scale = std::max(1.0, t1.norm());
+  if (!(t1[0] > 0.0) || t1.tail(t1.size() - 1).norm() > 1e-9 * scale)
+    throw InputError(file, "uavs.target[0]",
+                     fmt::format("UAV 1 defines the relative frame's +x axis, so its target must lie on it "
+                                 "(y = 0{}, x > 0); got {}",
+                                 s.dimension == 3 ? ", z = 0" : "", vec_text(t1)));
+  if (s.dimension == 3 && s.uav_count() >= 2 && std::abs(s.target(2, 1)) > 1e-9 * std::max(1.0, s.target.col(1).norm()))
+    throw InputError(file, "uavs.target[1]",
+                     fmt::format("in 3-D UAV 2 lies in the frame's xy-plane, so its target needs z = 0; got {}",
+                                 vec_text(s.target.col(1))));
+}
+
+SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int n = s.uav_count();
+  const int steps = s.simulation.steps;
+  const int trials = s.simulation.trials;
+  SimulationResult r;
+  r.trials = trials;
+  r.steps = steps;
+  r.not_converged_uavs.assign(static_cast<std::size_t>(n), 0);
+  r.min_separation_m = kInf;
+  r.min_clearance_m = kInf;
+  r.targets_world = relative_frame(s.with_user(s.start))->to_world(s.target);
+  std::vector<double> sum_err2(static_cast<std::size_t>(steps + 1) * n, 0.0);
+  std::vector<double> sum_est2(static_cast<std::size_t>(steps + 1), 0.0);
+  std::vector<double> sum_est4(static_cast<std::size_t>(steps + 1), 0.0);
+  std::vector<double> sum_bound;
+
+  // Trials finish in any order; they are merged strictly in trial order (determinism).
+  std::vector<std::unique_ptr<TrialOut>> pending(static_cast<std::size_t>(trials));
+  int next_merge = 0;
+  std::mutex mutex;
+  auto merge = [&](TrialOut& t) {
+    for (std::size_t k = 0; k < sum_err2.size(); ++k) sum_err2[k] += t.err2[k];
+    for (std::size_t k = 0; k < sum_est2.size(); ++k) {
+      sum_est2[k] += t.est2[k];
+      sum_est4[k] += t.est2[k] * t.est2[k];
+    }
+    if (!t.bound.empty()) {
+      if (sum_bound.empty()) sum_bound.assign(t.bound.size(), 0.0);
+      for (std::size_t k = 0; k < sum_bound.size(); ++k) sum_bound[k] += t.bound[k];
+    }
+    r.min_separation_m = std::min(r.min_separation_m, t.min_separation);
+    r.separation_violations += t.separation_violations;
+    r.min_clearance_m = std::min(r.min_clearance_m, t.min_clearance);
+    r.clearance_violations += t.clearance_violations;
+    r.unobservable_steps += t.unobservable;
+    bool any = false;
+    for (int i = 0; i < n; ++i) {
+      r.not_converged_uavs[i] += t.not_converged[i];
+      any = any || t.not_converged[i];
+    }
+    r.not_converged_trials += any;
+    r.control.activated += t.control.activated;
+    r.control.projected += t.control.projected;
+    r.control.slides += t.control.slides;
+    r.control.stopped += t.control.stopped;
+    if (!t.trajectory.truth.empty()) r.trajectory = std::move(t.trajectory);
+  };
+  std::atomic<int> next{0};
+  std::exception_ptr failure;
+  auto worker = [&]() {
+    for (int m = next++; m < trials; m = next++) {
+      std::unique_ptr<TrialOut> out;
+      try {
+        out = std::make_unique<TrialOut>(run_trial(s, m, options.record_trajectory && m == 0, options.convergence_m));
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!failure) failure = std::current_exception();
+        next = trials;  // stop handing out trials
+        return;
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      pending[m] = std::move(out);
+      while (next_merge < trials && pending[next_merge]) {
+        merge(*pending[next_merge]);
+        pending[next_merge].reset();
+        ++next_merge;
+        if (options.progress) options.progress(next_merge, trials);
+      }
+    }
+  };
+  const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  r.threads = std::clamp(options.threads > 0 ? options.threads : hw, 1, std::max(1, trials));
+  {
+    std::vector<std::jthread> pool;
+    for (int t = 1; t < r.threads; ++t) pool.emplace_back(worker);
+    worker();
+  }
+  if (failure) std::rethrow_exception(failure);
+  r.rmse_m.resize(static_cast<std::size_t>(steps + 1));
+  for (int k = 0; k <= steps; ++k) {
+    double acc = 0.0;
+    for (int i = 0; i < n; ++i) acc += std::sqrt(sum_err2[static_cast<std::size_t>(k) * n + i] / trials);
+    r.rmse_m[k] = acc / n;
+  }
+  r.final_rmse_m = r.rmse_m.back();
+  r.estimation_rmse_m.resize(sum_est2.size());
+  r.estimation_rmse_se_m.resize(sum_est2.size());
+  for (std::size_t k = 0; k < sum_est2.size(); ++k) {
+    const double mse = sum_est2[k] / trials;
+    r.estimation_rmse_m[k] = std::sqrt(mse);
+    // SE of the mean of the per-trial MSEs, carried to the RMSE: SE(√m) ≈ SE(m) / (2√m).
+    const double var = trials > 1 ? std::max(0.0, (sum_est4[k] / trials - mse * mse) * trials / (trials - 1)) : 0.0;
+    r.estimation_rmse_se_m[k] = mse > 0.0 ? std::sqrt(var / trials) / (2.0 * std::sqrt(mse)) : 0.0;
+  }
+  for (double b : sum_bound) r.bound_rmse_m.push_back(std::sqrt(b / trials));
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+}  // namespace skein

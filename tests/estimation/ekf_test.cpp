@@ -1,0 +1,241 @@
+// The ml and ekf estimators of the closed loop (estimator.h).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "skein/estimation/estimator.h"
+#include "skein/core/frame.h"
+#include "skein/sensing/measurement.h"
+#include "skein/sim/simulator.h"
+
+namespace skein {
+namespace {
+
+Scenario paper(const std::string& name) {
+  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+}
+
+std::string fmt_ratio(double lo, double hi) { return std::to_string(lo) + ".." + std::to_string(hi); }
+
+/// Mean of v over [from, to).
+double mean(const std::vector<double>& v, std::size_t from, std::size_t to) {
+  double acc = 0.0;
+  for (std::size_t k = from; k < to; ++k) acc += v[k];
+  return acc / static_cast<double>(to - from);
+}
+
+// The tracker's Monte Carlo RMSE stays above its posterior CRLB (within 3 Monte Carlo
+// standard errors, measured from the spread over trials) and within 1.5× of it in LOS, once
+// the initial transient (the snapshot ML start, flip ambiguities of the 2 m launch grid) is
+// over: every 10th step from k = 300 on, the swarm spreading out to the 45 m circle.
+TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
+  for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+    Scenario s = paper("paper-formation-los");  // guarded, σ_a = 0.05 m by default
+    s.sensing.model = m;
+    s.simulation.estimator = EstimatorKind::ekf;
+    s.simulation.trials = 60;
+    s.simulation.steps = 700;
+    const SimulationResult r = simulate(s);
+    ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
+    double worst_low = 1e9, worst_high = 0.0;
+    for (std::size_t k = 300; k < r.bound_rmse_m.size(); k += 10) {
+      const double est = r.estimation_rmse_m[k], se = r.estimation_rmse_se_m[k], bound = r.bound_rmse_m[k];
+      EXPECT_GT(est + 3.0 * se, bound) << to_string(m) << " k = " << k;
+      EXPECT_LT(est, 1.5 * bound) << to_string(m) << " k = " << k;
+      worst_low = std::min(worst_low, est / bound);
+      worst_high = std::max(worst_high, est / bound);
+    }
+    RecordProperty(std::string("ratio_range_") + to_string(m), fmt_ratio(worst_low, worst_high));
+    EXPECT_EQ(r.separation_violations, 0);
+  }
+}
+
+TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
+  for (EkfSolver solver : {EkfSolver::dense, EkfSolver::sparse}) {
+    SCOPED_TRACE(solver == EkfSolver::dense ? "dense" : "sparse");
+  Points nodes(2, 5);
+  nodes << 0, 20, 10, -10, 5, 0, 0, 15, 12, -14;
+  const RelativeFrame frame = *relative_frame(nodes);
+  Sensing sensing;
+  const SensorModel model = SensorModel::from(sensing);
+  EkfOptions opt;
+  opt.actuation_noise_m = 0.5;  // Q large enough to see the growth within a few steps
+  opt.solver = solver;
+  EkfEstimator ekf(model, {}, opt);
+  ekf.reset(nodes);
+  std::mt19937_64 rng(3);
+  Measurements z = measure(nodes, all_links(nodes, {}), model, rng);
+  EstimateInfo info;
+  ekf.estimate({nodes, frame, &z}, rng, &info);
+  // Next step: UAV 4 (node 4) is out of reach — no link mentions it.
+  Points commands = Points::Zero(2, 4);
+  commands.col(3) << 0.1, 0.0;
+  const Points before = ekf.estimate({nodes, frame, &z}, rng, nullptr);  // a plain step
+  const double var_before = ekf.node_covariance(4)(0, 0);
+  Measurements cut;
+  for (std::size_t l = 0; l < z.links.size(); ++l)
+    if (z.links[l].i != 4 && z.links[l].j != 4) cut.links.push_back(z.links[l]);
+  cut = measure(nodes, cut.links, model, rng);
+  const Points after = ekf.estimate({nodes, frame, &cut, &commands}, rng, &info);
+  EXPECT_TRUE(info.unobservable);
+  EXPECT_TRUE(after.allFinite());
+  // Kept out of reach for 30 more steps (holding): its variance grows by Q each step once
+  // the correlations with the measured UAVs are used up; the others' does not.
+  const double var_cut = ekf.node_covariance(4)(0, 0);
+  for (int k = 0; k < 30; ++k) {
+    cut = measure(nodes, cut.links, model, rng);
+    ekf.estimate({nodes, frame, &cut}, rng, &info);
+    EXPECT_TRUE(info.unobservable);
+  }
+  EXPECT_GT(ekf.node_covariance(4)(0, 0), var_cut + 10 * 0.5 * 0.5);
+  EXPECT_LT(ekf.node_covariance(2)(0, 0), var_cut);
+  // Carried by the prediction (moved by its command; the others' update reaches it only
+  // through their correlation), and its variance grows by Q instead of shrinking.
+  EXPECT_LT((after.col(4) - (before.col(4) + commands.col(3))).norm(), 3.0 * std::sqrt(var_before));
+  EXPECT_EQ(ekf.sparse(), solver == EkfSolver::sparse);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// The sparse information filter (range-limited swarms) against the exact dense one. A
+// jittered 5 m grid measured within `range`; UAVs 2..N random-walk with σ_a (the filter's
+// process model; UAV 1 holds, so the frame does not turn), or all contract toward the user by
+// `shrink` per step, commanded (so the prediction knows it) — pairs close in and the pattern
+// must be chosen again.
+struct Tracked {
+  double rmse = 0.0;        ///< over UAVs 2..N, trials, the last `tail` steps [m]
+  double bound = 0.0;       ///< √(mean tr bound / unknown-UAVs) over the same
+  double claimed = 0.0;     ///< √(mean tr of the filter's own node covariances)
+  int choices = 0;          ///< pattern choices of the last trial (sparse)
+};
+
+Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, int trials, double shrink = 0.0,
+              int dim = 2) {
+  Sensing sensing;
+  sensing.model = m;
+  sensing.max_range_m = range;
+  const SensorModel model = SensorModel::from(sensing);
+  const int tail = steps / 4;
+  double err = 0.0, bound = 0.0, claimed = 0.0;
+  int samples = 0;
+  Tracked out;
+  for (int t = 0; t < trials; ++t) {
+    std::mt19937_64 g(100 + t), rng(7 + t), walk(9 + t);
+    std::uniform_real_distribution<double> jitter(-1.5, 1.5);
+    std::normal_distribution<double> w(0.0, 0.05);
+    const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
+    Points p = Points::Zero(dim, n + 1);
+    for (int k = 0; k <= n; ++k) {
+      p(0, k) = 5.0 * (k % side) + (k ? jitter(g) : 0.0);
+      p(1, k) = 5.0 * (k / side) + (k ? jitter(g) : 0.0);
+      if (dim == 3) p(2, k) = k ? 2.0 * jitter(g) : 0.0;  // a layer ±3 m thick
+    }
+    p.colwise() -= Vec(p.col(0));
+    Points truth = relative_frame(p)->to_relative(p);
+    const RelativeFrame frame = *relative_frame(truth);
+    EkfOptions o;
+    o.solver = solver;
+    EkfEstimator ekf(model, {}, o);
+    ekf.reset(truth);
+    Points commands = Points::Zero(dim, n);
+    for (int k = 0; k < steps; ++k) {
+      if (k > 0) {
+        // Shrinking keeps UAV 1 on the x-axis (a radial move): the frame's heading is kept.
+        commands = -shrink * truth.rightCols(n);
+        truth.rightCols(n) += commands;
+        for (int c = 2; c <= n; ++c)
+          for (int d = 0; d < dim; ++d) truth(d, c) += w(walk);
+      }
+      const Measurements z = measure(truth, links_within(truth, {}, range), model, rng);
+      EstimateInfo info;
+      const Points est = ekf.estimate({truth, frame, &z, k > 0 ? &commands : nullptr}, rng, &info);
+      if (k < steps - tail) continue;
+      for (int c = 2; c <= n; ++c) {
+        err += (est.col(c) - truth.col(c)).squaredNorm();
+        claimed += ekf.node_covariance(c).trace();
+      }
+      bound += info.bound_trace;
+      ++samples;
+    }
+    out.choices = ekf.pattern_choices();
+    EXPECT_EQ(ekf.sparse(), solver == EkfSolver::sparse);
+  }
+  out.rmse = std::sqrt(err / (samples * (n - 1)));
+  out.bound = std::sqrt(bound / (samples * (n - 1)));
+  out.claimed = std::sqrt(claimed / (samples * (n - 1)));
+  return out;
+}
+
+// Each prediction of the sparse filter keeps the covariance exactly on the pattern and drops
+// the conditional dependence off it; measured against the exact filter on the same draws:
+// the error and the bound agree to a few per cent (this set-up, 90 UAVs at 15 m, measured:
+// ranging RMSE 4.21 vs 4.04 m, hybrid 0.279 vs 0.274 m).
+TEST(EkfSparse, TracksAsTheExactFilterDoes) {
+  for (SensingModel m : {SensingModel::hybrid, SensingModel::ranging}) {
+    SCOPED_TRACE(to_string(m));
+    const Tracked dense = track(EkfSolver::dense, m, 90, 15.0, 40, 3);
+    const Tracked sparse = track(EkfSolver::sparse, m, 90, 15.0, 40, 3);
+    EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
+    EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.03);
+    EXPECT_EQ(sparse.choices, 1);  // a random walk of 5 cm never closes a pair in by 2 m
+    RecordProperty(std::string("rmse_") + to_string(m), std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
+  }
+}
+
+// 3-D (azimuth and elevation with the ranges; UAV 2 in the xy-plane, the gauge's partly free
+// node): the same agreement.
+TEST(EkfSparse, TracksAsTheExactFilterDoesIn3d) {
+  const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
+  EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.03);
+  RecordProperty("rmse", std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
+  RecordProperty("bound", std::to_string(sparse.bound) + " vs " + std::to_string(dense.bound));
+}
+
+// Hybrid sensing (the well-conditioned case): the covariance the sparse filter claims for its
+// UAVs matches its actual error (consistency), and the error is near the bound.
+TEST(EkfSparse, ClaimsTheCovarianceItHas) {
+  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 3);
+  EXPECT_NEAR(sparse.rmse / sparse.claimed, 1.0, 0.15);
+  EXPECT_LT(sparse.rmse, 1.3 * sparse.bound);
+  EXPECT_GT(sparse.rmse, 0.9 * sparse.bound);
+}
+
+// A contracting swarm: pairs come within range that were beyond it plus the margin, the
+// pattern is chosen again (the information moved onto it through a factor holding both), and
+// the filter tracks as the exact one does.
+TEST(EkfSparse, ChoosesItsPatternAgainWhenPairsCloseIn) {
+  const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
+  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
+  EXPECT_GT(sparse.choices, 1);
+  RecordProperty("choices", sparse.choices);
+  RecordProperty("rmse", std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
+  EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.15);
+  EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.05);
+}
+
+// Bearings at the paper's noise: the snapshot ML in the loop has the error of the CRLB draw
+// (the paper model). (Ranging at the paper's σ0 = 0.39 is another story: the snapshot ML is
+// 1.7–2× the bound there and biased short — see the localizer's efficiency test and the notes.)
+TEST(MlEstimator, InTheLoopTheEstimationErrorIsNearTheSnapshotBound) {
+  Scenario s = paper("paper-formation-los");
+  s.sensing.model = SensingModel::bearing;
+  s.simulation.estimator = EstimatorKind::ml;
+  s.simulation.trials = 10;
+  s.simulation.steps = 100;
+  const SimulationResult r = simulate(s);
+  for (double e : r.estimation_rmse_m) EXPECT_TRUE(std::isfinite(e));
+  EXPECT_EQ(r.separation_violations, 0);
+  // Same trials with the paper model: its estimation error is the CRLB draw itself.
+  Scenario c = s;
+  c.simulation.estimator = EstimatorKind::crlb;
+  const SimulationResult rc = simulate(c);
+  const double ml = mean(r.estimation_rmse_m, 0, 100), crlb = mean(rc.estimation_rmse_m, 0, 100);
+  EXPECT_LT(ml, 1.5 * crlb);
+  EXPECT_GT(ml, 0.7 * crlb);
+}
+
+}  // namespace
+}  // namespace skein

@@ -1,0 +1,234 @@
+#include "skein/sim/simulator.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "skein/core/frame.h"
+#include "skein/io/scenario.h"
+
+namespace skein {
+namespace {
+
+Scenario paper(const std::string& name) {
+  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+}
+
+TEST(Simulator, BitIdenticalWhateverTheThreadCount) {
+  Scenario s = paper("paper-formation-nlos");
+  s.simulation.trials = 6;
+  s.simulation.steps = 300;
+  for (ControlPolicy policy : {ControlPolicy::paper, ControlPolicy::guarded}) {
+    s.control.policy = policy;
+    SimulationOptions one, two;
+    one.threads = 1;
+    two.threads = 2;
+    const SimulationResult a = simulate(s, one), b = simulate(s, two);
+    EXPECT_EQ(a.threads, 1);
+    EXPECT_EQ(b.threads, 2);
+    EXPECT_EQ(a.rmse_m, b.rmse_m);  // bit for bit
+    EXPECT_EQ(a.min_separation_m, b.min_separation_m);
+    EXPECT_EQ(a.min_clearance_m, b.min_clearance_m);
+    EXPECT_EQ(a.separation_violations, b.separation_violations);
+    EXPECT_EQ(a.unobservable_steps, b.unobservable_steps);
+    ASSERT_EQ(a.trajectory.truth.size(), 301u);
+    EXPECT_EQ(a.trajectory.truth.back(), b.trajectory.truth.back());
+    // A different seed gives a different run.
+    Scenario other = s;
+    other.simulation.seed = 2;
+    EXPECT_NE(simulate(other, one).rmse_m, a.rmse_m);
+  }
+}
+
+TEST(Simulator, RmseAtTheStartIsTheMeanDistanceToTheTargets) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.trials = 3;
+  s.simulation.steps = 5;
+  const SimulationResult r = simulate(s);
+  double expect = 0.0;
+  for (int i = 0; i < s.uav_count(); ++i) expect += (s.start.col(i) - s.target.col(i)).norm();
+  EXPECT_NEAR(r.rmse_m[0], expect / s.uav_count(), 1e-9);
+  EXPECT_EQ(r.rmse_m.size(), 6u);
+}
+
+TEST(Simulator, GuardedPolicyNeverViolatesOnThePaperScenarios) {
+  for (const char* name : {"paper-formation-los", "paper-formation-nlos"}) {
+    for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+      Scenario s = paper(name);
+      s.sensing.model = m;
+      s.simulation.trials = 20;
+      const SimulationResult r = simulate(s);
+      EXPECT_EQ(r.separation_violations, 0) << name << " " << to_string(m);
+      EXPECT_EQ(r.clearance_violations, 0) << name << " " << to_string(m);
+      EXPECT_GE(r.min_separation_m, s.control.safety_distance - 1e-9);
+      if (!s.obstacles.empty()) {
+        EXPECT_GE(r.min_clearance_m, s.control.obstacle_distance - 1e-9);
+      }
+      EXPECT_LT(r.final_rmse_m, 2.0) << name << " " << to_string(m);
+      EXPECT_EQ(r.not_converged_trials, 0);
+    }
+  }
+}
+
+/// A scenario in which an obstacle stands on UAV 1's straight path, so the constraints push
+/// UAV 1 off its line and the relative frame turns under the swarm.
+Scenario detour() {
+  Scenario s;
+  s.name = "detour";
+  s.user = Eigen::Vector2d::Zero();
+  s.start.resize(2, 4);
+  s.start << 6, 6, 8, 4, 0, -3, 3, 6;
+  s.target.resize(2, 4);
+  s.target << 40, 0, 10, -15, 0, 30, 35, -20;
+  s.obstacles = {{Eigen::Vector2d(15, -4), Eigen::Vector2d(20, 2)}};
+  s.control.obstacle_distance = 3.0;
+  s.control.actuation_noise_m = 0.0;  // drawn per world axis: not rotation-equivariant
+  s.simulation.trials = 8;
+  // The closed loop is chaotic: the estimate feeds the next bound, and a last-bit difference
+  // (FMA rounding of the rotated coordinates) grows ~1000× per 25 steps (measured: 1e-12 at
+  // k = 100, 1e-6 at k = 150, MC-noise size after 175). 120 steps is where UAV 1 has been
+  // pushed off its line and the runs still agree to 1e-9.
+  s.simulation.steps = 120;
+  return s;
+}
+
+TEST(Simulator, UavOnePushedOffItsLineGivesTheRmseOfTheRotatedScenario) {
+  const Scenario s = detour();
+  validate_navigation(s, "detour");
+  // Rotating the world by 90° (boxes stay boxes) must not change anything relative.
+  Scenario r = s;
+  Eigen::Matrix2d rot;
+  rot << 0, -1, 1, 0;
+  r.start = rot * s.start;
+  for (Box& b : r.obstacles) {
+    const Eigen::Vector2d a = rot * b.min, c = rot * b.max;
+    b.min = a.cwiseMin(c);
+    b.max = a.cwiseMax(c);
+  }
+  validate_navigation(r, "detour-rotated");
+  SimulationOptions opt;
+  opt.threads = 2;
+  const SimulationResult a = simulate(s, opt), b = simulate(r, opt);
+  // UAV 1 did leave its line: its world y (x in the rotated copy) moved off zero.
+  double off = 0.0;
+  for (const Points& p : a.trajectory.truth) off = std::max(off, std::abs(p(1, 0)));
+  EXPECT_GT(off, 1.0);
+  ASSERT_EQ(a.rmse_m.size(), b.rmse_m.size());
+  for (std::size_t k = 0; k < a.rmse_m.size(); ++k) EXPECT_NEAR(a.rmse_m[k], b.rmse_m[k], 1e-9 * (1.0 + a.rmse_m[k]));
+  EXPECT_NEAR(a.min_clearance_m, b.min_clearance_m, 1e-6);
+}
+
+TEST(Simulator, BoxedInUavIsReportedNotConverged) {
+  Scenario s;
+  s.name = "boxed";
+  s.user = Eigen::Vector2d::Zero();
+  s.start = circle_formation(s.user, 5.0, 4);
+  s.start.col(3) << 20, 20;  // UAV 4 inside a closed room
+  s.target = circle_formation(s.user, 15.0, 4);
+  s.control.obstacle_distance = 1.0;
+  // Bearings, no actuation error: the free UAVs end well inside the 5 m convergence radius
+  // (with ranging at σ0 = 0.39 a free UAV occasionally ends > 5 m off by estimation noise).
+  s.sensing.model = SensingModel::bearing;
+  s.control.actuation_noise_m = 0.0;
+  s.obstacles = {{Eigen::Vector2d(14, 25), Eigen::Vector2d(26, 26)},
+                 {Eigen::Vector2d(14, 14), Eigen::Vector2d(26, 15)},
+                 {Eigen::Vector2d(14, 15), Eigen::Vector2d(15, 25)},
+                 {Eigen::Vector2d(25, 15), Eigen::Vector2d(26, 25)}};
+  s.simulation.trials = 4;
+  s.simulation.steps = 600;
+  validate_navigation(s, "boxed");
+  const SimulationResult r = simulate(s);
+  EXPECT_EQ(r.not_converged_trials, 4);
+  EXPECT_EQ(r.not_converged_uavs, (std::vector<int>{0, 0, 0, 4}));
+  EXPECT_EQ(r.clearance_violations, 0);
+  EXPECT_TRUE(std::isfinite(r.final_rmse_m));
+}
+
+TEST(Simulator, UnsafeScenariosAreRefusedBeforeAnyTrial) {
+  auto expect_error = [](const Scenario& s, const std::string& key) {
+    try {
+      validate_navigation(s, "f.yaml");
+      ADD_FAILURE() << "expected an error at " << key;
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.key(), key) << e.what();
+      EXPECT_NE(std::string(e.what()).find("f.yaml"), std::string::npos);
+    }
+  };
+  const Scenario base = paper("paper-formation-nlos");
+  Scenario s = base;
+  s.target.col(5) = s.target.col(4) + Vec::Constant(2, 0.1);  // two targets 0.14 m apart
+  expect_error(s, "uavs.target[5]");
+  s = base;
+  s.target.col(4) << -23, 16;  // within d_O of obstacle 1
+  expect_error(s, "uavs.target[4]");
+  s = base;
+  s.start.col(2) << 2, 0.3;  // 0.3 m from UAV 1
+  expect_error(s, "uavs.start[2]");
+  s = base;
+  s.control.obstacle_distance = 9.0;  // the start grid is 7.2 m from obstacle 2
+  expect_error(s, "uavs.start[5]");
+  s = base;
+  s.target.col(0) << 0, 45;  // UAV 1 off the frame's x-axis
+  expect_error(s, "uavs.target[0]");
+  s = base;
+  s.target.col(1) << 0.2, 0;  // 0.2 m from the user
+  expect_error(s, "uavs.target[1]");
+}
+
+// A user walking 60 m down a corridor at 0.5 m/s, 9 UAVs holding a 10 m circle around it:
+// the relative frame moves with the user and the formation follows it. Its RMSE stays bounded
+// while the user walks (no growth from the first to the last third of the walk), settles once
+// the user stops, and nobody comes within d_S of the user or d_O of the walls. The EKF knows
+// the user's own steps: its formation error stays below 2 m throughout.
+TEST(Simulator, FormationFollowsAWalkingUser) {
+  const Scenario s = parse_scenario(
+      "version: 1\nname: corridor-walk\n"
+      "user: {path: [[0, 0], [60, 0]], speed: 0.5}\n"
+      "uavs:\n  start: {shape: circle, radius: 10, count: 9}\n  target: {shape: circle, radius: 10}\n"
+      "obstacles:\n  - {min: [-20, 16], max: [90, 20]}\n  - {min: [-20, -20], max: [90, -16]}\n"
+      "sensing: {model: ranging}\n"
+      "simulation: {steps: 1500, trials: 8, seed: 3, estimator: crlb}\n",
+      "<string>");
+  ASSERT_TRUE(s.user_path.moving());
+  EXPECT_TRUE(s.user_path.at(60.0).isApprox(Eigen::Vector2d(30.0, 0.0)));
+  EXPECT_TRUE(s.user_path.at(1e6).isApprox(Eigen::Vector2d(60.0, 0.0)));
+  for (EstimatorKind e : {EstimatorKind::crlb, EstimatorKind::ekf}) {
+    Scenario run = s;
+    run.simulation.estimator = e;
+    const SimulationResult r = simulate(run);
+    EXPECT_EQ(r.separation_violations, 0) << to_string(e);
+    EXPECT_EQ(r.clearance_violations, 0) << to_string(e);
+    auto mean = [&](int a, int b) {
+      double m = 0.0;
+      for (int k = a; k < b; ++k) m += r.rmse_m[static_cast<std::size_t>(k)];
+      return m / (b - a);
+    };
+    // The walk lasts 1200 steps (60 m at 0.05 m per step).
+    const double early = mean(300, 600), late = mean(900, 1200), settled = mean(1400, 1501);
+    EXPECT_LT(late, 1.3 * early) << to_string(e) << ": the error must not grow while the user walks";
+    EXPECT_LT(settled, 1.5) << to_string(e);
+    double worst = 0.0;
+    for (int k = 100; k <= 1500; ++k) worst = std::max(worst, r.rmse_m[static_cast<std::size_t>(k)]);
+    EXPECT_LT(worst, e == EstimatorKind::ekf ? 2.0 : 6.0) << to_string(e);
+  }
+}
+
+TEST(ClosedLoop, StepsUntilDone) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.steps = 10;
+  ClosedLoop loop(s, 0);
+  int steps = 0;
+  while (!loop.done()) {
+    loop.step();
+    ++steps;
+    EXPECT_TRUE(loop.world().allFinite());
+    EXPECT_NEAR(loop.truth()(1, 1), 0.0, 1e-12);   // UAV 1 on the frame's x-axis
+    EXPECT_EQ(loop.estimate().col(1), loop.truth().col(1));  // and known
+  }
+  EXPECT_EQ(steps, 10);
+  EXPECT_EQ(loop.k(), 10);
+}
+
+}  // namespace
+}  // namespace skein
