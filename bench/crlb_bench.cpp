@@ -1,8 +1,8 @@
-// Benchmarks of the anchor-free CRLB (DESIGN.md §1, paper eq. (13)–(17)): the Fisher
+// Benchmarks of the anchor-free CRLB (docs/model.md, paper eq. (13)–(17)): the Fisher
 // information of all pairs, its Cholesky factor, the κ_i blocks and ellipses and the RMSE,
-// for N UAVs on a circle (ranging, LOS). Goals (issue 2, one core): N = 100 < 1 ms,
-// N = 1000 < 300 ms. Range-limited swarms (issue 5): N UAVs on a jittered 5 m grid (constant
-// density), 20 m sensing range (≈ 50 neighbours each), the sparse path; goal N = 10 000 < 2 s.
+// for N UAVs on a circle (ranging, LOS). Range-limited swarms: N UAVs on a jittered 5 m grid
+// (constant density), 20 m sensing range (≈ 50 neighbours each), the dense and sparse paths.
+// Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <cmath>

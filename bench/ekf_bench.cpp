@@ -1,6 +1,6 @@
-// Benchmark of one iterated-EKF step (estimator.h: predict + 3 Gauss–Newton updates over all
-// pairs + covariance), without the posterior-CRLB recursion. Goal (issue 4, one core):
-// N = 100 < 5 ms.
+// Benchmark of one iterated-EKF step (skein/estimation/estimator.h: predict + 3 Gauss–Newton
+// updates over all pairs + covariance), without the posterior-CRLB recursion, one core.
+// Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include "skein/estimation/estimator.h"

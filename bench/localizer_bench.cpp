@@ -1,7 +1,7 @@
-// Benchmarks of the snapshot ML localizer (include/skein/localizer.h): initialization (MDS or
-// bearing least squares) + Levenberg–Marquardt (skein's dense LM; the `Ceres` variant runs the
-// same pipeline with Ceres' LM), no covariance, all pairs in LOS.
-// Goals (issue 4, one core): N = 9 < 200 µs, N = 100 < 20 ms (ranging, gaussian law).
+// Benchmarks of the snapshot ML localizer (skein/estimation/localizer.h): initialization (MDS
+// or bearing least squares) + Levenberg–Marquardt (skein's dense LM; the `Ceres` variant runs
+// the same pipeline with Ceres' LM), no covariance, all pairs in LOS, one core.
+// Figures and targets: docs/benchmarks.md.
 // The measurement vector is drawn once per (geometry, seed) outside the timed loop;
 // a set of 16 draws is cycled so that the iteration counts are typical, not one lucky draw.
 #include <benchmark/benchmark.h>

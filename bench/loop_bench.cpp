@@ -1,8 +1,8 @@
 // Benchmarks of one closed-loop step (paper estimation model + projected-gradient control +
-// world update; DESIGN.md §1): ClosedLoop::step() for N UAVs with all pairs.
-// Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms. Range-limited (issue 5): N UAVs
-// on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to the grid scaled by 1.1;
-// goals N = 1000 < 50 ms with the `crlb` estimator, < 100 ms with `ekf`.
+// world update; docs/model.md): ClosedLoop::step() for N UAVs with all pairs, one core.
+// Range-limited: N UAVs on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to
+// the grid scaled by 1.1, with the `crlb` and `ekf` estimators.
+// Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -89,7 +89,7 @@ BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, crlb, skein::EstimatorKind::crl
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 // The EKF (its first step, the snapshot ML start, is in the untimed set-up), without and with
 // its posterior-CRLB recursion (scenario key simulation.bound).
-// At least 3 s each, so that N = 1000 averages over its first ≈ 30 steps, not the first few.
+// At least 3 s each, so that N = 1000 averages over tens of steps, not the first few.
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf, false)
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind::ekf, true)

@@ -1,4 +1,4 @@
-# corridor-walk — a moving user (issue 5; the paper's future work): the user walks 60 m down
+# corridor-walk — a moving user (the paper's future work): the user walks 60 m down
 # a 32 m wide corridor at 0.5 m/s (1200 steps) and stops; 9 UAVs hold a 10 m circle around
 # it. The relative frame moves with the user, so the formation, given in that frame, follows.
 # The EKF knows the user's own steps; the guarded controller keeps d_S from the user plus its

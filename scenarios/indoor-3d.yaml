@@ -1,4 +1,4 @@
-# indoor-3d — a multi-storey atrium (issue 5): a 40 m × 40 m hall, 12 m high, with four
+# indoor-3d — a multi-storey atrium: a 40 m × 40 m hall, 12 m high, with four
 # corner pillars and balcony slabs along two walls at the first floor (z 4.5–5 m). The user
 # stands on the floor at the centre holding the device 1 m up; 16 UAVs launch from a 4 × 4
 # grid of 3 m spacing on the floor (z = 1 m, coplanar with the user) and climb to two stacked

@@ -1,4 +1,4 @@
-# paper-formation-los — DESIGN.md §2, the paper's formation-control experiment in LOS.
+# paper-formation-los — the paper's formation-control experiment in LOS.
 # 9 UAVs start on a 3×3 grid with 2 m spacing next to the user (origin) and fly to a
 # circle of radius 45 m around it, UAV i at angle 2π(i−1)/9 (UAV 1 at (45, 0)).
 # σ_sh = 3.4 dB, α = 2, σ_b = 3 dB, σ0_b = 10°, ξ = 1, d_S = 0.5 m, d_O = 5 m,

@@ -1,4 +1,4 @@
-# paper-formation-nlos — DESIGN.md §2, the paper's formation-control experiment in NLOS.
+# paper-formation-nlos — the paper's formation-control experiment in NLOS.
 # As paper-formation-los, plus two box obstacles [−26,−20]×[4,12] and [12,18]×[6,12]:
 # links crossing them are NLOS (ranging σ0 grows by σ_b, bearings become outliers) and
 # the controller keeps d_O = 5 m of clearance from them.

@@ -1,4 +1,4 @@
-# paper-localization — DESIGN.md §2, paper Fig. 4 (N = 9) and Fig. 5 (sweep N = 3..20).
+# paper-localization — paper Fig. 4 (N = 9) and Fig. 5 (sweep N = 3..20).
 # The user (central unit) at the origin, 9 UAVs equally spaced on a circle of radius
 # 45 m, UAV 1 at (45, 0): UAV i at angle 2π(i−1)/9. The swarm is static (target = start).
 # σ_sh = 3.4 dB, α = 2 (σ0 ≈ 0.3914), σ_b = 3 dB, σ0_b = 10°, ξ = 1; no obstacles.

@@ -1,4 +1,4 @@
-# swarm-1000 — a thousand UAVs with a 20 m sensing range (issue 5): only pairs within 20 m
+# swarm-1000 — a thousand UAVs with a 20 m sensing range: only pairs within 20 m
 # measure (≈ 40 neighbours each), so the measurement graph and the Fisher information are
 # sparse. 1000 UAVs launch from a 32-column grid of 5 m spacing next to the user (a 160 m
 # hall) and spread to a grid of 6 m spacing. The paper's sensing and control parameters

@@ -7,7 +7,7 @@ packages=(
   libeigen3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libceres-dev libmetis-dev libsuitesparse-dev
   # An optimised single-threaded BLAS for CHOLMOD's supernodal factor (the alternatives system
   # prefers it to the reference BLAS / generic ATLAS; serial: the simulator runs trials in
-  # parallel itself). Measured: the sparse CRLB's factorization at N = 10 000 0.49 → 0.28 s.
+  # parallel itself).
   libopenblas0-serial
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib python3-numpy

@@ -318,19 +318,17 @@ void report_estimators(std::ostringstream& md, const EstimatorRuns& e) {
      << "`paper` is the paper's estimation model (θ̂ = θ + ω, ω ~ N(0, κ)); `ml` the snapshot maximum-likelihood "
         "localizer on each step's measurements; `ekf` the iterated EKF that also uses the commands. Formation RMSE "
         "is eq. (22) at k = K; estimation RMSE √(mean ‖θ̂ − θ‖²/N_u) at k = K, beside the EKF's posterior CRLB. "
-        "Goal: EKF formation RMSE at least 3× below the paper model's with zero violations.\n\n"
+        "The paper has no such claim: these are measurements, not verdicts.\n\n"
      << "| case | formation RMSE paper / ml / ekf [m] | paper ÷ ekf | estimation RMSE paper / ml / ekf [m] | "
-        "EKF PCRLB [m] | violations (d_S, d_O) paper / ml / ekf | goal |\n|---|---|---|---|---|---|---|\n";
+        "EKF PCRLB [m] | violations (d_S, d_O) paper / ml / ekf |\n|---|---|---|---|---|---|\n";
   for (std::size_t c = 0; c < e.cases.size(); ++c) {
     const auto& r = e.result[c];
     const double ratio = r[0].final_rmse_m / r[2].final_rmse_m;
     auto viol = [](const SimulationResult& x) { return fmt::format("{}, {}", x.separation_violations, x.clearance_violations); };
-    const bool ok = ratio >= 3.0 && r[2].separation_violations == 0 && r[2].clearance_violations == 0;
-    md << fmt::format("| {} | {:.3f} / {:.3f} / {:.3f} | {:.2f} | {:.3f} / {:.3f} / {:.3f} | {:.3f} | {} / {} / {} | {} |\n",
+    md << fmt::format("| {} | {:.3f} / {:.3f} / {:.3f} | {:.2f} | {:.3f} / {:.3f} / {:.3f} | {:.3f} | {} / {} / {} |\n",
                       e.cases[c], r[0].final_rmse_m, r[1].final_rmse_m, r[2].final_rmse_m, ratio,
                       r[0].estimation_rmse_m.back(), r[1].estimation_rmse_m.back(), r[2].estimation_rmse_m.back(),
-                      r[2].bound_rmse_m.empty() ? 0.0 : r[2].bound_rmse_m.back(), viol(r[0]), viol(r[1]), viol(r[2]),
-                      ok ? "**met**" : "**not met**");
+                      r[2].bound_rmse_m.empty() ? 0.0 : r[2].bound_rmse_m.back(), viol(r[0]), viol(r[1]), viol(r[2]));
   }
 }
 
@@ -419,7 +417,7 @@ std::string report(const Scenario& s, const Fig4* f4, const Fig5* f5, const Nav*
      << "`scenarios/" << s.name << ".yaml`" << " (σ_sh = " << s.sensing.ranging.sigma_sh_db
      << " dB, α = " << s.sensing.ranging.path_loss_exponent << ", σ0 = "
      << fmt::format("{:.4f}", ranging_sigma0(s.sensing.ranging, true)) << ", σ0_b = " << s.sensing.bearing.sigma_deg
-     << "°, gaussian ranging law). The bounds follow DESIGN.md's errata, not the printed eq. (15)–(16).\n\n";
+     << "°, gaussian ranging law). The bounds follow the errata of the print (docs/model.md), not the printed eq. (15)–(16).\n\n";
   md << "## §IV-A Infrastructure-less localization\n\n";
   md << "| claim of the paper | measured | verdict |\n|---|---|---|\n";
   if (f4) {

@@ -70,8 +70,8 @@ class SupernodalCholesky {
 
   /// Computes Z = A⁻¹ on the pattern of L (see the header), in place of L: solve() and
   /// sample() are unavailable until the next factorize() (which keeps the analysis). In
-  /// place because first-touching a second factor-sized buffer costs more than the recursion
-  /// on this machine's virtualised page faults (N = 10 000: 63 MB, ≈ 0.24 s measured).
+  /// place because first-touching a second factor-sized buffer (page faults) can cost more
+  /// than the recursion itself.
   /// Precondition: ok().
   void selected_inverse();
   /// (A⁻¹)_rc in A's order, after selected_inverse(); 0 where (r, c) is off the factor's

@@ -150,6 +150,9 @@ TEST(Cli, ReproduceWritesEveryOutput) {
   EXPECT_NE(report.find("§IV-B"), std::string::npos);
   EXPECT_NE(report.find("N_MC = 3"), std::string::npos);
   EXPECT_NE(report.find("| guarded |"), std::string::npos);
+  // The report judges the paper's claims only: no verdict against goals of its own.
+  EXPECT_EQ(report.find("met**"), std::string::npos);
+  EXPECT_EQ(report.find("goal"), std::string::npos);
   // No staging directories left behind.
   for (const auto& e : fs::directory_iterator(out.parent_path()))
     EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".staging"), std::string::npos);

@@ -1,6 +1,6 @@
 #pragma once
 // Formation control by the projected-gradient law (paper §IV, eq. (5)–(7) and (18)–(21);
-// DESIGN.md §1 "Control").
+// docs/model.md, "Control").
 //
 // For UAV i with estimate θ̂_i, target θ*_i and step length γ = v Δt:
 //   nominal step    s = −min(γ, ‖θ̂_i − θ*_i‖) · (θ̂_i − θ*_i)/‖θ̂_i − θ*_i‖        (eq. 19–20,
@@ -41,7 +41,7 @@ namespace skein {
 enum class ControlPolicy { paper, guarded };
 const char* to_string(ControlPolicy p);
 
-/// `control`: the projected-gradient law (paper eq. (13)). Used from the navigation issue on.
+/// `control`: the parameters of the projected-gradient law (paper eq. (13)) and of the UAVs' motion.
 struct ControlParams {
   double speed = 1.0;              ///< v [m/s], > 0
   double dt = 0.1;                 ///< Δt [s], > 0; the step is γ = v Δt
@@ -70,7 +70,7 @@ struct ControllerOptions {
   int neighbour_search_min_nodes = 64;
   /// A walking user's step per control step [m] (v_user Δt; 0: static). The user may close in
   /// by that much while a UAV steps, so the d_S constraint with the user keeps it in addition
-  /// (and the user is then no longer treated as a node that never closes in).
+  /// (and the user is then not treated as a node that never closes in).
   double user_step_m = 0.0;
 
   static ControllerOptions from(const ControlParams& control);

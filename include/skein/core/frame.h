@@ -1,5 +1,5 @@
 #pragma once
-// The anchor-free (relative) frame and the gauge of the unknowns (paper §II, DESIGN.md §1).
+// The anchor-free (relative) frame and the gauge of the unknowns (paper §II; docs/model.md).
 //
 // Without anchors the user defines the frame: origin at the user p_0, x-axis along the
 // baseline b = [p_0, p̂_1] toward UAV 1, y-axis the x-axis turned by +π/2 (paper §II); in

@@ -42,7 +42,7 @@ struct Box {
 /// Works for a == b (then: point inside box).
 bool segment_intersects_box(const Vec& a, const Vec& b, const Box& box);
 
-/// LOS flag p_ij of DESIGN.md §1: true unless [a, b] meets one of the obstacles.
+/// LOS flag p_ij (docs/model.md): true unless [a, b] meets one of the obstacles.
 bool line_of_sight(const Vec& a, const Vec& b, const std::vector<Box>& obstacles);
 
 /// True when p lies in the closed box.
