@@ -10,6 +10,8 @@ packages=(
   # parallel itself). Measured: the sparse CRLB's factorization at N = 10 000 0.49 → 0.28 s.
   libopenblas0-serial
   libgtest-dev libgmock-dev libbenchmark-dev
+  # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
+  clang libclang-rt-14-dev
   python3 python3-matplotlib python3-numpy
 )
 missing=()

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets up everything (Debian packages), builds skein and runs the whole test suite twice:
-# an optimized build, then an AddressSanitizer + UndefinedBehaviorSanitizer build.
+# an optimized build, then an AddressSanitizer + UndefinedBehaviorSanitizer build; then
+# fuzzes the scenario reader for a minute (scripts/fuzz.sh).
 # Exits non-zero on any failure. Usage: bash scripts/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,3 +19,6 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKEIN_SANI
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j"$jobs"
+
+echo "== fuzzing the scenario reader (libFuzzer, ~60 s): build-fuzz/" >&2
+bash scripts/fuzz.sh 60

@@ -520,8 +520,6 @@ Command add_reproduce_command(CLI::App& app) {
         Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
         Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
         if (args->trials > 0) los.simulation.trials = nlos.simulation.trials = args->trials;
-        validate_navigation(los, (scenario_dir() / "paper-formation-los.yaml").string());
-        validate_navigation(nlos, (scenario_dir() / "paper-formation-nlos.yaml").string());
         if (wanted("fig6") || wanted("fig7")) {
           nav = std::make_unique<Nav>(run_fig67(los, nlos));
           write_fig67(*nav, dir, wanted("fig6"), wanted("fig7"), !args->no_plots);

@@ -53,7 +53,6 @@ Command add_simulate_command(CLI::App& app) {
     if (!a->policy.empty()) s.control.policy = parse_control_policy(a->policy, "--policy", "--policy");
     if (!a->model.empty()) s.sensing.model = parse_sensing_model(a->model, "--model", "--model");
     if (!a->estimator.empty()) s.simulation.estimator = parse_estimator(a->estimator, "--estimator", "--estimator");
-    validate_navigation(s, a->scenario);
     SimulationOptions opt;
     opt.threads = a->threads.value_or(0);
     opt.convergence_m = a->convergence;

@@ -1,13 +1,22 @@
-// Scenario files: YAML, version 1 (DESIGN.md §3). See skein/scenario.h for the contract.
+// Scenario files: YAML, version 1 (docs/scenario-format.md). See skein/io/scenario.h for the contract.
 //
 // The reader is strict by construction: every map is checked against its list of allowed
 // keys before any value is read, every scalar is converted through one helper that knows
 // the expected type, unit and range, and every error names the file, the full key path
 // (`sensing.ranging.sigma_sh_db`, `uavs.start[3]`, `obstacles[1].min`) and what was
 // expected, plus the YAML line when one is known. Cross-field rules (coincident positions,
-// positions inside obstacles, target count) run after the whole file has been read.
+// positions inside obstacles, target count, the size of the measurement graph, then
+// validate_navigation) run after the whole file has been read; each looks for the first
+// violation through a grid or a box hierarchy (io/proximity.h), never through all pairs.
+//
+// yaml-cpp 0.7's LoadAll loops for ever on a document its parser does not consume (a lone
+// `,`: each pass yields an empty document at the same place); the documents are therefore
+// counted first through the event parser, a pass that consumes nothing being a syntax error.
 #include "skein/io/scenario.h"
 
+#include <yaml-cpp/anchor.h>
+#include <yaml-cpp/emitterstyle.h>
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <fmt/format.h>
@@ -24,6 +33,7 @@
 #include <string_view>
 #include <utility>
 
+#include "io/proximity.h"
 #include "skein/core/frame.h"
 
 namespace skein {
@@ -168,9 +178,9 @@ namespace {
 
 using Keys = std::initializer_list<std::string_view>;
 
-constexpr double kCoincidenceTolerance = 1e-9;  // [m], DESIGN.md: "coincident" positions
+using io::kCoincidenceTolerance;
 constexpr long long kMaxUavs = 1'000'000;       // guards against a typo allocating gigabytes
-constexpr double kDefaultTargetRadius = 45.0;   // [m], DESIGN.md §2
+constexpr double kDefaultTargetRadius = 45.0;   // [m], docs/scenario-format.md
 
 std::string child_key(const std::string& parent, std::string_view name) {
   return parent.empty() ? std::string(name) : fmt::format("{}.{}", parent, name);
@@ -299,6 +309,8 @@ class Reader {
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
 
+  void check_coordinates(const Formation& f, const std::string& key, std::string_view what) const;
+  void check_link_memory(const Scenario& s, const Points& start, const YAML::Node& sensing) const;
   void check_distinct(const Formation& f, const std::string& key, std::string_view what) const;
   void check_clear_of_user(const Formation& f, const std::string& key, const Vec& user,
                            std::string_view what) const;
@@ -401,8 +413,12 @@ Vec Reader::position(const YAML::Node& n, const std::string& key, int dim, const
   }
   Vec v(dim);
   for (int k = 0; k < dim; ++k) {
-    v[k] = number(n[static_cast<std::size_t>(k)], index_key(key, static_cast<std::size_t>(k)),
-                  fmt::format("a coordinate of {} in m", who));
+    const YAML::Node c = n[static_cast<std::size_t>(k)];
+    const std::string ck = index_key(key, static_cast<std::size_t>(k));
+    v[k] = number(c, ck, fmt::format("a coordinate of {} in m", who));
+    if (std::fabs(v[k]) > kMaxCoordinate) {
+      fail(c, ck, fmt::format("expected a coordinate of {} within ±{:g} m, got {}", who, kMaxCoordinate, c.Scalar()));
+    }
   }
   return v;
 }
@@ -522,6 +538,7 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
   }
   f.marks.assign(static_cast<std::size_t>(count), n.Mark());
   f.origin = fmt::format("from the {} generator of {}", kind, key);
+  check_coordinates(f, key, role);
   return f;
 }
 
@@ -611,27 +628,44 @@ void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   }
 }
 
-void Reader::check_distinct(const Formation& f, const std::string& key, std::string_view what) const {
-  // Sort-and-sweep on x: only pairs closer than the tolerance in x are compared, so a large
-  // swarm costs O(N log N) unless many UAVs share an x coordinate. Report the first UAV (in
-  // file order) that coincides with an earlier one, whatever the sweep order.
+void Reader::check_coordinates(const Formation& f, const std::string& key, std::string_view what) const {
   const Points& p = f.points;
-  const Eigen::Index n = p.cols();
-  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
-  for (Eigen::Index i = 0; i < n; ++i) order[static_cast<std::size_t>(i)] = i;
-  std::sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return p(0, a) < p(0, b); });
-  std::pair<Eigen::Index, Eigen::Index> worst{n, n};  // (later, earlier)
-  for (std::size_t a = 0; a < order.size(); ++a) {
-    for (std::size_t b = a + 1; b < order.size(); ++b) {
-      const Eigen::Index i = order[a], j = order[b];
-      if (p(0, j) - p(0, i) >= kCoincidenceTolerance) break;
-      if (distance(p.col(i), p.col(j)) < kCoincidenceTolerance) {
-        worst = std::min(worst, std::pair{std::max(i, j), std::min(i, j)});
-      }
-    }
+  for (Eigen::Index i = 0; i < p.cols(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (p.col(i).allFinite() && p.col(i).cwiseAbs().maxCoeff() <= kMaxCoordinate) continue;
+    fail(f.marks[k], index_key(key, k),
+         fmt::format("UAV {}'s {} position {}{} is {}; expected coordinates within ±{:g} m", i + 1, what,
+                     format_vec(p.col(i)), f.origin.empty() ? std::string() : fmt::format(" ({})", f.origin),
+                     p.col(i).allFinite() ? "too far out" : "not finite", kMaxCoordinate));
   }
-  if (worst.first == n) return;
-  const auto [later, earlier] = worst;
+}
+
+void Reader::check_link_memory(const Scenario& s, const Points& start, const YAML::Node& sensing) const {
+  // Every pair measures when no range is set or the range spans the start and the user.
+  const Vec lo = start.rowwise().minCoeff().cwiseMin(s.user), hi = start.rowwise().maxCoeff().cwiseMax(s.user);
+  const double span = (hi - lo).norm();
+  const double n = static_cast<double>(start.cols() + 1);
+  if (std::isfinite(s.sensing.max_range_m) && s.sensing.max_range_m < span) return;
+  const double links = n * (n - 1.0) / 2.0;
+  const double bytes = links * static_cast<double>(sizeof(Link) + sizeof(std::pair<int, int>));
+  if (bytes <= kMaxLinkListBytes) return;
+  const std::string range = std::isfinite(s.sensing.max_range_m)
+                                ? fmt::format("a sensing range of {:g} m, which spans the whole start,",
+                                              s.sensing.max_range_m)
+                                : std::string("an unlimited sensing range");
+  fail(sensing ? sensing["max_range_m"] : YAML::Node(), "sensing.max_range_m",
+       fmt::format("{} UAVs with {} measure all {:.4g} pairs of UAVs and user: {:.3g} GB for the list of links, "
+                   "above the limit of {:.3g} GB; expected a sensing.max_range_m that keeps the measurement graph "
+                   "sparse",
+                   start.cols(), range, links, bytes / 1e9, kMaxLinkListBytes / 1e9));
+}
+
+void Reader::check_distinct(const Formation& f, const std::string& key, std::string_view what) const {
+  // Report the first UAV (in file order) that coincides with an earlier one.
+  const auto pair = io::first_close_pair(f.points, kCoincidenceTolerance, kCoincidenceTolerance);
+  if (!pair) return;
+  const auto [later, earlier] = *pair;
+  const Points& p = f.points;
   fail(f.marks[static_cast<std::size_t>(later)], index_key(key, static_cast<std::size_t>(later)),
        fmt::format("UAV {}'s {} position {} coincides with UAV {}'s (distance < 1e-9 m); expected distinct positions",
                    later + 1, what, format_vec(p.col(later)), earlier + 1));
@@ -650,16 +684,13 @@ void Reader::check_clear_of_user(const Formation& f, const std::string& key, con
 
 void Reader::check_outside(const Formation& f, const std::string& key, const std::vector<Box>& boxes,
                            std::string_view what) const {
-  for (Eigen::Index i = 0; i < f.points.cols(); ++i) {
-    for (std::size_t k = 0; k < boxes.size(); ++k) {
-      if (!inside(f.points.col(i), boxes[k])) continue;
-      fail(f.marks[static_cast<std::size_t>(i)], index_key(key, static_cast<std::size_t>(i)),
-           fmt::format("UAV {}'s {} position {}{} is inside obstacle {} (obstacles[{}], {}); expected a free position",
-                       i + 1, what, format_vec(f.points.col(i)),
-                       f.origin.empty() ? std::string() : fmt::format(" ({})", f.origin), k + 1, k,
-                       format_box(boxes[k])));
-    }
-  }
+  const auto hit = io::first_box_hit(f.points, boxes, 0.0, [](const Vec& p, const Box& b) { return inside(p, b); });
+  if (!hit) return;
+  const auto [i, k] = *hit;
+  fail(f.marks[static_cast<std::size_t>(i)], index_key(key, static_cast<std::size_t>(i)),
+       fmt::format("UAV {}'s {} position {}{} is inside obstacle {} (obstacles[{}], {}); expected a free position",
+                   i + 1, what, format_vec(f.points.col(i)),
+                   f.origin.empty() ? std::string() : fmt::format(" ({})", f.origin), k + 1, k, format_box(boxes[k])));
 }
 
 Scenario Reader::read(const YAML::Node& root) const {
@@ -725,12 +756,14 @@ Scenario Reader::read(const YAML::Node& root) const {
     target.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
     target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
   }
+  check_coordinates(target, "uavs.target", "target");
 
   if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
   if (const YAML::Node v = root["control"]) control(v, s.control);
   if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
 
   // Cross-field rules.
+  check_link_memory(s, start.points, root["sensing"]);
   if (s.user_path.moving()) {
     const YAML::Node u = root["user"];
     if (!(s.user_path.speed_mps < s.control.speed))
@@ -765,6 +798,7 @@ Scenario Reader::read(const YAML::Node& root) const {
 
   s.start = start.points;
   s.target = target.points;
+  validate_navigation(s, source_);
   return s;
 }
 
@@ -773,19 +807,59 @@ Scenario Reader::read(const YAML::Node& root) const {
 // ---------------------------------------------------------------------------------------
 // Entry points.
 
+namespace {
+
+/// Records where each document starts; ignores everything else.
+class DocumentStarts : public YAML::EventHandler {
+ public:
+  std::vector<YAML::Mark> marks;
+
+  void OnDocumentStart(const YAML::Mark& mark) override { marks.push_back(mark); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+[[noreturn]] void syntax_error(const std::string& source, const YAML::Mark& mark, const std::string& message) {
+  const std::string where =
+      mark.is_null() ? std::string() : fmt::format(" at line {}, column {}", mark.line + 1, mark.column + 1);
+  throw InputError(source, "", fmt::format("YAML syntax error{}: {}", where, message));
+}
+
+/// The number of YAML documents in `text`. A document that consumes nothing (yaml-cpp 0.7
+/// then yields the same empty document for ever) is a syntax error at its place.
+std::size_t count_documents(const std::string& text, const std::string& source) {
+  std::istringstream in(text);
+  YAML::Parser parser(in);
+  DocumentStarts starts;
+  while (parser.HandleNextDocument(starts)) {
+    const std::size_t k = starts.marks.size();
+    if (k >= 2 && starts.marks[k - 1].pos == starts.marks[k - 2].pos) {
+      const YAML::Mark& at = starts.marks[k - 1];
+      const auto pos = static_cast<std::size_t>(at.pos);
+      syntax_error(source, at,
+                   pos < text.size() ? fmt::format("unexpected `{}`", text[pos]) : std::string("unexpected content"));
+    }
+  }
+  return starts.marks.size();
+}
+
+}  // namespace
+
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
-  std::vector<YAML::Node> documents;
+  YAML::Node root(YAML::NodeType::Null);
   try {
-    documents = YAML::LoadAll(yaml_text);
+    const std::size_t documents = count_documents(yaml_text, source);
+    if (documents > 1) throw InputError(source, "", fmt::format("expected one YAML document, got {}", documents));
+    if (documents == 1) root = YAML::Load(yaml_text);
   } catch (const YAML::Exception& e) {
-    const std::string where =
-        e.mark.is_null() ? std::string() : fmt::format(" at line {}, column {}", e.mark.line + 1, e.mark.column + 1);
-    throw InputError(source, "", fmt::format("YAML syntax error{}: {}", where, e.msg));
+    syntax_error(source, e.mark, e.msg);
   }
-  if (documents.size() > 1) {
-    throw InputError(source, "", fmt::format("expected one YAML document, got {}", documents.size()));
-  }
-  const YAML::Node root = documents.empty() ? YAML::Node(YAML::NodeType::Null) : documents.front();
   try {
     return Reader(source).read(root);
   } catch (const YAML::Exception& e) {

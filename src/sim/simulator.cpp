@@ -22,12 +22,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string vec_text(const Vec& v) {
-  std::string s = "(";
-  for (Eigen::Index k = 0; k < v.size(); ++k) s += fmt::format("{}{:g}", k ? ", " : "", v[k]);
-  return s + ")";
-}
-
 /// Trial m's generator: a function of (seed, m) only.
 std::mt19937_64 trial_rng(std::uint64_t seed, int trial) {
   std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
@@ -48,34 +42,6 @@ struct TrialOut {
   ControlStats control;
   Trajectory trajectory;
 };
-
-/// Positions must be safe (pairs ≥ d_S, user ≥ d_S, obstacles ≥ d_O). Throws InputError.
-void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obstacles, const ControlParams& c,
-                const std::string& file, const std::string& key, const char* what) {
-  const int n = static_cast<int>(uavs.cols());
-  for (int i = 0; i < n; ++i) {
-    const std::string k = fmt::format("{}[{}]", key, i);
-    const double du = (uavs.col(i) - user).norm();
-    if (du < c.safety_distance)
-      throw InputError(file, k, fmt::format("UAV {}'s {} {} is {:.3g} m from the user; expected at least "
-                                            "control.safety_distance = {:g} m",
-                                            i + 1, what, vec_text(uavs.col(i)), du, c.safety_distance));
-    for (int j = 0; j < i; ++j) {
-      const double d = (uavs.col(i) - uavs.col(j)).norm();
-      if (d < c.safety_distance)
-        throw InputError(file, k, fmt::format("UAV {}'s {} is {:.3g} m from UAV {}'s; expected at least "
-                                              "control.safety_distance = {:g} m",
-                                              i + 1, what, d, j + 1, c.safety_distance));
-    }
-    for (std::size_t o = 0; o < obstacles.size(); ++o) {
-      const double l = clearance(uavs.col(i), obstacles[o]);
-      if (l < c.obstacle_distance)
-        throw InputError(file, k, fmt::format("UAV {}'s {} {} is {:.3g} m from obstacle {} (obstacles[{}]); expected "
-                                              "at least control.obstacle_distance = {:g} m",
-                                              i + 1, what, vec_text(uavs.col(i)), l, o + 1, o, c.obstacle_distance));
-    }
-  }
-}
 
 TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence_m) {
   const int n = s.uav_count();
@@ -211,31 +177,6 @@ void ClosedLoop::step() {
   }
   ++k_;
   observe();
-}
-
-void validate_navigation(const Scenario& s, const std::string& file) {
-  const Points world = s.with_user(s.start);
-  const auto frame = relative_frame(world);
-  if (!frame)
-    throw InputError(file, "uavs.start",
-                     "the relative frame is undefined at the start (UAV 1 on the user, or in 3-D UAV 2 on the "
-                     "user–UAV 1 line)");
-  check_safe(s.start, s.user, s.obstacles, s.control, file, "uavs.start", "start");
-  // Targets are a formation in the relative frame; fly-ability is checked in the world
-  // through the start frame.
-  const Points tw = frame->to_world(s.target);
-  check_safe(tw, s.user, s.obstacles, s.control, file, "uavs.target", "target");
-  const Vec t1 = s.target.col(0);
-  const double scale = std::max(1.0, t1.norm());
-  if (!(t1[0] > 0.0) || t1.tail(t1.size() - 1).norm() > 1e-9 * scale)
-    throw InputError(file, "uavs.target[0]",
-                     fmt::format("UAV 1 defines the relative frame's +x axis, so its target must lie on it "
-                                 "(y = 0{}, x > 0); got {}",
-                                 s.dimension == 3 ? ", z = 0" : "", vec_text(t1)));
-  if (s.dimension == 3 && s.uav_count() >= 2 && std::abs(s.target(2, 1)) > 1e-9 * std::max(1.0, s.target.col(1).norm()))
-    throw InputError(file, "uavs.target[1]",
-                     fmt::format("in 3-D UAV 2 lies in the frame's xy-plane, so its target needs z = 0; got {}",
-                                 vec_text(s.target.col(1))));
 }
 
 SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {

@@ -1,5 +1,5 @@
 #pragma once
-// Scenario files: YAML, version 1 (DESIGN.md §3).
+// Scenario files: YAML, version 1 (docs/scenario-format.md).
 //
 // A scenario fixes the world (user position, obstacles), the swarm (start and target
 // positions of UAVs 1..N, UAV 1 first: it defines the relative frame's x-axis), the
@@ -7,12 +7,17 @@
 // §IV, eq. (13)) and the Monte Carlo set-up.
 //
 // Defaults: every optional key takes the value of the canonical formation scenarios
-// (DESIGN.md §2); `uavs.start` is the only required key. Each default is written next to
-// its field below. Strictness: an unknown key, a wrong type, a non-finite number, a value
-// out of range, a dimension mismatch, fewer than 3 UAVs, coincident positions, an inverted
-// box or a start/target inside an obstacle raise InputError naming the file, the key
-// path (e.g. `uavs.start[3]`) and what was expected. Nothing is silently defaulted for a
-// misspelt key.
+// (docs/scenario-format.md); `uavs.start` is the only required key. Each default is written
+// next to its field below. Strictness: every validation of a scenario is the reader's, and a
+// file that fails one raises InputError naming the file, the key path (e.g. `uavs.start[3]`)
+// and what was expected — an unknown key, a wrong type, a value out of range, a dimension
+// mismatch, fewer than 3 or more than 10⁶ UAVs, a coordinate (given or generated) that is not
+// finite or beyond ±10⁹ m, coincident positions, an inverted box, a start/target inside an
+// obstacle, a scenario that cannot be flown safely (validate_navigation), or an unlimited
+// sensing range over so many UAVs that its measurement graph cannot fit in memory
+// (kMaxLinkListBytes). Nothing is silently defaulted for a misspelt key. Any byte string
+// gives a Scenario or an InputError, and the checks cost O(N log N) in the UAVs (obstacles:
+// O(N log M) for boxes that do not pile up on each other).
 #include <cstdint>
 #include <filesystem>
 #include <limits>
@@ -81,12 +86,29 @@ struct Scenario {
   Points with_user(const Points& positions) const;
 };
 
+/// Largest coordinate of a position, given or generated [m]: beyond it squared distances and
+/// the 1e-9 m coincidence tolerance lose their meaning in double precision.
+inline constexpr double kMaxCoordinate = 1e9;
+/// Memory a scenario may ask for its list of links when every pair measures (no
+/// sensing.max_range_m, or one that spans the whole start): N(N+1)/2 pairs of the N UAVs and
+/// the user, each a Link plus its entry in the neighbour list it is built from. 2 GiB: about
+/// 14 600 UAVs at unlimited range.
+inline constexpr double kMaxLinkListBytes = 2.0 * 1024 * 1024 * 1024;
+
 /// Reads and validates a scenario file. Throws InputError.
 Scenario load_scenario(const std::filesystem::path& file);
 /// Same, from text; `source` names it in errors (a file name, or "<string>").
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source);
 
-/// The circle generator of DESIGN.md §3: N points at angle 2π(i−1)/N from +x, radius R
+/// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
+/// no relative frame at the start; targets closer than d_S (control.safety_distance) to each
+/// other or to the user, or within d_O (control.obstacle_distance) of an obstacle; an unsafe
+/// start; UAV 1's target off the frame's +x axis (UAV 1 defines it), in 3-D UAV 2's off the
+/// xy-plane. The reader runs it on every file; a Scenario built in code runs it before the
+/// simulator (whose precondition it is). O(N) expected in the UAVs (first violation only).
+void validate_navigation(const Scenario& scenario, const std::string& file);
+
+/// The circle generator of docs/scenario-format.md: N points at angle 2π(i−1)/N from +x, radius R
 /// around `center` (a D-vector; in 3-D the circle lies in the plane z = center.z).
 Points circle_formation(const Vec& center, double radius, int count);
 

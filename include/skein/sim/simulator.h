@@ -79,7 +79,7 @@ struct SimulationResult {
 /// One trial of the closed loop, step by step (setup → step → done?):
 ///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
 ///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
-/// Precondition: validate_navigation passed.
+/// Precondition: validate_navigation (io/scenario.h) passed.
 class ClosedLoop {
  public:
   ClosedLoop(const Scenario& scenario, int trial);
@@ -127,13 +127,8 @@ class ClosedLoop {
 /// The estimator a scenario asks for (`simulation.estimator`).
 std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);
 
-/// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
-/// targets closer than d_S to each other or to the user, or within d_O of an obstacle; an
-/// unsafe start; UAV 1's target off the frame's +x axis (UAV 1 defines it).
-void validate_navigation(const Scenario& scenario, const std::string& file);
-
 /// Runs scenario.simulation.trials trials of scenario.simulation.steps steps.
-/// Precondition: validate_navigation passed.
+/// Precondition: validate_navigation (io/scenario.h) passed.
 SimulationResult simulate(const Scenario& scenario, const SimulationOptions& options = {});
 
 }  // namespace skein

@@ -1,0 +1,23 @@
+# libFuzzer target of the scenario reader: any byte string must give a Scenario or an
+# InputError, with no crash, sanitizer report, other exception or hang. Clang only; built by
+# scripts/fuzz.sh in its own build directory (build-fuzz/). Only the reader and what it links
+# are compiled, instrumented for coverage (fuzzer-no-link) and checked by ASan + UBSan.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "SKEIN_BUILD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+endif()
+
+set(SKEIN_FUZZ_SANITIZERS address,undefined)
+file(GLOB SKEIN_READER_SOURCES CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/src/io/*.cpp ${PROJECT_SOURCE_DIR}/src/core/*.cpp
+     ${PROJECT_SOURCE_DIR}/src/sensing/*.cpp ${PROJECT_SOURCE_DIR}/src/control/*.cpp)
+add_library(skein_fuzz_reader STATIC ${SKEIN_READER_SOURCES})
+target_include_directories(skein_fuzz_reader PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_options(skein_fuzz_reader PRIVATE -fsanitize=fuzzer-no-link,${SKEIN_FUZZ_SANITIZERS}
+                       -fno-sanitize-recover=all -fno-omit-frame-pointer)
+target_link_libraries(skein_fuzz_reader PUBLIC Eigen3::Eigen skein_arch yaml-cpp fmt::fmt PRIVATE skein_options)
+
+add_executable(skein_fuzz_scenario scenario_fuzz.cpp)
+target_compile_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS}
+                       -fno-sanitize-recover=all -fno-omit-frame-pointer)
+target_link_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
+target_link_libraries(skein_fuzz_scenario PRIVATE skein_fuzz_reader skein_options)

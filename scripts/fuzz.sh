@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Fuzzes the scenario reader (parse_scenario) with libFuzzer for SECONDS seconds (default 60),
+# seeded from the shipped scenarios and the bad-file corpus (copied into a temporary
+# directory: nothing generated is kept in the tree). Builds fuzz/ with clang in build-fuzz/.
+# Each input must give a Scenario or an InputError within a second (-timeout=1) and within
+# 2 GB (-rss_limit_mb). Exits non-zero on any finding; the input that triggered it is kept
+# under build-fuzz/findings/. Usage: bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=${1:-60}
+shift || true
+jobs=$(nproc)
+
+echo "== fuzz build (clang, libFuzzer + ASan + UBSan): build-fuzz/" >&2
+cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
+      -DSKEIN_BUILD_FUZZ=ON -DSKEIN_BUILD_TESTS=OFF -DSKEIN_BUILD_BENCH=OFF -DSKEIN_WERROR=ON >/dev/null
+cmake --build build-fuzz -j"$jobs" --target skein_fuzz_scenario
+
+corpus=$(mktemp -d)
+trap 'rm -rf "$corpus"' EXIT
+cp scenarios/*.yaml tests/data/*.yaml tests/data/bad/*.yaml "$corpus"/
+mkdir -p build-fuzz/findings
+echo "== fuzzing parse_scenario for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
+UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
+  build-fuzz/fuzz/skein_fuzz_scenario "$corpus" -dict=fuzz/scenario.dict -max_total_time="$seconds" \
+  -timeout=1 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
+  -artifact_prefix=build-fuzz/findings/ "$@"

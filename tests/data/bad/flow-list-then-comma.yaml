@@ -1,0 +1,3 @@
+# expect-key:
+# expect-text: unexpected `,`
+[[2, 0], [2, -2], [2, 2]], x
