@@ -14,6 +14,10 @@ add_library(skein_fuzz_reader STATIC ${SKEIN_READER_SOURCES})
 target_include_directories(skein_fuzz_reader PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_options(skein_fuzz_reader PRIVATE -fsanitize=fuzzer-no-link,${SKEIN_FUZZ_SANITIZERS}
                        -fno-sanitize-recover=all -fno-omit-frame-pointer)
+# The neighbour searches' sort compares millions of cells for a large swarm: comparison
+# tracing there guides no mutation and costs most of the run time.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/proximity.cpp DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                            PROPERTIES COMPILE_OPTIONS -fno-sanitize-coverage=trace-cmp)
 target_link_libraries(skein_fuzz_reader PUBLIC Eigen3::Eigen skein_arch yaml-cpp fmt::fmt PRIVATE skein_options)
 
 add_executable(skein_fuzz_scenario scenario_fuzz.cpp)

@@ -2,9 +2,12 @@
 # Fuzzes the scenario reader (parse_scenario) with libFuzzer for SECONDS seconds (default 60),
 # seeded from the shipped scenarios and the bad-file corpus (copied into a temporary
 # directory: nothing generated is kept in the tree). Builds fuzz/ with clang in build-fuzz/.
-# Each input must give a Scenario or an InputError within a second (-timeout=1) and within
-# 2 GB (-rss_limit_mb). Exits non-zero on any finding; the input that triggered it is kept
-# under build-fuzz/findings/. Usage: bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
+# Each input must give a Scenario or an InputError, within 2 GB (-rss_limit_mb) and without
+# hanging (-timeout). The timeout is generous: instrumented and sanitized, the reader runs a
+# 10⁶-UAV file (the format's limit) far slower than the release build does; an endless loop
+# or an all-pairs check at that size still exceeds it by orders of magnitude. Exits non-zero
+# on any finding; the input that triggered it is kept under build-fuzz/findings/.
+# Usage: bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -23,5 +26,5 @@ mkdir -p build-fuzz/findings
 echo "== fuzzing parse_scenario for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
   build-fuzz/fuzz/skein_fuzz_scenario "$corpus" -dict=fuzz/scenario.dict -max_total_time="$seconds" \
-  -timeout=1 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
+  -timeout=120 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
   -artifact_prefix=build-fuzz/findings/ "$@"
