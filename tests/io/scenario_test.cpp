@@ -1,4 +1,4 @@
-// Scenario reader (DESIGN.md §2, §3): the canonical files value by value, the circle
+// Scenario reader (docs/scenario-format.md): the canonical files value by value, the circle
 // generator, the documented defaults, and every malformed file under tests/data/bad/.
 //
 // Each bad file states what it expects in its leading comments:
@@ -37,7 +37,7 @@ std::string read_text(const fs::path& p) {
   return s.str();
 }
 
-/// The 3×3 grid of DESIGN.md §2, in its order.
+/// The 3×3 start grid of the canonical formation scenarios (docs/scenario-format.md), in its order.
 Points paper_grid() {
   Points p(2, 9);
   p << 2, 2, 2, 4, 4, 4, 6, 6, 6,  //
@@ -66,7 +66,7 @@ void expect_points_near(const Points& actual, const Points& expected, double tol
   }
 }
 
-/// Values shared by the three canonical scenarios (DESIGN.md §2).
+/// Values shared by the three canonical scenarios (docs/scenario-format.md).
 void expect_paper_parameters(const Scenario& s) {
   EXPECT_EQ(s.dimension, 2);
   ASSERT_EQ(s.user.size(), 2);
@@ -79,7 +79,7 @@ void expect_paper_parameters(const Scenario& s) {
   EXPECT_EQ(s.sensing.ranging.noise, RangingNoise::gaussian);
   EXPECT_DOUBLE_EQ(s.sensing.bearing.sigma_deg, 10.0);
   EXPECT_EQ(s.sensing.xi, 1);
-  // σ0 = ln10/(10 α) σ_sh ≈ 0.3914 (DESIGN.md §2).
+  // σ0 = ln10/(10 α) σ_sh ≈ 0.3914 (docs/model.md).
   EXPECT_NEAR(std::log(10.0) / (10.0 * s.sensing.ranging.path_loss_exponent) * s.sensing.ranging.sigma_sh_db, 0.3914,
               1e-4);
   EXPECT_DOUBLE_EQ(s.control.speed, 1.0);
@@ -333,7 +333,7 @@ TEST(ScenarioDefaults, OnlyStartGiven) {
 }
 
 TEST(ScenarioDefaults, MatchTheCanonicalFormationScenario) {
-  // DESIGN.md §3: optional keys take the values of the canonical formation scenarios.
+  // docs/scenario-format.md: optional keys take the values of the canonical formation scenarios.
   const Scenario los = load_scenario(canonical("paper-formation-los"));
   const Scenario s = parse_scenario(
       "uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0], [4, -2], [4, 2], [6, 0], [6, -2], [6, 2]]\n", "<string>");
