@@ -56,6 +56,15 @@ void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obs
 }  // namespace
 
 void validate_navigation(const Scenario& s, const std::string& file) {
+  // The searches below sort positions: they need finite ones (the reader guarantees them; a
+  // Scenario built in code may not).
+  auto require_finite = [&](bool finite, const char* key) {
+    if (!finite) throw InputError(file, key, "expected finite coordinates");
+  };
+  require_finite(s.user.allFinite(), "user");
+  require_finite(s.start.allFinite(), "uavs.start");
+  require_finite(s.target.allFinite(), "uavs.target");
+  for (const Box& b : s.obstacles) require_finite(b.min.allFinite() && b.max.allFinite(), "obstacles");
   const Points world = s.with_user(s.start);
   const auto frame = relative_frame(world);
   if (!frame)
