@@ -10,6 +10,8 @@ packages=(
   # parallel itself).
   libopenblas0-serial
   libgtest-dev libgmock-dev libbenchmark-dev
+  # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
+  clang libclang-rt-14-dev
   python3 python3-matplotlib python3-numpy
 )
 missing=()
