@@ -1,9 +1,8 @@
-// Benchmark of one iterated-EKF step (estimator.h: predict + 3 Gauss–Newton updates over all
-// pairs + covariance), without the posterior-CRLB recursion. Goal (issue 4, one core):
-// N = 100 < 5 ms.
+// Benchmark of one iterated-EKF step (ekf.h: predict + 3 Gauss–Newton updates over all
+// pairs + covariance); the posterior CRLB is a separate component (bounds/posterior_crlb.h).
 #include <benchmark/benchmark.h>
 
-#include "skein/estimation/estimator.h"
+#include "skein/estimation/ekf.h"
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
 
@@ -17,20 +16,22 @@ void BM_EkfStep(benchmark::State& state, skein::SensingModel m) {
   skein::Sensing sensing;
   sensing.model = m;
   const skein::SensorModel model = skein::SensorModel::from(sensing);
-  skein::EkfOptions opt;
-  opt.track_bound = false;
-  skein::EkfEstimator ekf(model, {}, opt);
+  skein::EkfEstimator ekf(model, {});
   ekf.reset(nodes);
   std::mt19937_64 rng(1);
   const auto links = skein::all_links(nodes, {});
   skein::Measurements z = skein::measure(nodes, links, model, rng);
-  ekf.estimate({nodes, frame, &z}, rng, nullptr);  // initialization (snapshot ML), not timed
+  skein::Received received;
+  skein::receive(z, received);
+  const skein::Points known = nodes.leftCols(2);
+  ekf.estimate({received, known, frame});  // initialization (snapshot ML), not timed
   const skein::Points commands = skein::Points::Zero(2, n);
   for (auto _ : state) {
     state.PauseTiming();
     z = skein::measure(nodes, links, model, rng);
+    skein::receive(z, received);
     state.ResumeTiming();
-    benchmark::DoNotOptimize(ekf.estimate({nodes, frame, &z, &commands}, rng, nullptr).data());
+    benchmark::DoNotOptimize(ekf.estimate({received, known, frame, &commands}).data());
   }
 }
 

@@ -1,8 +1,7 @@
 // Benchmarks of one closed-loop step (paper estimation model + projected-gradient control +
-// world update; DESIGN.md §1): ClosedLoop::step() for N UAVs with all pairs.
-// Goals (issue 3, one core): N = 9 < 10 µs, N = 100 < 2 ms. Range-limited (issue 5): N UAVs
-// on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to the grid scaled by 1.1;
-// goals N = 1000 < 50 ms with the `crlb` estimator, < 100 ms with `ekf`.
+// world update; docs/benchmarks.md): ClosedLoop::step() for N UAVs with all pairs.
+// Range-limited: N UAVs on a 5 m grid (jittered ±1.5 m) with a 20 m sensing range flying to
+// the grid scaled by 1.1, with the paper's model or the `ekf` estimator.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -85,10 +84,10 @@ void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind
   }
 }
 
-BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, crlb, skein::EstimatorKind::crlb, false)
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, paper, skein::EstimatorKind::paper, false)
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 // The EKF (its first step, the snapshot ML start, is in the untimed set-up), without and with
-// its posterior-CRLB recursion (scenario key simulation.bound).
+// the posterior CRLB beside it (scenario key simulation.bound).
 // At least 3 s each, so that N = 1000 averages over its first ≈ 30 steps, not the first few.
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf, false)
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);

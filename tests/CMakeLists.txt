@@ -13,11 +13,12 @@ add_dependencies(skein_tests skein_cli)
 # joins the list below.
 set(SKEIN_STATISTICAL_TESTS
     *ScoreMonteCarlo.*:*LocalizerEfficiency.*:CrlbErrata.PrintedCoefficient*
-    CrlbEstimator.ErrorCovarianceIsTheBound:CrlbEstimator.SparseSampling*
+    PaperModel.ErrorCovarianceIsTheBound:PaperModel.SparseSampling*
     CrlbNumerics.SamplesThroughTheFactor*:CrlbSparse.SamplesHaveCovarianceKappa
     SupernodalCholesky.SamplesHave*:Ekf.Rmse*:EkfSparse.*:MlEstimator.InTheLoop*
     Measurement.NoiseLawsHaveTheirMoments:Measurement.BearingsLosGaussianNlosUniform
-    Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*)
+    Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*
+    ClosedLoop.FliesWithAnEstimatorOfTheCaller)
 list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)

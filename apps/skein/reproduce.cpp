@@ -134,7 +134,7 @@ Scenario nav_variant(const Scenario& base, SensingModel model, ControlPolicy pol
   s.sensing.model = model;
   s.control.policy = policy;
   s.control.actuation_noise_m = 0.0;
-  s.simulation.estimator = EstimatorKind::crlb;
+  s.simulation.estimator = EstimatorKind::paper;
   return s;
 }
 
@@ -259,7 +259,7 @@ struct EstimatorRuns {
 };
 
 const std::vector<std::pair<EstimatorKind, std::string>> kEstimators = {
-    {EstimatorKind::crlb, "paper"}, {EstimatorKind::ml, "ml"}, {EstimatorKind::ekf, "ekf"}};
+    {EstimatorKind::paper, "paper"}, {EstimatorKind::ml, "ml"}, {EstimatorKind::ekf, "ekf"}};
 
 EstimatorRuns run_estimators(const Scenario& los, const Scenario& nlos, const fs::path& dir, bool plots) {
   EstimatorRuns runs;

@@ -1,4 +1,4 @@
-// The `ml` and `ekf` estimators of the closed loop (estimator.h).
+// The `ekf` estimator of the closed loop (ekf.h).
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SparseCore>
@@ -8,26 +8,14 @@
 #include <stdexcept>
 #include <string>
 
-#include "skein/estimation/estimator.h"
+#include "skein/estimation/ekf.h"
 #include "linalg/sparse.h"
 #include "bounds/fisher.h"
+#include "bounds/information_chain.h"
 #include "skein/estimation/localizer.h"
 
 namespace skein {
 namespace {
-
-/// LOS flags of z's links from a predicted geometry (relative frame) and the obstacle map.
-Measurements with_predicted_los(const Measurements& z, const Points& predicted, const RelativeFrame& frame,
-                                const std::vector<Box>& obstacles) {
-  Measurements m = z;
-  if (obstacles.empty()) {
-    for (Link& l : m.links) l.los = true;
-    return m;
-  }
-  const Points world = frame.to_world(predicted);
-  for (Link& l : m.links) l.los = line_of_sight(world.col(l.i), world.col(l.j), obstacles);
-  return m;
-}
 
 /// Gauss–Newton normal equations of the whitened measurement residuals at `nodes`:
 /// Hᵀ H over the unknowns goes to `sink(i, j, g gᵀ)` per residual (g = ∂r/∂p_i, ∂r/∂p_j = −g),
@@ -152,49 +140,6 @@ void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes) {
     for (int c = 0; c < g.free[n]; ++c) nodes(c, n) = t[g.offset[n] + c];
 }
 
-/// (M)⁻¹ for a symmetric positive definite M, through its Cholesky factor; eigenvalues
-/// floored at `floor` when M is not definite.
-Eigen::MatrixXd spd_inverse(const Eigen::MatrixXd& m, double floor) {
-  Eigen::LLT<Eigen::MatrixXd> llt(m);
-  if (llt.info() == Eigen::Success) return llt.solve(Eigen::MatrixXd::Identity(m.rows(), m.cols()));
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(m);
-  const Eigen::VectorXd l = eig.eigenvalues().cwiseMax(floor);
-  return eig.eigenvectors() * l.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
-}
-
-/// Process noise of the random-walk model in the relative frame (estimator.h): each UAV's
-/// own actuation error σ_a² I, plus the frame's rotation: UAV 1's lateral error w turns the
-/// frame by δψ ≈ w/d1, moving every UAV by δψ·p_i⊥ — one common rank-1 term (2-D; in 3-D
-/// the rotation about z is kept, the others are small for a near-planar swarm).
-/// The direction v = (p_i⊥)_i of the frame's rotation in the process noise (below):
-/// Q = σ_a² I + (σ_a / d1)² v vᵀ.
-Eigen::VectorXd rotation_direction(const Points& nodes, const Gauge& g) {
-  Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
-  for (int n = 0; n < g.node_count(); ++n) {
-    if (g.free[n] < 2) continue;
-    v[g.offset[n]] = -nodes(1, n);
-    v[g.offset[n] + 1] = nodes(0, n);
-  }
-  return v;
-}
-
-Eigen::MatrixXd process_noise(const Points& nodes, const Gauge& g, double sigma_a) {
-  const double d1 = std::max(1e-3, nodes.col(1).norm());
-  Eigen::MatrixXd q = Eigen::MatrixXd::Identity(g.size, g.size) * (sigma_a * sigma_a);
-  const Eigen::VectorXd v = rotation_direction(nodes, g);
-  q.noalias() += (sigma_a * sigma_a / (d1 * d1)) * v * v.transpose();
-  return q;
-}
-
-
-/// Whether the compressed `m` stores an entry at (r, c).
-bool has_entry(const Eigen::SparseMatrix<double>& m, int r, int c) {
-  const int* first = m.innerIndexPtr() + m.outerIndexPtr()[c];
-  const int* last = m.innerIndexPtr() + m.outerIndexPtr()[c + 1];
-  const int* it = std::lower_bound(first, last, r);
-  return it != last && *it == r;
-}
-
 /// Whether some node's own information block (`own`, from the normal equations) has an
 /// eigenvalue below `floor`: the step's links do not fix it.
 bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double floor) {
@@ -207,190 +152,12 @@ bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, doubl
   return false;
 }
 
-/// out = base + extra where extra's pattern lies in base's (both compressed, rows ascending):
-/// base's structure is kept and extra's columns are merged into it — no new structure is
-/// built, and where `out` already has base's structure only the values are copied (no fresh
-/// allocation, whose first touch costs more here than the merge).
-void add_on_pattern(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra,
-                    Eigen::SparseMatrix<double>& out) {
-  const bool same = out.rows() == base.rows() && out.nonZeros() == base.nonZeros() && out.isCompressed() &&
-                    std::equal(base.outerIndexPtr(), base.outerIndexPtr() + base.cols() + 1, out.outerIndexPtr()) &&
-                    std::equal(base.innerIndexPtr(), base.innerIndexPtr() + base.nonZeros(), out.innerIndexPtr());
-  if (same) {
-    std::copy(base.valuePtr(), base.valuePtr() + base.nonZeros(), out.valuePtr());
-  } else {
-    out = base;
-  }
-  const int* bo = out.outerIndexPtr();
-  const int* bi = out.innerIndexPtr();
-  double* bv = out.valuePtr();
-  const int* eo = extra.outerIndexPtr();
-  const int* ei = extra.innerIndexPtr();
-  const double* ev = extra.valuePtr();
-  for (Eigen::Index c = 0; c < extra.outerSize(); ++c) {
-    int p = bo[c];
-    for (int q = eo[c]; q < eo[c + 1]; ++q) {
-      while (p < bo[c + 1] && bi[p] < ei[q]) ++p;
-      if (p == bo[c + 1] || bi[p] != ei[q]) throw std::logic_error("ekf (sparse): an entry off the information's pattern");
-      bv[p] += ev[q];
-    }
-  }
-}
-
-Eigen::SparseMatrix<double> add_on_pattern(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra) {
-  Eigen::SparseMatrix<double> out;
-  add_on_pattern(base, extra, out);
-  return out;
-}
-
-/// One information recursion of the sparse filter (the estimate's, or its bound's) on a
-/// chordal pattern: between steps `factor` holds Z = Y⁻¹ on the pattern (its selected
-/// inverse) and `information` Y itself, in θ's order.
-struct Chain {
-  SupernodalCholesky factor;
-  Eigen::SparseMatrix<double> information;
-  Eigen::SparseMatrix<double> fallback;  ///< predicted_information() where the completion fails
-  std::vector<Eigen::Matrix3d> node_cov;  ///< each node's block of Z after add_process_noise() (zero-padded)
-  int choices = 0;
-
-  /// Indices of the links between free nodes that lie off the pattern. Precondition: a
-  /// pattern was chosen.
-  std::vector<std::size_t> off_pattern(const std::vector<Link>& links, const Gauge& gauge) const {
-    std::vector<std::size_t> off;
-    const Eigen::SparseMatrix<double>& f = factor.factor_pattern();
-    for (std::size_t l = 0; l < links.size(); ++l) {
-      const Link& k = links[l];
-      if (gauge.free[k.i] == 0 || gauge.free[k.j] == 0) continue;
-      if (!has_entry(f, gauge.offset[k.i], gauge.offset[k.j])) off.push_back(l);
-    }
-    return off;
-  }
-
-  /// (Re)chooses the pattern: the fill of every pair within `radius` at `nodes` and of
-  /// `links`. The information so far is moved onto it through the selected inverse of a
-  /// factor that holds both the old and the new pattern (same ordering as the new one).
-  bool choose(const Points& nodes, double radius, const std::vector<Link>& links, const Gauge& gauge) {
-    auto blocks = [&]<int D>(std::integral_constant<int, D>) {
-      std::vector<LinkInformation<D>> b;
-      const Eigen::Matrix<double, D, D> one = Eigen::Matrix<double, D, D>::Ones();
-      if (std::isfinite(radius))
-        for (const auto& [i, j] : pairs_within(nodes, radius)) b.push_back({i, j, one});
-      for (const Link& l : links) b.push_back({l.i, l.j, one});
-      return assemble_link_information<D>(b, gauge);
-    };
-    const Eigen::SparseMatrix<double> pattern =
-        nodes.rows() == 2 ? blocks(std::integral_constant<int, 2>{}) : blocks(std::integral_constant<int, 3>{});
-    SupernodalCholesky next;
-    if (!next.analyze(pattern)) return false;
-    if (choices > 0) {
-      const std::vector<int> order = next.ordering();
-      const Eigen::SparseMatrix<double> both = information + next.factor_pattern();
-      SupernodalCholesky bridge;
-      if (!bridge.analyze(both, &order) || !bridge.factorize(both)) return false;
-      bridge.selected_inverse();
-      if (!next.copy_inverse_from(bridge)) return false;
-    }
-    factor = std::move(next);
-    ++choices;
-    return true;
-  }
-
-  /// Y = base + extra on the pattern (base with the pattern's structure, or the pattern
-  /// itself), factored — the floor added to the diagonal if it is not definite above it —
-  /// and Z = Y⁻¹ on the pattern. False if even the floored Y fails.
-  bool set_information(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra, double floor) {
-    add_on_pattern(base, extra, information);
-    if (!factor.factorize(information, floor)) {
-      for (Eigen::Index k = 0; k < information.rows(); ++k) information.coeffRef(k, k) += floor;
-      if (!factor.factorize(information)) return false;
-    }
-    factor.selected_inverse();
-    return true;
-  }
-  bool set_information(const Eigen::SparseMatrix<double>& a, double floor) {
-    return set_information(factor.factor_pattern(), a, floor);
-  }
-
-  /// Z += Q (process_noise) on the pattern: the predicted covariance; its node blocks are
-  /// kept in node_cov (the gate's, and the fallback of predicted_information()).
-  void add_process_noise(double sigma_a, const Points& nodes, const Gauge& gauge) {
-    const double d1 = std::max(1e-3, nodes.col(1).norm());
-    factor.add_to_inverse(sigma_a * sigma_a, rotation_direction(nodes, gauge), sigma_a * sigma_a / (d1 * d1));
-    node_cov.assign(static_cast<std::size_t>(gauge.node_count()), Eigen::Matrix3d::Zero());
-    for (int n = 0; n < gauge.node_count(); ++n) {
-      const int f = gauge.free[n];
-      if (f > 0) node_cov[n].topLeftCorner(f, f) = factor.inverse_block(gauge.offset[n], f);
-    }
-  }
-
-  /// The predicted information on the pattern, after add_process_noise(): the maximum-
-  /// determinant completion of Z (sparse.h). Where the completion fails (Z not definite on a
-  /// clique: round-off), each node's own block of Z is inverted alone (the correlations
-  /// dropped — a weaker prior, never a stronger one).
-  const Eigen::SparseMatrix<double>& predicted_information(const Gauge& gauge) {
-    if (factor.complete()) return factor.product();
-    std::vector<Eigen::Triplet<double>> diag;
-    for (int n = 0; n < gauge.node_count(); ++n) {
-      const int o = gauge.offset[n], f = gauge.free[n];
-      if (f == 0) continue;
-      const Eigen::MatrixXd inv = node_cov[n].topLeftCorner(f, f).inverse();
-      for (int r = 0; r < f; ++r)
-        for (int c = 0; c < f; ++c) diag.emplace_back(o + r, o + c, inv(r, c));
-    }
-    Eigen::SparseMatrix<double> y(gauge.size, gauge.size);
-    y.setFromTriplets(diag.begin(), diag.end());
-    fallback = add_on_pattern(factor.factor_pattern(), y);
-    return fallback;
-  }
-
-  double trace() const {
-    double t = 0.0;
-    for (Eigen::Index k = 0; k < information.rows(); ++k) t += factor.inverse(k, k);
-    return t;
-  }
-};
-
 }  // namespace
-
-Points predict_positions(const Points& previous, const Points& commands, const Points& known,
-                         const Vec* user_motion) {
-  Points p = previous;
-  p.rightCols(commands.cols()) += commands;
-  if (user_motion) p.col(0) += *user_motion;  // the new frame is centred on the user's new place
-  // The new frame: origin the user, +x toward UAV 1's commanded position (and UAV 2 in 3-D).
-  if (const auto frame = relative_frame(p)) p = frame->to_relative(p);
-  p.col(0) = known.col(0);
-  p.col(1) = known.col(1);
-  return p;
-}
-
-// ---------------------------------------------------------------------------------------
-
-MlEstimator::MlEstimator(const SensorModel& model, std::vector<Box> obstacles)
-    : model_(model), obstacles_(std::move(obstacles)) {}
-
-void MlEstimator::reset(const Points& initial) { previous_ = initial; }
-
-Points MlEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/, EstimateInfo* info) {
-  const Points start = in.commands ? predict_positions(previous_, *in.commands, in.truth, in.user_motion) : [&] {
-    Points p = previous_;
-    p.col(1) = in.truth.col(1);
-    return p;
-  }();
-  const Measurements z = with_predicted_los(*in.z, start, in.frame, obstacles_);
-  LocalizerOptions opt;
-  opt.compute_covariance = false;
-  const LocalizerResult r = localize_ml(z, model_, static_cast<int>(start.rows()), static_cast<int>(start.cols()),
-                                        in.truth.col(1), &start, &start, opt);
-  if (info) info->unobservable = !r.unobservable.empty();
-  previous_ = r.positions;
-  return r.positions;
-}
 
 // ---------------------------------------------------------------------------------------
 
 struct EkfEstimator::Sparse {
-  Chain filter, bound;
+  InformationChain filter;
 };
 
 EkfEstimator::EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options)
@@ -417,15 +184,15 @@ void EkfEstimator::reset(const Points& initial) {
   sparse_.reset();
 }
 
-Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/, EstimateInfo* info) {
+Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  const Eigen::Index dim = in.truth.rows();
+  const Eigen::Index dim = in.known.rows();
   if (!started_) {
     // Initialization: the snapshot ML started from the launch formation θ⁽⁰⁾ (the user knows
     // where it launched the swarm: the paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾), LOS flags from it.
     Points guess = prior_;
-    guess.col(1) = in.truth.col(1);
-    const Measurements z = with_predicted_los(*in.z, guess, in.frame, obstacles_);
+    guess.col(1) = in.known.col(1);
+    const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
     const bool go_sparse =
         options_.solver == EkfSolver::sparse ||
         (options_.solver == EkfSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
@@ -435,25 +202,21 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
       return estimate_sparse(in, info);
     }
     const LocalizerResult r = localize_ml(z, model_, static_cast<int>(dim), static_cast<int>(guess.cols()),
-                                          in.truth.col(1), &guess, &guess);
+                                          in.known.col(1), &guess, &guess);
     state_ = r.positions;
     covariance_ = r.covariance;
     if (info) info->unobservable = !r.unobservable.empty();
-    if (options_.track_bound) {
-      bound_ = fisher_information(in.truth, links_within(in.frame.to_world(in.truth), obstacles_, model_.max_range_m), model_, gauge_);
-      if (info) info->bound_trace = spd_inverse(bound_, floor).trace();
-    }
     started_ = true;
     return state_;
   }
   if (sparse_) return estimate_sparse(in, info);
   // Predict (no commands: the UAVs were told to hold).
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
-  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.truth, in.user_motion);
+  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.known, in.user_motion);
   const Eigen::MatrixXd p_pred = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
   const Eigen::MatrixXd y_pred = spd_inverse(p_pred, floor);
   // Update: Gauss–Newton on the MAP cost.
-  const Measurements z = with_predicted_los(*in.z, predicted, in.frame, obstacles_);
+  const Measurements z = with_predicted_los(in.z, predicted, in.frame, obstacles_);
   const Eigen::VectorXd theta_pred = pack(predicted, gauge_);
   Points nodes = predicted;
   Eigen::VectorXd theta = theta_pred;
@@ -477,14 +240,6 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
   covariance_ = spd_inverse(a + y_pred, floor);
   state_ = nodes;
   if (info) info->unobservable = weak;
-  if (options_.track_bound) {
-    // Posterior CRLB: J_k = (Q + J_{k−1}⁻¹)⁻¹ + J_z(θ_k) at the truth, true LOS flags.
-    Eigen::MatrixXd prior_cov = spd_inverse(bound_, floor);
-    prior_cov += process_noise(in.truth, gauge_, options_.actuation_noise_m);
-    bound_ = spd_inverse(prior_cov, floor) +
-             fisher_information(in.truth, links_within(in.frame.to_world(in.truth), obstacles_, model_.max_range_m), model_, gauge_);
-    if (info) info->bound_trace = spd_inverse(bound_, floor).trace();
-  }
   return state_;
 }
 
@@ -495,15 +250,14 @@ Points EkfEstimator::estimate(const EstimatorInput& in, std::mt19937_64& /*rng*/
 // (Y⁻¹ + Q) on the pattern: every covariance entry the pattern holds — each UAV's own block,
 // each measured pair's cross block — is exact for one prediction; the approximation is the
 // conditional independence of pairs off the pattern. The update is the dense path's, on
-// sparse matrices; the posterior CRLB runs the same recursion at the truth (so on this path
-// it is the bound of the projected recursion, not the exact PCRLB).
+// sparse matrices.
 
 Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* info) {
   Sparse& sp = *sparse_;
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  const double radius = model_.max_range_m + options_.pattern_margin_m;
-  const int dim = static_cast<int>(in.truth.rows());
-  const int count = static_cast<int>(in.truth.cols());
+  const double radius = model_.max_range_m + options_.pattern.margin_m;
+  const int dim = static_cast<int>(in.known.rows());
+  const int count = static_cast<int>(prior_.cols());
   const double sa = options_.actuation_noise_m;
   // Normal equations with a sparse Hᵀ H; the gate spread from the predicted covariance's
   // blocks (node blocks and each link's cross block, read off the selected inverse).
@@ -537,21 +291,18 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     return dim == 2 ? normal(std::integral_constant<int, 2>{}, nodes, reference, z, node_p, cross_p, b)
                     : normal(std::integral_constant<int, 3>{}, nodes, reference, z, node_p, cross_p, b);
   };
-  const std::vector<Link> true_links =
-      options_.track_bound ? links_within(in.frame.to_world(in.truth), obstacles_, model_.max_range_m)
-                           : std::vector<Link>{};
   auto fail = [&](const char* what) {
     throw std::runtime_error(std::string("ekf (sparse): ") + what);
   };
 
   if (!started_) {
     Points guess = prior_;
-    guess.col(1) = in.truth.col(1);
-    const Measurements z = with_predicted_los(*in.z, guess, in.frame, obstacles_);
+    guess.col(1) = in.known.col(1);
+    const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
     LocalizerOptions opt;
     opt.compute_covariance = false;
     const LocalizerResult r =
-        localize_ml(z, model_, dim, count, in.truth.col(1), &guess, &guess, opt);
+        localize_ml(z, model_, dim, count, in.known.col(1), &guess, &guess, opt);
     state_ = r.positions;
     // Y₀ = Hᵀ H at the snapshot (no gate), with the 1/σ_max² floor where it is not definite.
     Eigen::VectorXd b;
@@ -559,24 +310,18 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
     if (!sp.filter.choose(state_, radius, z.links, gauge_) || !sp.filter.set_information(h, floor))
       fail("the initial information cannot be factored");
     if (info) info->unobservable = !r.unobservable.empty();
-    if (options_.track_bound) {
-      if (!sp.bound.choose(in.truth, radius, true_links, gauge_) ||
-          !sp.bound.set_information(sparse_fisher_information(in.truth, true_links, model_, gauge_), floor))
-        fail("the initial bound cannot be factored");
-      if (info) info->bound_trace = sp.bound.trace();
-    }
     started_ = true;
     return state_;
   }
 
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
-  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.truth, in.user_motion);
-  Measurements z = with_predicted_los(*in.z, predicted, in.frame, obstacles_);
+  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.known, in.user_motion);
+  Measurements z = with_predicted_los(in.z, predicted, in.frame, obstacles_);
   // Links off the pattern (a pair closed in beyond the margin): a few are left out of this
   // update; beyond `repattern_fraction` of the links the pattern is chosen again.
   {
     const std::vector<std::size_t> off = sp.filter.off_pattern(z.links, gauge_);
-    if (static_cast<double>(off.size()) > options_.repattern_fraction * static_cast<double>(z.links.size())) {
+    if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(z.links.size())) {
       if (!sp.filter.choose(predicted, radius, z.links, gauge_)) fail("the pattern cannot be re-chosen");
     } else {
       for (std::size_t l : off) {
@@ -629,27 +374,6 @@ Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* inf
   }
   state_ = nodes;
   if (info) info->unobservable = any_weak(own, gauge_, floor);
-  if (options_.track_bound) {
-    // J_k = (Q + J_{k−1}⁻¹)⁻¹ + J_z(θ_k) at the truth, true LOS flags, on the bound's pattern.
-    std::vector<Link> bound_links = true_links;
-    {
-      const std::vector<std::size_t> off = sp.bound.off_pattern(true_links, gauge_);
-      if (static_cast<double>(off.size()) > options_.repattern_fraction * static_cast<double>(true_links.size())) {
-        if (!sp.bound.choose(in.truth, radius, true_links, gauge_)) fail("the bound's pattern cannot be re-chosen");
-      } else if (!off.empty()) {
-        std::vector<char> drop(true_links.size(), 0);
-        for (std::size_t l : off) drop[l] = 1;
-        bound_links.clear();
-        for (std::size_t l = 0; l < true_links.size(); ++l)
-          if (!drop[l]) bound_links.push_back(true_links[l]);
-      }
-    }
-    sp.bound.add_process_noise(sa, in.truth, gauge_);
-    const Eigen::SparseMatrix<double>& j_pred = sp.bound.predicted_information(gauge_);
-    if (!sp.bound.set_information(j_pred, sparse_fisher_information(in.truth, bound_links, model_, gauge_), floor))
-      fail("the bound cannot be factored");
-    if (info) info->bound_trace = sp.bound.trace();
-  }
   return state_;
 }
 

@@ -33,7 +33,7 @@ namespace skein {
 
 const char* to_string(EstimatorKind e) {
   switch (e) {
-    case EstimatorKind::crlb: return "crlb";
+    case EstimatorKind::paper: return "paper";
     case EstimatorKind::ml: return "ml";
     case EstimatorKind::ekf: return "ekf";
   }
@@ -71,7 +71,10 @@ ControlPolicy parse_control_policy(const std::string& s, const std::string& file
 }
 
 EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key) {
-  return parse_enum(s, {EstimatorKind::crlb, EstimatorKind::ml, EstimatorKind::ekf}, file, key);
+  for (EstimatorKind e : {EstimatorKind::paper, EstimatorKind::ml, EstimatorKind::ekf})
+    if (s == to_string(e)) return e;
+  if (s == "crlb") return EstimatorKind::paper;  // the version-1 name of the paper's model
+  throw InputError(file, key, fmt::format("expected one of paper|ml|ekf (or crlb, an alias of paper), got \"{}\"", s));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -601,7 +604,7 @@ void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   if (const YAML::Node v = n["trials"]) out.trials = static_cast<int>(integer(v, "simulation.trials", 1, int_max));
   if (const YAML::Node v = n["seed"]) out.seed = seed(v, "simulation.seed");
   if (const YAML::Node v = n["estimator"]) {
-    out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (crlb|ml|ekf)"), source_,
+    out.estimator = parse_estimator(text(v, "simulation.estimator", "an estimator (paper|ml|ekf, or crlb for paper)"), source_,
                                     "simulation.estimator");
   }
   if (const YAML::Node v = n["bound"]) {

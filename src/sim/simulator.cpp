@@ -13,7 +13,9 @@
 #include <random>
 #include <thread>
 
+#include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
+#include "skein/estimation/ml.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 
@@ -77,14 +79,14 @@ void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obs
   }
 }
 
-TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence_m) {
+TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOptions& options) {
   const int n = s.uav_count();
   const int steps = s.simulation.steps;
   TrialOut out;
   out.err2.assign(static_cast<std::size_t>(steps + 1) * n, 0.0);
   out.est2.assign(static_cast<std::size_t>(steps + 1), 0.0);
   out.not_converged.assign(static_cast<std::size_t>(n), 0);
-  ClosedLoop loop(s, trial);
+  ClosedLoop loop(s, trial, options.estimator ? options.estimator(s) : nullptr);
   const double unknown = std::max(1, n - 1);
   for (;;) {
     const int k = loop.k();
@@ -119,6 +121,7 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, double convergence
   }
   out.control = loop.control_stats();
   const double* last = out.err2.data() + static_cast<std::size_t>(steps) * n;
+  const double convergence_m = options.convergence_m;
   for (int i = 0; i < n; ++i) out.not_converged[i] = last[i] > convergence_m * convergence_m;
   return out;
 }
@@ -140,30 +143,50 @@ std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
     case EstimatorKind::ekf: {
       EkfOptions o;
       o.actuation_noise_m = s.control.actuation_noise_m;
-      o.track_bound = s.simulation.bound;
       return std::make_unique<EkfEstimator>(model, s.obstacles, o);
     }
-    case EstimatorKind::crlb:
+    case EstimatorKind::paper:
       break;
   }
+  return nullptr;
+}
+
+PaperModel make_paper_model(const Scenario& s) {
+  PaperModelOptions o;
   // Estimated links shorter than d_S/2 are artifacts of the previous draw (the true
   // separation is ≥ d_S); with σ = σ0 d they would claim near-infinite information and wreck
   // the conditioning of J (eigenvalue round-off of 1e14-sized entries floors real directions).
-  return std::make_unique<CrlbEstimator>(model, s.obstacles, 100.0, 0.5 * s.control.safety_distance);
+  o.min_link_m = 0.5 * s.control.safety_distance;
+  return PaperModel(SensorModel::from(s.sensing), s.obstacles, o);
 }
 
-ClosedLoop::ClosedLoop(const Scenario& s, int trial)
-    : scenario_(&s),
-      controller_(controller_options(s), s.uav_count()),
-      rng_(trial_rng(s.simulation.seed, trial)),
-      estimator_(make_estimator(s)),
-      world_(s.with_user(s.start)),
-      nominal_(s.dimension, s.uav_count()),
+PosteriorCrlb make_posterior_crlb(const Scenario& s) {
+  PosteriorCrlbOptions o;
+  o.actuation_noise_m = s.control.actuation_noise_m;
+  return PosteriorCrlb(SensorModel::from(s.sensing), o);
+}
+
+ClosedLoop::ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> estimator,
+                       std::unique_ptr<Controller> controller)
+    : scenario_(std::move(scenario)),
+      controller_(controller ? std::move(controller)
+                             : std::make_unique<Controller>(controller_options(scenario_), scenario_.uav_count())),
+      rng_(trial_rng(scenario_.simulation.seed, trial)),
+      estimator_(estimator ? std::move(estimator) : make_estimator(scenario_)),
+      world_(scenario_.with_user(scenario_.start)),
+      nominal_(scenario_.dimension, scenario_.uav_count()),
       frame_(*relative_frame(world_)),
-      sensor_(SensorModel::from(s.sensing)),
-      measure_(s.simulation.estimator != EstimatorKind::crlb),
-      steps_(s.simulation.steps) {
-  estimator_->reset(frame_.to_relative(world_));
+      sensor_(SensorModel::from(scenario_.sensing)),
+      steps_(scenario_.simulation.steps) {
+  const Points initial = frame_.to_relative(world_);
+  if (estimator_) {
+    estimator_->reset(initial);
+  } else {
+    paper_ = std::make_unique<PaperModel>(make_paper_model(scenario_));
+    paper_->reset(initial);
+  }
+  if (scenario_.simulation.estimator == EstimatorKind::ekf && scenario_.simulation.bound)
+    bound_ = std::make_unique<PosteriorCrlb>(make_posterior_crlb(scenario_));
   observe();
 }
 
@@ -175,28 +198,33 @@ void ClosedLoop::observe() {
   // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
   if (auto f = relative_frame(world_)) frame_ = std::move(*f);
   truth_ = frame_.to_relative(world_);
+  if (estimator_ || bound_) links_ = links_within(world_, scenario_.obstacles, sensor_.max_range_m);
   EstimateInfo info;
-  EstimatorInput in{truth_, frame_};
-  if (measure_) {
-    // Measured in the relative frame (the swarm shares its heading), true LOS flags.
-    z_ = measure(truth_, links_within(world_, scenario_->obstacles, sensor_.max_range_m), sensor_, rng_);
-    in.z = &z_;
+  if (estimator_) {
+    // Measured in the relative frame (the swarm shares its heading), with the true LOS flags;
+    // delivered without them.
+    z_ = measure(truth_, links_, sensor_, rng_);
+    receive(z_, received_);
+    const Points known = truth_.leftCols(2);
+    EstimatorInput in{received_, known, frame_};
+    if (k_ > 0) in.commands = &commands_;
+    if (k_ > 0 && scenario_.user_path.moving()) in.user_motion = &user_motion_;
+    estimate_ = estimator_->estimate(in, &info);
+  } else {
+    estimate_ = paper_->draw(truth_, frame_, rng_, &info);
   }
-  if (k_ > 0) in.commands = &commands_;
-  if (k_ > 0 && scenario_->user_path.moving()) in.user_motion = &user_motion_;
-  estimate_ = estimator_->estimate(in, rng_, &info);
   unobservable_ = info.unobservable;
-  bound_trace_ = info.bound_trace;
+  if (bound_) bound_trace_ = bound_->update(truth_, links_);
 }
 
 void ClosedLoop::step() {
-  const Scenario& s = *scenario_;
+  const Scenario& s = scenario_;
   const int n = s.uav_count();
   for (int i = 1; i <= n; ++i)
-    nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_.options().step_m);
+    nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_->options().step_m);
   // Commands are expressed in the relative frame; the UAVs share its heading.
   const Points nominal_world = frame_.rotation.transpose() * nominal_;
-  const Points u = controller_.steps(nominal_world, world_, s.obstacles, &stats_);
+  const Points u = controller_->steps(nominal_world, world_, s.obstacles, &stats_);
   world_.rightCols(n) += u;
   if (s.control.actuation_noise_m > 0.0) {
     std::normal_distribution<double> n01;
@@ -292,7 +320,7 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
     for (int m = next++; m < trials; m = next++) {
       std::unique_ptr<TrialOut> out;
       try {
-        out = std::make_unique<TrialOut>(run_trial(s, m, options.record_trajectory && m == 0, options.convergence_m));
+        out = std::make_unique<TrialOut>(run_trial(s, m, options.record_trajectory && m == 0, options));
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!failure) failure = std::current_exception();

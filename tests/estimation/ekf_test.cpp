@@ -1,10 +1,14 @@
-// The ml and ekf estimators of the closed loop (estimator.h).
+// The ml and ekf estimators of the closed loop (ekf.h, ml.h) and the posterior CRLB beside the
+// EKF (bounds/posterior_crlb.h).
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
+#include "skein/bounds/posterior_crlb.h"
+#include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
+#include "skein/estimation/ml.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sim/simulator.h"
@@ -65,19 +69,23 @@ TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
   EkfEstimator ekf(model, {}, opt);
   ekf.reset(nodes);
   std::mt19937_64 rng(3);
+  const Points known = nodes.leftCols(2);
   Measurements z = measure(nodes, all_links(nodes, {}), model, rng);
+  Received r;
+  receive(z, r);
   EstimateInfo info;
-  ekf.estimate({nodes, frame, &z}, rng, &info);
+  ekf.estimate({r, known, frame}, &info);
   // Next step: UAV 4 (node 4) is out of reach — no link mentions it.
   Points commands = Points::Zero(2, 4);
   commands.col(3) << 0.1, 0.0;
-  const Points before = ekf.estimate({nodes, frame, &z}, rng, nullptr);  // a plain step
+  const Points before = ekf.estimate({r, known, frame});  // a plain step
   const double var_before = ekf.node_covariance(4)(0, 0);
   Measurements cut;
   for (std::size_t l = 0; l < z.links.size(); ++l)
     if (z.links[l].i != 4 && z.links[l].j != 4) cut.links.push_back(z.links[l]);
   cut = measure(nodes, cut.links, model, rng);
-  const Points after = ekf.estimate({nodes, frame, &cut, &commands}, rng, &info);
+  receive(cut, r);
+  const Points after = ekf.estimate({r, known, frame, &commands}, &info);
   EXPECT_TRUE(info.unobservable);
   EXPECT_TRUE(after.allFinite());
   // Kept out of reach for 30 more steps (holding): its variance grows by Q each step once
@@ -85,7 +93,8 @@ TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
   const double var_cut = ekf.node_covariance(4)(0, 0);
   for (int k = 0; k < 30; ++k) {
     cut = measure(nodes, cut.links, model, rng);
-    ekf.estimate({nodes, frame, &cut}, rng, &info);
+    receive(cut, r);
+    ekf.estimate({r, known, frame}, &info);
     EXPECT_TRUE(info.unobservable);
   }
   EXPECT_GT(ekf.node_covariance(4)(0, 0), var_cut + 10 * 0.5 * 0.5);
@@ -138,6 +147,11 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
     o.solver = solver;
     EkfEstimator ekf(model, {}, o);
     ekf.reset(truth);
+    // The bound beside it, on the same storage (the sparse one is the projected recursion).
+    PosteriorCrlbOptions bo;
+    bo.solver = solver == EkfSolver::sparse ? CrlbSolver::sparse : CrlbSolver::dense;
+    PosteriorCrlb pcrlb(model, bo);
+    Received r;
     Points commands = Points::Zero(dim, n);
     for (int k = 0; k < steps; ++k) {
       if (k > 0) {
@@ -147,19 +161,23 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
         for (int c = 2; c <= n; ++c)
           for (int d = 0; d < dim; ++d) truth(d, c) += w(walk);
       }
-      const Measurements z = measure(truth, links_within(truth, {}, range), model, rng);
-      EstimateInfo info;
-      const Points est = ekf.estimate({truth, frame, &z, k > 0 ? &commands : nullptr}, rng, &info);
+      const std::vector<Link> links = links_within(truth, {}, range);
+      const Measurements z = measure(truth, links, model, rng);
+      receive(z, r);
+      const Points known = truth.leftCols(2);
+      const Points est = ekf.estimate({r, known, frame, k > 0 ? &commands : nullptr});
+      const double bound_trace = pcrlb.update(truth, links);
       if (k < steps - tail) continue;
       for (int c = 2; c <= n; ++c) {
         err += (est.col(c) - truth.col(c)).squaredNorm();
         claimed += ekf.node_covariance(c).trace();
       }
-      bound += info.bound_trace;
+      bound += bound_trace;
       ++samples;
     }
     out.choices = ekf.pattern_choices();
     EXPECT_EQ(ekf.sparse(), solver == EkfSolver::sparse);
+    EXPECT_EQ(pcrlb.sparse(), solver == EkfSolver::sparse);
   }
   out.rmse = std::sqrt(err / (samples * (n - 1)));
   out.bound = std::sqrt(bound / (samples * (n - 1)));
@@ -230,11 +248,41 @@ TEST(MlEstimator, InTheLoopTheEstimationErrorIsNearTheSnapshotBound) {
   EXPECT_EQ(r.separation_violations, 0);
   // Same trials with the paper model: its estimation error is the CRLB draw itself.
   Scenario c = s;
-  c.simulation.estimator = EstimatorKind::crlb;
+  c.simulation.estimator = EstimatorKind::paper;
   const SimulationResult rc = simulate(c);
   const double ml = mean(r.estimation_rmse_m, 0, 100), crlb = mean(rc.estimation_rmse_m, 0, 100);
   EXPECT_LT(ml, 1.5 * crlb);
   EXPECT_GT(ml, 0.7 * crlb);
+}
+
+// Asked for, the ML estimator keeps κ at its estimate: each node's block is the anchor-free
+// CRLB's κ_i evaluated at the estimate (with the links' predicted flags, all LOS here).
+TEST(MlEstimator, CovarianceIsTheCrlbAtTheEstimate) {
+  Points nodes(2, 6);
+  nodes << 0, 20, 10, -10, 5, 15, 0, 0, 15, 12, -14, -9;
+  const RelativeFrame frame = *relative_frame(nodes);
+  Sensing sensing;
+  sensing.model = SensingModel::hybrid;
+  const SensorModel model = SensorModel::from(sensing);
+  MlOptions o;
+  o.covariance = true;
+  MlEstimator ml(model, {}, o);
+  ml.reset(nodes);
+  EXPECT_EQ(ml.node_covariance(3).size(), 0);  // before any estimate
+  std::mt19937_64 rng(5);
+  const std::vector<Link> links = all_links(nodes, {});
+  Received r;
+  receive(measure(nodes, links, model, rng), r);
+  const Points known = nodes.leftCols(2);
+  const Points est = ml.estimate({r, known, frame});
+  const CrlbResult at_estimate = anchor_free_crlb(est, links, model);
+  for (const UavBound& b : at_estimate.uavs)
+    EXPECT_TRUE(ml.node_covariance(b.id).isApprox(b.covariance, 1e-6)) << "UAV " << b.id;
+  EXPECT_EQ(ml.node_covariance(0).norm(), 0.0);  // the user is known
+  MlEstimator plain(model, {});
+  plain.reset(nodes);
+  plain.estimate({r, known, frame});
+  EXPECT_EQ(plain.node_covariance(3).size(), 0);  // not asked for
 }
 
 }  // namespace

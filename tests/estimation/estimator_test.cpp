@@ -1,12 +1,15 @@
-#include "skein/estimation/estimator.h"
+#include "skein/estimation/paper_model.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
 #include "skein/bounds/crlb.h"
 #include "skein/core/frame.h"
+#include "skein/estimation/estimator.h"
+#include "skein/sensing/measurement.h"
 #include "test_util.h"
 
 namespace skein {
@@ -14,7 +17,7 @@ namespace {
 
 // The paper's estimation model draws ω ~ N(0, κ(θ̂⁽ᵏ⁻¹⁾)) through the Cholesky factor: the
 // sample covariance of θ̂ − θ must be κ (the CRLB at the previous estimate), 2 % Frobenius.
-TEST(CrlbEstimator, ErrorCovarianceIsTheBound) {
+TEST(PaperModel, ErrorCovarianceIsTheBound) {
   Points nodes = Points::Zero(2, 6);
   for (int i = 1; i <= 5; ++i) {
     const double a = 2.0 * std::numbers::pi * (i - 1) / 5;
@@ -27,7 +30,7 @@ TEST(CrlbEstimator, ErrorCovarianceIsTheBound) {
     Sensing sensing;
     sensing.model = sm;
     const SensorModel model = SensorModel::from(sensing);
-    CrlbEstimator est(model, obstacles);
+    PaperModel est(model, obstacles);
     const CrlbResult bound = anchor_free_crlb(nodes, all_links(nodes, obstacles), model);
     ASSERT_TRUE(bound.unobservable.empty());
     std::mt19937_64 rng(8);
@@ -35,7 +38,7 @@ TEST(CrlbEstimator, ErrorCovarianceIsTheBound) {
     Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(8, 8);
     for (int s = 0; s < samples; ++s) {
       est.reset(nodes);  // previous estimate = truth: κ(θ)
-      const Points e = est.estimate({nodes, *frame}, rng, nullptr) - nodes;
+      const Points e = est.draw(nodes, *frame, rng) - nodes;
       EXPECT_EQ(e.leftCols(2).norm(), 0.0);  // user and UAV 1 are known exactly
       const Eigen::Map<const Eigen::VectorXd> w(e.rightCols(4).data(), 8);
       acc += w * w.transpose();
@@ -55,7 +58,7 @@ TEST(CrlbEstimator, ErrorCovarianceIsTheBound) {
 // supernodal factor: the error's RMSE is the sparse bound's (1500 draws, 5 %) and every UAV's
 // mean squared error its tr κ_i (within 15 %, ≈ 4 standard errors; a permutation mix-up would
 // move most of them by far more); a UAV cut off from the rest takes the floored path.
-TEST(CrlbEstimator, SparseSamplingOfARangeLimitedSwarm) {
+TEST(PaperModel, SparseSamplingOfARangeLimitedSwarm) {
   std::mt19937_64 g(71);
   std::uniform_real_distribution<double> jitter(-1.2, 1.2);
   const int uavs = 220, side = 15;
@@ -72,14 +75,14 @@ TEST(CrlbEstimator, SparseSamplingOfARangeLimitedSwarm) {
     o.solver = CrlbSolver::sparse;
     const CrlbResult bound = anchor_free_crlb(nodes, links_within(nodes, {}, 10.0), model, o);
     ASSERT_TRUE(bound.unobservable.empty());
-    CrlbEstimator est(model, {});
+    PaperModel est(model, {});
     std::mt19937_64 rng(9);
     const int samples = 1500;
     Eigen::VectorXd second = Eigen::VectorXd::Zero(uavs + 1);
     for (int s = 0; s < samples; ++s) {
       est.reset(nodes);
       EstimateInfo info;
-      const Points e = est.estimate({nodes, *frame}, rng, &info) - nodes;
+      const Points e = est.draw(nodes, *frame, rng, &info) - nodes;
       ASSERT_FALSE(info.unobservable);
       second += e.colwise().squaredNorm().transpose();
     }
@@ -94,27 +97,61 @@ TEST(CrlbEstimator, SparseSamplingOfARangeLimitedSwarm) {
   cut.col(100) << 400.0, 400.0;
   Sensing sensing;
   sensing.max_range_m = 10.0;
-  CrlbEstimator est(SensorModel::from(sensing), {});
+  PaperModel est(SensorModel::from(sensing), {});
   est.reset(cut);
   std::mt19937_64 rng(10);
   EstimateInfo info;
-  const Points e = est.estimate({cut, *relative_frame(cut)}, rng, &info);
+  const Points e = est.draw(cut, *relative_frame(cut), rng, &info);
   EXPECT_TRUE(info.unobservable);
   EXPECT_TRUE(e.allFinite());
 }
 
-TEST(CrlbEstimator, UnobservableStepIsFlooredAndCounted) {
+TEST(PaperModel, UnobservableStepIsFlooredAndCounted) {
   Points nodes(2, 4);
   nodes << 0, 10, 20, 35, 0, 0, 0, 0;  // collinear: bearings cannot fix x
   Sensing sensing;
   sensing.model = SensingModel::bearing;
-  CrlbEstimator est(SensorModel::from(sensing), {});
+  PaperModel est(SensorModel::from(sensing), {});
   est.reset(nodes);
   std::mt19937_64 rng(1);
   EstimateInfo info;
-  const Points e = est.estimate({nodes, *relative_frame(nodes)}, rng, &info);
+  const Points e = est.draw(nodes, *relative_frame(nodes), rng, &info);
   EXPECT_TRUE(info.unobservable);
   EXPECT_TRUE(e.allFinite());
+}
+
+// What an estimator receives carries no LOS flag of the truth: a simulated radio reports none,
+// and the flags an estimator processes are those of its own predicted geometry against the
+// obstacle map — or the radio's own report where it gives one.
+TEST(Received, CarriesNoTrueLosFlagAndThePredictionDecides) {
+  Points nodes(2, 4);
+  nodes << 0, 20, 10, 10, 0, 0, 10, -10;
+  const std::vector<Box> wall = {{Eigen::Vector2d(4, 3), Eigen::Vector2d(6, 7)}};  // blocks 0–2 only
+  const std::vector<Link> truth = all_links(nodes, wall);
+  ASSERT_EQ(std::count_if(truth.begin(), truth.end(), [](const Link& l) { return !l.los; }), 1);
+  Sensing sensing;
+  const SensorModel model = SensorModel::from(sensing);
+  std::mt19937_64 rng(4);
+  const Measurements z = measure(nodes, truth, model, rng);
+  Received r;
+  receive(z, r);
+  ASSERT_EQ(r.links.size(), truth.size());
+  for (const ReceivedLink& l : r.links) EXPECT_FALSE(l.reported_los.has_value());
+  EXPECT_EQ(r.range, z.range);
+  const RelativeFrame frame = *relative_frame(nodes);  // world = relative here
+  // Predicted at the truth: the truth's flags. Predicted with node 2 moved below the wall:
+  // every link LOS, whatever the truth was.
+  const Measurements at_truth = with_predicted_los(r, nodes, frame, wall);
+  for (std::size_t l = 0; l < truth.size(); ++l) EXPECT_EQ(at_truth.links[l].los, truth[l].los);
+  Points moved = nodes;
+  moved.col(2) << 10, 1;
+  const Measurements elsewhere = with_predicted_los(r, moved, frame, wall);
+  for (const Link& l : elsewhere.links) EXPECT_TRUE(l.los);
+  // A radio's own report wins over the prediction.
+  r.links[0].reported_los = false;
+  EXPECT_FALSE(with_predicted_los(r, moved, frame, wall).links[0].los);
+  EXPECT_FALSE(with_predicted_los(r, moved, frame, {}).links[0].los);
+  EXPECT_TRUE(with_predicted_los(r, moved, frame, {}).links[1].los);
 }
 
 }  // namespace

@@ -90,7 +90,7 @@ void expect_paper_parameters(const Scenario& s) {
   EXPECT_EQ(s.simulation.steps, 1200);
   EXPECT_EQ(s.simulation.trials, 100);
   EXPECT_EQ(s.simulation.seed, 1u);
-  EXPECT_EQ(s.simulation.estimator, EstimatorKind::crlb);
+  EXPECT_EQ(s.simulation.estimator, EstimatorKind::paper);
   // Targets: the 45 m circle, UAV 1 at (45, 0).
   ASSERT_EQ(s.target.cols(), 9);
   EXPECT_NEAR(s.target(0, 0), 45.0, kTol);
@@ -329,7 +329,7 @@ TEST(ScenarioDefaults, OnlyStartGiven) {
   EXPECT_EQ(s.simulation.steps, 1200);
   EXPECT_EQ(s.simulation.trials, 100);
   EXPECT_EQ(s.simulation.seed, 1u);
-  EXPECT_EQ(s.simulation.estimator, EstimatorKind::crlb);
+  EXPECT_EQ(s.simulation.estimator, EstimatorKind::paper);
 }
 
 TEST(ScenarioDefaults, MatchTheCanonicalFormationScenario) {
@@ -474,11 +474,12 @@ TEST(ScenarioEnums, RoundTripExactSpellings) {
   }
   for (auto n : {RangingNoise::gaussian, RangingNoise::lognormal}) EXPECT_EQ(parse_ranging_noise(to_string(n), "f", "k"), n);
   for (auto p : {ControlPolicy::paper, ControlPolicy::guarded}) EXPECT_EQ(parse_control_policy(to_string(p), "f", "k"), p);
-  for (auto e : {EstimatorKind::crlb, EstimatorKind::ml, EstimatorKind::ekf}) EXPECT_EQ(parse_estimator(to_string(e), "f", "k"), e);
+  for (auto e : {EstimatorKind::paper, EstimatorKind::ml, EstimatorKind::ekf}) EXPECT_EQ(parse_estimator(to_string(e), "f", "k"), e);
   EXPECT_STREQ(to_string(SensingModel::hybrid), "hybrid");
   EXPECT_STREQ(to_string(RangingNoise::lognormal), "lognormal");
   EXPECT_STREQ(to_string(ControlPolicy::guarded), "guarded");
-  EXPECT_STREQ(to_string(EstimatorKind::crlb), "crlb");
+  EXPECT_STREQ(to_string(EstimatorKind::paper), "paper");
+  EXPECT_EQ(parse_estimator("crlb", "f", "k"), EstimatorKind::paper);  // the version-1 name
 }
 
 TEST(ScenarioEnums, RejectOtherSpellings) {
@@ -489,7 +490,7 @@ TEST(ScenarioEnums, RejectOtherSpellings) {
     parse_estimator("kalman", "cli", "--estimator");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of crlb|ml|ekf, got \"kalman\"");
+    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of paper|ml|ekf (or crlb, an alias of paper), got \"kalman\"");
   }
 }
 

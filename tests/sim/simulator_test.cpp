@@ -2,10 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "skein/core/frame.h"
+#include "skein/estimation/estimator.h"
 #include "skein/io/scenario.h"
 
 namespace skein {
@@ -193,7 +197,7 @@ TEST(Simulator, FormationFollowsAWalkingUser) {
   ASSERT_TRUE(s.user_path.moving());
   EXPECT_TRUE(s.user_path.at(60.0).isApprox(Eigen::Vector2d(30.0, 0.0)));
   EXPECT_TRUE(s.user_path.at(1e6).isApprox(Eigen::Vector2d(60.0, 0.0)));
-  for (EstimatorKind e : {EstimatorKind::crlb, EstimatorKind::ekf}) {
+  for (EstimatorKind e : {EstimatorKind::paper, EstimatorKind::ekf}) {
     Scenario run = s;
     run.simulation.estimator = e;
     const SimulationResult r = simulate(run);
@@ -228,6 +232,87 @@ TEST(ClosedLoop, StepsUntilDone) {
   }
   EXPECT_EQ(steps, 10);
   EXPECT_EQ(loop.k(), 10);
+}
+
+// An estimator written here against the interface alone (no truth reaches it): the previous
+// estimate moved by the commands (predict_positions), then Gauss–Newton on the step's ranges
+// with that prediction as a prior of fixed spread `prior_m` — a fixed-gain range tracker.
+// prior_m = ∞ would be a bare least-squares fix; ranges_off = true is dead reckoning.
+class RangeTracker final : public Estimator {
+ public:
+  RangeTracker(double sigma0, double prior_m, bool ranges_off = false)
+      : sigma0_(sigma0), prior_m_(prior_m), ranges_off_(ranges_off) {}
+  void reset(const Points& initial) override { previous_ = initial; }
+  Points estimate(const EstimatorInput& in, EstimateInfo* info) override {
+    ++calls;
+    const Points hold = Points::Zero(2, previous_.cols() - 1);
+    const Points prior = predict_positions(previous_, in.commands ? *in.commands : hold, in.known, in.user_motion);
+    Points p = prior;
+    const int free = static_cast<int>(p.cols()) - 2;  // 2-D: nodes 2..N, node n at 2(n − 2)
+    auto at = [](int n) { return 2 * (n - 2); };
+    for (int it = 0; it < (ranges_off_ ? 0 : 5); ++it) {
+      Eigen::MatrixXd a = Eigen::MatrixXd::Identity(2 * free, 2 * free) / (prior_m_ * prior_m_);
+      Eigen::VectorXd b(2 * free);
+      for (int n = 2; n < p.cols(); ++n) b.segment<2>(at(n)) = (prior.col(n) - p.col(n)) / (prior_m_ * prior_m_);
+      for (std::size_t l = 0; l < in.z.links.size(); ++l) {
+        const int i = in.z.links[l].i, j = in.z.links[l].j;
+        const double z = in.z.range[static_cast<Eigen::Index>(l)];
+        const Eigen::Vector2d delta = p.col(i) - p.col(j);
+        const double d = delta.norm();
+        if (!std::isfinite(z) || d < 1e-6) continue;
+        const double sigma = sigma0_ * std::max(1e-3, (prior.col(i) - prior.col(j)).norm());
+        const Eigen::Vector2d g = delta / (d * sigma);  // ∂(d/σ)/∂p_i
+        const double r = (z - d) / sigma;
+        const Eigen::Matrix2d gg = g * g.transpose();
+        if (i >= 2) a.block<2, 2>(at(i), at(i)) += gg, b.segment<2>(at(i)) += g * r;
+        if (j >= 2) a.block<2, 2>(at(j), at(j)) += gg, b.segment<2>(at(j)) -= g * r;
+        if (i >= 2 && j >= 2) a.block<2, 2>(at(i), at(j)) -= gg, a.block<2, 2>(at(j), at(i)) -= gg;
+      }
+      const Eigen::VectorXd delta = a.llt().solve(b);
+      for (int n = 2; n < p.cols(); ++n) p.col(n) += delta.segment<2>(at(n));
+    }
+    if (info) info->unobservable = false;
+    previous_ = p;
+    return p;
+  }
+  int calls = 0;
+
+ private:
+  double sigma0_, prior_m_;
+  bool ranges_off_;
+  Points previous_;
+};
+
+// The closed loop flies the paper's LOS formation with the estimator above: every UAV reaches
+// its place on the 45 m circle and nobody comes within d_S; its estimation error at the end
+// is below 0.8 of dead reckoning's (the same tracker with its ranges ignored), so the ranges it
+// receives carry the fix.
+TEST(ClosedLoop, FliesWithAnEstimatorOfTheCaller) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.steps = 800;
+  s.simulation.trials = 6;
+  const double sigma0 = SensorModel::from(s.sensing).sigma0(true);
+  SimulationOptions with_ranges, dead_reckoning;
+  with_ranges.estimator = [&](const Scenario&) { return std::make_unique<RangeTracker>(sigma0, 1.0); };
+  dead_reckoning.estimator = [&](const Scenario&) { return std::make_unique<RangeTracker>(sigma0, 1.0, true); };
+  const SimulationResult r = simulate(s, with_ranges), d = simulate(s, dead_reckoning);
+  EXPECT_EQ(r.not_converged_trials, 0);
+  EXPECT_LT(r.final_rmse_m, 2.0);
+  EXPECT_EQ(r.separation_violations, 0);
+  EXPECT_TRUE(r.bound_rmse_m.empty());  // the scenario's estimator is the paper's: no PCRLB
+  RecordProperty("final_rmse", std::to_string(r.final_rmse_m));
+  RecordProperty("estimation_rmse", std::to_string(r.estimation_rmse_m.back()) + " vs dead reckoning " +
+                                        std::to_string(d.estimation_rmse_m.back()));
+  EXPECT_LT(r.estimation_rmse_m.back(), 0.8 * d.estimation_rmse_m.back());
+  // One step by hand: the loop owns its scenario (the temporary is gone) and calls the
+  // caller's estimator, whose estimate is what it flies on.
+  auto tracker = std::make_unique<RangeTracker>(sigma0, 0.3);
+  RangeTracker* seen = tracker.get();
+  ClosedLoop loop(paper("paper-formation-los"), 0, std::move(tracker));
+  loop.step();
+  EXPECT_EQ(seen->calls, 2);
+  EXPECT_EQ(loop.estimate().col(1), loop.truth().col(1));
+  EXPECT_LT((loop.estimate() - loop.truth()).norm(), 5.0);
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 #pragma once
 // The anchor-free Cramér–Rao lower bound (paper §III-B, eq. (13)–(16), with the errata of
-// DESIGN.md §1).
+// docs/model.md).
 //
 // Fisher information built from the measurement Jacobians, over the unknowns θ only:
 //   J = Σ_links Σ_measurements A · g gᵀ,   g = ∂h/∂θ
@@ -33,15 +33,19 @@ namespace skein {
 /// selected inverse, sparse.h — κ only on the pattern of the factor, which holds every κ_i
 /// and the diagonal for tr κ; where J is not definite above the floor, the pivot-floor path
 /// SparseCovariance), `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at
-/// most a quarter of the pairs measure. Measured (bench/crlb_bench, one thread, 5 m grid,
-/// 20 m range, ranging): N = 400 dense 9.8 ms, sparse 10.0 ms; N = 1000 dense 125 ms, sparse
-/// 38 ms; N = 10 000 sparse 1.2 s, dense out of reach (n³).
+/// most a quarter of the pairs measure.
 enum class CrlbSolver { automatic, dense, sparse };
 
 struct CrlbOptions {
   CrlbSolver solver = CrlbSolver::automatic;
-  int sparse_min_parameters = 800;     ///< automatic: the sparse path from this length of θ
-  double sigma_max_m = 100.0;          ///< σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0
+  /// automatic: the sparse path from this length of θ — where a range-limited J's sparse
+  /// factor with its selected inverse overtakes the dense Cholesky and triangular inverse
+  /// (bench/crlb_bench; docs/benchmarks.md). The EKF and the posterior CRLB, which invert
+  /// an information of the same pattern each step, take the same crossover.
+  int sparse_min_parameters = 800;
+  /// σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0 — the one default of every estimator's
+  /// and bound's floor (they read it from here).
+  double sigma_max_m = 100.0;
   double confidence_scale = 1.0;       ///< ellipse semi-axes = scale · √eig(κ_i); 1 = 1-σ
   double coincident_tolerance_m = 1e-9;///< links shorter than this carry no information
 };

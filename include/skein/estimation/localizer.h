@@ -46,7 +46,7 @@ struct LocalizerOptions {
   double robust_scale = 3.0;      ///< loss scale, in units of the residual's σ
   int max_iterations = 50;        ///< Levenberg–Marquardt iterations
   bool compute_covariance = true; ///< κ at θ̂ (n³ for n unknowns)
-  double sigma_max_m = 100.0;     ///< floor of the covariance (see crlb.h)
+  double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< floor of the covariance (see crlb.h)
   /// Levenberg–Marquardt implementation. `dense`: skein's own, on dense normal equations
   /// assembled link by link (the fast path for the nearly complete graphs of an indoor swarm);
   /// `ceres`: Ceres Solver's (dense normal Cholesky up to 64 unknowns, sparse normal Cholesky

@@ -27,7 +27,9 @@
 
 namespace skein {
 
-enum class EstimatorKind { crlb, ml, ekf };
+/// `paper`: the paper's estimation model (estimation/paper_model.h; `crlb` is accepted as its
+/// alias, the name of version-1 files); `ml`, `ekf`: estimators of the measurements.
+enum class EstimatorKind { paper, ml, ekf };
 const char* to_string(EstimatorKind e);
 
 
@@ -46,7 +48,7 @@ struct SimulationParams {
   int steps = 1200;       ///< K, ≥ 1
   int trials = 100;       ///< N_MC, ≥ 1
   std::uint64_t seed = 1; ///< RNG seed, ≥ 0
-  EstimatorKind estimator = EstimatorKind::crlb;  ///< crlb (the paper's model) | ml | ekf
+  EstimatorKind estimator = EstimatorKind::paper;  ///< paper (alias crlb) | ml | ekf
   /// ekf: run its posterior CRLB recursion beside the filter (the `bound` column); false
   /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
   bool bound = true;

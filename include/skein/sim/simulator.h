@@ -1,13 +1,16 @@
 #pragma once
 // Closed-loop Monte Carlo simulation of joint localization and formation control
-// (paper §II and §IV-B; DESIGN.md §1 "Metrics").
+// (paper §II and §IV-B; docs/model.md).
 //
 // One trial, for k = 0..K:
 //   1. the relative frame of the true positions: origin the user, +x toward UAV 1;
 //      θ⁽ᵏ⁾ the true relative positions, metrics recorded (below);
-//   2. the estimator returns θ̂⁽ᵏ⁾ (relative frame);
-//   (ml, ekf: the measurements z⁽ᵏ⁾ are drawn at the true relative positions, with the true
-//   LOS flags; the estimators see only z, the commands and the known nodes);
+//   2. the estimate θ̂⁽ᵏ⁾ (relative frame): an Estimator (estimation/estimator.h) receives
+//      the measurements z⁽ᵏ⁾, drawn at the true relative positions with the true LOS flags
+//      and delivered without them, the known nodes, the commands and the user's own motion;
+//      the paper's model (estimation/paper_model.h) instead draws θ̂⁽ᵏ⁾ around the truth;
+//      the posterior CRLB (bounds/posterior_crlb.h), when asked for, is fed the true
+//      positions and the true links;
 //   3. the controller turns θ̂⁽ᵏ⁾ and the targets θ* (a formation in the relative frame)
 //      into nominal steps, expressed in the relative frame and executed by the UAVs in it
 //      (they share its heading): the simulator maps them to the world, applies the safety
@@ -28,8 +31,10 @@
 #include <string>
 #include <vector>
 
+#include "skein/bounds/posterior_crlb.h"
 #include "skein/control/controller.h"
 #include "skein/estimation/estimator.h"
+#include "skein/estimation/paper_model.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/io/scenario.h"
@@ -42,6 +47,9 @@ struct SimulationOptions {
   double convergence_m = 5.0;  ///< a UAV has converged when it ends within this of its target [m]
   /// Called after each finished trial with (finished, total); from worker threads, serialized.
   std::function<void(int, int)> progress;
+  /// The caller's estimator, one per trial (called from worker threads); unset: the
+  /// scenario's (ClosedLoop).
+  std::function<std::unique_ptr<Estimator>(const Scenario&)> estimator;
 };
 
 /// Trial 0's trajectory in the world frame: entry k is D × N.
@@ -57,7 +65,7 @@ struct SimulationResult {
   std::vector<double> estimation_rmse_m;
   /// Monte Carlo standard error of estimation_rmse_m (from the spread over trials).
   std::vector<double> estimation_rmse_se_m;
-  /// √( (1/N_MC) Σ_m tr J_k⁻¹ / N_u ): the estimator's bound (posterior CRLB for ekf); empty if none.
+  /// √( (1/N_MC) Σ_m tr J_k⁻¹ / N_u ): the posterior CRLB (`ekf` with simulation.bound); empty if none.
   std::vector<double> bound_rmse_m;
   double final_rmse_m = 0.0;           ///< RMSE⁽ᴷ⁾
   double min_separation_m = 0.0;       ///< over all trials and steps (UAV pairs)
@@ -79,10 +87,15 @@ struct SimulationResult {
 /// One trial of the closed loop, step by step (setup → step → done?):
 ///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
 ///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
+/// The loop owns its scenario. The estimator and the controller are the caller's when given,
+/// otherwise the scenario's (simulation.estimator: make_estimator, or the paper's model;
+/// the controller from `control`). The posterior CRLB runs when the scenario's estimator is
+/// `ekf` and simulation.bound is set, whoever supplies the estimator.
 /// Precondition: validate_navigation passed.
 class ClosedLoop {
  public:
-  ClosedLoop(const Scenario& scenario, int trial);
+  ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> estimator = nullptr,
+             std::unique_ptr<Controller> controller = nullptr);
   ~ClosedLoop();
   ClosedLoop(ClosedLoop&&) noexcept;
   ClosedLoop& operator=(ClosedLoop&&) noexcept;
@@ -99,33 +112,44 @@ class ClosedLoop {
   const Points& estimate() const { return estimate_; }
   /// Some UAV was not fixed by this step's links (the estimator floored or carried it).
   bool unobservable() const { return unobservable_; }
-  /// tr of the estimator's bound at this step (the posterior CRLB of `ekf`), −1 if none.
+  /// tr J_k⁻¹ of the posterior CRLB at this step, −1 if it does not run.
   double bound_trace() const { return bound_trace_; }
   const ControlStats& control_stats() const { return stats_; }
+  const Scenario& scenario() const { return scenario_; }
 
  private:
   void observe();
 
-  const Scenario* scenario_;
-  Controller controller_;
+  Scenario scenario_;
+  std::unique_ptr<Controller> controller_;
   std::mt19937_64 rng_;
-  std::unique_ptr<class Estimator> estimator_;
+  std::unique_ptr<Estimator> estimator_;   ///< null when the paper's model runs
+  std::unique_ptr<PaperModel> paper_;      ///< the paper's model, when no estimator
+  std::unique_ptr<PosteriorCrlb> bound_;   ///< null unless the bound runs
   Points world_, truth_, estimate_, nominal_;
   RelativeFrame frame_;
   bool unobservable_ = false;
   ControlStats stats_;
-  SensorModel sensor_;      ///< the scenario's sensing, for the measurements (ml, ekf)
-  Measurements z_;          ///< this step's measurements (ml, ekf)
+  SensorModel sensor_;      ///< the scenario's sensing, for the measurements
+  std::vector<Link> links_; ///< this step's true links (true LOS flags)
+  Measurements z_;          ///< this step's measurements, true LOS flags
+  Received received_;       ///< z_ as the estimator receives it
   Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
   Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
   double bound_trace_ = -1.0;
-  bool measure_ = false;
   int k_ = 0;
   int steps_ = 0;
 };
 
-/// The estimator a scenario asks for (`simulation.estimator`).
+/// The estimator a scenario asks for (`simulation.estimator`: ml, ekf); null for `paper`,
+/// which is not an estimator of the measurements (make_paper_model).
 std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);
+
+/// The paper's model with the scenario's sensing, obstacles and d_S.
+PaperModel make_paper_model(const Scenario& scenario);
+
+/// The posterior CRLB with the scenario's sensing and actuation noise.
+PosteriorCrlb make_posterior_crlb(const Scenario& scenario);
 
 /// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
 /// targets closer than d_S to each other or to the user, or within d_O of an obstacle; an

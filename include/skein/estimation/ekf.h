@@ -1,0 +1,93 @@
+#pragma once
+// `estimator: ekf` — an iterated extended Kalman filter in information form (chosen over a
+// UKF: the state has 2(N−1) components and the measurements N(N+1)/2, so a UKF's 2n+1 sigma
+// points through every measurement cost O(n·m) per step against the IEKF's O(m + n³), and the
+// Gauss–Newton iterations handle the range/bearing non-linearity that a single EKF update
+// linearizes badly at short distances):
+//   predict  θ⁻ = θ⁺ + u (the commands the user sent), turned into the new frame (UAV 1's
+//            commanded position defines it), P⁻ = P⁺ + Q, Q the random walk's process noise
+//            (bounds/posterior_crlb.h: each UAV's actuation error and the frame's rotation);
+//   update   Gauss–Newton on ½‖θ − θ⁻‖²_{P⁻⁻¹} + ½ Σ r_l²  (r_l the whitened residuals of the
+//            measurements, as the localizer's), `iterations` iterations, innovations beyond
+//            `gate_sigma` σ gated out (NLOS outliers the predicted LOS flags missed);
+//            P⁺ = (P⁻⁻¹ + Hᵀ W H)⁻¹. The LOS flags of the links are predicted from θ⁻ and the
+//            obstacle map (estimator.h), never taken from the truth.
+//   A UAV that a step's links cannot fix is carried by the prediction, its covariance grows
+//   by Q, and the step is counted unobservable — never dropped.
+//   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾ (the
+//   paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾; also the prior of the reflection), P = κ(θ̂).
+// Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h), which the
+// simulator runs beside it on the truth.
+// Range-limited swarms (EkfSolver::sparse; automatic from `sparse_min_parameters` unknowns):
+// the information Y is kept on the chordal fill F of the pairs within the sensing range + a
+// margin, and each prediction is the maximum-determinant completion of (Y⁻¹ + Q) on F
+// (bounds/posterior_crlb.h) — exact in every covariance entry on F (each UAV's block, each
+// measured pair's cross block, which is all the gate reads). The update is the same
+// Gauss–Newton on sparse matrices (stopped once a step is below 0.03 σ RMS; the last
+// iterate's factor is the posterior's). Links off F are left out while they are at most
+// `repattern_fraction` of the step's links; beyond that F is chosen again and Y moved onto it
+// through the selected inverse of a factor holding both patterns. docs/benchmarks.md compares
+// it with the exact filter.
+#include <memory>
+#include <vector>
+
+#include "skein/bounds/crlb.h"
+#include "skein/bounds/posterior_crlb.h"
+#include "skein/core/frame.h"
+#include "skein/core/geometry.h"
+#include "skein/estimation/estimator.h"
+#include "skein/sensing/measurement.h"
+
+namespace skein {
+
+/// How the EKF stores its information: `dense` (the exact filter, P as a dense matrix, n³
+/// per step), `sparse` (range-limited swarms: the information on a chordal pattern, see the
+/// header), `automatic`: sparse from `sparse_min_parameters` unknowns when at most a quarter
+/// of the pairs measure at the first step.
+enum class EkfSolver { automatic, dense, sparse };
+
+struct EkfOptions {
+  double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a of the process model [m per step]
+  int iterations = 3;               ///< Gauss–Newton iterations of the update
+  double gate_sigma = 5.0;          ///< innovations beyond this many σ are rejected
+  double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< eigenvalue floor 1/σ_max² of the information
+  EkfSolver solver = EkfSolver::automatic;
+  /// automatic: the sparse filter from this length of θ — the same crossover as the bound's
+  /// (a sparse factor with its selected inverse against a dense n³ inverse).
+  int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
+  ChordalPatternOptions pattern;    ///< the sparse filter's pattern
+};
+
+class EkfEstimator final : public Estimator {
+ public:
+  EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options = {});
+  ~EkfEstimator() override;
+  EkfEstimator(EkfEstimator&&) noexcept;
+  EkfEstimator& operator=(EkfEstimator&&) noexcept;
+  void reset(const Points& initial) override;
+  Points estimate(const EstimatorInput& in, EstimateInfo* info = nullptr) override;
+  /// Covariance of the current estimate (gauge.size²); empty on the sparse path (use
+  /// node_covariance()).
+  const Eigen::MatrixXd& covariance() const { return covariance_; }
+  /// Node n's D × D covariance block (zero rows for its known coordinates), either path.
+  Eigen::MatrixXd node_covariance(int n) const override;
+  /// Whether the filter runs on the sparse path (decided at its first step).
+  bool sparse() const { return sparse_ != nullptr; }
+  /// Sparse path: how often the pattern was chosen (1 at the start, +1 per re-choice).
+  int pattern_choices() const;
+
+ private:
+  struct Sparse;
+  Points estimate_sparse(const EstimatorInput& in, EstimateInfo* info);
+  std::unique_ptr<Sparse> sparse_;
+  SensorModel model_;
+  std::vector<Box> obstacles_;
+  EkfOptions options_;
+  Gauge gauge_;
+  Points prior_;             ///< θ⁽⁰⁾ (reflection of the initial snapshot)
+  Points state_;             ///< D × (N+1), relative frame
+  Eigen::MatrixXd covariance_;
+  bool started_ = false;
+};
+
+}  // namespace skein

@@ -1,0 +1,44 @@
+#include "skein/estimation/ml.h"
+
+#include <utility>
+
+#include "skein/estimation/localizer.h"
+
+namespace skein {
+
+MlEstimator::MlEstimator(const SensorModel& model, std::vector<Box> obstacles, const MlOptions& options)
+    : model_(model), obstacles_(std::move(obstacles)), options_(options) {}
+
+void MlEstimator::reset(const Points& initial) {
+  previous_ = initial;
+  gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
+  covariance_.resize(0, 0);
+}
+
+Points MlEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
+  const Points start = in.commands ? predict_positions(previous_, *in.commands, in.known, in.user_motion) : [&] {
+    Points p = previous_;
+    p.col(1) = in.known.col(1);
+    return p;
+  }();
+  const Measurements z = with_predicted_los(in.z, start, in.frame, obstacles_);
+  LocalizerOptions opt;
+  opt.compute_covariance = options_.covariance;
+  LocalizerResult r = localize_ml(z, model_, static_cast<int>(start.rows()), static_cast<int>(start.cols()),
+                                  in.known.col(1), &start, &start, opt);
+  if (info) info->unobservable = !r.unobservable.empty();
+  covariance_ = std::move(r.covariance);
+  previous_ = r.positions;
+  return r.positions;
+}
+
+Eigen::MatrixXd MlEstimator::node_covariance(int n) const {
+  if (covariance_.size() == 0) return {};
+  const int dim = static_cast<int>(previous_.rows());
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
+  const int o = gauge_.offset[n], f = gauge_.free[n];
+  if (f > 0) c.topLeftCorner(f, f) = covariance_.block(o, o, f, f);
+  return c;
+}
+
+}  // namespace skein

@@ -1,0 +1,62 @@
+#include "skein/estimation/paper_model.h"
+
+#include <Eigen/SparseCore>
+#include <utility>
+
+#include "bounds/fisher.h"
+#include "linalg/sparse.h"
+
+namespace skein {
+
+PaperModel::~PaperModel() = default;
+PaperModel::PaperModel(PaperModel&&) noexcept = default;
+PaperModel& PaperModel::operator=(PaperModel&&) noexcept = default;
+
+PaperModel::PaperModel(const SensorModel& model, std::vector<Box> obstacles, const PaperModelOptions& options)
+    : model_(model), obstacles_(std::move(obstacles)), options_(options) {}
+
+void PaperModel::reset(const Points& initial) {
+  previous_ = initial;
+  gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
+  noise_.resize(gauge_.size);
+}
+
+Points PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, EstimateInfo* info) {
+  const double sigma_max = options_.sigma_max_m;
+  // Geometry and LOS flags of the previous estimate, LOS tested in the world (obstacle map).
+  const std::vector<Link> links =
+      obstacles_.empty() ? links_within(previous_, {}, model_.max_range_m)
+                         : links_within(frame.to_world(previous_), obstacles_, model_.max_range_m);
+  std::normal_distribution<double> n01;
+  for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);
+  // Range-limited large swarms: the sparse factor (its sample only, no selected inverse);
+  // otherwise the dense one. Same distribution N(0, κ), where J is definite.
+  Eigen::VectorXd omega;
+  bool definite = true;
+  if (gauge_.size >= options_.sparse_min_parameters && sparse_links(links.size(), static_cast<int>(previous_.cols()))) {
+    const Eigen::SparseMatrix<double> fisher =
+        sparse_fisher_information(previous_, links, model_, gauge_, options_.min_link_m);
+    // The supernodal factor keeps its analysis while J's pattern is unchanged (no pair crossed
+    // the range); below the floor or indefinite: the exact pivot-floor path.
+    if (!sparse_) sparse_ = std::make_unique<SupernodalCholesky>();
+    if (sparse_->factorize(fisher, 1.0 / (sigma_max * sigma_max))) {
+      omega = sparse_->sample(noise_);
+    } else {
+      const SparseCovariance factor(fisher, sigma_max, false);
+      definite = false;
+      omega = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max * noise_);
+    }
+  } else {
+    const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, options_.min_link_m), sigma_max);
+    definite = factor.positive_definite();
+    omega = factor.sample(noise_);
+  }
+  Points est = truth;
+  for (int n = 0; n < gauge_.node_count(); ++n)
+    for (int c = 0; c < gauge_.free[n]; ++c) est(c, n) += omega[gauge_.offset[n] + c];
+  if (info) info->unobservable = !definite;
+  previous_ = est;
+  return est;
+}
+
+}  // namespace skein
