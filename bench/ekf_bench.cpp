@@ -1,5 +1,6 @@
-// Benchmark of one iterated-EKF step (ekf.h: predict + 3 Gauss–Newton updates over all
-// pairs + covariance); the posterior CRLB is a separate component (bounds/posterior_crlb.h).
+// Benchmark of one iterated-EKF step (skein/estimation/ekf.h: predict + 3 Gauss–Newton
+// updates over all pairs + covariance), one core; the posterior CRLB is a separate component
+// (skein/bounds/posterior_crlb.h). Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include "skein/estimation/ekf.h"
