@@ -44,4 +44,4 @@ sensing:
   bearing: {sigma_deg: 10}                         # azimuth and elevation, each
   xi: 1
 control: {speed: 1.0, dt: 0.1, safety_distance: 0.5, obstacle_distance: 5.0, policy: guarded, actuation_noise_m: 0.05}
-simulation: {steps: 600, trials: 100, seed: 1, estimator: crlb}
+simulation: {steps: 600, trials: 100, seed: 1, estimator: paper}

@@ -27,4 +27,4 @@ sensing:
   bearing: {sigma_deg: 10}
   xi: 1
 control: {speed: 1.0, dt: 0.1, safety_distance: 0.5, obstacle_distance: 5.0, policy: guarded}
-simulation: {steps: 1200, trials: 100, seed: 1, estimator: crlb}
+simulation: {steps: 1200, trials: 100, seed: 1, estimator: paper}

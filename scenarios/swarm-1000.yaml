@@ -19,4 +19,4 @@ sensing:
   xi: 1
   max_range_m: 20
 control: {speed: 1.0, dt: 0.1, safety_distance: 0.5, obstacle_distance: 5.0, policy: guarded, actuation_noise_m: 0.05}
-simulation: {steps: 300, trials: 1, seed: 1, estimator: crlb}
+simulation: {steps: 300, trials: 1, seed: 1, estimator: paper}
