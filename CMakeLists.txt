@@ -12,7 +12,8 @@ endif()
 option(SKEIN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SKEIN_BUILD_BENCH "Build the Google Benchmark suite" ON)
 option(SKEIN_WERROR "Treat warnings as errors" ON)
-option(SKEIN_AVX2 "Target x86-64-v3 (AVX2 + FMA) where the compiler supports it" ON)
+option(SKEIN_AVX2 "Target x86-64-v3 (AVX2 + FMA); OFF builds for the x86-64 baseline" OFF)
+option(BUILD_SHARED_LIBS "Build libskein as a shared library (OFF: static)" ON)
 option(SKEIN_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(SKEIN_BUILD_FUZZ "Build the libFuzzer target of the scenario reader (clang; scripts/fuzz.sh)" OFF)
 
@@ -42,15 +43,18 @@ target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
                        # GCC 12 reports Eigen's AVX loads of fixed 2-vectors as out of bounds
                        # (a known false positive); the ASan build checks real bounds.
                        $<$<CXX_COMPILER_ID:GNU>:-Wno-array-bounds>)
-# x86-64-v3 rather than -march=native: as fast here for the dense Cholesky (measured), runs on
-# any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512 headers.
-include(CheckCXXCompilerFlag)
-check_cxx_compiler_flag(-march=x86-64-v3 SKEIN_HAS_X86_64_V3)
-# Eigen's vectorization and alignment depend on it, and Eigen types cross skein's API, so
-# the flag is part of skein's usage requirements (skein_arch, linked PUBLIC).
-add_library(skein_arch INTERFACE)
-if(SKEIN_AVX2 AND SKEIN_HAS_X86_64_V3)
-  target_compile_options(skein_arch INTERFACE -march=x86-64-v3)
+# SKEIN_AVX2 targets x86-64-v3 rather than -march=native: as fast here for the dense Cholesky,
+# runs on any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512
+# headers. Eigen's vectorization and alignment depend on the flag and Eigen types cross skein's
+# API, so it is a usage requirement of skein (PUBLIC, exported with the package).
+set(SKEIN_ARCH_FLAGS "")
+if(SKEIN_AVX2)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=x86-64-v3 SKEIN_HAS_X86_64_V3)
+  if(NOT SKEIN_HAS_X86_64_V3)
+    message(FATAL_ERROR "SKEIN_AVX2=ON but ${CMAKE_CXX_COMPILER} does not accept -march=x86-64-v3")
+  endif()
+  set(SKEIN_ARCH_FLAGS -march=x86-64-v3)
 endif()
 if(SKEIN_SANITIZE)
   target_compile_options(skein_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
@@ -64,7 +68,9 @@ add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
-target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE skein_options yaml-cpp fmt::fmt nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
+target_compile_options(skein PUBLIC ${SKEIN_ARCH_FLAGS})
+target_link_libraries(skein PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
+                      nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
 target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
 
@@ -84,3 +90,36 @@ endif()
 if(SKEIN_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# ---- Install and export: cmake --install, then find_package(skein CONFIG) ------------------
+# Layout (GNUInstallDirs): include/skein/** (the public headers), lib/libskein, bin/skein,
+# share/skein/{scenarios/*.yaml,skein_plot.py}, lib/cmake/skein/skein{Config,ConfigVersion,Targets}.cmake.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(SKEIN_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/skein)
+set(SKEIN_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/skein)
+target_include_directories(skein PUBLIC $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+set_target_properties(skein PROPERTIES VERSION ${PROJECT_VERSION}
+                      SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+# The installed CLI finds its data and its library relative to its own executable, so the
+# installed tree can be moved as a whole.
+file(RELATIVE_PATH SKEIN_BIN_TO_DATA ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_DATADIR}/skein)
+file(RELATIVE_PATH SKEIN_BIN_TO_LIB ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR})
+target_compile_definitions(skein_cli PRIVATE SKEIN_BIN_TO_DATA="${SKEIN_BIN_TO_DATA}")
+set_target_properties(skein_cli PROPERTIES INSTALL_RPATH "$ORIGIN/${SKEIN_BIN_TO_LIB}")
+
+install(TARGETS skein EXPORT skeinTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/skein DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(TARGETS skein_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY scenarios/ DESTINATION ${SKEIN_INSTALL_DATADIR}/scenarios FILES_MATCHING PATTERN "*.yaml")
+install(PROGRAMS scripts/skein_plot.py DESTINATION ${SKEIN_INSTALL_DATADIR})
+install(EXPORT skeinTargets NAMESPACE skein:: DESTINATION ${SKEIN_INSTALL_CMAKEDIR})
+configure_package_config_file(cmake/skeinConfig.cmake.in ${PROJECT_BINARY_DIR}/skeinConfig.cmake
+                              INSTALL_DESTINATION ${SKEIN_INSTALL_CMAKEDIR} PATH_VARS SKEIN_INSTALL_DATADIR)
+# 0.x: a minor release may change the API, so only the same 0.MINOR is compatible.
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/skeinConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/skeinConfig.cmake ${PROJECT_BINARY_DIR}/skeinConfigVersion.cmake
+        DESTINATION ${SKEIN_INSTALL_CMAKEDIR})

@@ -24,3 +24,4 @@ gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATI
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS unit)
 
+add_subdirectory(install)

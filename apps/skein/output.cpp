@@ -95,15 +95,33 @@ nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model) {
   return j;
 }
 
+namespace {
+
+// skein's data (scenarios/, the plotting script): `<prefix>/share/skein` when the executable runs
+// from an installed tree (found from /proc/self/exe through the install layout's bin → data path),
+// else the source tree it was built from. `installed` names the file of the installed layout,
+// `source` the same file in the source tree.
+fs::path data_path(const fs::path& installed, const fs::path& source) {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path candidate = (exe.parent_path() / SKEIN_BIN_TO_DATA / installed).lexically_normal();
+    if (fs::exists(candidate, ec)) return candidate;
+  }
+  return fs::path(SKEIN_SOURCE_DIR) / source;
+}
+
+}  // namespace
+
 fs::path scenario_dir() {
   if (const char* env = std::getenv("SKEIN_SCENARIOS")) return env;
-  return fs::path(SKEIN_SOURCE_DIR) / "scenarios";
+  return data_path("scenarios", "scenarios");
 }
 
 void run_plot(const std::string& figure, const std::vector<std::string>& args) {
   const char* env = std::getenv("SKEIN_PYTHON");
   const std::string python = env ? env : (fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3");
-  const fs::path script = fs::path(SKEIN_SOURCE_DIR) / "scripts" / "skein_plot.py";
+  const fs::path script = data_path("skein_plot.py", fs::path("scripts") / "skein_plot.py");
   std::vector<std::string> argv_s{python, script.string(), figure};
   argv_s.insert(argv_s.end(), args.begin(), args.end());
   std::vector<char*> argv;

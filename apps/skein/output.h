@@ -27,11 +27,14 @@ void write_text(const std::filesystem::path& file, const std::string& text);
 /// JSON of a bound as documented for `skein crlb --json`.
 nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model);
 
-/// Runs the plotting script `scripts/skein_plot.py FIGURE ARGS…` with Debian's python3
-/// (override with SKEIN_PYTHON); throws std::runtime_error when it fails.
+/// Runs the plotting script `skein_plot.py FIGURE ARGS…` with Debian's python3 (override with
+/// SKEIN_PYTHON); throws std::runtime_error when it fails. The script is the installed
+/// `<prefix>/share/skein/skein_plot.py` beside the executable's `<prefix>/bin`, else the source
+/// tree's `scripts/skein_plot.py`.
 void run_plot(const std::string& figure, const std::vector<std::string>& args);
 
-/// The directory of the shipped scenarios (SKEIN_SCENARIOS, else the source tree's).
+/// The directory of the shipped scenarios: SKEIN_SCENARIOS, else the installed
+/// `<prefix>/share/skein/scenarios` beside the executable's `<prefix>/bin`, else the source tree's.
 std::filesystem::path scenario_dir();
 
 }  // namespace skein::cli
