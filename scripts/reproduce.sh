@@ -5,6 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+# AVX2 where the CPU has it: the reference figures of the reproduction come from that build.
+# The closed loop is chaotic, so the x86-64 baseline build (no FMA) prints other last digits
+# of the closed-loop figures.
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSKEIN_AVX2="$(bash scripts/avx2.sh)" >/dev/null
 cmake --build build -j"$(nproc)" --target skein_cli
 ./build/skein reproduce --out "${1:-out}"

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets up everything (Debian packages), builds skein and runs the whole test suite twice:
-# an optimized build, then an AddressSanitizer + UndefinedBehaviorSanitizer build; then
+# an optimized build (AVX2 where the CPU has it, as scripts/reproduce.sh builds), then an
+# AddressSanitizer + UndefinedBehaviorSanitizer build (the portable x86-64 default); then
 # fuzzes the scenario reader for a minute (scripts/fuzz.sh).
 # Exits non-zero on any failure. Usage: bash scripts/test.sh
 set -euo pipefail
@@ -9,7 +10,7 @@ bash scripts/setup.sh
 jobs=$(nproc)
 
 echo "== release build: build/" >&2
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSKEIN_WERROR=ON >/dev/null
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DSKEIN_WERROR=ON -DSKEIN_AVX2="$(bash scripts/avx2.sh)" >/dev/null
 cmake --build build -j"$jobs"
 ctest --test-dir build --output-on-failure -j"$jobs"
 
