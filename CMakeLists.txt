@@ -46,7 +46,9 @@ target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
 # SKEIN_AVX2 targets x86-64-v3 rather than -march=native: as fast here for the dense Cholesky,
 # runs on any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512
 # headers. Eigen's vectorization and alignment depend on the flag and Eigen types cross skein's
-# API, so it is a usage requirement of skein (PUBLIC, exported with the package).
+# API, so it is a usage requirement of skein (PUBLIC, exported with the package). FMA rounds
+# differently and the closed loop is chaotic: the two builds print different last digits of
+# the closed-loop figures (scripts/reproduce.sh builds with AVX2 where the CPU has it).
 set(SKEIN_ARCH_FLAGS "")
 if(SKEIN_AVX2)
   include(CheckCXXCompilerFlag)
