@@ -46,17 +46,19 @@ target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
 # SKEIN_AVX2 targets x86-64-v3 rather than -march=native: as fast here for the dense Cholesky,
 # runs on any AVX2 machine, and avoids GCC 12's false -Wmaybe-uninitialized in the AVX-512
 # headers. Eigen's vectorization and alignment depend on the flag and Eigen types cross skein's
-# API, so it is a usage requirement of skein (PUBLIC, exported with the package). FMA rounds
-# differently and the closed loop is chaotic: the two builds print different last digits of
-# the closed-loop figures (scripts/reproduce.sh builds with AVX2 where the CPU has it).
-set(SKEIN_ARCH_FLAGS "")
+# API, so the flag is part of skein's usage requirements (skein_arch, linked PUBLIC and exported
+# as skein::arch). FMA rounds differently and the closed loop is chaotic: the two builds print
+# different last digits of the closed-loop figures (scripts/reproduce.sh builds with AVX2 where
+# the CPU has it).
+add_library(skein_arch INTERFACE)
+set_target_properties(skein_arch PROPERTIES EXPORT_NAME arch)
 if(SKEIN_AVX2)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-march=x86-64-v3 SKEIN_HAS_X86_64_V3)
   if(NOT SKEIN_HAS_X86_64_V3)
     message(FATAL_ERROR "SKEIN_AVX2=ON but ${CMAKE_CXX_COMPILER} does not accept -march=x86-64-v3")
   endif()
-  set(SKEIN_ARCH_FLAGS -march=x86-64-v3)
+  target_compile_options(skein_arch INTERFACE -march=x86-64-v3)
 endif()
 if(SKEIN_SANITIZE)
   target_compile_options(skein_options INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
@@ -70,8 +72,7 @@ add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
-target_compile_options(skein PUBLIC ${SKEIN_ARCH_FLAGS})
-target_link_libraries(skein PUBLIC Eigen3::Eigen PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
+target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
                       nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
 target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
@@ -110,7 +111,7 @@ file(RELATIVE_PATH SKEIN_BIN_TO_LIB ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL
 target_compile_definitions(skein_cli PRIVATE SKEIN_BIN_TO_DATA="${SKEIN_BIN_TO_DATA}")
 set_target_properties(skein_cli PROPERTIES INSTALL_RPATH "$ORIGIN/${SKEIN_BIN_TO_LIB}")
 
-install(TARGETS skein EXPORT skeinTargets
+install(TARGETS skein skein_arch EXPORT skeinTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
