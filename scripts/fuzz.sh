@@ -3,10 +3,10 @@
 # seeded from the shipped scenarios and the bad-file corpus (copied into a temporary
 # directory: nothing generated is kept in the tree). Builds fuzz/ with clang in build-fuzz/.
 # Each input must give a Scenario or an InputError, within 2 GB (-rss_limit_mb) and without
-# hanging (-timeout). The timeout is generous: instrumented and sanitized, the reader runs a
-# 10⁶-UAV file (the format's limit) far slower than the release build does; an endless loop
-# or an all-pairs check at that size still exceeds it by orders of magnitude. Exits non-zero
-# on any finding; the input that triggered it is kept under build-fuzz/findings/.
+# hanging (-timeout). The format's limit is 10⁵ UAVs; the reader runs such a file in a few
+# tenths of a second in the release build and a few seconds instrumented and sanitized, so
+# the 10 s timeout catches a hang or an all-pairs check (which take hours at that size). Exits
+# non-zero on any finding; the input that triggered it is kept under build-fuzz/findings/.
 # Usage: bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,5 +26,5 @@ mkdir -p build-fuzz/findings
 echo "== fuzzing parse_scenario for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
   build-fuzz/fuzz/skein_fuzz_scenario "$corpus" -dict=fuzz/scenario.dict -max_total_time="$seconds" \
-  -timeout=120 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
+  -timeout=10 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
   -artifact_prefix=build-fuzz/findings/ "$@"

@@ -182,7 +182,7 @@ namespace {
 using Keys = std::initializer_list<std::string_view>;
 
 using io::kCoincidenceTolerance;
-constexpr long long kMaxUavs = 1'000'000;       // guards against a typo allocating gigabytes
+constexpr long long kMaxUavs = 100'000;         // guards against a typo allocating gigabytes
 constexpr double kDefaultTargetRadius = 45.0;   // [m], docs/scenario-format.md
 
 std::string child_key(const std::string& parent, std::string_view name) {

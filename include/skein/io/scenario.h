@@ -11,7 +11,7 @@
 // next to its field below. Strictness: every validation of a scenario is the reader's, and a
 // file that fails one raises InputError naming the file, the key path (e.g. `uavs.start[3]`)
 // and what was expected — an unknown key, a wrong type, a value out of range, a dimension
-// mismatch, fewer than 3 or more than 10⁶ UAVs, a coordinate (given or generated) that is not
+// mismatch, fewer than 3 or more than 10⁵ UAVs, a coordinate (given or generated) that is not
 // finite or beyond ±10⁹ m, coincident positions, an inverted box, a start/target inside an
 // obstacle, a scenario that cannot be flown safely (validate_navigation), or an unlimited
 // sensing range over so many UAVs that its measurement graph cannot fit in memory
