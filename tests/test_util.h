@@ -1,7 +1,6 @@
 #pragma once
-// Shared helpers of the test suite: random geometries and central differences.
+// Shared helpers of the test suite: random geometries (central differences: jacobian_check.h).
 #include <Eigen/Core>
-#include <functional>
 #include <random>
 
 #include "skein/core/geometry.h"
@@ -21,20 +20,6 @@ inline Points random_nodes(int dim, int count, std::mt19937_64& rng, double scal
     }
   }
   return p;
-}
-
-/// Central-difference gradient of f at x (step h, relative to max(1, |x_k|)).
-inline Eigen::VectorXd numeric_gradient(const std::function<double(const Eigen::VectorXd&)>& f,
-                                        const Eigen::VectorXd& x, double h = 1e-6) {
-  Eigen::VectorXd g(x.size());
-  for (Eigen::Index k = 0; k < x.size(); ++k) {
-    const double step = h * std::max(1.0, std::abs(x[k]));
-    Eigen::VectorXd a = x, b = x;
-    a[k] += step;
-    b[k] -= step;
-    g[k] = (f(a) - f(b)) / (2.0 * step);
-  }
-  return g;
 }
 
 /// Relative Frobenius distance ‖a − b‖ / ‖b‖.

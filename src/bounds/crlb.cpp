@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "linalg/sparse.h"
+#include "skein/sensing/observation.h"
 
 namespace skein {
 namespace {
@@ -140,10 +141,13 @@ template Eigen::SparseMatrix<double> assemble_link_information<3>(const std::vec
 
 namespace {
 
+/// Σ over `links` of each link's information M = Σ_measurements A gᵀ g (g = ∂h/∂p_i, the rows
+/// of observation.h), scattered as [M −M; −M M] onto nodes i and j.
 template <int D, class Sink>
 void accumulate(const Points& nodes, const std::vector<Link>& links, const SensorModel& model, const Gauge& gauge,
                 double tolerance, Sink& fisher, int& skipped) {
   using V = Eigen::Matrix<double, D, 1>;
+  using G = Eigen::Matrix<double, 1, D>;
   using M = Eigen::Matrix<double, D, D>;
   const double inv_sb2 = model.bearing() ? 1.0 / (model.sigma_bearing_rad * model.sigma_bearing_rad) : 0.0;
   for (const Link& link : links) {
@@ -156,24 +160,19 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
     }
     M info = M::Zero();
     if (model.ranging()) {
+      // A gᵀg with g = ∂d/∂p_i = Δᵀ/d (observation.h's range) and A = (1 + 2ξσ0²)/(σ0 d)²
+      // (erratum 1), evaluated as (A/d²) ΔΔᵀ: no square root, one division per link.
       const double s0 = model.sigma0(link.los);
-      // A g gᵀ with g = Δ/d and A = (1 + 2ξσ0²)/(σ0 d)² (erratum 1).
       const double a = (1.0 + 2.0 * model.xi * s0 * s0) / (s0 * s0 * d2);
       info.noalias() += (a / d2) * delta * delta.transpose();
     }
-    if (model.bearing() && link.los) {
-      const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
-      if (rho2 > tolerance * tolerance) {
-        V g_az = V::Zero();
-        g_az[0] = -delta[1] / rho2;
-        g_az[1] = delta[0] / rho2;
-        info.noalias() += inv_sb2 * g_az * g_az.transpose();
-        if constexpr (D == 3) {
-          const double rho = std::sqrt(rho2);
-          const double dd = rho2 + delta[2] * delta[2];
-          const V g_el(-delta[0] * delta[2] / (rho * dd), -delta[1] * delta[2] / (rho * dd), rho / dd);
-          info.noalias() += inv_sb2 * g_el * g_el.transpose();
-        }
+    if (model.bearing() && link.los && bearing_defined(delta, tolerance)) {
+      G g;
+      azimuth(delta, &g);
+      info.noalias() += inv_sb2 * g.transpose() * g;
+      if constexpr (D == 3) {
+        elevation(delta, &g);
+        info.noalias() += inv_sb2 * g.transpose() * g;
       }
     }
     scatter<D>(info, link.i, link.j, gauge, fisher);

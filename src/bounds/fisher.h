@@ -37,7 +37,7 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
                                                       int* skipped_out = nullptr);
 
 /// Selected inverse of a sparse J: P J Pᵀ = L D Lᵀ (Eigen's SimplicialLDLT; P a METIS nested
-/// dissection, which for a geometric graph fills far less than AMD: 1.7–2× faster measured),
+/// dissection, which for a geometric graph fills far less than AMD),
 /// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
 /// Entries of κ = J⁻¹ are available wherever J (or its fill) is non-zero, in particular every
 /// D × D block κ_i (so tr κ). Where J is not positive definite (a pivot below

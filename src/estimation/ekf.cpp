@@ -59,11 +59,13 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
     info[i].template topLeftCorner<D, D>() += gg;
     info[j].template topLeftCorner<D, D>() += gg;
   };
+  using G = Eigen::Matrix<double, 1, D>;
   for (std::size_t l = 0; l < z.links.size(); ++l) {
     const Link& link = z.links[l];
     const auto e = static_cast<Eigen::Index>(l);
     const V delta = nodes.col(link.i).template head<D>() - nodes.col(link.j).template head<D>();
-    const double d = delta.norm();
+    G jacobian;  // ∂h/∂p_i of the observation (observation.h); the whitened row is ∂r/∂p_i = −J/σ
+    const double d = range(delta, model.ranging() ? &jacobian : nullptr);
     if (!(d > 1e-9)) continue;
     if (model.ranging() && z.range.size() > 0) {
       const double zr = z.range[e];
@@ -78,29 +80,18 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
           r = (std::log(zr) - std::log(d)) / s0;
           dr_dd = -1.0 / (s0 * d);
         }
-        add(l, link.i, link.j, V((dr_dd / d) * delta), r);
+        add(l, link.i, link.j, V(dr_dd * jacobian.transpose()), r);
       }
     }
     if (model.bearing() && z.bearing.size() > 0 && link.los) {
-      const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
-      if (rho2 < 1e-18) continue;
-      const double phi = std::atan2(delta[1], delta[0]);
+      if (!bearing_defined(delta, 1e-9)) continue;
+      const double phi = azimuth(delta, &jacobian);
       const double zb = z.bearing(0, e);
-      if (std::isfinite(zb)) {
-        V g = V::Zero();
-        g[0] = delta[1] / (rho2 * sb);  // −(∂φ/∂p_i)/σ_b
-        g[1] = -delta[0] / (rho2 * sb);
-        add(l, link.i, link.j, g, wrap_angle(zb - phi) / sb);
-      }
+      if (std::isfinite(zb)) add(l, link.i, link.j, V(jacobian.transpose() / -sb), wrap_angle(zb - phi) / sb);
       if constexpr (D == 3) {
-        const double rho = std::sqrt(rho2);
-        const double el = std::atan2(delta[2], rho);
+        const double el = elevation(delta, &jacobian);
         const double ze = z.bearing(1, e);
-        if (std::isfinite(ze)) {
-          const double dd = rho2 + delta[2] * delta[2];
-          const V g(delta[0] * delta[2] / (rho * dd * sb), delta[1] * delta[2] / (rho * dd * sb), -rho / (dd * sb));
-          add(l, link.i, link.j, g, wrap_angle(ze - el) / sb);
-        }
+        if (std::isfinite(ze)) add(l, link.i, link.j, V(jacobian.transpose() / -sb), wrap_angle(ze - el) / sb);
       }
     }
   }

@@ -94,19 +94,21 @@ class LinkCost final : public ceres::SizedCostFunction<R + B, D, D> {
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     using V = Eigen::Matrix<double, D, 1>;
+    using J = Eigen::Matrix<double, 1, D>;
     using G = Eigen::Matrix<double, R + B, D, Eigen::RowMajor>;
     const Eigen::Map<const V> pi(parameters[0]);
     const Eigen::Map<const V> pj(parameters[1]);
     const V delta = pi - pj;
-    const double d_raw = delta.norm();
+    J u;  // ∂d/∂Δ (observation.h), zero on a coincident link
+    const double d_raw = range(delta, &u);
     const double d = std::max(d_raw, kCoincident);
-    const V u = d_raw > kCoincident ? V(delta / d_raw) : V::Zero();
+    if (!(d_raw > kCoincident)) u.setZero();
     G g;  // ∂r/∂Δ, Δ = p_i − p_j
     if constexpr (R == 2) {
       // r = (z − d)/(σ0 d), r' = √(2 ln(d/z) + c): ½r² + ½r'² = −ln f + const.
       double k = 1.0;
       residuals[0] = huber((data_.z - d) / (data_.sigma0 * d), data_.huber, k);
-      g.row(0) = (-k * data_.z / (data_.sigma0 * d * d)) * u.transpose();
+      g.row(0) = (-k * data_.z / (data_.sigma0 * d * d)) * u;
       const double a = 2.0 * (std::log(d) - data_.log_z) + kLogOffset;
       double dr = 0.0;
       if (a >= kLogFloor) {
@@ -117,37 +119,26 @@ class LinkCost final : public ceres::SizedCostFunction<R + B, D, D> {
         residuals[1] = root + (a - kLogFloor) / (2.0 * root);
         dr = 1.0 / (d * root);
       }
-      g.row(1) = dr * u.transpose();
+      g.row(1) = dr * u;
     } else if constexpr (R == 1) {
       // r = (ln z − ln d)/σ0.
       double k = 1.0;
       residuals[0] = huber((data_.log_z - std::log(d)) / data_.sigma0, data_.huber, k);
-      g.row(0) = (-k / (data_.sigma0 * d)) * u.transpose();
+      g.row(0) = (-k / (data_.sigma0 * d)) * u;
     }
     if constexpr (B > 0) {
-      // r = wrap(z − φ)/σ_b, ∂φ/∂Δ = (−Δy, Δx)/ρ².
+      // r = wrap(z − φ)/σ_b, ∂r/∂Δ = −(∂φ/∂Δ)/σ_b; the same for ε in 3-D. At the pole (ρ ≈ 0)
+      // the angles keep their residuals with a zero Jacobian.
       const double cauchy_b = data_.cauchy_b * (data_.cauchy_widening ? *data_.cauchy_widening : 1.0);
-      const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
+      const bool defined = bearing_defined(delta, kCoincident);
+      J ga;
       double k = 1.0;
-      residuals[R] =
-          cauchy(wrap_angle(data_.angle[0] - std::atan2(delta[1], delta[0])) * data_.inv_sigma_b, cauchy_b, k);
-      V ga = V::Zero();
-      if (rho2 > kCoincident * kCoincident) {
-        ga[0] = delta[1] / rho2;
-        ga[1] = -delta[0] / rho2;
-      }
-      g.row(R) = (k * data_.inv_sigma_b) * ga.transpose();
+      residuals[R] = cauchy(wrap_angle(data_.angle[0] - azimuth(delta, &ga)) * data_.inv_sigma_b, cauchy_b, k);
+      g.row(R) = defined ? J((-k * data_.inv_sigma_b) * ga) : J::Zero();
       if constexpr (D == 3) {
-        // ε = atan2(Δz, ρ), ∂ε/∂Δ = (−Δx Δz/(ρ d²), −Δy Δz/(ρ d²), ρ/d²).
-        const double rho = std::sqrt(rho2);
-        residuals[R + 1] = cauchy(wrap_angle(data_.angle[1] - std::atan2(delta[2], rho)) * data_.inv_sigma_b,
-                                  cauchy_b, k);
-        V ge = V::Zero();
-        if (rho > kCoincident) {
-          const double dd = d * d;
-          ge << delta[0] * delta[2] / (rho * dd), delta[1] * delta[2] / (rho * dd), -rho / dd;
-        }
-        g.row(R + 1) = (k * data_.inv_sigma_b) * ge.transpose();
+        Eigen::RowVector3d ge;
+        residuals[R + 1] = cauchy(wrap_angle(data_.angle[1] - elevation(delta, &ge)) * data_.inv_sigma_b, cauchy_b, k);
+        g.row(R + 1) = defined ? J((-k * data_.inv_sigma_b) * ge) : J::Zero();
       }
     }
     if (jacobians) {

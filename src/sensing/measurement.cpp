@@ -90,74 +90,101 @@ std::vector<int> link_components(int node_count, const std::vector<Link>& links)
   return component;
 }
 
-double wrap_angle(double a) {
-  // Fast path: the difference of two angles in (−π, π] lies in (−2π, 2π); one shift wraps it
-  // (std::remainder is the slowest call of a bearing solve).
-  if (a > -std::numbers::pi && a <= std::numbers::pi) return a;
-  if (a > -3.0 * std::numbers::pi && a <= 3.0 * std::numbers::pi) {
-    const double w = a > 0.0 ? a - kTwoPi : a + kTwoPi;
-    if (w > -std::numbers::pi && w <= std::numbers::pi) return w;
-  }
-  double w = std::remainder(a, kTwoPi);  // in [−π, π]
-  if (w <= -std::numbers::pi) w += kTwoPi;
-  return w;
-}
+namespace {
 
-Vec range_gradient(const Vec& pi, const Vec& pj) {
-  const Vec delta = pi - pj;
-  return delta / delta.norm();
-}
-
-Vec bearing_angles(const Vec& pi, const Vec& pj) {
-  const Vec delta = pi - pj;
-  Vec a(delta.size() - 1);
-  a[0] = std::atan2(delta[1], delta[0]);
-  if (delta.size() == 3) a[1] = std::atan2(delta[2], std::hypot(delta[0], delta[1]));
-  return a;
-}
-
-Eigen::MatrixXd bearing_jacobian(const Vec& pi, const Vec& pj) {
-  const Vec delta = pi - pj;
-  const Eigen::Index dim = delta.size();
-  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(dim - 1, dim);
-  const double rho2 = delta[0] * delta[0] + delta[1] * delta[1];
-  jac(0, 0) = -delta[1] / rho2;
-  jac(0, 1) = delta[0] / rho2;
-  if (dim == 3) {
-    const double rho = std::sqrt(rho2);
-    const double d2 = rho2 + delta[2] * delta[2];
-    jac(1, 0) = -delta[0] * delta[2] / (rho * d2);
-    jac(1, 1) = -delta[1] * delta[2] / (rho * d2);
-    jac(1, 2) = rho / d2;
-  }
-  return jac;
-}
-
-Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
-                     std::mt19937_64& rng) {
+template <int D>
+void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& rng, Measurements& z) {
+  using V = Eigen::Matrix<double, D, 1>;
   std::normal_distribution<double> normal(0.0, 1.0);
   std::uniform_real_distribution<double> uniform(0.0, kTwoPi);
-  const Eigen::Index angles = nodes.rows() - 1;
-  Measurements z;
-  z.links = links;
-  if (model.ranging()) z.range.resize(static_cast<Eigen::Index>(links.size()));
-  if (model.bearing()) z.bearing.resize(angles, static_cast<Eigen::Index>(links.size()));
-  for (std::size_t l = 0; l < links.size(); ++l) {
-    const Link& link = links[l];
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
     const auto e = static_cast<Eigen::Index>(l);
-    const Vec pi = nodes.col(link.i), pj = nodes.col(link.j);
+    // Δ as the dynamic-size column difference: Eigen rounds the norm of a dynamic-size vector
+    // unlike that of a fixed-size one, and seeded runs (`skein reproduce`) depend on the drawn
+    // ranges to the last bit.
+    const auto delta = nodes.col(link.i) - nodes.col(link.j);
     if (model.ranging()) {
-      const double d = (pi - pj).norm();
+      const double d = range(delta);
       const double s0 = model.sigma0(link.los);
       const double n = normal(rng);
       z.range[e] = model.noise == RangingNoise::gaussian ? d + s0 * d * n : d * std::exp(s0 * n);
     }
     if (model.bearing()) {
-      const Vec phi = bearing_angles(pi, pj);
-      for (Eigen::Index a = 0; a < angles; ++a)
+      const Eigen::Matrix<double, D - 1, 1> phi = bearing(V(delta));
+      for (int a = 0; a < D - 1; ++a)
         z.bearing(a, e) = link.los ? wrap_angle(phi[a] + model.sigma_bearing_rad * normal(rng))
                                    : wrap_angle(uniform(rng));
     }
+  }
+}
+
+/// ln f of one range z at distance d > 0, and ∂ln f/∂d.
+double range_log_density(double zr, double d, double s0, RangingNoise noise, double& dlnf_dd) {
+  if (noise == RangingNoise::gaussian) {
+    const double r = zr - d;
+    const double s2 = s0 * s0 * d * d;
+    dlnf_dd = -1.0 / d + r / s2 + r * r / (s2 * d);
+    return -ln_sqrt_two_pi() - std::log(s0 * d) - r * r / (2.0 * s2);
+  }
+  const double r = std::log(zr) - std::log(d);
+  dlnf_dd = r / (s0 * s0 * d);
+  return -ln_sqrt_two_pi() - std::log(s0 * zr) - r * r / (2.0 * s0 * s0);
+}
+
+template <int D>
+double log_likelihood_d(const Measurements& z, const Points& nodes, const SensorModel& model, Points* gradient_out) {
+  using V = Eigen::Matrix<double, D, 1>;
+  using A = Eigen::Matrix<double, D - 1, 1>;
+  constexpr int angles = D - 1;
+  const double sb2 = model.sigma_bearing_rad * model.sigma_bearing_rad;
+  double total = 0.0;
+  auto add_gradient = [&](const Link& link, const Eigen::Matrix<double, 1, D>& g) {
+    gradient_out->col(link.i).template head<D>() += g.transpose();
+    gradient_out->col(link.j).template head<D>() -= g.transpose();
+  };
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
+    const auto e = static_cast<Eigen::Index>(l);
+    const V delta = nodes.col(link.i).template head<D>() - nodes.col(link.j).template head<D>();
+    Eigen::Matrix<double, 1, D> range_jacobian;
+    const double d = range(delta, gradient_out ? &range_jacobian : nullptr);
+    if (d < kCoincident) continue;
+    if (model.ranging() && z.range.size() > 0) {
+      double dlnf_dd = 0.0;
+      total += range_log_density(z.range[e], d, model.sigma0(link.los), model.noise, dlnf_dd);
+      if (gradient_out) add_gradient(link, dlnf_dd * range_jacobian);
+    }
+    if (model.bearing() && z.bearing.size() > 0) {
+      if (!link.los) {
+        total -= static_cast<double>(angles) * std::log(kTwoPi);
+        continue;
+      }
+      if (!bearing_defined(delta, kCoincident)) continue;  // azimuth undefined (3-D pole)
+      Eigen::Matrix<double, D - 1, D> jacobian;
+      const A phi = bearing(delta, gradient_out ? &jacobian : nullptr);
+      A residual;
+      for (int a = 0; a < angles; ++a) residual[a] = wrap_angle(z.bearing(a, e) - phi[a]);
+      total += -static_cast<double>(angles) * (ln_sqrt_two_pi() + std::log(model.sigma_bearing_rad)) -
+               residual.squaredNorm() / (2.0 * sb2);
+      if (gradient_out) add_gradient(link, residual.transpose() * jacobian / sb2);
+    }
+  }
+  return total;
+}
+
+}  // namespace
+
+Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                     std::mt19937_64& rng) {
+  Measurements z;
+  z.links = links;
+  if (model.ranging()) z.range.resize(static_cast<Eigen::Index>(links.size()));
+  if (model.bearing()) z.bearing.resize(nodes.rows() - 1, static_cast<Eigen::Index>(links.size()));
+  if (nodes.rows() == 2) {
+    measure_d<2>(nodes, model, rng, z);
+  } else {
+    measure_d<3>(nodes, model, rng, z);
   }
   return z;
 }
@@ -165,55 +192,8 @@ Measurements measure(const Points& nodes, const std::vector<Link>& links, const 
 double log_likelihood(const Measurements& z, const Points& nodes, const SensorModel& model,
                       Points* gradient_out) {
   if (gradient_out) *gradient_out = Points::Zero(nodes.rows(), nodes.cols());
-  const Eigen::Index angles = nodes.rows() - 1;
-  const double sb2 = model.sigma_bearing_rad * model.sigma_bearing_rad;
-  double total = 0.0;
-  for (std::size_t l = 0; l < z.links.size(); ++l) {
-    const Link& link = z.links[l];
-    const auto e = static_cast<Eigen::Index>(l);
-    const Vec pi = nodes.col(link.i), pj = nodes.col(link.j);
-    const Vec delta = pi - pj;
-    const double d = delta.norm();
-    if (d < kCoincident) continue;
-    if (model.ranging() && z.range.size() > 0) {
-      const double s0 = model.sigma0(link.los);
-      const double zr = z.range[e];
-      double dlnf_dd = 0.0;
-      if (model.noise == RangingNoise::gaussian) {
-        const double r = zr - d;
-        const double s2 = s0 * s0 * d * d;
-        total += -ln_sqrt_two_pi() - std::log(s0 * d) - r * r / (2.0 * s2);
-        dlnf_dd = -1.0 / d + r / s2 + r * r / (s2 * d);
-      } else {
-        const double r = std::log(zr) - std::log(d);
-        total += -ln_sqrt_two_pi() - std::log(s0 * zr) - r * r / (2.0 * s0 * s0);
-        dlnf_dd = r / (s0 * s0 * d);
-      }
-      if (gradient_out) {
-        const Vec g = dlnf_dd * delta / d;
-        gradient_out->col(link.i) += g;
-        gradient_out->col(link.j) -= g;
-      }
-    }
-    if (model.bearing() && z.bearing.size() > 0) {
-      if (!link.los) {
-        total -= static_cast<double>(angles) * std::log(kTwoPi);
-        continue;
-      }
-      if (std::hypot(delta[0], delta[1]) < kCoincident) continue;  // azimuth undefined (3-D pole)
-      const Vec phi = bearing_angles(pi, pj);
-      Vec residual(angles);
-      for (Eigen::Index a = 0; a < angles; ++a) residual[a] = wrap_angle(z.bearing(a, e) - phi[a]);
-      total += -static_cast<double>(angles) * (ln_sqrt_two_pi() + std::log(model.sigma_bearing_rad)) -
-               residual.squaredNorm() / (2.0 * sb2);
-      if (gradient_out) {
-        const Vec g = bearing_jacobian(pi, pj).transpose() * residual / sb2;
-        gradient_out->col(link.i) += g;
-        gradient_out->col(link.j) -= g;
-      }
-    }
-  }
-  return total;
+  return nodes.rows() == 2 ? log_likelihood_d<2>(z, nodes, model, gradient_out)
+                           : log_likelihood_d<3>(z, nodes, model, gradient_out);
 }
 
 }  // namespace skein

@@ -6,6 +6,7 @@
 #include <limits>
 #include <random>
 
+#include "jacobian_check.h"
 #include "test_util.h"
 
 namespace skein {
@@ -75,8 +76,8 @@ TEST(Geometry, ClearanceAndItsGradient) {
       for (int k = 0; k < dim; ++k) p[k] = u(rng);
       Vec grad;
       clearance(p, bb, &grad);
-      const Vec num = test::numeric_gradient([&](const Eigen::VectorXd& x) { return clearance(x, bb); }, p, 1e-7);
-      EXPECT_NEAR((grad - num).norm(), 0.0, 1e-5) << p.transpose();
+      EXPECT_TRUE(test::jacobian_matches([&](const Eigen::VectorXd& x) { return clearance(x, bb); }, p,
+                                         grad.transpose(), {.absolute = 1e-5, .step = 1e-7}));
       EXPECT_NEAR(grad.norm(), 1.0, 1e-12);
     }
   }

@@ -11,6 +11,7 @@
 
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
+#include "jacobian_check.h"
 #include "test_util.h"
 
 namespace skein {
@@ -111,23 +112,19 @@ void PrintTo(const JacobianCase& c, std::ostream* os) { *os << c.name; }
 
 class LocalizerJacobian : public ::testing::TestWithParam<JacobianCase> {};
 
-/// Relative error of link_residuals' Jacobians against central differences at (pi, pj).
-double jacobian_error(const Measurements& z, const SensorModel& m, const Vec& pi, const Vec& pj,
-                      const LocalizerOptions& o) {
+/// link_residuals' Jacobians at (pi, pj) against central differences of r over (p_i, p_j):
+/// ‖error‖_F below 2e-6 ‖numeric‖_F.
+::testing::AssertionResult jacobians_correct(const Measurements& z, const SensorModel& m, const Vec& pi, const Vec& pj,
+                                             const LocalizerOptions& o) {
   const LinkResiduals at = link_residuals(z, 0, m, pi, pj, o);
   const Eigen::Index dim = pi.size();
-  Eigen::MatrixXd num_i(at.r.size(), dim), num_j(at.r.size(), dim);
-  for (Eigen::Index k = 0; k < at.r.size(); ++k) {
-    auto fi = [&](const Eigen::VectorXd& p) { return link_residuals(z, 0, m, p, pj, o).r[k]; };
-    auto fj = [&](const Eigen::VectorXd& p) { return link_residuals(z, 0, m, pi, p, o).r[k]; };
-    const double h = 1e-7 * std::max(1.0, (pi - pj).norm()) / std::max(1.0, pi.cwiseAbs().maxCoeff());
-    num_i.row(k) = test::numeric_gradient(fi, pi, h).transpose();
-    num_j.row(k) = test::numeric_gradient(fj, pj, h).transpose();
-  }
-  Eigen::MatrixXd analytic(at.r.size(), 2 * dim), numeric(at.r.size(), 2 * dim);
+  Eigen::VectorXd x(2 * dim);
+  x << pi, pj;
+  Eigen::MatrixXd analytic(at.r.size(), 2 * dim);
   analytic << at.jacobian_i, at.jacobian_j;
-  numeric << num_i, num_j;
-  return (analytic - numeric).norm() / std::max(1e-12, numeric.norm());
+  auto r = [&](const Eigen::VectorXd& p) { return link_residuals(z, 0, m, p.head(dim), p.tail(dim), o).r; };
+  const double h = 1e-7 * std::max(1.0, (pi - pj).norm()) / std::max(1.0, pi.cwiseAbs().maxCoeff());
+  return test::jacobian_matches(r, x, analytic, {.absolute = 2e-18, .relative = 2e-6, .step = h});
 }
 
 TEST_P(LocalizerJacobian, AnalyticMatchesCentralDifferences) {
@@ -160,7 +157,7 @@ TEST_P(LocalizerJacobian, AnalyticMatchesCentralDifferences) {
       ASSERT_GT(r.r.size(), 0);
       ASSERT_TRUE(r.r.allFinite() && r.jacobian_i.allFinite() && r.jacobian_j.allFinite());
       EXPECT_LT((r.jacobian_i + r.jacobian_j).norm(), 1e-12 * std::max(1.0, r.jacobian_i.norm()));  // ∂/∂p_j = −∂/∂p_i
-      EXPECT_LT(jacobian_error(z, m, pi, p.col(1), o), 2e-6) << c.name << " trial " << trial << " robust " << robust;
+      EXPECT_TRUE(jacobians_correct(z, m, pi, p.col(1), o)) << c.name << " trial " << trial << " robust " << robust;
       ++checked;
     }
   }

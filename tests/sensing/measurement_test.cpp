@@ -7,12 +7,11 @@
 #include <numbers>
 #include <random>
 
+#include "jacobian_check.h"
 #include "test_util.h"
 
 namespace skein {
 namespace {
-
-using test::numeric_gradient;
 
 SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1) {
   Sensing s;
@@ -24,7 +23,7 @@ SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian
 
 TEST(Measurement, Sigma0FromShadowingAndPathLoss) {
   RangingParams p;  // σ_sh = 3.4 dB, α = 2, σ_b = 3 dB
-  EXPECT_NEAR(ranging_sigma0(p, true), 0.3914, 5e-5);  // DESIGN.md §2: σ0 ≈ 0.3914
+  EXPECT_NEAR(ranging_sigma0(p, true), 0.3914, 5e-5);  // docs/model.md: σ0 = 0.3914
   EXPECT_NEAR(ranging_sigma0(p, false), std::log(10.0) / 20.0 * 6.4, 1e-15);
   p.path_loss_exponent = 4.0;
   EXPECT_NEAR(ranging_sigma0(p, true), 0.3914 / 2.0, 5e-5);
@@ -52,71 +51,11 @@ TEST(Measurement, WrapAngle) {
   EXPECT_DOUBLE_EQ(wrap_angle(-3 * pi), pi);
 }
 
-// Every geometry on which the Jacobians are checked: random, and near-degenerate ones
-// (very short links, links almost along an axis, 3-D links almost vertical).
-std::vector<std::pair<Vec, Vec>> jacobian_cases(int dim) {
-  std::mt19937_64 rng(11 + dim);
-  std::vector<std::pair<Vec, Vec>> cases;
-  for (int t = 0; t < 200; ++t) {
-    const Points p = test::random_nodes(dim, 2, rng, 50.0, 0.5);
-    cases.emplace_back(p.col(0), p.col(1));
-  }
-  Vec a = Vec::Zero(dim), b = Vec::Zero(dim);
-  b[0] = 1e-3;
-  cases.emplace_back(a, b);  // 1 mm link
-  b[1] = 1e-9;
-  cases.emplace_back(b, a);  // along x, tiny y
-  Vec c = Vec::Zero(dim);
-  c[0] = -30.0;
-  c[1] = 1e-4;
-  cases.emplace_back(a, c);  // near the ±π branch cut of atan2
-  if (dim == 3) {
-    Vec v = Vec::Zero(3);
-    v << 1e-3, -2e-3, 10.0;
-    cases.emplace_back(v, Vec::Zero(3));  // near the pole: ρ = 2.2 mm
-  }
-  return cases;
-}
-
-class JacobianTest : public ::testing::TestWithParam<int> {};
-
-TEST_P(JacobianTest, RangeGradientMatchesCentralDifferences) {
-  const int dim = GetParam();
-  for (const auto& [pi, pj] : jacobian_cases(dim)) {
-    const Vec g = range_gradient(pi, pj);
-    const double scale = (pi - pj).norm();
-    const Vec num = numeric_gradient([&](const Eigen::VectorXd& x) { return (x - pj).norm(); }, pi, 1e-6 * std::min(1.0, scale));
-    EXPECT_LT((g - num).norm(), 1e-6) << pi.transpose() << " | " << pj.transpose();
-    // ∂/∂p_j is the negative.
-    const Vec numj = numeric_gradient([&](const Eigen::VectorXd& x) { return (pi - x).norm(); }, pj, 1e-6 * std::min(1.0, scale));
-    EXPECT_LT((g + numj).norm(), 1e-6);
-  }
-}
-
-TEST_P(JacobianTest, BearingJacobianMatchesCentralDifferences) {
-  const int dim = GetParam();
-  for (const auto& [pi, pj] : jacobian_cases(dim)) {
-    const Eigen::MatrixXd jac = bearing_jacobian(pi, pj);
-    const double rho = std::hypot(pi[0] - pj[0], pi[1] - pj[1]);
-    const double h = 1e-5 * std::min(1.0, rho);
-    for (Eigen::Index a = 0; a < jac.rows(); ++a) {
-      // Differences of wrapped angles: the reference is immune to the ±π cut.
-      const double phi0 = bearing_angles(pi, pj)[a];
-      auto f = [&](const Eigen::VectorXd& x) { return wrap_angle(bearing_angles(x, pj)[a] - phi0); };
-      const Vec num = numeric_gradient(f, pi, h / std::max(1.0, pi.cwiseAbs().maxCoeff()));
-      const double tol = 1e-6 * std::max(1.0, jac.row(a).norm());
-      EXPECT_LT((jac.row(a).transpose() - num).norm(), tol) << "angle " << a << " at " << pi.transpose() << " | "
-                                                            << pj.transpose();
-    }
-  }
-}
-
-INSTANTIATE_TEST_SUITE_P(Dimensions, JacobianTest, ::testing::Values(2, 3));
-
 TEST(Measurement, BearingGradientIsAcrossTheLineOfSight) {
   // Erratum 2: ∂φ/∂p_i = (−Δy, Δx)/d², perpendicular to Δ.
   const Vec pi = Eigen::Vector2d(3.0, 4.0), pj = Eigen::Vector2d(0.0, 0.0);
-  const Eigen::MatrixXd jac = bearing_jacobian(pi, pj);
+  Eigen::MatrixXd jac;
+  bearing_angles(pi, pj, &jac);
   EXPECT_NEAR(jac(0, 0), -4.0 / 25.0, 1e-15);
   EXPECT_NEAR(jac(0, 1), 3.0 / 25.0, 1e-15);
   EXPECT_NEAR(jac.row(0).dot((pi - pj).transpose()), 0.0, 1e-15);
@@ -147,8 +86,9 @@ TEST_P(LikelihoodTest, GradientMatchesCentralDifferences) {
         moved.col(n) = x;
         return log_likelihood(z, moved, m);
       };
-      const Vec num = numeric_gradient(f, nodes.col(n), 1e-6);
-      EXPECT_LT((grad.col(n) - num).norm(), 1e-5 * std::max(1.0, num.norm())) << "node " << n;
+      EXPECT_TRUE(test::jacobian_matches(f, nodes.col(n), grad.col(n).transpose(),
+                                         {.absolute = 1e-5, .relative = 1e-5, .step = 1e-6}))
+          << "node " << n;
     }
   }
 }

@@ -1,13 +1,15 @@
 #pragma once
 // The anchor-free Cramér–Rao lower bound (paper §III-B, eq. (13)–(16), with the errata of
-// DESIGN.md §1).
+// docs/model.md, "Errata of the print").
 //
-// Fisher information built from the measurement Jacobians, over the unknowns θ only:
+// Fisher information built from the measurement Jacobians (sensing/observation.h), over the
+// unknowns θ only:
 //   J = Σ_links Σ_measurements A · g gᵀ,   g = ∂h/∂θ
 //   ranging  g from ∂d/∂p_i = Δ/d,  A = (1 + 2 ξ σ0²) / (σ0 d)²     (erratum 1: σ0², not σ0)
 //            ξ = 1 adds ½ tr(Q⁻¹∂Q Q⁻¹∂Q): exact for the gaussian law; ξ = 0 exact for lognormal
-//   bearing  g from ∂φ/∂p_i = (−Δy, Δx)/d²,  A = 1/σ0_b²; NLOS bearings carry no information
-//            (erratum 2: J_xx collects Δy²/d⁴, J_yy Δx²/d⁴, J_xy −ΔxΔy/d⁴)
+//   bearing  g from ∂φ/∂p_i = (−Δy, Δx)/ρ² (and, in 3-D, ∂ε/∂p_i), A = 1/σ0_b²; NLOS bearings
+//            carry no information (erratum 2, 2-D: J_xx collects Δy²/d⁴, J_yy Δx²/d⁴,
+//            J_xy −ΔxΔy/d⁴)
 //   hybrid   the sum.
 // Bound: E[(θ̂ − θ)(θ̂ − θ)ᵀ] ⪰ κ = J⁻¹ (eq. (13)); κ_i the D × D block of UAV i (eq. (16));
 //   RMSE = √(tr κ / N_u) (eq. (17)); 1-σ ellipse of UAV i: semi-axes √eig(κ_i) (erratum 3),
@@ -33,9 +35,8 @@ namespace skein {
 /// selected inverse, sparse.h — κ only on the pattern of the factor, which holds every κ_i
 /// and the diagonal for tr κ; where J is not definite above the floor, the pivot-floor path
 /// SparseCovariance), `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at
-/// most a quarter of the pairs measure. Measured (bench/crlb_bench, one thread, 5 m grid,
-/// 20 m range, ranging): N = 400 dense 9.8 ms, sparse 10.0 ms; N = 1000 dense 125 ms, sparse
-/// 38 ms; N = 10 000 sparse 1.2 s, dense out of reach (n³).
+/// most a quarter of the pairs measure (bench/crlb_bench compares the two paths; the dense
+/// one grows as n³).
 enum class CrlbSolver { automatic, dense, sparse };
 
 struct CrlbOptions {

@@ -1,31 +1,32 @@
 #pragma once
-// Measurement models of the paper §III-A (eq. (8)–(12)) with DESIGN.md §1's additions.
+// Measurement models of the paper §III-A (eq. (8)–(12)), with the ranging law, sensing range
+// and 3-D elevation of docs/model.md ("Measurement models").
 //
 // One measurement per link (unordered pair i < j, node 0 the user), Δ = p_i − p_j,
-// d = ‖Δ‖, p_ij the LOS flag.
+// d = ‖Δ‖, p_ij the LOS flag; the observation functions d, φ, ε and their Jacobians are those
+// of observation.h.
 //
 //   ranging (RSS)   σ0 = ln10/(10 α) · (σ_sh + (1 − p_ij) σ_b)                  eq. (11)
 //       gaussian    z = d + v,        v ~ N(0, (σ0 d)²)                          eq. (8),(10)
 //                   ln f = −ln(√(2π) σ0 d) − (z − d)² / (2 σ0² d²)
 //       lognormal   z = d · exp(σ0 n), n ~ N(0, 1)    (physical RSS: ln z ~ N(ln d, σ0²))
 //                   ln f = −ln(√(2π) σ0 z) − (ln z − ln d)² / (2 σ0²)
-//   bearing (AOA)   2-D: z = wrap(atan2(Δy, Δx) + v), v ~ N(0, σ0_b²), wrap to (−π, π]
-//                   3-D: azimuth as above and elevation ε = atan2(Δz, ‖Δ_xy‖), each + v
+//   bearing (AOA)   2-D: z = wrap(φ + v), v ~ N(0, σ0_b²), wrap to (−π, π]
+//                   3-D: azimuth as above and elevation ε, each + v
 //                   NLOS: z ~ U(0, 2π) (an outlier, wrapped), ln f = −ln 2π per angle
 //                   LOS:  ln f = −ln(√(2π) σ0_b) − wrap(z − φ)² / (2 σ0_b²)
 //   hybrid          both on every link, independent.
 //   Λ(z | θ) = Σ_{i<j} ln f(z_ij | θ)                                            eq. (12)
 //
-// Jacobians (the g of the Fisher information, DESIGN.md §1):
-//   ∂d/∂p_i = Δ/d,  ∂φ/∂p_i = (−Δy, Δx)/‖Δ_xy‖²,
-//   ∂ε/∂p_i = (−Δx Δz/(ρ d²), −Δy Δz/(ρ d²), ρ/d²) with ρ = ‖Δ_xy‖,
-// and the negatives for p_j.
+// ∇Λ by the chain rule: ∂ln f/∂d · ∂d/∂p_i for a range, wrap(z − φ)/σ0_b² · ∂φ/∂p_i for an
+// angle (and the negatives for p_j).
 #include <Eigen/Core>
 #include <random>
 #include <limits>
 #include <vector>
 
 #include "skein/core/geometry.h"
+#include "skein/sensing/observation.h"
 
 namespace skein {
 
@@ -66,7 +67,7 @@ struct SensorModel {
   double sigma0_los = 0.0;         ///< σ0 on LOS links [-] (std of ln z, or of z/d)
   double sigma0_nlos = 0.0;        ///< σ0 on NLOS links [-]
   double sigma_bearing_rad = 0.0;  ///< σ0_b [rad]
-  int xi = 1;                      ///< ξ of the Fisher information (DESIGN.md §1)
+  int xi = 1;                      ///< ξ of the Fisher information (docs/model.md, "The anchor-free bound")
   /// Sensing range [m]: pairs farther apart do not measure (+∞: every pair).
   double max_range_m = std::numeric_limits<double>::infinity();
 
@@ -116,14 +117,5 @@ Measurements measure(const Points& nodes, const std::vector<Link>& links, const 
 /// Links with coincident nodes (d < 1e-12 m) contribute nothing.
 double log_likelihood(const Measurements& z, const Points& nodes, const SensorModel& model,
                       Points* gradient_out = nullptr);
-
-/// ∂d_ij/∂p_i = (p_i − p_j)/d_ij. Precondition: p_i ≠ p_j.
-Vec range_gradient(const Vec& pi, const Vec& pj);
-/// (D−1) × D: rows ∂φ/∂p_i (and ∂ε/∂p_i in 3-D). Precondition: ‖Δ_xy‖ > 0.
-Eigen::MatrixXd bearing_jacobian(const Vec& pi, const Vec& pj);
-/// Angles of Δ = p_i − p_j: (φ) in 2-D, (φ, ε) in 3-D [rad].
-Vec bearing_angles(const Vec& pi, const Vec& pj);
-/// Wraps an angle to (−π, π].
-double wrap_angle(double a);
 
 }  // namespace skein
