@@ -167,12 +167,11 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
       info.noalias() += (a / d2) * delta * delta.transpose();
     }
     if (model.bearing() && link.los && bearing_defined(delta, tolerance)) {
-      G g;
-      azimuth(delta, &g);
-      info.noalias() += inv_sb2 * g.transpose() * g;
+      const G g_az = azimuth_jacobian(delta);
+      info.noalias() += inv_sb2 * g_az.transpose() * g_az;
       if constexpr (D == 3) {
-        elevation(delta, &g);
-        info.noalias() += inv_sb2 * g.transpose() * g;
+        const G g_el = elevation_jacobian(delta);
+        info.noalias() += inv_sb2 * g_el.transpose() * g_el;
       }
     }
     scatter<D>(info, link.i, link.j, gauge, fisher);

@@ -13,7 +13,7 @@
 //
 // Each depends on Δ only, so ∂/∂p_j = −∂/∂p_i. The functions take Δ; the Jacobian with
 // respect to p_i is an optional output (a row vector, 1 × D; null: not computed), as in
-// manif and Ceres.
+// manif and Ceres; azimuth_jacobian and elevation_jacobian give the rows alone.
 //
 // Domain: d > 0 for the range, ρ > 0 for the angles (off the vertical through p_j). Outside
 // it the value is still returned — d = 0; φ = atan2(Δy, Δx) at ρ = 0 (0 or ±π, by the signs
@@ -65,36 +65,41 @@ inline bool bearing_defined(const Eigen::Matrix<double, D, 1>& delta, double tol
   return horizontal_squared(delta) > tolerance_m * tolerance_m;
 }
 
-/// φ = atan2(Δy, Δx); with `jacobian`, ∂φ/∂p_i = (−Δy, Δx [, 0])/ρ² (zero at ρ = 0).
+/// ∂φ/∂p_i = (−Δy, Δx [, 0])/ρ² (zero at ρ = 0), without φ itself (the Fisher information
+/// needs only the row, and std::atan2 is a library call the compiler cannot drop).
+template <int D>
+inline Eigen::Matrix<double, 1, D> azimuth_jacobian(const Eigen::Matrix<double, D, 1>& delta) {
+  static_assert(D == 2 || D == 3, "azimuth: D = 2 or 3");
+  Eigen::Matrix<double, 1, D> jacobian = Eigen::Matrix<double, 1, D>::Zero();
+  const double rho2 = horizontal_squared(delta);
+  if (rho2 > 0.0) {
+    jacobian[0] = -delta[1] / rho2;
+    jacobian[1] = delta[0] / rho2;
+  }
+  return jacobian;
+}
+
+/// φ = atan2(Δy, Δx); with `jacobian`, azimuth_jacobian(Δ).
 template <int D>
 inline double azimuth(const Eigen::Matrix<double, D, 1>& delta, Eigen::Matrix<double, 1, D>* jacobian = nullptr) {
-  static_assert(D == 2 || D == 3, "azimuth: D = 2 or 3");
-  if (jacobian) {
-    const double rho2 = horizontal_squared(delta);
-    jacobian->setZero();
-    if (rho2 > 0.0) {
-      (*jacobian)[0] = -delta[1] / rho2;
-      (*jacobian)[1] = delta[0] / rho2;
-    }
-  }
+  if (jacobian) *jacobian = azimuth_jacobian(delta);
   return std::atan2(delta[1], delta[0]);
 }
 
-/// ε = atan2(Δz, ρ) (3-D); with `jacobian`, ∂ε/∂p_i = (−Δx Δz/(ρ d²), −Δy Δz/(ρ d²), ρ/d²)
-/// (zero at ρ = 0).
-inline double elevation(const Eigen::Vector3d& delta, Eigen::RowVector3d* jacobian = nullptr) {
+/// ∂ε/∂p_i = (−Δx Δz/(ρ d²), −Δy Δz/(ρ d²), ρ/d²) (3-D; zero at ρ = 0), without ε itself.
+inline Eigen::RowVector3d elevation_jacobian(const Eigen::Vector3d& delta) {
   const double rho2 = horizontal_squared(delta);
   const double rho = std::sqrt(rho2);
-  if (jacobian) {
-    const double d2 = rho2 + delta[2] * delta[2];
-    const double den = rho * d2;
-    if (den > 0.0 && den < std::numeric_limits<double>::infinity()) {
-      *jacobian << -delta[0] * delta[2] / den, -delta[1] * delta[2] / den, rho / d2;
-    } else {
-      jacobian->setZero();
-    }
-  }
-  return std::atan2(delta[2], rho);
+  const double d2 = rho2 + delta[2] * delta[2];
+  const double den = rho * d2;
+  if (!(den > 0.0 && den < std::numeric_limits<double>::infinity())) return Eigen::RowVector3d::Zero();
+  return Eigen::RowVector3d(-delta[0] * delta[2] / den, -delta[1] * delta[2] / den, rho / d2);
+}
+
+/// ε = atan2(Δz, ρ) (3-D); with `jacobian`, elevation_jacobian(Δ).
+inline double elevation(const Eigen::Vector3d& delta, Eigen::RowVector3d* jacobian = nullptr) {
+  if (jacobian) *jacobian = elevation_jacobian(delta);
+  return std::atan2(delta[2], std::sqrt(horizontal_squared(delta)));
 }
 
 /// The D − 1 angles of Δ: (φ) in 2-D, (φ, ε) in 3-D; with `jacobian`, their rows of ∂/∂p_i.
