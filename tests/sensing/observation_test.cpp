@@ -86,13 +86,16 @@ void check_link(const Vec& pi, const Vec& pj) {
   check_angle("azimuth", [](const V& d, G* j) { return azimuth(d, j); });
   if constexpr (D == 3) check_angle("elevation", [](const V& d, G* j) { return elevation(d, j); });
 
-  // The stacked and dynamic forms are the same numbers.
+  // The stacked and dynamic forms are the same numbers (the Jacobian to a few ulp: the dynamic
+  // form is compiled in the library, where the compiler may contract a·b + c into an FMA
+  // differently from this inlined copy).
   Eigen::Matrix<double, D - 1, D> stacked;
   const Eigen::Matrix<double, D - 1, 1> angles = bearing(delta, &stacked);
   Eigen::MatrixXd dynamic;
   EXPECT_EQ(bearing_angles(pi, pj, &dynamic), Vec(angles));
   EXPECT_EQ(bearing_angles(pi, pj), Vec(angles));
-  EXPECT_EQ(dynamic, Eigen::MatrixXd(stacked));
+  EXPECT_TRUE(dynamic.isApprox(Eigen::MatrixXd(stacked), 8 * std::numeric_limits<double>::epsilon()))
+      << dynamic << "\nvs\n" << stacked;
   G row;
   EXPECT_EQ(angles[0], azimuth(delta, &row));
   EXPECT_EQ(G(stacked.row(0)), row);
