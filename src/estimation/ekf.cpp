@@ -13,6 +13,7 @@
 #include "bounds/fisher.h"
 #include "bounds/information_chain.h"
 #include "skein/estimation/localizer.h"
+#include "estimation/ekf_information.h"
 
 namespace skein {
 namespace {
@@ -152,13 +153,182 @@ bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, doubl
   return false;
 }
 
-}  // namespace
 
 // ---------------------------------------------------------------------------------------
+// The dense storage: the exact filter.
 
-struct EkfEstimator::Sparse {
-  InformationChain filter;
+class DenseInformation final : public EkfInformation {
+ public:
+  DenseInformation(const SensorModel& model, const Gauge& gauge, const EkfOptions& options)
+      : model_(model), gauge_(gauge), options_(options),
+        floor_(1.0 / (options.sigma_max_m * options.sigma_max_m)) {}
+
+  bool wants_ml_covariance() const override { return true; }
+  void start(const Points&, const Measurements&, const Eigen::MatrixXd& ml_covariance) override {
+    covariance_ = ml_covariance;
+  }
+  void predict(const Points& predicted, Measurements&) override {
+    p_pred_ = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
+    y_pred_ = spd_inverse(p_pred_, floor_);
+  }
+  bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
+                 const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
+                 std::vector<Eigen::MatrixXd>& own) override {
+    normal_equations(nodes, predicted, z, model_, gauge_, options_.gate_sigma, &p_pred_, a_, b, own);
+    b -= y_pred_ * from_prediction;
+    a_ += y_pred_;
+    llt_.compute(a_);
+    return llt_.info() == Eigen::Success;
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const override { return llt_.solve(b); }
+  void posterior(bool factored) override {
+    covariance_ = factored ? Eigen::MatrixXd(llt_.solve(Eigen::MatrixXd::Identity(a_.rows(), a_.cols())))
+                           : spd_inverse(a_, floor_);
+  }
+  Eigen::MatrixXd covariance_block(int first, int size) const override {
+    return covariance_.block(first, first, size, size);
+  }
+  const Eigen::MatrixXd* covariance() const override { return &covariance_; }
+  int pattern_choices() const override { return 0; }
+
+ private:
+  SensorModel model_;
+  Gauge gauge_;
+  EkfOptions options_;
+  double floor_;
+  Eigen::MatrixXd covariance_, p_pred_, y_pred_, a_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
+
+// ---------------------------------------------------------------------------------------
+// The chordal storage: the information kept on a chordal pattern (the fill of the
+// range-limited pairs under a METIS ordering). Each prediction replaces the exact
+// (Y⁻¹ + Q)⁻¹, which is dense, by the information of the maximum-determinant completion of
+// (Y⁻¹ + Q) on the pattern: every covariance entry the pattern holds — each UAV's own block,
+// each measured pair's cross block — is exact for one prediction; the approximation is the
+// conditional independence of pairs off the pattern.
+
+class ChordalInformation final : public EkfInformation {
+ public:
+  ChordalInformation(const SensorModel& model, const Gauge& gauge, const EkfOptions& options)
+      : model_(model), gauge_(gauge), options_(options),
+        floor_(1.0 / (options.sigma_max_m * options.sigma_max_m)),
+        radius_(model.max_range_m + options.pattern.margin_m) {}
+
+  bool wants_ml_covariance() const override { return false; }
+  /// Y₀ = Hᵀ H at the snapshot (no gate), with the 1/σ_max² floor where it is not definite.
+  void start(const Points& nodes, const Measurements& z, const Eigen::MatrixXd&) override {
+    Eigen::VectorXd b;
+    std::vector<Eigen::MatrixXd> own;
+    h_ = normal_equations_sparse(nodes, nodes, z, false, b, own);
+    if (!chain_.choose(nodes, radius_, z.links, gauge_) || !chain_.set_information(h_, floor_))
+      fail("the initial information cannot be factored");
+  }
+  /// Links off the pattern (a pair closed in beyond the margin): a few are left out of this
+  /// update; beyond `repattern_fraction` of the links the pattern is chosen again. Then the
+  /// predicted covariance's blocks for the gate (node blocks, each link's cross block off the
+  /// selected inverse) and the predicted information.
+  void predict(const Points& predicted, Measurements& z) override {
+    const std::vector<std::size_t> off = chain_.off_pattern(z.links, gauge_);
+    if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(z.links.size())) {
+      if (!chain_.choose(predicted, radius_, z.links, gauge_)) fail("the pattern cannot be re-chosen");
+    } else {
+      constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+      for (std::size_t l : off) {
+        if (z.range.size() > 0) z.range[static_cast<Eigen::Index>(l)] = nan;
+        if (z.bearing.size() > 0) z.bearing.col(static_cast<Eigen::Index>(l)).setConstant(nan);
+      }
+    }
+    chain_.add_process_noise(options_.actuation_noise_m, predicted, gauge_);
+    cross_p_.assign(z.links.size(), Eigen::Matrix3d::Zero());
+    for (std::size_t l = 0; l < z.links.size(); ++l) {
+      const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
+      if (fi == 0 || fj == 0) continue;
+      Eigen::Matrix3d& c = cross_p_[l];
+      for (int r = 0; r < fi; ++r)
+        for (int k = 0; k < fj; ++k) c(r, k) = chain_.factor.inverse(gauge_.offset[i] + r, gauge_.offset[j] + k);
+    }
+    y_pred_ = &chain_.predicted_information(gauge_);
+  }
+  bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
+                 const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
+                 std::vector<Eigen::MatrixXd>& own) override {
+    h_ = normal_equations_sparse(nodes, predicted, z, true, b, own);
+    b -= *y_pred_ * from_prediction;
+    add_on_pattern(*y_pred_, h_, chain_.information);
+    return chain_.factor.factorize(chain_.information, floor_);
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const override { return chain_.factor.solve(b); }
+  void posterior(bool factored) override {
+    if (factored)
+      chain_.factor.selected_inverse();
+    else if (!chain_.set_information(*y_pred_, h_, floor_))
+      fail("the posterior information cannot be factored");
+  }
+  Eigen::MatrixXd covariance_block(int first, int size) const override {
+    return chain_.factor.inverse_block(first, size);
+  }
+  const Eigen::MatrixXd* covariance() const override { return nullptr; }
+  int pattern_choices() const override { return chain_.choices; }
+
+ private:
+  [[noreturn]] static void fail(const char* what) { throw std::runtime_error(std::string("ekf (sparse): ") + what); }
+
+  /// Normal equations with a sparse Hᵀ H; gated (`gate`) against the predicted covariance's
+  /// node blocks and each link's cross block.
+  template <int D>
+  Eigen::SparseMatrix<double> normal(const Points& nodes, const Points& reference, const Measurements& z, bool gate,
+                                     Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& own) const {
+    using V = Eigen::Matrix<double, D, 1>;
+    using M = Eigen::Matrix<double, D, D>;
+    std::vector<LinkInformation<D>> blocks;
+    blocks.reserve(z.links.size() * (model_.ranging() && model_.bearing() ? 2 : 1));
+    b.setZero(gauge_.size);
+    own.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::MatrixXd::Zero(D, D));
+    const std::vector<Eigen::Matrix3d>& node_p = chain_.node_cov;
+    auto spread = [&](std::size_t l, int i, int j, const V& g) {
+      double s = 1.0;
+      if (!gate) return s;
+      const int fi = gauge_.free[i], fj = gauge_.free[j];
+      if (fi > 0) s += g.head(fi).dot(node_p[i].topLeftCorner(fi, fi) * g.head(fi));
+      if (fj > 0) s += g.head(fj).dot(node_p[j].topLeftCorner(fj, fj) * g.head(fj));
+      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot(cross_p_[l].topLeftCorner(fi, fj) * g.head(fj));
+      return s;
+    };
+    auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
+    accumulate_residuals<D>(nodes, reference, z, model_, gauge_, gate ? options_.gate_sigma : 1e300, spread, sink, b,
+                            own);
+    return assemble_link_information<D>(blocks, gauge_);
+  }
+  Eigen::SparseMatrix<double> normal_equations_sparse(const Points& nodes, const Points& reference,
+                                                      const Measurements& z, bool gate, Eigen::VectorXd& b,
+                                                      std::vector<Eigen::MatrixXd>& own) const {
+    return nodes.rows() == 2 ? normal<2>(nodes, reference, z, gate, b, own) : normal<3>(nodes, reference, z, gate, b, own);
+  }
+
+  SensorModel model_;
+  Gauge gauge_;
+  EkfOptions options_;
+  double floor_, radius_;
+  InformationChain chain_;
+  std::vector<Eigen::Matrix3d> cross_p_;  ///< each link's cross block of P⁻ (zero-padded)
+  const Eigen::SparseMatrix<double>* y_pred_ = nullptr;  ///< Y⁻ on the pattern (chain_'s)
+  Eigen::SparseMatrix<double> h_;  ///< Hᵀ W H of the last linearization
+};
+
+}  // namespace
+
+std::unique_ptr<EkfInformation> make_dense_information(const SensorModel& model, const Gauge& gauge,
+                                                       const EkfOptions& options) {
+  return std::make_unique<DenseInformation>(model, gauge, options);
+}
+std::unique_ptr<EkfInformation> make_chordal_information(const SensorModel& model, const Gauge& gauge,
+                                                         const EkfOptions& options) {
+  return std::make_unique<ChordalInformation>(model, gauge, options);
+}
+
+// ---------------------------------------------------------------------------------------
+// The filter, over either storage.
 
 EkfEstimator::EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options)
     : model_(model), obstacles_(std::move(obstacles)), options_(options) {}
@@ -166,214 +336,82 @@ EkfEstimator::~EkfEstimator() = default;
 EkfEstimator::EkfEstimator(EkfEstimator&&) noexcept = default;
 EkfEstimator& EkfEstimator::operator=(EkfEstimator&&) noexcept = default;
 
-int EkfEstimator::pattern_choices() const { return sparse_ ? sparse_->filter.choices : 0; }
+bool EkfEstimator::sparse() const { return information_ && !information_->covariance(); }
+int EkfEstimator::pattern_choices() const { return information_ ? information_->pattern_choices() : 0; }
+
+const Eigen::MatrixXd& EkfEstimator::covariance() const {
+  static const Eigen::MatrixXd empty;
+  const Eigen::MatrixXd* c = information_ ? information_->covariance() : nullptr;
+  return c ? *c : empty;
+}
 
 Eigen::MatrixXd EkfEstimator::node_covariance(int n) const {
   const int dim = static_cast<int>(state_.rows());
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
   const int o = gauge_.offset[n], f = gauge_.free[n];
-  if (f == 0 || !started_) return c;
-  c.topLeftCorner(f, f) = sparse_ ? sparse_->filter.factor.inverse_block(o, f) : covariance_.block(o, o, f, f);
+  if (f == 0 || !information_) return c;
+  c.topLeftCorner(f, f) = information_->covariance_block(o, f);
   return c;
 }
 
 void EkfEstimator::reset(const Points& initial) {
   prior_ = initial;
   gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
-  started_ = false;
-  sparse_.reset();
+  information_.reset();
 }
 
-Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
-  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  const Eigen::Index dim = in.known.rows();
-  if (!started_) {
-    // Initialization: the snapshot ML started from the launch formation θ⁽⁰⁾ (the user knows
-    // where it launched the swarm: the paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾), LOS flags from it.
-    Points guess = prior_;
-    guess.col(1) = in.known.col(1);
-    const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
-    const bool go_sparse =
-        options_.solver == EkfSolver::sparse ||
-        (options_.solver == EkfSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
-         sparse_links(z.links.size(), static_cast<int>(guess.cols())));
-    if (go_sparse) {
-      sparse_ = std::make_unique<Sparse>();
-      return estimate_sparse(in, info);
-    }
-    const LocalizerResult r = localize_ml(z, model_, static_cast<int>(dim), static_cast<int>(guess.cols()),
-                                          in.known.col(1), &guess, &guess);
-    state_ = r.positions;
-    covariance_ = r.covariance;
-    if (info) info->unobservable = !r.unobservable.empty();
-    started_ = true;
-    return state_;
-  }
-  if (sparse_) return estimate_sparse(in, info);
-  // Predict (no commands: the UAVs were told to hold).
-  const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
-  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.known, in.user_motion);
-  const Eigen::MatrixXd p_pred = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
-  const Eigen::MatrixXd y_pred = spd_inverse(p_pred, floor);
-  // Update: Gauss–Newton on the MAP cost.
-  const Measurements z = with_predicted_los(in.z, predicted, in.frame, obstacles_);
-  const Eigen::VectorXd theta_pred = pack(predicted, gauge_);
-  Points nodes = predicted;
-  Eigen::VectorXd theta = theta_pred;
-  Eigen::MatrixXd a;
-  Eigen::VectorXd b;
-  std::vector<Eigen::MatrixXd> own;
-  for (int it = 0; it < options_.iterations; ++it) {
-    normal_equations(nodes, predicted, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, own);
-    b -= y_pred * (theta - theta_pred);
-    a += y_pred;
-    Eigen::LLT<Eigen::MatrixXd> llt(a);
-    if (llt.info() != Eigen::Success) break;
-    const Eigen::VectorXd delta = llt.solve(b);
-    if (!delta.allFinite()) break;
-    theta += delta;
-    unpack(theta, gauge_, nodes);
-    if (delta.norm() < 1e-6) break;
-  }
-  normal_equations(nodes, predicted, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, own);
-  const bool weak = any_weak(own, gauge_, floor);
-  covariance_ = spd_inverse(a + y_pred, floor);
-  state_ = nodes;
-  if (info) info->unobservable = weak;
+Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
+  // The snapshot ML started from the launch formation θ⁽⁰⁾ (the user knows where it launched
+  // the swarm: the paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾), LOS flags from it.
+  Points guess = prior_;
+  guess.col(1) = in.known.col(1);
+  const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
+  const bool chordal =
+      options_.solver == EkfSolver::sparse ||
+      (options_.solver == EkfSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
+       sparse_links(z.links.size(), static_cast<int>(guess.cols())));
+  std::unique_ptr<EkfInformation> information = chordal ? make_chordal_information(model_, gauge_, options_)
+                                                         : make_dense_information(model_, gauge_, options_);
+  LocalizerOptions opt;
+  opt.compute_covariance = information->wants_ml_covariance();
+  const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
+                                        in.known.col(1), &guess, &guess, opt);
+  information->start(r.positions, z, r.covariance);
+  information_ = std::move(information);
+  state_ = r.positions;
+  if (info) info->unobservable = !r.unobservable.empty();
   return state_;
 }
 
-// ---------------------------------------------------------------------------------------
-// The sparse path: the same filter with its information kept on a chordal pattern (the fill
-// of the range-limited pairs under a METIS ordering). Each prediction replaces the exact
-// (Y⁻¹ + Q)⁻¹, which is dense, by the information of the maximum-determinant completion of
-// (Y⁻¹ + Q) on the pattern: every covariance entry the pattern holds — each UAV's own block,
-// each measured pair's cross block — is exact for one prediction; the approximation is the
-// conditional independence of pairs off the pattern. The update is the dense path's, on
-// sparse matrices.
-
-Points EkfEstimator::estimate_sparse(const EstimatorInput& in, EstimateInfo* info) {
-  Sparse& sp = *sparse_;
-  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  const double radius = model_.max_range_m + options_.pattern.margin_m;
-  const int dim = static_cast<int>(in.known.rows());
-  const int count = static_cast<int>(prior_.cols());
-  const double sa = options_.actuation_noise_m;
-  // Normal equations with a sparse Hᵀ H; the gate spread from the predicted covariance's
-  // blocks (node blocks and each link's cross block, read off the selected inverse).
-  std::vector<Eigen::MatrixXd> own;
-  auto normal = [&]<int D>(std::integral_constant<int, D>, const Points& nodes, const Points& reference,
-                           const Measurements& z, const std::vector<Eigen::Matrix3d>* node_p,
-                           const std::vector<Eigen::Matrix3d>* cross_p, Eigen::VectorXd& b) {
-    using V = Eigen::Matrix<double, D, 1>;
-    using M = Eigen::Matrix<double, D, D>;
-    std::vector<LinkInformation<D>> blocks;
-    blocks.reserve(z.links.size() * (model_.ranging() && model_.bearing() ? 2 : 1));
-    b.setZero(gauge_.size);
-    own.assign(static_cast<std::size_t>(count), Eigen::MatrixXd::Zero(dim, dim));
-    auto spread = [&](std::size_t l, int i, int j, const V& g) {
-      double s = 1.0;
-      if (!node_p) return s;
-      const int fi = gauge_.free[i], fj = gauge_.free[j];
-      if (fi > 0) s += g.head(fi).dot((*node_p)[i].topLeftCorner(fi, fi) * g.head(fi));
-      if (fj > 0) s += g.head(fj).dot((*node_p)[j].topLeftCorner(fj, fj) * g.head(fj));
-      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot((*cross_p)[l].topLeftCorner(fi, fj) * g.head(fj));
-      return s;
-    };
-    auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
-    accumulate_residuals<D>(nodes, reference, z, model_, gauge_, node_p ? options_.gate_sigma : 1e300, spread, sink, b,
-                            own);
-    return assemble_link_information<D>(blocks, gauge_);
-  };
-  auto normal_equations_sparse = [&](const Points& nodes, const Points& reference, const Measurements& z,
-                                     const std::vector<Eigen::Matrix3d>* node_p,
-                                     const std::vector<Eigen::Matrix3d>* cross_p, Eigen::VectorXd& b) {
-    return dim == 2 ? normal(std::integral_constant<int, 2>{}, nodes, reference, z, node_p, cross_p, b)
-                    : normal(std::integral_constant<int, 3>{}, nodes, reference, z, node_p, cross_p, b);
-  };
-  auto fail = [&](const char* what) {
-    throw std::runtime_error(std::string("ekf (sparse): ") + what);
-  };
-
-  if (!started_) {
-    Points guess = prior_;
-    guess.col(1) = in.known.col(1);
-    const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
-    LocalizerOptions opt;
-    opt.compute_covariance = false;
-    const LocalizerResult r =
-        localize_ml(z, model_, dim, count, in.known.col(1), &guess, &guess, opt);
-    state_ = r.positions;
-    // Y₀ = Hᵀ H at the snapshot (no gate), with the 1/σ_max² floor where it is not definite.
-    Eigen::VectorXd b;
-    const Eigen::SparseMatrix<double> h = normal_equations_sparse(state_, state_, z, nullptr, nullptr, b);
-    if (!sp.filter.choose(state_, radius, z.links, gauge_) || !sp.filter.set_information(h, floor))
-      fail("the initial information cannot be factored");
-    if (info) info->unobservable = !r.unobservable.empty();
-    started_ = true;
-    return state_;
-  }
-
+Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
+  if (!information_) return start(in, info);
+  // Predict (no commands: the UAVs were told to hold).
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
   const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.known, in.user_motion);
   Measurements z = with_predicted_los(in.z, predicted, in.frame, obstacles_);
-  // Links off the pattern (a pair closed in beyond the margin): a few are left out of this
-  // update; beyond `repattern_fraction` of the links the pattern is chosen again.
-  {
-    const std::vector<std::size_t> off = sp.filter.off_pattern(z.links, gauge_);
-    if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(z.links.size())) {
-      if (!sp.filter.choose(predicted, radius, z.links, gauge_)) fail("the pattern cannot be re-chosen");
-    } else {
-      for (std::size_t l : off) {
-        if (z.range.size() > 0) z.range[static_cast<Eigen::Index>(l)] = std::numeric_limits<double>::quiet_NaN();
-        if (z.bearing.size() > 0) z.bearing.col(static_cast<Eigen::Index>(l)).setConstant(std::numeric_limits<double>::quiet_NaN());
-      }
-    }
-  }
-  // The predicted covariance's blocks for the gate, then the predicted information.
-  std::vector<Eigen::Matrix3d> cross_p;  // each link's cross block (zero-padded)
-  const std::vector<Eigen::Matrix3d>& node_p = sp.filter.node_cov;
-  const Eigen::SparseMatrix<double>& y_pred = [&]() -> const Eigen::SparseMatrix<double>& {
-    sp.filter.add_process_noise(sa, predicted, gauge_);
-    cross_p.assign(z.links.size(), Eigen::Matrix3d::Zero());
-    for (std::size_t l = 0; l < z.links.size(); ++l) {
-      const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
-      if (fi == 0 || fj == 0) continue;
-      Eigen::Matrix3d& c = cross_p[l];
-      for (int r = 0; r < fi; ++r)
-        for (int k = 0; k < fj; ++k) c(r, k) = sp.filter.factor.inverse(gauge_.offset[i] + r, gauge_.offset[j] + k);
-    }
-    return sp.filter.predicted_information(gauge_);
-  }();
+  information_->predict(predicted, z);
+  // Update: Gauss–Newton on the MAP cost, at most `iterations` steps, stopped once a step
+  // moves θ by less than √tolerance σ in the RMS (δᵀ A δ / n < tolerance; A δ = b). The
+  // posterior takes the factor of the last linearization (the IEKF's covariance takes the
+  // Jacobian of the last iterate); where that failed, A at the final θ with the floor.
   const Eigen::VectorXd theta_pred = pack(predicted, gauge_);
   Points nodes = predicted;
-  Eigen::VectorXd theta = theta_pred;
-  // Gauss–Newton, stopped once a step moves θ by less than 0.03 σ in the RMS (δᵀ A δ / n
-  // < 1e-3, A the information it was solved with); the factor of the last A is the
-  // posterior's (the IEKF's covariance takes the Jacobian of the last iterate).
-  Eigen::VectorXd b;
-  Eigen::SparseMatrix<double>& a = sp.filter.information;  // the posterior's, when factored
+  Eigen::VectorXd theta = theta_pred, b;
+  std::vector<Eigen::MatrixXd> own;
   bool factored = false;
   for (int it = 0; it < options_.iterations; ++it) {
-    const Eigen::SparseMatrix<double> h = normal_equations_sparse(nodes, predicted, z, &node_p, &cross_p, b);
-    b -= y_pred * (theta - theta_pred);
-    add_on_pattern(y_pred, h, a);
-    factored = sp.filter.factor.factorize(a, floor);
+    factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
     if (!factored) break;
-    const Eigen::VectorXd delta = sp.filter.factor.solve(b);
+    const Eigen::VectorXd delta = information_->solve(b);
     if (!delta.allFinite()) break;
     theta += delta;
     unpack(theta, gauge_, nodes);
-    if (delta.dot(b) < 1e-3 * static_cast<double>(gauge_.size)) break;
+    if (delta.dot(b) < options_.tolerance * static_cast<double>(gauge_.size)) break;
   }
-  if (factored) {
-    sp.filter.factor.selected_inverse();
-  } else {
-    const Eigen::SparseMatrix<double> h = normal_equations_sparse(nodes, predicted, z, &node_p, &cross_p, b);
-    if (!sp.filter.set_information(y_pred, h, floor)) fail("the posterior information cannot be factored");
-  }
+  if (!factored) factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
+  information_->posterior(factored);
   state_ = nodes;
-  if (info) info->unobservable = any_weak(own, gauge_, floor);
+  if (info) info->unobservable = any_weak(own, gauge_, 1.0 / (options_.sigma_max_m * options_.sigma_max_m));
   return state_;
 }
 

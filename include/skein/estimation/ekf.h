@@ -8,9 +8,10 @@
 //            commanded position defines it), P⁻ = P⁺ + Q, Q the random walk's process noise
 //            (bounds/posterior_crlb.h: each UAV's actuation error and the frame's rotation);
 //   update   Gauss–Newton on ½‖θ − θ⁻‖²_{P⁻⁻¹} + ½ Σ r_l²  (r_l the whitened residuals of the
-//            measurements, as the localizer's), `iterations` iterations, innovations beyond
-//            `gate_sigma` σ gated out (NLOS outliers the predicted LOS flags missed);
-//            P⁺ = (P⁻⁻¹ + Hᵀ W H)⁻¹. The LOS flags of the links are predicted from θ⁻ and the
+//            measurements, as the localizer's), at most `iterations` steps, stopped once a
+//            step δ has δᵀ A δ / n < `tolerance` (A = P⁻⁻¹ + Hᵀ W H, n the unknowns), innovations
+//            beyond `gate_sigma` σ gated out (NLOS outliers the predicted LOS flags missed);
+//            P⁺ = (P⁻⁻¹ + Hᵀ W H)⁻¹ with H at the last linearization. The LOS flags of the links are predicted from θ⁻ and the
 //            obstacle map (estimator.h), never taken from the truth.
 //   A UAV that a step's links cannot fix is carried by the prediction, its covariance grows
 //   by Q, and the step is counted unobservable — never dropped.
@@ -23,8 +24,7 @@
 // margin, and each prediction is the maximum-determinant completion of (Y⁻¹ + Q) on F
 // (bounds/posterior_crlb.h) — exact in every covariance entry on F (each UAV's block, each
 // measured pair's cross block, which is all the gate reads). The update is the same
-// Gauss–Newton on sparse matrices (stopped once a step is below 0.03 σ RMS; the last
-// iterate's factor is the posterior's). Links off F are left out while they are at most
+// Gauss–Newton, on sparse matrices. Links off F are left out while they are at most
 // `repattern_fraction` of the step's links; beyond that F is chosen again and Y moved onto it
 // through the selected inverse of a factor holding both patterns. docs/benchmarks.md compares
 // it with the exact filter.
@@ -40,6 +40,8 @@
 
 namespace skein {
 
+class EkfInformation;
+
 /// How the EKF stores its information: `dense` (the exact filter, P as a dense matrix, n³
 /// per step), `sparse` (range-limited swarms: the information on a chordal pattern, see the
 /// header), `automatic`: sparse from `sparse_min_parameters` unknowns when at most a quarter
@@ -48,7 +50,11 @@ enum class EkfSolver { automatic, dense, sparse };
 
 struct EkfOptions {
   double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a of the process model [m per step]
-  int iterations = 3;               ///< Gauss–Newton iterations of the update
+  int iterations = 3;               ///< at most this many Gauss–Newton steps per update
+  /// the update stops once a step δ has δᵀ A δ / n below this (A the information it was
+  /// solved with, n the unknowns): a step under √tolerance = 0.01 σ in the RMS, far below
+  /// the estimate's own error.
+  double tolerance = 1e-4;
   double gate_sigma = 5.0;          ///< innovations beyond this many σ are rejected
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< eigenvalue floor 1/σ_max² of the information
   EkfSolver solver = EkfSolver::automatic;
@@ -68,26 +74,23 @@ class EkfEstimator final : public Estimator {
   Points estimate(const EstimatorInput& in, EstimateInfo* info = nullptr) override;
   /// Covariance of the current estimate (gauge.size²); empty on the sparse path (use
   /// node_covariance()).
-  const Eigen::MatrixXd& covariance() const { return covariance_; }
+  const Eigen::MatrixXd& covariance() const;
   /// Node n's D × D covariance block (zero rows for its known coordinates), either path.
   Eigen::MatrixXd node_covariance(int n) const override;
   /// Whether the filter runs on the sparse path (decided at its first step).
-  bool sparse() const { return sparse_ != nullptr; }
+  bool sparse() const;
   /// Sparse path: how often the pattern was chosen (1 at the start, +1 per re-choice).
   int pattern_choices() const;
 
  private:
-  struct Sparse;
-  Points estimate_sparse(const EstimatorInput& in, EstimateInfo* info);
-  std::unique_ptr<Sparse> sparse_;
+  Points start(const EstimatorInput& in, EstimateInfo* info);
+  std::unique_ptr<EkfInformation> information_;  ///< dense or chordal (src/estimation/ekf_information.h)
   SensorModel model_;
   std::vector<Box> obstacles_;
   EkfOptions options_;
   Gauge gauge_;
   Points prior_;             ///< θ⁽⁰⁾ (reflection of the initial snapshot)
   Points state_;             ///< D × (N+1), relative frame
-  Eigen::MatrixXd covariance_;
-  bool started_ = false;
 };
 
 }  // namespace skein
