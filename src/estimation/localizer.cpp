@@ -1157,6 +1157,289 @@ Points random_start(const Measurements& z, const Usable& usable, const SensorMod
   return best_start({to_gauge(smacof(std::move(x), z, usable, 200, 1e-7))}, model, gauge, uav1, terms);
 }
 
+
+// ---------------------------------------------------------------------------------------
+// localize_ml's stages: start, solve, repair, reflection, covariance.
+
+/// What localize_ml solves: the usable measurements, the gauge and the residual blocks (they
+/// do not depend on the positions). Links between two known nodes carry nothing on θ and are
+/// left out. Every block's Cauchy scale is multiplied by `widening` (the graduated
+/// non-convexity of repair()), so a Problem stays where it was built.
+struct Problem {
+  Problem(const Measurements& z_, const SensorModel& model_, int dimension, int node_count, const Vec& uav1,
+          const LocalizerOptions& options_)
+      : z(z_), model(model_), options(options_), usable(validate(z_, model_, dimension, node_count)),
+        gauge(Gauge::anchor_free(dimension, node_count)), u1(Vec::Zero(dimension)),
+        known(Points::Zero(dimension, node_count)) {
+    u1[0] = uav1[0];
+    known.col(1) = u1;
+    terms.reserve(z.links.size());
+    for (std::size_t l = 0; l < z.links.size(); ++l) {
+      const Link& link = z.links[l];
+      if (gauge.free[link.i] == 0 && gauge.free[link.j] == 0) continue;
+      LinkData data = link_data(z, l, model, usable, options);
+      data.cauchy_widening = &widening;
+      std::unique_ptr<ceres::CostFunction> cost = make_cost(dimension, data);
+      const bool ranged = model.ranging() && usable.range[l];
+      if (cost) terms.push_back({std::move(cost), link.i, link.j, ranged});
+    }
+  }
+  Problem(const Problem&) = delete;
+  Problem& operator=(const Problem&) = delete;
+
+  const Measurements& z;
+  const SensorModel& model;
+  const LocalizerOptions& options;
+  Usable usable;
+  Gauge gauge;
+  Vec u1;        ///< UAV 1's position (on the x axis)
+  Points known;  ///< the known nodes' positions, zero elsewhere
+  double widening = 1.0;
+  std::vector<Term> terms;
+};
+
+/// Stage "start": the caller's `initial` (its known nodes pinned), else initialize().
+Points start_stage(const Problem& p, const Points* initial) {
+  if (!initial) return initialize(p.z, p.usable, p.model, p.gauge, p.known, p.u1, p.terms, p.options);
+  Points init = *initial;
+  pin_known(init, p.u1, p.gauge);
+  return init;
+}
+
+/// One Levenberg–Marquardt run: its start, its estimate (the start itself when LM fails —
+/// never a NaN) and cost.
+struct Run {
+  Points start, estimate;
+  double cost = 0.0;
+  bool converged = false;
+  int iterations = 0;
+};
+
+/// The acceptance test of every repair: `run` replaces `chosen` when its cost is lower (by
+/// more than 1e-9 relative); with `keep_start` chosen's start stays (an unobservable UAV
+/// falls back to it). Returns whether `run` was kept.
+bool keep_better(Run& chosen, Run&& run, bool keep_start) {
+  if (!(run.cost < chosen.cost - 1e-9 * std::abs(chosen.cost))) return false;
+  if (keep_start) run.start = chosen.start;
+  chosen = std::move(run);
+  return true;
+}
+
+/// Stage "solve": LM with skein's dense normal equations or Ceres (one parameter block per
+/// node, the known ones constant, sparse normal Cholesky for large problems). Ceres' parameter
+/// blocks live in x_'s columns, so a Solve stays where it was built.
+class Solve {
+ public:
+  Solve(const Problem& p, const Points& init)
+      : p_(p), x_(init),
+        ceres_(p.options.solver == LocalizerOptions::Solver::ceres ||
+               (p.options.solver == LocalizerOptions::Solver::automatic && p.gauge.size > p.options.dense_max_unknowns)) {
+    if (ceres_) build_ceres();
+  }
+  Solve(const Solve&) = delete;
+  Solve& operator=(const Solve&) = delete;
+
+  Run operator()(Points start) {
+    Run run;
+    run.start = std::move(start);
+    run.estimate = run.start;
+    if (p_.terms.empty()) return run;
+    x_ = run.start;
+    if (ceres_) {
+      ceres::Solver::Summary summary;
+      ceres::Solve(so_, problem_.get(), &summary);
+      run.iterations = std::max(0, summary.num_successful_steps) + std::max(0, summary.num_unsuccessful_steps);
+      if (x_.allFinite() && std::isfinite(summary.final_cost) && summary.termination_type != ceres::FAILURE) {
+        run.estimate = x_;
+        run.converged = summary.termination_type == ceres::CONVERGENCE;
+        run.cost = summary.final_cost;
+      } else {
+        run.cost = total_cost(p_.terms, run.start);
+      }
+    } else {
+      const LmSummary summary =
+          dense_lm(p_.terms, p_.gauge, x_, std::max(0, p_.options.max_iterations), p_.options.function_tolerance);
+      run.iterations = summary.iterations;
+      if (summary.ok && x_.allFinite()) {
+        run.estimate = x_;
+        run.converged = summary.converged;
+        run.cost = summary.cost;
+      } else {
+        run.cost = total_cost(p_.terms, run.start);
+      }
+    }
+    pin_known(run.estimate, p_.u1, p_.gauge);
+    return run;
+  }
+
+ private:
+  void build_ceres() {
+    ceres::Problem::Options problem_options;
+    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    problem_options.disable_all_safety_checks = true;
+    problem_ = std::make_unique<ceres::Problem>(problem_options);
+    for (const Term& t : p_.terms)
+      problem_->AddResidualBlock(t.cost.get(), nullptr, x_.col(t.i).data(), x_.col(t.j).data());
+    for (int n = 0; n < p_.gauge.node_count(); ++n) {
+      double* block = x_.col(n).data();
+      if (!problem_->HasParameterBlock(block)) continue;
+      if (p_.gauge.free[n] == 0)
+        problem_->SetParameterBlockConstant(block);
+      else if (p_.gauge.free[n] < p_.gauge.dimension)
+        problem_->SetManifold(block, &z_fixed_);
+    }
+    so_.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    constexpr int kCeresDenseMax = 64;  // Ceres' own dense/sparse crossover (bench/localizer_bench)
+    if (p_.gauge.size <= kCeresDenseMax) {
+      so_.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
+      so_.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      so_.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE)) {
+      so_.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      so_.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
+    } else {
+      so_.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+    }
+    so_.num_threads = 1;
+    so_.max_num_iterations = std::max(0, p_.options.max_iterations);
+    so_.function_tolerance = p_.options.function_tolerance;
+    so_.logging_type = ceres::SILENT;
+    so_.minimizer_progress_to_stdout = false;
+  }
+
+  const Problem& p_;
+  Points x_;
+  bool ceres_;
+  ceres::SubsetManifold z_fixed_{3, {2}};
+  std::unique_ptr<ceres::Problem> problem_;
+  ceres::Solver::Options so_;
+};
+
+/// Whether `at` leaves more bearings beyond the robust loss's scale than gaussian noise would:
+/// three times the expected count L·erfc(s/√2), at least one. (Any one beyond the scale would
+/// trigger it for every large swarm: 14 of 5050 angles lie beyond 3σ by chance.)
+bool has_bearing_outlier(const Problem& p, const Points& at) {
+  int beyond = 0, angles = 0;
+  for (std::size_t l = 0; l < p.z.links.size(); ++l) {
+    if (!p.usable.bearing[l]) continue;
+    const Vec phi = bearing_angles(at.col(p.z.links[l].i), at.col(p.z.links[l].j));
+    for (Eigen::Index a = 0; a < phi.size(); ++a) {
+      ++angles;
+      if (std::abs(wrap_angle(p.z.bearing(a, static_cast<Eigen::Index>(l)) - phi[a])) >
+          p.options.robust_scale * p.model.sigma_bearing_rad)
+        ++beyond;
+    }
+  }
+  const double expected = angles * std::erfc(p.options.robust_scale / std::numbers::sqrt2);
+  return beyond > 0 && beyond > 3.0 * expected;
+}
+
+/// Stage "repair" of the first run `chosen` (from the start `init`), each candidate kept only
+/// when keep_better():
+/// - robust bearings, graduated non-convexity: from a start far from the truth the Cauchy
+///   loss at its nominal scale can lock onto a wrong basin (inlier links treated as
+///   outliers); on has_bearing_outlier(), LM again with an 8× wider scale, then at the
+///   nominal one from there;
+/// - sparse range graphs fold easily (a ring with missing chords): restarts from SMACOF of
+///   random positions (without a caller's start). A few skipped ranges (negative z of the
+///   gaussian law at the paper's noise) do not make a graph sparse;
+/// - folds (ranging only): single UAVs moved to their flip images where that pays, then LM.
+Run repair(Problem& p, Solve& solve, Run chosen, const Points& init, bool have_initial) {
+  const LocalizerOptions& o = p.options;
+  if (p.model.bearing() && o.robust && o.graduated_robust && !p.terms.empty() && has_bearing_outlier(p, chosen.estimate)) {
+    p.widening = 64.0;
+    Points wide = solve(init).estimate;
+    p.widening = 1.0;
+    Run run = solve(std::move(wide));
+    run.iterations += chosen.iterations;
+    keep_better(chosen, std::move(run), true);
+  }
+  if (!have_initial && p.model.ranging() && o.restarts > 0) {
+    std::size_t ranges = 0;
+    for (char c : p.usable.range) ranges += c ? 1u : 0u;
+    const int count = p.gauge.node_count();
+    const std::size_t pairs = static_cast<std::size_t>(count) * static_cast<std::size_t>(count - 1) / 2;
+    if (10 * ranges < 9 * pairs)  // more than a tenth of the pairs missing
+      for (int k = 0; k < o.restarts; ++k)
+        keep_better(chosen, solve(random_start(p.z, p.usable, p.model, p.gauge, p.u1, p.terms, k)), false);
+  }
+  if (p.model.model == SensingModel::ranging && o.fold_repair_rounds > 0 &&
+      p.gauge.node_count() <= o.fold_repair_max_nodes) {
+    for (int round = 0; round < o.fold_repair_rounds; ++round) {
+      Points y = chosen.estimate;
+      if (!repair_folds(y, p.terms, p.gauge, 0.5)) break;
+      if (!keep_better(chosen, solve(std::move(y)), true)) break;
+    }
+  }
+  return chosen;
+}
+
+/// Stage "reflection" of range-only data: the mirror of `estimate` closest to `ref` (the
+/// prior, or the caller's start), else the gauge convention (UAV 2 at y ≥ 0; 3-D: and UAV 3
+/// at z ≥ 0). Returns the flip (flipped()); 0 for other models.
+int reflection(const Problem& p, const Points& estimate, const Points* ref) {
+  int flip = 0;
+  if (p.model.model != SensingModel::ranging) return flip;
+  const int dimension = p.gauge.dimension;
+  if (ref) {
+    double best = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < (1 << (dimension - 1)); ++k) {
+      const double dist = distance_to(flipped(estimate, k), *ref);
+      if (dist < best) {
+        best = dist;
+        flip = k;
+      }
+    }
+  } else {
+    if (estimate(1, 2) < 0.0) flip |= 1;
+    if (dimension == 3 && p.gauge.node_count() > 3 && estimate(2, 3) < 0.0) flip |= 2;
+  }
+  return flip;
+}
+
+/// Stage "covariance": the Fisher information of the usable measurements at θ̂ (κ = J⁻¹, the
+/// anchor-free CRLB at the estimate) into result.covariance (when asked), and the UAVs it
+/// does not fix (or whose variance exceeds σ_max²) into result.unobservable.
+void covariance_stage(const Problem& p, const Points& estimate, LocalizerResult& result) {
+  const LocalizerOptions& o = p.options;
+  std::vector<Link> range_links, bearing_links;
+  for (std::size_t l = 0; l < p.z.links.size(); ++l) {
+    if (p.model.ranging() && p.usable.range[l]) range_links.push_back(p.z.links[l]);
+    if (p.model.bearing() && p.usable.bearing[l]) bearing_links.push_back(p.z.links[l]);
+  }
+  Eigen::MatrixXd fisher = Eigen::MatrixXd::Zero(p.gauge.size, p.gauge.size);
+  if (!range_links.empty()) {
+    SensorModel m = p.model;
+    m.model = SensingModel::ranging;
+    fisher += fisher_information(estimate, range_links, m, p.gauge);
+  }
+  if (!bearing_links.empty()) {
+    SensorModel m = p.model;
+    m.model = SensingModel::bearing;
+    fisher += fisher_information(estimate, bearing_links, m, p.gauge);
+  }
+  FisherFactor factor(std::move(fisher), o.sigma_max_m);
+  const Eigen::VectorXd weak = factor.unobservable_weight();
+  Eigen::MatrixXd kappa;
+  if (o.compute_covariance) {
+    const Eigen::MatrixXd r = std::move(factor).covariance_factor();
+    kappa = r.transpose() * r;
+  }
+  const double max_variance = o.sigma_max_m * o.sigma_max_m;
+  for (int n = 2; n < p.gauge.node_count(); ++n) {
+    const int off = p.gauge.offset[n], f = p.gauge.free[n];
+    bool observable = weak.segment(off, f).sum() < 1e-3;
+    if (observable && o.compute_covariance) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(kappa.block(off, off, f, f), Eigen::EigenvaluesOnly);
+      observable = eig.eigenvalues().maxCoeff() <= max_variance * (1.0 + 1e-9);
+    }
+    if (!observable) result.unobservable.push_back(n);
+  }
+  result.covariance = std::move(kappa);
+}
 }  // namespace
 
 // ---------------------------------------------------------------------------------------
@@ -1201,260 +1484,32 @@ LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, int
   check_model(model);
   check_points(prior, dimension, node_count, "prior");
   check_points(initial, dimension, node_count, "initial");
-  const Usable usable = validate(z, model, dimension, node_count);
-  const Gauge gauge = Gauge::anchor_free(dimension, node_count);
-  const Eigen::Index dim = dimension;
-  Vec u1 = Vec::Zero(dim);
-  u1[0] = uav1[0];
-  Points known = Points::Zero(dim, node_count);
-  known.col(1) = u1;
+  Problem p(z, model, dimension, node_count, uav1, options);
+  const bool have_initial = initial && initial->allFinite();
+
+  const Points init = start_stage(p, have_initial ? initial : nullptr);
+  Solve solve(p, init);
+  const Run chosen = repair(p, solve, solve(init), init, have_initial);
 
   LocalizerResult result;
-  result.skipped_measurements = usable.skipped;
-
-  // Residual blocks (they do not depend on the positions). Links between two known nodes
-  // carry nothing on θ and are left out.
-  std::vector<Term> terms;
-  terms.reserve(z.links.size());
-  double widening = 1.0;  // multiplies every Cauchy b (graduated non-convexity below)
-  for (std::size_t l = 0; l < z.links.size(); ++l) {
-    const Link& link = z.links[l];
-    if (gauge.free[link.i] == 0 && gauge.free[link.j] == 0) continue;
-    LinkData data = link_data(z, l, model, usable, options);
-    data.cauchy_widening = &widening;
-    std::unique_ptr<ceres::CostFunction> cost = make_cost(dimension, data);
-    const bool ranged = model.ranging() && usable.range[l];
-    if (cost) terms.push_back({std::move(cost), link.i, link.j, ranged});
-  }
-
-  // 1. Initialization.
-  const bool have_initial = initial && initial->allFinite();
-  Points init;
-  if (have_initial) {
-    init = *initial;
-    pin_known(init, u1, gauge);
-  } else {
-    init = initialize(z, usable, model, gauge, known, u1, terms, options);
-  }
-
-  // 2. Levenberg–Marquardt: skein's dense normal equations or Ceres (one parameter block
-  // per node, the known ones constant, sparse normal Cholesky for large problems).
-  const bool use_ceres = options.solver == LocalizerOptions::Solver::ceres ||
-                         (options.solver == LocalizerOptions::Solver::automatic && gauge.size > options.dense_max_unknowns);
-  Points x = init;  // Ceres' parameter blocks live in x's columns
-  ceres::SubsetManifold z_fixed(3, {2});
-  std::unique_ptr<ceres::Problem> problem;
-  ceres::Solver::Options so;
-  if (use_ceres) {
-    ceres::Problem::Options problem_options;
-    problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-    problem_options.disable_all_safety_checks = true;
-    problem = std::make_unique<ceres::Problem>(problem_options);
-    for (const Term& t : terms) problem->AddResidualBlock(t.cost.get(), nullptr, x.col(t.i).data(), x.col(t.j).data());
-    for (int n = 0; n < node_count; ++n) {
-      double* block = x.col(n).data();
-      if (!problem->HasParameterBlock(block)) continue;
-      if (gauge.free[n] == 0)
-        problem->SetParameterBlockConstant(block);
-      else if (gauge.free[n] < dimension)
-        problem->SetManifold(block, &z_fixed);
-    }
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    constexpr int kCeresDenseMax = 64;  // Ceres' own dense/sparse crossover (bench/localizer_bench)
-    if (gauge.size <= kCeresDenseMax) {
-      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
-      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-      so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE)) {
-      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-      so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
-    } else {
-      so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-    }
-    so.num_threads = 1;
-    so.max_num_iterations = std::max(0, options.max_iterations);
-    so.function_tolerance = options.function_tolerance;
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
-  }
-
-  // LM from `start`: the estimate, or the start itself when LM fails (never a NaN).
-  struct Run {
-    Points start, estimate;
-    double cost = 0.0;
-    bool converged = false;
-    int iterations = 0;
-  };
-  auto solve = [&](Points start) {
-    Run run;
-    run.start = std::move(start);
-    run.estimate = run.start;
-    if (terms.empty()) return run;
-    x = run.start;
-    if (use_ceres) {
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, problem.get(), &summary);
-      run.iterations = std::max(0, summary.num_successful_steps) + std::max(0, summary.num_unsuccessful_steps);
-      if (x.allFinite() && std::isfinite(summary.final_cost) && summary.termination_type != ceres::FAILURE) {
-        run.estimate = x;
-        run.converged = summary.termination_type == ceres::CONVERGENCE;
-        run.cost = summary.final_cost;
-      } else {
-        run.cost = total_cost(terms, run.start);
-      }
-    } else {
-      const LmSummary summary =
-          dense_lm(terms, gauge, x, std::max(0, options.max_iterations), options.function_tolerance);
-      run.iterations = summary.iterations;
-      if (summary.ok && x.allFinite()) {
-        run.estimate = x;
-        run.converged = summary.converged;
-        run.cost = summary.cost;
-      } else {
-        run.cost = total_cost(terms, run.start);
-      }
-    }
-    pin_known(run.estimate, u1, gauge);
-    return run;
-  };
-  Run chosen = solve(init);
-  // Robust bearings: graduated non-convexity. From a start far from the truth the Cauchy
-  // loss at its nominal scale can lock onto a wrong basin (inlier links treated as outliers);
-  // when the estimate leaves more bearings beyond the loss scale than gaussian noise would
-  // (three times the expected count L·erfc(s/√2), at least one), LM again with an 8× wider
-  // scale, then at the nominal one from there; the lower cost wins. (Any one beyond the scale
-  // would trigger it for every large swarm: 14 of 5050 angles lie beyond 3σ by chance.)
-  auto has_bearing_outlier = [&](const Points& at) {
-    int beyond = 0, angles = 0;
-    for (std::size_t l = 0; l < z.links.size(); ++l) {
-      if (!usable.bearing[l]) continue;
-      const Vec phi = bearing_angles(at.col(z.links[l].i), at.col(z.links[l].j));
-      for (Eigen::Index a = 0; a < phi.size(); ++a) {
-        ++angles;
-        if (std::abs(wrap_angle(z.bearing(a, static_cast<Eigen::Index>(l)) - phi[a])) >
-            options.robust_scale * model.sigma_bearing_rad)
-          ++beyond;
-      }
-    }
-    const double expected = angles * std::erfc(options.robust_scale / std::numbers::sqrt2);
-    return beyond > 0 && beyond > 3.0 * expected;
-  };
-  if (model.bearing() && options.robust && options.graduated_robust && !terms.empty() &&
-      has_bearing_outlier(chosen.estimate)) {
-    widening = 64.0;
-    Points wide = solve(init).estimate;
-    widening = 1.0;
-    Run run = solve(std::move(wide));
-    run.iterations += chosen.iterations;
-    if (run.cost < chosen.cost - 1e-9 * std::abs(chosen.cost)) {
-      run.start = init;
-      chosen = std::move(run);
-    }
-  }
-  // Sparse range graphs fold easily (a ring with missing chords): restart from SMACOF of
-  // random positions and keep the least cost. A few skipped ranges (negative z of the gaussian
-  // law at the paper's noise) do not make a graph sparse.
-  if (!have_initial && model.ranging() && options.restarts > 0) {
-    std::size_t ranges = 0;
-    for (char c : usable.range) ranges += c ? 1u : 0u;
-    const std::size_t pairs = static_cast<std::size_t>(node_count) * static_cast<std::size_t>(node_count - 1) / 2;
-    if (10 * ranges < 9 * pairs)  // more than a tenth of the pairs missing
-      for (int k = 0; k < options.restarts; ++k) {
-        Run run = solve(random_start(z, usable, model, gauge, u1, terms, k));
-        if (run.cost < chosen.cost - 1e-9 * std::abs(chosen.cost)) chosen = std::move(run);
-      }
-  }
-  // Folds: move single UAVs to their flip images where that pays, then LM again.
-  if (model.model == SensingModel::ranging && options.fold_repair_rounds > 0 &&
-      node_count <= options.fold_repair_max_nodes) {
-    for (int round = 0; round < options.fold_repair_rounds; ++round) {
-      Points y = chosen.estimate;
-      if (!repair_folds(y, terms, gauge, 0.5)) break;
-      Run run = solve(std::move(y));
-      if (!(run.cost < chosen.cost - 1e-9 * std::abs(chosen.cost))) break;
-      run.start = chosen.start;  // an unobservable UAV still falls back to the first start
-      chosen = std::move(run);
-    }
-  }
-  init = chosen.start;
-  Points estimate = std::move(chosen.estimate);
+  result.skipped_measurements = p.usable.skipped;
   result.cost = std::isfinite(chosen.cost) ? chosen.cost : 0.0;
   result.converged = chosen.converged;
   result.iterations = chosen.iterations;
-  pin_known(estimate, u1, gauge);
+  Points unflipped = chosen.estimate;
+  pin_known(unflipped, p.u1, p.gauge);
+  const int flip = reflection(p, unflipped, prior ? prior : (have_initial ? initial : nullptr));
+  result.mirrored = flip != 0;
+  result.positions = flipped(unflipped, flip);
+  covariance_stage(p, result.positions, result);
 
-  // 3. Reflection of range-only data: the mirror closest to the prior (or to the caller's
-  // starting point), else the gauge convention (UAV 2 at y ≥ 0; 3-D: and UAV 3 at z ≥ 0).
-  int flip = 0;
-  if (model.model == SensingModel::ranging) {
-    const Points* ref = prior ? prior : (have_initial ? initial : nullptr);
-    if (ref) {
-      double best = std::numeric_limits<double>::infinity();
-      for (int k = 0; k < (1 << (dimension - 1)); ++k) {
-        const double dist = distance_to(flipped(estimate, k), *ref);
-        if (dist < best) {
-          best = dist;
-          flip = k;
-        }
-      }
-    } else {
-      if (estimate(1, 2) < 0.0) flip |= 1;
-      if (dimension == 3 && node_count > 3 && estimate(2, 3) < 0.0) flip |= 2;
-    }
-    result.mirrored = flip != 0;
-  }
-  const Points unflipped = estimate;
-  estimate = flipped(estimate, flip);
-
-  // 4. Observability and covariance: the Fisher information of the usable measurements at θ̂
-  // (κ = J⁻¹, the anchor-free CRLB at the estimate).
-  std::vector<Link> range_links, bearing_links;
-  for (std::size_t l = 0; l < z.links.size(); ++l) {
-    if (model.ranging() && usable.range[l]) range_links.push_back(z.links[l]);
-    if (model.bearing() && usable.bearing[l]) bearing_links.push_back(z.links[l]);
-  }
-  Eigen::MatrixXd fisher = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
-  if (!range_links.empty()) {
-    SensorModel m = model;
-    m.model = SensingModel::ranging;
-    fisher += fisher_information(estimate, range_links, m, gauge);
-  }
-  if (!bearing_links.empty()) {
-    SensorModel m = model;
-    m.model = SensingModel::bearing;
-    fisher += fisher_information(estimate, bearing_links, m, gauge);
-  }
-  FisherFactor factor(std::move(fisher), options.sigma_max_m);
-  const Eigen::VectorXd weak = factor.unobservable_weight();
-  Eigen::MatrixXd kappa;
-  if (options.compute_covariance) {
-    const Eigen::MatrixXd r = std::move(factor).covariance_factor();
-    kappa = r.transpose() * r;
-  }
-  const double max_variance = options.sigma_max_m * options.sigma_max_m;
-  for (int n = 2; n < node_count; ++n) {
-    const int o = gauge.offset[n], f = gauge.free[n];
-    bool observable = weak.segment(o, f).sum() < 1e-3;
-    if (observable && options.compute_covariance) {
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(kappa.block(o, o, f, f), Eigen::EigenvaluesOnly);
-      observable = eig.eigenvalues().maxCoeff() <= max_variance * (1.0 + 1e-9);
-    }
-    if (!observable) result.unobservable.push_back(n);
-  }
-  result.covariance = std::move(kappa);
-
-  // An unobservable UAV keeps its initial position (on the kept side of the reflection).
+  // An unobservable UAV keeps its start's position (on the kept side of the reflection).
   if (!result.unobservable.empty()) {
-    Points restored = unflipped;
-    for (int n : result.unobservable) restored.col(n) = init.col(n);
-    estimate = flipped(restored, flip);
-    const double cost = total_cost(terms, restored);
+    for (int n : result.unobservable) unflipped.col(n) = chosen.start.col(n);
+    result.positions = flipped(unflipped, flip);
+    const double cost = total_cost(p.terms, unflipped);
     if (std::isfinite(cost)) result.cost = cost;
   }
-  result.positions = std::move(estimate);
   return result;
 }
 
