@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
@@ -55,6 +56,24 @@ void BM_ClosedLoopStep(benchmark::State& state, bool obstacles, skein::SensingMo
   }
 }
 
+/// One step and the per-step bookkeeping of simulate() (RMSE terms, separation, clearance).
+void BM_ClosedLoopStepWithMetrics(benchmark::State& state) {
+  const skein::Scenario s = swarm(static_cast<int>(state.range(0)), false, skein::SensingModel::ranging);
+  skein::ClosedLoop loop(s, 0);
+  std::vector<double> err2(static_cast<std::size_t>(s.uav_count()));
+  int k = 0;
+  for (auto _ : state) {
+    loop.step();
+    benchmark::DoNotOptimize(skein::step_metrics(loop, err2.data()));
+    if (++k == 1000) {
+      state.PauseTiming();
+      loop = skein::ClosedLoop(s, 0);
+      k = 0;
+      state.ResumeTiming();
+    }
+  }
+}
+
 void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind estimator, bool bound) {
   const int n = static_cast<int>(state.range(0));
   skein::Scenario s;
@@ -96,6 +115,7 @@ BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ClosedLoopStepWithMetrics)->Arg(9)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, bearing, false, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, paper_nlos_ranging, true, skein::SensingModel::ranging)->Arg(9)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, paper_nlos_bearing, true, skein::SensingModel::bearing)->Arg(9)->Unit(benchmark::kMicrosecond);

@@ -25,3 +25,9 @@ gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATI
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS unit)
 
+# The allocation count of the closed loop replaces malloc and operator new: its own binary.
+add_executable(skein_allocation_tests sim/allocation_check.cpp)
+target_include_directories(skein_allocation_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(skein_allocation_tests PRIVATE skein::skein skein_options GTest::gtest_main)
+target_compile_definitions(skein_allocation_tests PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(skein_allocation_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)

@@ -271,14 +271,21 @@ ErrorEllipse error_ellipse(const Eigen::MatrixXd& cov, double scale) {
 
 Eigen::MatrixXd fisher_information(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                                    const Gauge& gauge, double coincident_tolerance_m, int* skipped_out) {
-  Eigen::MatrixXd fisher = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
+  Eigen::MatrixXd fisher;
+  fisher_information(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped_out);
+  return fisher;
+}
+
+void fisher_information(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                        const Gauge& gauge, double coincident_tolerance_m, Eigen::MatrixXd& fisher,
+                        int* skipped_out) {
+  fisher.setZero(gauge.size, gauge.size);
   int skipped = 0;
   if (nodes.rows() == 2)
     accumulate<2>(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped);
   else
     accumulate<3>(nodes, links, model, gauge, coincident_tolerance_m, fisher, skipped);
   if (skipped_out) *skipped_out = skipped;
-  return fisher;
 }
 
 bool sparse_links(std::size_t links, int node_count) {
@@ -444,10 +451,16 @@ void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
 }
 
 FisherFactor::FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor)
-    : floor_(1.0 / (sigma_max_m * sigma_max_m)),
-      storage_(std::move(fisher)),
-      diagonal_(storage_.diagonal()),
-      weak_(Eigen::VectorXd::Zero(storage_.rows())) {
+    : storage_(std::move(fisher)) {
+  factorize(sigma_max_m, force_floor);
+}
+
+void FisherFactor::factorize(double sigma_max_m, bool force_floor) {
+  floor_ = 1.0 / (sigma_max_m * sigma_max_m);
+  floored_ = false;
+  floored_count_ = 0;
+  diagonal_ = storage_.diagonal();
+  weak_.setZero(storage_.rows());
   if (storage_.rows() == 0) return;
   if (!force_floor) {
     // In place: only the lower triangle is read and overwritten with L.
@@ -487,9 +500,19 @@ void FisherFactor::floor_eigenvalues() {
 }
 
 Eigen::VectorXd FisherFactor::sample(const Eigen::VectorXd& standard_normal) const {
-  if (floored_) return storage_.transpose() * standard_normal;
+  Eigen::VectorXd omega;
+  sample(standard_normal, omega);
+  return omega;
+}
+
+void FisherFactor::sample(const Eigen::VectorXd& standard_normal, Eigen::VectorXd& omega) const {
+  if (floored_) {
+    omega.noalias() = storage_.transpose() * standard_normal;
+    return;
+  }
   // Lᵀ ω = n  ⇒  ω = L⁻ᵀ n
-  return storage_.triangularView<Eigen::Lower>().transpose().solve(standard_normal);
+  omega = standard_normal;
+  storage_.triangularView<Eigen::Lower>().transpose().solveInPlace(omega);
 }
 
 Eigen::MatrixXd FisherFactor::covariance_factor() const& { return FisherFactor(*this).covariance_factor(); }

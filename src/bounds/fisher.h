@@ -36,6 +36,11 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
                                                       double coincident_tolerance_m = 1e-9,
                                                       int* skipped_out = nullptr);
 
+/// fisher_information (skein/bounds/crlb.h) into `fisher` (its storage reused).
+void fisher_information(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                        const Gauge& gauge, double coincident_tolerance_m, Eigen::MatrixXd& fisher,
+                        int* skipped_out = nullptr);
+
 /// Selected inverse of a sparse J: P J Pᵀ = L D Lᵀ (Eigen's SimplicialLDLT; P a METIS nested
 /// dissection, which for a geometric graph fills far less than AMD),
 /// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
@@ -79,6 +84,13 @@ class FisherFactor {
   /// `force_floor` takes the eigen path even when the Cholesky pivots pass (used when a
   /// UAV's bound exceeds σ_max although J is numerically definite).
   FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor = false);
+  /// An empty factor whose storage a caller fills (fisher()) and factors (factorize()) step
+  /// after step: no allocation while the size stays.
+  FisherFactor() = default;
+  /// J to be factored: fill it (the full matrix), then call factorize().
+  Eigen::MatrixXd& fisher() { return storage_; }
+  /// Factors the J held in fisher() in place, as the constructor does.
+  void factorize(double sigma_max_m, bool force_floor = false);
 
   /// False when J had to be floored (some direction unobservable).
   bool positive_definite() const { return !floored_; }
@@ -89,6 +101,8 @@ class FisherFactor {
   /// ω = Rᵀ n with κ = Rᵀ R (a triangular solve Lᵀ ω = n on the Cholesky path).
   /// n: standard normal, length size().
   Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
+  /// The same into `out` (its storage reused; not aliasing `standard_normal`).
+  void sample(const Eigen::VectorXd& standard_normal, Eigen::VectorXd& out) const;
   /// R with κ = Rᵀ R (size × size): R = L⁻¹, or Λ^{-1/2} Vᵀ when floored. Column k of R
   /// belongs to parameter k, so κ's block of parameters [o, o+f) is R.middleCols(o, f)ᵀ ·
   /// R.middleCols(o, f) and tr κ = ‖R‖_F². Costs n³/3 flops on the Cholesky path.
@@ -101,7 +115,7 @@ class FisherFactor {
   void floor_eigenvalues();
   Eigen::MatrixXd fisher_from_upper() const;
 
-  double floor_;
+  double floor_ = 0.0;
   bool floored_ = false;
   int floored_count_ = 0;
   /// Cholesky path: lower triangle L, strict upper triangle J's (untouched by the in-place

@@ -182,11 +182,19 @@ ControllerOptions ControllerOptions::from(const ControlParams& c) {
   return o;
 }
 
-Vec nominal_step(const Vec& estimate, const Vec& target, double step_m) {
-  const Vec e = estimate - target;
-  const double d = e.norm();
-  if (d <= 0.0) return Vec::Zero(e.size());
-  return -std::min(step_m, d) * e / d;
+Vec nominal_step(const VecRef& estimate, const VecRef& target, double step_m) {
+  Vec s(estimate.size());
+  nominal_step(estimate, target, step_m, s);
+  return s;
+}
+
+void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, Eigen::Ref<Vec> out) {
+  const double d = (estimate - target).norm();
+  if (d <= 0.0) {
+    out.setZero();
+    return;
+  }
+  out = -std::min(step_m, d) * (estimate - target) / d;
 }
 
 Controller::Controller(const ControllerOptions& options, int uav_count)
@@ -194,6 +202,13 @@ Controller::Controller(const ControllerOptions& options, int uav_count)
 
 Points Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                          ControlStats* stats_out) {
+  Points out;
+  steps(nominal, positions, obstacles, out, stats_out);
+  return out;
+}
+
+void Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
+                       Points& steps, ControlStats* stats_out) {
   const ControllerOptions& o = options_;
   const Eigen::Index dim = positions.rows();
   const int uavs = static_cast<int>(nominal.cols());
@@ -201,7 +216,7 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
   const bool guarded = o.policy == ControlPolicy::guarded;
   const double gamma = o.step_m;
   ControlStats stats;
-  Points steps(dim, uavs);
+  steps.resize(dim, uavs);
   std::vector<Constraint> cs;
   // Candidate partners of each UAV: every node, or (large swarms) the neighbours within the
   // activation distance, ascending as in the full scan.
@@ -218,14 +233,13 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
   }
   for (int i = 1; i <= uavs; ++i) {
     cs.clear();
-    const Vec p = positions.col(i);
+    const auto p = positions.col(i);
     const std::vector<int>* partners = near.empty() ? nullptr : &near[static_cast<std::size_t>(i)];
     const int count = partners ? static_cast<int>(partners->size()) : nodes;
     for (int k = 0; k < count; ++k) {
       const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
       if (j == i) continue;
-      const Vec delta = p - positions.col(j);
-      const double d = delta.norm();
+      const double d = (p - positions.col(j)).norm();
       const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
                                         (j == 0 ? o.user_step_m : 0.0)
                                   : o.safety_distance_m;
@@ -235,16 +249,26 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
       const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
       if (g >= margin) continue;
       const double share = j == 0 ? 1.0 : 0.5;
-      cs.push_back({pair_normal(delta, d, i, j), g, g < 0.0 ? std::min(gamma, -g * share) : -share * g});
+      cs.push_back({pair_normal(p - positions.col(j), d, i, j), g, g < 0.0 ? std::min(gamma, -g * share) : -share * g});
     }
     for (const Box& box : obstacles) {
-      Vec grad;
-      const double l = clearance(p, box, &grad);
+      const double l = clearance(p, box, &gradient_);
       const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
       if (g >= (guarded ? gamma : 0.0)) continue;
-      cs.push_back({grad, g, g < 0.0 ? std::min(gamma, -g) : -g});
+      cs.push_back({gradient_, g, g < 0.0 ? std::min(gamma, -g) : -g});
     }
     stats.activated += static_cast<int>(cs.size());
+    if (cs.empty()) {  // the laws below with no constraint: s, at most γ under `guarded`
+      auto u = steps.col(i - 1);
+      u = nominal.col(i - 1);
+      if (guarded) {
+        sliding_[i - 1] = 0;
+        const double len = u.norm();
+        if (len > o.tolerance && len > gamma) u *= gamma / len;
+      }
+      if (!u.allFinite()) u.setZero();
+      continue;
+    }
     const Vec s = nominal.col(i - 1);
     bool sliding = sliding_[i - 1] != 0;
     Vec u = guarded ? guarded_step(s, cs, gamma, o.tolerance, sliding, stats) : paper_step(s, cs);
@@ -258,7 +282,6 @@ Points Controller::steps(const Points& nominal, const Points& positions, const s
     stats_out->slides += stats.slides;
     stats_out->stopped += stats.stopped;
   }
-  return steps;
 }
 
 }  // namespace skein

@@ -5,39 +5,63 @@
 namespace skein {
 
 Points RelativeFrame::to_relative(const Points& world) const {
-  return rotation * (world.colwise() - origin);
+  Points out;
+  to_relative(world, out);
+  return out;
 }
 
 Points RelativeFrame::to_world(const Points& relative) const {
-  return (rotation.transpose() * relative).colwise() + origin;
+  Points out;
+  to_world(relative, out);
+  return out;
+}
+
+void RelativeFrame::to_relative(const Points& world, Points& out) const {
+  // rotation · (world − origin), summed over k in order as Eigen's small product does.
+  const Eigen::Index dim = rotation.rows();
+  out.resize(dim, world.cols());
+  for (Eigen::Index c = 0; c < world.cols(); ++c)
+    for (Eigen::Index r = 0; r < dim; ++r) {
+      double acc = rotation(r, 0) * (world(0, c) - origin[0]);
+      for (Eigen::Index k = 1; k < dim; ++k) acc += rotation(r, k) * (world(k, c) - origin[k]);
+      out(r, c) = acc;
+    }
+}
+
+void RelativeFrame::to_world(const Points& relative, Points& out) const {
+  out.noalias() = rotation.transpose() * relative;
+  out.colwise() += origin;
 }
 
 std::optional<RelativeFrame> relative_frame(const Points& nodes, double tolerance_m) {
-  const Eigen::Index dim = nodes.rows();
-  if (nodes.cols() < 2) return std::nullopt;
   RelativeFrame frame;
+  if (!relative_frame(nodes, frame, tolerance_m)) return std::nullopt;
+  return frame;
+}
+
+bool relative_frame(const Points& nodes, RelativeFrame& frame, double tolerance_m) {
+  const Eigen::Index dim = nodes.rows();
+  if (nodes.cols() < 2) return false;
   frame.origin = nodes.col(0);
-  const Vec ex = nodes.col(1) - frame.origin;
-  const double d1 = ex.norm();
-  if (d1 < tolerance_m) return std::nullopt;
-  frame.rotation = Eigen::MatrixXd::Zero(dim, dim);
-  frame.rotation.row(0) = ex.transpose() / d1;
+  const double d1 = (nodes.col(1) - frame.origin).norm();
+  if (d1 < tolerance_m) return false;
+  frame.rotation.setZero(dim, dim);
+  frame.rotation.row(0) = (nodes.col(1) - frame.origin).transpose() / d1;
   if (dim == 2) {
     frame.rotation(1, 0) = -frame.rotation(0, 1);
     frame.rotation(1, 1) = frame.rotation(0, 0);
-    return frame;
+    return true;
   }
-  if (nodes.cols() < 3) return std::nullopt;
-  Vec ey = nodes.col(2) - frame.origin;
-  ey -= ey.dot(frame.rotation.row(0).transpose()) * frame.rotation.row(0).transpose();
-  const double h = ey.norm();
-  if (h < tolerance_m) return std::nullopt;
-  ey /= h;
+  if (nodes.cols() < 3) return false;
+  Eigen::Vector3d ey = nodes.col(2) - frame.origin;
   const Eigen::Vector3d x3 = frame.rotation.row(0).transpose();
-  const Eigen::Vector3d y3 = ey;
-  frame.rotation.row(1) = y3.transpose();
-  frame.rotation.row(2) = x3.cross(y3).transpose();
-  return frame;
+  ey -= ey.dot(x3) * x3;
+  const double h = ey.norm();
+  if (h < tolerance_m) return false;
+  ey /= h;
+  frame.rotation.row(1) = ey.transpose();
+  frame.rotation.row(2) = x3.cross(ey).transpose();
+  return true;
 }
 
 Gauge Gauge::anchor_free(int dimension, int nodes) {

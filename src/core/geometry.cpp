@@ -9,7 +9,7 @@
 
 namespace skein {
 
-bool segment_intersects_box(const Vec& a, const Vec& b, const Box& box) {
+bool segment_intersects_box(const VecRef& a, const VecRef& b, const Box& box) {
   // Slab method: intersect the parameter intervals {t : min_k ≤ a_k + t d_k ≤ max_k}.
   double t0 = 0.0, t1 = 1.0;
   for (Eigen::Index k = 0; k < a.size(); ++k) {
@@ -28,18 +28,21 @@ bool segment_intersects_box(const Vec& a, const Vec& b, const Box& box) {
   return true;
 }
 
-bool line_of_sight(const Vec& a, const Vec& b, const std::vector<Box>& obstacles) {
+bool line_of_sight(const VecRef& a, const VecRef& b, const std::vector<Box>& obstacles) {
   return std::none_of(obstacles.begin(), obstacles.end(),
                       [&](const Box& o) { return segment_intersects_box(a, b, o); });
 }
 
-bool inside(const Vec& p, const Box& box) {
+bool inside(const VecRef& p, const Box& box) {
   return (p.array() >= box.min.array()).all() && (p.array() <= box.max.array()).all();
 }
 
-double clearance(const Vec& p, const Box& box, Vec* gradient_out) {
-  const Vec nearest = p.cwiseMax(box.min).cwiseMin(box.max);
-  const Vec delta = p - nearest;
+double clearance(const VecRef& p, const Box& box, Vec* gradient_out) {
+  // Per-thread workspaces: the same expressions on the same types for every caller, without
+  // an allocation per call.
+  thread_local Vec nearest, delta;
+  nearest = p.cwiseMax(box.min).cwiseMin(box.max);
+  delta = p - nearest;
   const double outside = delta.norm();
   if (outside > 0.0) {
     if (gradient_out) *gradient_out = delta / outside;
@@ -56,7 +59,7 @@ double clearance(const Vec& p, const Box& box, Vec* gradient_out) {
     if (to_max < depth) { depth = to_max; axis = k; sign = 1.0; }
   }
   if (gradient_out) {
-    *gradient_out = Vec::Zero(p.size());
+    gradient_out->setZero(p.size());
     (*gradient_out)[axis] = sign;
   }
   return -depth;

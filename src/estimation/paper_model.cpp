@@ -22,41 +22,51 @@ void PaperModel::reset(const Points& initial) {
 }
 
 Points PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, EstimateInfo* info) {
+  Points est;
+  draw(truth, frame, rng, est, info);
+  return est;
+}
+
+void PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, Points& est,
+                      EstimateInfo* info) {
   const double sigma_max = options_.sigma_max_m;
   // Geometry and LOS flags of the previous estimate, LOS tested in the world (obstacle map).
-  const std::vector<Link> links =
-      obstacles_.empty() ? links_within(previous_, {}, model_.max_range_m)
-                         : links_within(frame.to_world(previous_), obstacles_, model_.max_range_m);
+  if (obstacles_.empty()) {
+    links_within(previous_, obstacles_, model_.max_range_m, links_);
+  } else {
+    frame.to_world(previous_, previous_world_);
+    links_within(previous_world_, obstacles_, model_.max_range_m, links_);
+  }
   std::normal_distribution<double> n01;
   for (Eigen::Index k = 0; k < noise_.size(); ++k) noise_[k] = n01(rng);
   // Range-limited large swarms: the sparse factor (its sample only, no selected inverse);
   // otherwise the dense one. Same distribution N(0, κ), where J is definite.
-  Eigen::VectorXd omega;
   bool definite = true;
-  if (gauge_.size >= options_.sparse_min_parameters && sparse_links(links.size(), static_cast<int>(previous_.cols()))) {
+  if (gauge_.size >= options_.sparse_min_parameters && sparse_links(links_.size(), static_cast<int>(previous_.cols()))) {
     const Eigen::SparseMatrix<double> fisher =
-        sparse_fisher_information(previous_, links, model_, gauge_, options_.min_link_m);
+        sparse_fisher_information(previous_, links_, model_, gauge_, options_.min_link_m);
     // The supernodal factor keeps its analysis while J's pattern is unchanged (no pair crossed
     // the range); below the floor or indefinite: the exact pivot-floor path.
     if (!sparse_) sparse_ = std::make_unique<SupernodalCholesky>();
     if (sparse_->factorize(fisher, 1.0 / (sigma_max * sigma_max))) {
-      omega = sparse_->sample(noise_);
+      omega_ = sparse_->sample(noise_);
     } else {
       const SparseCovariance factor(fisher, sigma_max, false);
       definite = false;
-      omega = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max * noise_);
+      omega_ = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max * noise_);
     }
   } else {
-    const FisherFactor factor(fisher_information(previous_, links, model_, gauge_, options_.min_link_m), sigma_max);
-    definite = factor.positive_definite();
-    omega = factor.sample(noise_);
+    if (!dense_) dense_ = std::make_unique<FisherFactor>();
+    fisher_information(previous_, links_, model_, gauge_, options_.min_link_m, dense_->fisher());
+    dense_->factorize(sigma_max);
+    definite = dense_->positive_definite();
+    dense_->sample(noise_, omega_);
   }
-  Points est = truth;
+  est = truth;
   for (int n = 0; n < gauge_.node_count(); ++n)
-    for (int c = 0; c < gauge_.free[n]; ++c) est(c, n) += omega[gauge_.offset[n] + c];
+    for (int c = 0; c < gauge_.free[n]; ++c) est(c, n) += omega_[gauge_.offset[n] + c];
   if (info) info->unobservable = !definite;
   previous_ = est;
-  return est;
 }
 
 }  // namespace skein

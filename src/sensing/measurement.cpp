@@ -58,11 +58,24 @@ std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacl
 }
 
 std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m) {
-  if (!(max_range_m < std::numeric_limits<double>::infinity())) return all_links(nodes, obstacles);
   std::vector<Link> links;
-  for (const auto& [i, j] : pairs_within(nodes, max_range_m))
-    links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
+  links_within(nodes, obstacles, max_range_m, links);
   return links;
+}
+
+void links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m,
+                  std::vector<Link>& links) {
+  links.clear();
+  auto add = [&](int i, int j) {
+    links.push_back({i, j, obstacles.empty() || line_of_sight(nodes.col(i), nodes.col(j), obstacles)});
+  };
+  if (!(max_range_m < std::numeric_limits<double>::infinity())) {
+    const int m = static_cast<int>(nodes.cols());
+    for (int i = 0; i < m; ++i)
+      for (int j = i + 1; j < m; ++j) add(i, j);
+    return;
+  }
+  for (const auto& [i, j] : pairs_within(nodes, max_range_m)) add(i, j);
 }
 
 std::vector<int> link_components(int node_count, const std::vector<Link>& links) {

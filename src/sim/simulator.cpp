@@ -57,25 +57,17 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
   for (;;) {
     const int k = loop.k();
     const Points& world = loop.world();
-    double* e2 = out.err2.data() + static_cast<std::size_t>(k) * n;
-    for (int i = 1; i <= n; ++i) e2[i - 1] = (loop.truth().col(i) - s.target.col(i - 1)).squaredNorm();
-    out.est2[k] = (loop.estimate().rightCols(n - 1) - loop.truth().rightCols(n - 1)).squaredNorm() / unknown;
+    const StepMetrics m = step_metrics(loop, out.err2.data() + static_cast<std::size_t>(k) * n);
+    out.est2[k] = m.estimation_error2;
     if (loop.bound_trace() >= 0.0) {
       if (out.bound.empty()) out.bound.assign(static_cast<std::size_t>(steps + 1), 0.0);
       out.bound[k] = loop.bound_trace() / unknown;
     }
-    double sep = kInf;
-    for (int i = 1; i <= n; ++i)
-      for (int j = i + 1; j <= n; ++j) sep = std::min(sep, (world.col(i) - world.col(j)).squaredNorm());
-    sep = std::sqrt(sep);
-    out.min_separation = std::min(out.min_separation, sep);
-    out.separation_violations += sep < s.control.safety_distance;
+    out.min_separation = std::min(out.min_separation, m.min_separation_m);
+    out.separation_violations += m.min_separation_m < s.control.safety_distance;
     if (!s.obstacles.empty()) {
-      double clear = kInf;
-      for (int i = 1; i <= n; ++i)
-        for (const Box& b : s.obstacles) clear = std::min(clear, clearance(world.col(i), b));
-      out.min_clearance = std::min(out.min_clearance, clear);
-      out.clearance_violations += clear < s.control.obstacle_distance;
+      out.min_clearance = std::min(out.min_clearance, m.min_clearance_m);
+      out.clearance_violations += m.min_clearance_m < s.control.obstacle_distance;
     }
     out.unobservable += loop.unobservable();
     if (record) {
@@ -100,6 +92,24 @@ ControllerOptions controller_options(const Scenario& s) {
 }
 
 }  // namespace
+
+StepMetrics step_metrics(const ClosedLoop& loop, double* target_error2) {
+  const Scenario& s = loop.scenario();
+  const int n = s.uav_count();
+  const Points& world = loop.world();
+  StepMetrics m;
+  if (target_error2)
+    for (int i = 1; i <= n; ++i) target_error2[i - 1] = (loop.truth().col(i) - s.target.col(i - 1)).squaredNorm();
+  m.estimation_error2 =
+      (loop.estimate().rightCols(n - 1) - loop.truth().rightCols(n - 1)).squaredNorm() / std::max(1, n - 1);
+  double sep = kInf;
+  for (int i = 1; i <= n; ++i)
+    for (int j = i + 1; j <= n; ++j) sep = std::min(sep, (world.col(i) - world.col(j)).squaredNorm());
+  m.min_separation_m = std::sqrt(sep);
+  for (int i = 1; i <= n; ++i)
+    for (const Box& b : s.obstacles) m.min_clearance_m = std::min(m.min_clearance_m, clearance(world.col(i), b));
+  return m;
+}
 
 std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
   const SensorModel model = SensorModel::from(s.sensing);
@@ -162,9 +172,9 @@ ClosedLoop& ClosedLoop::operator=(ClosedLoop&&) noexcept = default;
 
 void ClosedLoop::observe() {
   // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
-  if (auto f = relative_frame(world_)) frame_ = std::move(*f);
-  truth_ = frame_.to_relative(world_);
-  if (estimator_ || bound_) links_ = links_within(world_, scenario_.obstacles, sensor_.max_range_m);
+  if (relative_frame(world_, next_frame_)) std::swap(frame_, next_frame_);
+  frame_.to_relative(world_, truth_);
+  if (estimator_ || bound_) links_within(world_, scenario_.obstacles, sensor_.max_range_m, links_);
   EstimateInfo info;
   if (estimator_) {
     // Measured in the relative frame (the swarm shares its heading), with the true LOS flags;
@@ -177,7 +187,7 @@ void ClosedLoop::observe() {
     if (k_ > 0 && scenario_.user_path.moving()) in.user_motion = &user_motion_;
     estimate_ = estimator_->estimate(in, &info);
   } else {
-    estimate_ = paper_->draw(truth_, frame_, rng_, &info);
+    paper_->draw(truth_, frame_, rng_, estimate_, &info);
   }
   unobservable_ = info.unobservable;
   if (bound_) bound_trace_ = bound_->update(truth_, links_);
@@ -187,17 +197,18 @@ void ClosedLoop::step() {
   const Scenario& s = scenario_;
   const int n = s.uav_count();
   for (int i = 1; i <= n; ++i)
-    nominal_.col(i - 1) = nominal_step(estimate_.col(i), s.target.col(i - 1), controller_->options().step_m);
+    nominal_step(estimate_.col(i), s.target.col(i - 1), controller_->options().step_m, nominal_.col(i - 1));
   // Commands are expressed in the relative frame; the UAVs share its heading.
-  const Points nominal_world = frame_.rotation.transpose() * nominal_;
-  const Points u = controller_->steps(nominal_world, world_, s.obstacles, &stats_);
+  nominal_world_.noalias() = frame_.rotation.transpose() * nominal_;
+  controller_->steps(nominal_world_, world_, s.obstacles, u_, &stats_);
+  const Points& u = u_;
   world_.rightCols(n) += u;
   if (s.control.actuation_noise_m > 0.0) {
     std::normal_distribution<double> n01;
     for (Eigen::Index c = 1; c < world_.cols(); ++c)
       for (Eigen::Index d = 0; d < world_.rows(); ++d) world_(d, c) += s.control.actuation_noise_m * n01(rng_);
   }
-  commands_ = frame_.rotation * u;  // what the user sent, in its frame
+  commands_.noalias() = frame_.rotation * u;  // what the user sent, in its frame
   if (s.user_path.moving()) {  // the user walks on; it knows its own step
     const Vec next = s.user_path.at(static_cast<double>(k_ + 1) * s.control.dt);
     user_motion_ = frame_.rotation * (next - world_.col(0));

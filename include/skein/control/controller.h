@@ -85,7 +85,9 @@ struct ControlStats {
 };
 
 /// s = −min(γ, ‖e‖) e/‖e‖ with e = estimate − target; zero when e = 0.
-Vec nominal_step(const Vec& estimate, const Vec& target, double step_m);
+Vec nominal_step(const VecRef& estimate, const VecRef& target, double step_m);
+/// The same into `out` (length D).
+void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, Eigen::Ref<Vec> out);
 
 /// The controller of a swarm (one per trial: it remembers which UAVs are sliding along a
 /// constraint, the deadlock escape of the guarded policy).
@@ -101,12 +103,16 @@ class Controller {
   /// squeezed between constraints) yields a finite, possibly zero, step.
   Points steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                ControlStats* stats = nullptr);
+  /// The same into `out` (D × N, its storage reused).
+  void steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles, Points& out,
+             ControlStats* stats = nullptr);
 
   const ControllerOptions& options() const { return options_; }
 
  private:
   ControllerOptions options_;
   std::vector<char> sliding_;
+  Vec gradient_;  ///< workspace: an obstacle's clearance gradient
 };
 
 }  // namespace skein

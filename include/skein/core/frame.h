@@ -26,11 +26,16 @@ struct RelativeFrame {
 
   Points to_relative(const Points& world) const;
   Points to_world(const Points& relative) const;
+  /// The same into `out` (its storage reused; `out` must not alias the argument).
+  void to_relative(const Points& world, Points& out) const;
+  void to_world(const Points& relative, Points& out) const;
 };
 
 /// The anchor-free frame of D × M `nodes` (column 0 the user, 1 UAV 1, 2 UAV 2).
 /// Empty when it is undefined: UAV 1 on the user, or (3-D) UAV 2 on the user–UAV 1 line.
 std::optional<RelativeFrame> relative_frame(const Points& nodes, double tolerance_m = 1e-9);
+/// The same into `out` (its storage reused); false, `out` unspecified, when undefined.
+bool relative_frame(const Points& nodes, RelativeFrame& out, double tolerance_m = 1e-9);
 
 /// Where each node's unknown coordinates sit in θ.
 struct Gauge {

@@ -31,6 +31,8 @@ namespace skein {
 using Vec = Eigen::VectorXd;
 /// D × M matrix of positions [m], one column per node.
 using Points = Eigen::MatrixXd;
+/// A read-only position argument: a Vec or a column of Points, without a copy.
+using VecRef = Eigen::Ref<const Vec>;
 
 /// Axis-aligned box obstacle [m]. Precondition: min.size() == max.size(), min ≤ max.
 struct Box {
@@ -40,17 +42,17 @@ struct Box {
 
 /// True when the closed segment [a, b] meets the closed box (touching counts as blocked).
 /// Works for a == b (then: point inside box).
-bool segment_intersects_box(const Vec& a, const Vec& b, const Box& box);
+bool segment_intersects_box(const VecRef& a, const VecRef& b, const Box& box);
 
 /// LOS flag p_ij (docs/model.md): true unless [a, b] meets one of the obstacles.
-bool line_of_sight(const Vec& a, const Vec& b, const std::vector<Box>& obstacles);
+bool line_of_sight(const VecRef& a, const VecRef& b, const std::vector<Box>& obstacles);
 
 /// True when p lies in the closed box.
-bool inside(const Vec& p, const Box& box);
+bool inside(const VecRef& p, const Box& box);
 
 /// Signed clearance of p from the box [m] (negative inside). When gradient_out is given it
-/// receives ∇_p l, a unit vector pointing away from the obstacle.
-double clearance(const Vec& p, const Box& box, Vec* gradient_out = nullptr);
+/// receives ∇_p l, a unit vector pointing away from the obstacle (its storage reused).
+double clearance(const VecRef& p, const Box& box, Vec* gradient_out = nullptr);
 
 /// The pairs (i, j), i < j, of columns of `nodes` (D × M) within `radius` [m] of each other
 /// (‖p_i − p_j‖ ≤ radius), sorted by (i, j). radius = +∞ gives every pair. Precondition:

@@ -24,6 +24,7 @@
 namespace skein {
 
 class SupernodalCholesky;
+class FisherFactor;
 
 struct PaperModelOptions {
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< eigenvalue floor 1/σ_max² of J
@@ -48,6 +49,10 @@ class PaperModel {
   /// θ̂⁽ᵏ⁾ = θ⁽ᵏ⁾ + ω from the true relative positions `truth`; `frame` maps the previous
   /// estimate into the obstacle map (its LOS flags).
   Points draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, EstimateInfo* info = nullptr);
+  /// The same into `out` (its storage reused; not aliasing `truth`). No allocation from the
+  /// second step on for a swarm with all pairs in range.
+  void draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, Points& out,
+            EstimateInfo* info = nullptr);
 
  private:
   SensorModel model_;
@@ -56,6 +61,12 @@ class PaperModel {
   Points previous_;
   Gauge gauge_;
   Eigen::VectorXd noise_;
+  // Workspaces kept across steps: the links, the previous estimate in the world, J's dense
+  // factor, ω.
+  std::vector<Link> links_;
+  Points previous_world_;
+  std::unique_ptr<FisherFactor> dense_;
+  Eigen::VectorXd omega_;
   /// Range-limited large swarms: a supernodal sparse Cholesky (CHOLMOD, sparse.h) kept between
   /// steps, its symbolic analysis reused while J's pattern stays the same.
   std::unique_ptr<SupernodalCholesky> sparse_;

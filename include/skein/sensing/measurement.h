@@ -94,6 +94,9 @@ std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacl
 /// found by a grid neighbour search (geometry.h), each with its LOS flag; only these are
 /// LOS-tested. max_range_m = +∞: all_links. Sorted by (i, j).
 std::vector<Link> links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m);
+/// The same into `out` (its storage reused: no allocation for all pairs once it has grown).
+void links_within(const Points& nodes, const std::vector<Box>& obstacles, double max_range_m,
+                  std::vector<Link>& out);
 
 /// Connected components of the measurement graph over `node_count` nodes: component[n] for
 /// every node (0 for the user's), numbered in order of their smallest node.

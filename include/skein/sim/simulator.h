@@ -26,6 +26,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <random>
 #include <string>
@@ -127,7 +128,9 @@ class ClosedLoop {
   std::unique_ptr<PaperModel> paper_;      ///< the paper's model, when no estimator
   std::unique_ptr<PosteriorCrlb> bound_;   ///< null unless the bound runs
   Points world_, truth_, estimate_, nominal_;
+  Points nominal_world_, u_;  ///< workspaces of step(): the nominal steps in the world, the safe steps
   RelativeFrame frame_;
+  RelativeFrame next_frame_;  ///< workspace of observe()
   bool unobservable_ = false;
   ControlStats stats_;
   SensorModel sensor_;      ///< the scenario's sensing, for the measurements
@@ -140,6 +143,18 @@ class ClosedLoop {
   int k_ = 0;
   int steps_ = 0;
 };
+
+/// One step's metrics of simulate() from the loop's state (true positions in the world and
+/// the relative frame; eq. (22) and the safety distances).
+struct StepMetrics {
+  double estimation_error2 = 0.0;  ///< (1/N_u) Σ_{i≥2} ‖θ̂_i − θ_i‖²
+  double min_separation_m = 0.0;   ///< min over UAV pairs of d_ij (+∞ for one UAV)
+  double min_clearance_m = std::numeric_limits<double>::infinity();  ///< over UAVs and obstacles
+};
+
+/// The metrics of the loop's current step; `target_error2` (N entries, or null) receives
+/// ‖θ_i − θ*_i‖² per UAV. Allocates nothing.
+StepMetrics step_metrics(const ClosedLoop& loop, double* target_error2 = nullptr);
 
 /// The estimator a scenario asks for (`simulation.estimator`: ml, ekf); null for `paper`,
 /// which is not an estimator of the measurements (make_paper_model).
