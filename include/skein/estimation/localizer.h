@@ -1,8 +1,8 @@
 #pragma once
 // Snapshot maximum-likelihood anchor-free localization (beyond the paper, which draws the
-// error from the CRLB instead; issue 4).
+// error from the CRLB instead).
 //
-//   θ̂ = argmax_θ Λ(z | θ)            (eq. (12), DESIGN.md §1's laws)
+//   θ̂ = argmax_θ Λ(z | θ)            (eq. (12), the laws of docs/model.md)
 // over the unknowns θ (UAVs 2..N) in the relative frame, the user at the origin and UAV 1
 // at its known position (d1, 0). Steps:
 //   1. initialization without any prior —
