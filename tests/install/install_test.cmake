@@ -1,6 +1,6 @@
 # Driver of the `install_consumer` test (cmake -P). Inputs: BUILD_DIR (a built skein), WORK_DIR
 # (scratch, emptied first), SOURCE_DIR (skein's sources), CONSUMER_DIR, GENERATOR, CXX_COMPILER,
-# BUILD_TYPE, LINKER_FLAGS, AVX2 (the build's SKEIN_AVX2).
+# BUILD_TYPE, SANITIZE_FLAGS, AVX2 (the build's SKEIN_AVX2).
 #  1. cmake --install BUILD_DIR into WORK_DIR/prefix; the layout holds exactly what is promised.
 #  2. The consumer project configures against that prefix alone, builds and runs; its CRLB
 #     agrees with the installed CLI's.
@@ -64,7 +64,7 @@ set(consumer_build ${WORK_DIR}/consumer-build)
 run_checked(COMMAND ${CMAKE_COMMAND} -S ${CONSUMER_DIR} -B ${consumer_build} -G ${GENERATOR}
                     -DCMAKE_CXX_COMPILER=${CXX_COMPILER} -DCMAKE_BUILD_TYPE=${BUILD_TYPE}
                     -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF
-                    -DCMAKE_EXE_LINKER_FLAGS=${LINKER_FLAGS} -DCMAKE_EXPORT_COMPILE_COMMANDS=ON
+                    "-DCMAKE_CXX_FLAGS=${SANITIZE_FLAGS}" "-DCMAKE_EXE_LINKER_FLAGS=${SANITIZE_FLAGS}" -DCMAKE_EXPORT_COMPILE_COMMANDS=ON
             WORKING_DIRECTORY ${WORK_DIR} OUTPUT configure_out)
 expect_contains("${configure_out}" "from ${prefix}/lib/cmake/skein" "consumer's find_package")
 run_checked(COMMAND ${CMAKE_COMMAND} --build ${consumer_build} WORKING_DIRECTORY ${WORK_DIR} OUTPUT build_out)
