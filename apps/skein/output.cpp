@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <stdexcept>
 #include <sys/wait.h>
@@ -146,24 +147,27 @@ namespace skein::cli {
 
 std::string trajectory_csv(const Trajectory& t) {
   const bool three = !t.truth.empty() && t.truth[0].rows() == 3;
-  std::string csv = three ? "k,uav,x,y,z,x_est,y_est,z_est\n" : "k,uav,x,y,x_est,y_est\n";
+  fmt::memory_buffer csv;
+  fmt::format_to(std::back_inserter(csv), "{}", three ? "k,uav,x,y,z,x_est,y_est,z_est\n" : "k,uav,x,y,x_est,y_est\n");
   for (std::size_t k = 0; k < t.truth.size(); ++k)
     for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i) {
       const auto& p = t.truth[k];
       const auto& e = t.estimate[k];
       if (three)
-        csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i), p(2, i),
-                           e(0, i), e(1, i), e(2, i));
+        fmt::format_to(std::back_inserter(csv), "{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i),
+                       p(1, i), p(2, i), e(0, i), e(1, i), e(2, i));
       else
-        csv += fmt::format("{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i), e(0, i), e(1, i));
+        fmt::format_to(std::back_inserter(csv), "{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i),
+                       e(0, i), e(1, i));
     }
-  return csv;
+  return fmt::to_string(csv);
 }
 
 std::string rmse_csv(const std::vector<double>& rmse) {
-  std::string csv = "k,rmse_m\n";
-  for (std::size_t k = 0; k < rmse.size(); ++k) csv += fmt::format("{},{:.6f}\n", k, rmse[k]);
-  return csv;
+  fmt::memory_buffer csv;
+  fmt::format_to(std::back_inserter(csv), "k,rmse_m\n");
+  for (std::size_t k = 0; k < rmse.size(); ++k) fmt::format_to(std::back_inserter(csv), "{},{:.6f}\n", k, rmse[k]);
+  return fmt::to_string(csv);
 }
 
 std::string obstacles_arg(const std::vector<Box>& obstacles) {

@@ -23,6 +23,13 @@ template <int D>
 void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& gauge, Eigen::MatrixXd& fisher) {
   const int oi = gauge.offset[i], fi = gauge.free[i];
   const int oj = gauge.offset[j], fj = gauge.free[j];
+  if (fi == D && fj == D) {  // the common case, with fixed-size blocks: the same sums
+    fisher.template block<D, D>(oi, oi) += m;
+    fisher.template block<D, D>(oj, oj) += m;
+    fisher.template block<D, D>(oi, oj) -= m;
+    fisher.template block<D, D>(oj, oi) -= m;
+    return;
+  }
   if (fi > 0) fisher.block(oi, oi, fi, fi) += m.topLeftCorner(fi, fi);
   if (fj > 0) fisher.block(oj, oj, fj, fj) += m.topLeftCorner(fj, fj);
   if (fi > 0 && fj > 0) {
@@ -448,12 +455,61 @@ void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
   lower.topRightCorner(n1, n2).setZero();
 }
 
-FisherFactor::FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor)
-    : storage_(std::move(fisher)) {
-  factorize(sigma_max_m, force_floor);
+/// The eigen-decomposition of the floor path for J of at most kInlineSize parameters, its
+/// storage inline (kept by a reused factor: no allocation step after step). The sizes stay
+/// dynamic at compile time, so Eigen runs the same kernels as on MatrixXd, to the bit.
+struct FisherFactor::EigenWorkspace {
+  static constexpr int kInlineSize = 64;
+  using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kInlineSize, kInlineSize>;
+  Eigen::SelfAdjointEigenSolver<Matrix> solver;
+};
+
+namespace {
+
+/// J (full, in `storage`) → R = Λ^{-1/2} Vᵀ with J's eigenvalues Λ raised to `floor`; adds the
+/// floored eigenvectors' squared entries to `weak`. Returns how many were floored.
+template <class Solver>
+int floor_eigenvalues(Solver& eig, double floor, Eigen::MatrixXd& storage, Eigen::VectorXd& weak) {
+  eig.compute(storage);
+  typename Solver::RealVectorType lambda = eig.eigenvalues();
+  int floored = 0;
+  for (Eigen::Index k = 0; k < lambda.size(); ++k) {
+    if (!(lambda[k] >= floor)) {  // also catches a NaN eigenvalue
+      lambda[k] = floor;
+      ++floored;
+      weak += eig.eigenvectors().col(k).cwiseAbs2();
+    }
+  }
+  // R = Λ^{-1/2} Vᵀ, κ = Rᵀ R = V Λ⁻¹ Vᵀ.
+  storage = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  return floored;
 }
 
+}  // namespace
+
+FisherFactor::FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor)
+    : storage_(std::move(fisher)) {
+  factor(sigma_max_m, force_floor);
+}
+
+FisherFactor::FisherFactor() = default;
+FisherFactor::~FisherFactor() = default;
+FisherFactor::FisherFactor(FisherFactor&&) noexcept = default;
+FisherFactor& FisherFactor::operator=(FisherFactor&&) noexcept = default;
+FisherFactor::FisherFactor(const FisherFactor& other)
+    : floor_(other.floor_),
+      floored_(other.floored_),
+      floored_count_(other.floored_count_),
+      storage_(other.storage_),
+      diagonal_(other.diagonal_),
+      weak_(other.weak_) {}
+
 void FisherFactor::factorize(double sigma_max_m, bool force_floor) {
+  if (!eigen_ && storage_.rows() <= EigenWorkspace::kInlineSize) eigen_ = std::make_unique<EigenWorkspace>();
+  factor(sigma_max_m, force_floor);
+}
+
+void FisherFactor::factor(double sigma_max_m, bool force_floor) {
   floor_ = 1.0 / (sigma_max_m * sigma_max_m);
   floored_ = false;
   floored_count_ = 0;
@@ -461,40 +517,31 @@ void FisherFactor::factorize(double sigma_max_m, bool force_floor) {
   weak_.setZero(storage_.rows());
   if (storage_.rows() == 0) return;
   if (!force_floor) {
-    // In place: only the lower triangle is read and overwritten with L.
-    Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>, Eigen::Lower> llt(storage_);
-    if (llt.info() == Eigen::Success) {
+    // In place: only the lower triangle is read and overwritten with L. Eigen's own kernel of
+    // LLT::compute, without the L1 norm LLT computes for rcond() (never asked here).
+    if (Eigen::internal::llt_inplace<double, Eigen::Lower>::blocked(storage_) == -1) {
       // A pivot L_kk² bounds λ_min(J) from above: a small one means J is (numerically) singular.
       const double scale = diagonal_.maxCoeff();
       const double min_pivot = storage_.diagonal().array().square().minCoeff();
       if (min_pivot >= std::max(floor_, 1e-12 * scale)) return;
     }
-    storage_ = fisher_from_upper();
+    restore_fisher();
   }
-  floor_eigenvalues();
-}
-
-Eigen::MatrixXd FisherFactor::fisher_from_upper() const {
-  Eigen::MatrixXd j = storage_.triangularView<Eigen::StrictlyUpper>();
-  j.triangularView<Eigen::StrictlyLower>() = j.transpose();
-  j.diagonal() = diagonal_;
-  return j;
-}
-
-void FisherFactor::floor_eigenvalues() {
   floored_ = true;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(storage_);
-  Eigen::VectorXd lambda = eig.eigenvalues();
-  floored_count_ = 0;
-  for (Eigen::Index k = 0; k < lambda.size(); ++k) {
-    if (!(lambda[k] >= floor_)) {  // also catches a NaN eigenvalue
-      lambda[k] = floor_;
-      ++floored_count_;
-      weak_ += eig.eigenvectors().col(k).cwiseAbs2();
-    }
+  if (eigen_ && storage_.rows() <= EigenWorkspace::kInlineSize) {
+    floored_count_ = floor_eigenvalues(eigen_->solver, floor_, storage_, weak_);
+  } else {
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver;
+    floored_count_ = floor_eigenvalues(solver, floor_, storage_, weak_);
   }
-  // R = Λ^{-1/2} Vᵀ, κ = Rᵀ R = V Λ⁻¹ Vᵀ.
-  storage_ = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+}
+
+void FisherFactor::restore_fisher() {
+  // J's strict upper triangle is intact: mirror it down and put diag(J) back.
+  const Eigen::Index n = storage_.rows();
+  for (Eigen::Index c = 0; c < n; ++c)
+    for (Eigen::Index r = c + 1; r < n; ++r) storage_(r, c) = storage_(c, r);
+  storage_.diagonal() = diagonal_;
 }
 
 Eigen::VectorXd FisherFactor::sample(const Eigen::VectorXd& standard_normal) const {

@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <memory>
 #include <vector>
 
 #include "skein/bounds/crlb.h"
@@ -86,10 +87,15 @@ class FisherFactor {
   FisherFactor(Eigen::MatrixXd fisher, double sigma_max_m, bool force_floor = false);
   /// An empty factor whose storage a caller fills (fisher()) and factors (factorize()) step
   /// after step: no allocation while the size stays.
-  FisherFactor() = default;
+  FisherFactor();
+  ~FisherFactor();
+  FisherFactor(const FisherFactor& other);  ///< the factor, without the reused workspace
+  FisherFactor(FisherFactor&&) noexcept;
+  FisherFactor& operator=(FisherFactor&&) noexcept;
   /// J to be factored: fill it (the full matrix), then call factorize().
   Eigen::MatrixXd& fisher() { return storage_; }
-  /// Factors the J held in fisher() in place, as the constructor does.
+  /// Factors the J held in fisher() in place, as the constructor does; keeps the floor
+  /// path's workspace for the next call (no allocation while the size stays).
   void factorize(double sigma_max_m, bool force_floor = false);
 
   /// False when J had to be floored (some direction unobservable).
@@ -112,8 +118,9 @@ class FisherFactor {
   int size() const { return static_cast<int>(weak_.size()); }
 
  private:
-  void floor_eigenvalues();
-  Eigen::MatrixXd fisher_from_upper() const;
+  struct EigenWorkspace;
+  void factor(double sigma_max_m, bool force_floor);
+  void restore_fisher();
 
   double floor_ = 0.0;
   bool floored_ = false;
@@ -123,6 +130,7 @@ class FisherFactor {
   Eigen::MatrixXd storage_;
   Eigen::VectorXd diagonal_;  ///< diag(J)
   Eigen::VectorXd weak_;
+  std::unique_ptr<EigenWorkspace> eigen_;  ///< set by factorize()
 };
 
 /// In-place inverse of a lower-triangular matrix (recursive, GEMM-based, n³/3 flops).

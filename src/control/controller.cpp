@@ -3,6 +3,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace skein {
 
@@ -15,51 +17,69 @@ const char* to_string(ControlPolicy p) {
 }
 namespace {
 
+/// A step or a constraint normal: D ≤ 3 entries, stored inline.
+using Step = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3, 1>;
+
+/// The small dense algebra of the projections over m constraints: stored inline up to
+/// `Max` constraints (no heap), on the heap beyond (Max = Eigen::Dynamic). The sizes stay
+/// dynamic at compile time, so Eigen runs the same kernels on both and the steps agree to the bit.
+constexpr int kInlineConstraints = 16;
+template <int Max>
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, Max, Max>;
+template <int Max>
+using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Max, 1>;
+
 /// One activated constraint in the form nᵀu ≥ b (guarded) with its raw g (paper).
 struct Constraint {
-  Vec n;
+  Step n;
   double g = 0.0;
   double b = 0.0;
 };
+using Constraints = std::vector<Constraint>;
 
 /// Moore–Penrose pseudo-inverse of a small symmetric positive semi-definite matrix.
-Eigen::MatrixXd pinv_sym(const Eigen::MatrixXd& g) {
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(g);
-  const Eigen::VectorXd& l = eig.eigenvalues();
+template <int Max>
+SmallMatrix<Max> pinv_sym(const SmallMatrix<Max>& g) {
+  Eigen::SelfAdjointEigenSolver<SmallMatrix<Max>> eig(g);
+  const SmallVector<Max>& l = eig.eigenvalues();
   const double cut = 1e-10 * std::max(1.0, l.cwiseAbs().maxCoeff());
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(l.size());
+  SmallVector<Max> inv = SmallVector<Max>::Zero(l.size());
   for (Eigen::Index k = 0; k < l.size(); ++k)
     if (l[k] > cut) inv[k] = 1.0 / l[k];
   return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
 }
 
-Eigen::MatrixXd normals(const std::vector<Constraint>& cs, const std::vector<int>& idx, Eigen::Index dim) {
-  Eigen::MatrixXd n(dim, static_cast<Eigen::Index>(idx.size()));
+template <int Max>
+SmallMatrix<Max> normals(const Constraints& cs, const std::vector<int>& idx, Eigen::Index dim) {
+  SmallMatrix<Max> n(dim, static_cast<Eigen::Index>(idx.size()));
   for (std::size_t k = 0; k < idx.size(); ++k) n.col(static_cast<Eigen::Index>(k)) = cs[idx[k]].n;
   return n;
 }
 
 /// argmin ‖u − s‖ subject to nᵀu = b on the set `idx` (min-norm correction).
-Vec project_equal(const Vec& s, const std::vector<Constraint>& cs, const std::vector<int>& idx,
-                  Eigen::VectorXd* multipliers = nullptr) {
+template <int Max>
+Step project_equal(const Step& s, const Constraints& cs, const std::vector<int>& idx,
+                   SmallVector<Max>* multipliers = nullptr) {
   if (idx.empty()) return s;
-  const Eigen::MatrixXd n = normals(cs, idx, s.size());
-  Eigen::VectorXd rhs(static_cast<Eigen::Index>(idx.size()));
+  const SmallMatrix<Max> n = normals<Max>(cs, idx, s.size());
+  SmallVector<Max> rhs(static_cast<Eigen::Index>(idx.size()));
   for (std::size_t k = 0; k < idx.size(); ++k) rhs[static_cast<Eigen::Index>(k)] = cs[idx[k]].b - cs[idx[k]].n.dot(s);
-  const Eigen::VectorXd lambda = pinv_sym(n.transpose() * n) * rhs;
+  const SmallVector<Max> lambda = pinv_sym<Max>(n.transpose() * n) * rhs;
   if (multipliers) *multipliers = lambda;
   return s + n * lambda;
 }
 
-bool feasible(const Vec& u, const std::vector<Constraint>& cs, double tol) {
+bool feasible(const Step& u, const Constraints& cs, double tol) {
   return std::all_of(cs.begin(), cs.end(), [&](const Constraint& c) { return c.n.dot(u) >= c.b - tol; });
 }
 
 /// Greedy active-set projection of s onto {u : nᵀu ≥ b for all constraints}; the result is
 /// feasible whenever u = 0 is (all b ≤ 0): it is scaled back into the polytope if needed.
-Vec project_feasible(const Vec& s, const std::vector<Constraint>& cs, double tol, int* projected) {
-  std::vector<int> active;
-  Vec u = s;
+/// `active` is workspace.
+template <int Max>
+Step project_feasible(const Step& s, const Constraints& cs, double tol, std::vector<int>& active, int* projected) {
+  active.clear();
+  Step u = s;
   const int max_iter = static_cast<int>(cs.size()) + 2 * static_cast<int>(s.size()) + 2;
   for (int iter = 0; iter < max_iter; ++iter) {
     int worst = -1;
@@ -71,12 +91,12 @@ Vec project_feasible(const Vec& s, const std::vector<Constraint>& cs, double tol
     }
     if (worst < 0) break;
     active.push_back(worst);
-    Eigen::VectorXd lambda;
-    u = project_equal(s, cs, active, &lambda);
+    SmallVector<Max> lambda;
+    u = project_equal<Max>(s, cs, active, &lambda);
     // KKT: a constraint with a negative multiplier is not binding; drop it.
     for (Eigen::Index k = lambda.size() - 1; k >= 0; --k)
       if (lambda[k] < -1e-12 && active.size() > 1) active.erase(active.begin() + k);
-    if (static_cast<Eigen::Index>(active.size()) != lambda.size()) u = project_equal(s, cs, active);
+    if (static_cast<Eigen::Index>(active.size()) != lambda.size()) u = project_equal<Max>(s, cs, active);
   }
   if (projected) *projected += static_cast<int>(active.size());
   if (feasible(u, cs, tol)) return u;
@@ -89,47 +109,64 @@ Vec project_feasible(const Vec& s, const std::vector<Constraint>& cs, double tol
   return t * u;
 }
 
-/// Unit normal from j to i; a fixed direction for coincident nodes (never NaN).
-Vec pair_normal(const Vec& delta, double d, int i, int j) {
-  if (d > 1e-12) return delta / d;
-  Vec n = Vec::Zero(delta.size());
+/// Unit normal from j to i into `n`; a fixed direction for coincident nodes (never NaN).
+void pair_normal(const VecRef& pi, const VecRef& pj, double d, int i, int j, Step& n) {
+  if (d > 1e-12) {
+    n = (pi - pj) / d;
+    return;
+  }
+  n.setZero(pi.size());
   n[0] = i > j ? 1.0 : -1.0;
-  return n;
 }
 
-Vec paper_step(const Vec& s, const std::vector<Constraint>& cs) {
+/// Whether ‖a − b‖ certainly exceeds `reach`: the squared distance beyond reach² by a relative
+/// 1e-9, far above its rounding. A cheap pre-test; the constraint itself is decided on ‖a − b‖.
+bool clearly_beyond(const double* a, const double* b, Eigen::Index dim, double reach) {
+  double d2 = 0.0;
+  for (Eigen::Index r = 0; r < dim; ++r) {
+    const double t = a[r] - b[r];
+    d2 += t * t;
+  }
+  return reach >= 0.0 && d2 > reach * reach * (1.0 + 1e-9);
+}
+
+template <int Max>
+Step paper_step(const Step& s, const Constraints& cs, std::vector<int>& all) {
   if (cs.empty()) return s;
-  std::vector<int> all(cs.size());
+  all.resize(cs.size());
   for (std::size_t k = 0; k < cs.size(); ++k) all[k] = static_cast<int>(k);
-  const Eigen::MatrixXd n = normals(cs, all, s.size());
-  Eigen::VectorXd g(static_cast<Eigen::Index>(cs.size()));
+  const SmallMatrix<Max> n = normals<Max>(cs, all, s.size());
+  SmallVector<Max> g(static_cast<Eigen::Index>(cs.size()));
   for (std::size_t k = 0; k < cs.size(); ++k) g[static_cast<Eigen::Index>(k)] = cs[k].g;
-  const Eigen::MatrixXd gp = pinv_sym(n.transpose() * n);
+  const SmallMatrix<Max> gp = pinv_sym<Max>(n.transpose() * n);
   // u = P s − N (NᵀN)⁺ g,  P = I − N (NᵀN)⁺ Nᵀ
-  return s - n * (gp * (n.transpose() * s)) - n * (gp * g);
+  const SmallVector<Max> ns = n.transpose() * s;
+  return s - n * (gp * ns) - n * (gp * g);
 }
 
 /// "Keep right": s turned by −90° in the xy-plane.
-Vec right_of(const Vec& s) {
-  Vec r = Vec::Zero(s.size());
+Step right_of(const Step& s) {
+  Step r = Step::Zero(s.size());
   r[0] = s[1];
   r[1] = -s[0];
   return r;
 }
 
-/// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out).
-Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, double tol, bool& sliding,
-                 ControlStats& stats) {
+/// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out); `active`
+/// and `bad` are workspace.
+template <int Max>
+Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol, bool& sliding,
+                  std::vector<int>& active, std::vector<int>& bad, ControlStats& stats) {
   // A violated constraint (g < 0: actuation error pushed the UAV in) has b > 0: the
   // projection then moves out while keeping the nominal step's tangential part, so a UAV
   // jostled at a boundary still progresses along it. Only if that fails, restore alone: the
   // min-norm step onto every violated boundary.
-  Vec u = project_feasible(s, cs, tol, &stats.projected);
+  Step u = project_feasible<Max>(s, cs, tol, active, &stats.projected);
   if (!feasible(u, cs, tol)) {
-    std::vector<int> bad;
+    bad.clear();
     for (int c = 0; c < static_cast<int>(cs.size()); ++c)
       if (cs[c].b > 0.0) bad.push_back(c);
-    u = project_equal(Vec::Zero(s.size()), cs, bad);
+    u = project_equal<Max>(Step::Zero(s.size()), cs, bad);
   }
   const double sn = s.norm();
   if (sn <= tol) {
@@ -155,11 +192,11 @@ Vec guarded_step(const Vec& s, const std::vector<Constraint>& cs, double gamma, 
   }
   sliding = block != nullptr;
   if (block) {
-    const Vec r = right_of(s);
-    Vec t = r - r.dot(block->n) * block->n;
+    const Step r = right_of(s);
+    Step t = r - r.dot(block->n) * block->n;
     if (t.norm() > 1e-12 * sn) {
       t *= sn / t.norm();
-      u = project_feasible(t, cs, tol, &stats.projected);
+      u = project_feasible<Max>(t, cs, tol, active, &stats.projected);
       ++stats.slides;
     }
   }
@@ -197,8 +234,17 @@ void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, E
   out = -std::min(step_m, d) * (estimate - target) / d;
 }
 
+struct Controller::Workspace {
+  Constraints constraints;      ///< of the UAV at hand (capacity kept: no allocation once grown)
+  std::vector<int> active, bad;  ///< index sets of the projections
+  Vec gradient;                  ///< an obstacle's clearance gradient
+};
+
 Controller::Controller(const ControllerOptions& options, int uav_count)
-    : options_(options), sliding_(static_cast<std::size_t>(uav_count), 0) {}
+    : options_(options), sliding_(static_cast<std::size_t>(uav_count), 0), work_(std::make_unique<Workspace>()) {}
+Controller::~Controller() = default;
+Controller::Controller(Controller&&) noexcept = default;
+Controller& Controller::operator=(Controller&&) noexcept = default;
 
 Points Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                          ControlStats* stats_out) {
@@ -215,9 +261,17 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
   const int nodes = static_cast<int>(positions.cols());
   const bool guarded = o.policy == ControlPolicy::guarded;
   const double gamma = o.step_m;
+  if (dim > 3) throw std::invalid_argument("Controller::steps: positions have " + std::to_string(dim) +
+                                          " rows, at most 3 expected");
   ControlStats stats;
   steps.resize(dim, uavs);
-  std::vector<Constraint> cs;
+  Workspace& w = *work_;
+  Constraints& cs = w.constraints;
+  // At most one constraint per other node and per box, so no growth after the first call.
+  const std::size_t most = static_cast<std::size_t>(nodes) + obstacles.size();
+  cs.reserve(most);
+  w.active.reserve(most);
+  w.bad.reserve(most);
   // Candidate partners of each UAV: every node, or (large swarms) the neighbours within the
   // activation distance, ascending as in the full scan.
   std::vector<std::vector<int>> near;
@@ -239,23 +293,27 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
     for (int k = 0; k < count; ++k) {
       const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
       if (j == i) continue;
-      const double d = (p - positions.col(j)).norm();
       const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
                                         (j == 0 ? o.user_step_m : 0.0)
                                   : o.safety_distance_m;
-      const double g = d - keep;
       // The user never steps toward a UAV (static, or walking with its step already in `keep`),
       // so UAV i may use the whole slack.
       const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
+      if (clearly_beyond(p.data(), positions.col(j).data(), dim, keep + margin)) continue;
+      const double d = (p - positions.col(j)).norm();
+      const double g = d - keep;
       if (g >= margin) continue;
       const double share = j == 0 ? 1.0 : 0.5;
-      cs.push_back({pair_normal(p - positions.col(j), d, i, j), g, g < 0.0 ? std::min(gamma, -g * share) : -share * g});
+      Constraint& c = cs.emplace_back();
+      pair_normal(p, positions.col(j), d, i, j, c.n);
+      c.g = g;
+      c.b = g < 0.0 ? std::min(gamma, -g * share) : -share * g;
     }
     for (const Box& box : obstacles) {
-      const double l = clearance(p, box, &gradient_);
+      const double l = clearance(p, box, &w.gradient);
       const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
       if (g >= (guarded ? gamma : 0.0)) continue;
-      cs.push_back({gradient_, g, g < 0.0 ? std::min(gamma, -g) : -g});
+      cs.push_back({w.gradient, g, g < 0.0 ? std::min(gamma, -g) : -g});
     }
     stats.activated += static_cast<int>(cs.size());
     if (cs.empty()) {  // the laws below with no constraint: s, at most γ under `guarded`
@@ -269,9 +327,14 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
       if (!u.allFinite()) u.setZero();
       continue;
     }
-    const Vec s = nominal.col(i - 1);
+    const Step s = nominal.col(i - 1);
     bool sliding = sliding_[i - 1] != 0;
-    Vec u = guarded ? guarded_step(s, cs, gamma, o.tolerance, sliding, stats) : paper_step(s, cs);
+    const bool inline_storage = cs.size() <= static_cast<std::size_t>(kInlineConstraints);
+    Step u = guarded ? inline_storage
+                           ? guarded_step<kInlineConstraints>(s, cs, gamma, o.tolerance, sliding, w.active, w.bad, stats)
+                           : guarded_step<Eigen::Dynamic>(s, cs, gamma, o.tolerance, sliding, w.active, w.bad, stats)
+             : inline_storage ? paper_step<kInlineConstraints>(s, cs, w.active)
+                              : paper_step<Eigen::Dynamic>(s, cs, w.active);
     sliding_[i - 1] = sliding;
     if (!u.allFinite()) u.setZero();  // cannot happen by construction; never let a NaN through
     steps.col(i - 1) = u;

@@ -78,9 +78,10 @@ Scenario paper(const std::string& name, SensingModel model) {
 }
 
 struct Count {
-  long allocations = 0;  ///< over the steps that activated no safety constraint and had a definite J
+  long allocations = 0;  ///< over the steps after the first
   int steps = 0;         ///< those steps
-  int constrained = 0;   ///< steps with some activated constraint or a floored J (not counted)
+  int constrained = 0;   ///< of which with an activated d_S or d_O constraint
+  int floored = 0;       ///< of which with an indefinite J (the eigenvalue floor)
 };
 
 /// Allocations of the steps after the first, with the per-step bookkeeping of simulate().
@@ -98,21 +99,18 @@ Count allocations_after_first_step(const Scenario& s) {
     const StepMetrics m = step_metrics(loop, e2.data());
     counting = false;
     sep_min = std::min(sep_min, m.min_separation_m);
-    if (loop.control_stats().activated == activated && !loop.unobservable()) {
-      count.allocations += allocations;
-      ++count.steps;
-    } else {
-      ++count.constrained;
-    }
+    count.allocations += allocations;
+    ++count.steps;
+    if (loop.control_stats().activated != activated) ++count.constrained;
+    if (loop.unobservable()) ++count.floored;
   }
   EXPECT_GT(sep_min, 0.0);
   return count;
 }
 
-// Two paths still allocate and are not counted: the controller's constrained path (an
-// activated d_S or d_O constraint: its active-set projection) and the eigenvalue floor of an
-// indefinite J (the eigen-decomposition's workspaces). Every other step allocates nothing.
-TEST(ClosedLoopAllocations, NoneAfterTheFirstStepWithoutActiveConstraints) {
+// Every step after the first, the constrained ones (the controller's active-set projection)
+// and those with an indefinite J (the eigenvalue floor) included.
+TEST(ClosedLoopAllocations, NoneAfterTheFirstStep) {
   if (!SKEIN_COUNTS_ALLOCATIONS) GTEST_SKIP() << "the sanitizer replaces malloc and operator new itself";
   // The counter sees allocations at all (else a zero would prove nothing).
   counting = true;
@@ -120,16 +118,24 @@ TEST(ClosedLoopAllocations, NoneAfterTheFirstStepWithoutActiveConstraints) {
   { std::vector<double> v(10); }
   counting = false;
   ASSERT_GT(allocations, 0);
+  int constrained = 0, floored = 0;
   for (const char* name : {"paper-formation-los", "paper-formation-nlos"})
-    for (SensingModel model : {SensingModel::ranging, SensingModel::bearing}) {
-      const Scenario s = paper(name, model);
-      ASSERT_EQ(s.simulation.estimator, EstimatorKind::paper) << name;
-      const Count c = allocations_after_first_step(s);
-      const char* m = model == SensingModel::ranging ? "ranging" : "bearing";
-      EXPECT_GT(c.steps, s.simulation.steps / 2) << name << ", " << m;
-      EXPECT_EQ(c.allocations, 0) << name << ", " << m << " (" << c.steps << " steps, " << c.constrained
-                                  << " constrained)";
-    }
+    for (SensingModel model : {SensingModel::ranging, SensingModel::bearing})
+      for (ControlPolicy policy : {ControlPolicy::paper, ControlPolicy::guarded}) {
+        Scenario s = paper(name, model);
+        s.control.policy = policy;
+        ASSERT_EQ(s.simulation.estimator, EstimatorKind::paper) << name;
+        const Count c = allocations_after_first_step(s);
+        const char* m = model == SensingModel::ranging ? "ranging" : "bearing";
+        EXPECT_EQ(c.steps, s.simulation.steps - 1) << name << ", " << m;
+        EXPECT_EQ(c.allocations, 0) << name << ", " << m << ", " << to_string(policy) << " (" << c.steps
+                                    << " steps, " << c.constrained << " constrained, " << c.floored << " floored)";
+        constrained += c.constrained;
+        floored += c.floored;
+      }
+  // Both paths that once allocated were exercised.
+  EXPECT_GT(constrained, 0);
+  EXPECT_GT(floored, 0);
 }
 
 }  // namespace

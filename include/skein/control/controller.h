@@ -32,6 +32,7 @@
 // With actuation error (u executed as u + N(0, σ_a² I)) no deterministic law can promise the
 // distances; `guarded` keeps a 5-σ_a margin on top of d_S and d_O (noise_margin_m).
 #include <Eigen/Core>
+#include <memory>
 #include <vector>
 
 #include "skein/core/geometry.h"
@@ -94,12 +95,15 @@ void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, E
 class Controller {
  public:
   Controller(const ControllerOptions& options, int uav_count);
+  ~Controller();
+  Controller(Controller&&) noexcept;
+  Controller& operator=(Controller&&) noexcept;
 
   /// The safe steps of all UAVs at once.
   /// `nominal`   D × N nominal steps (from nominal_step on the estimates);
   /// `positions` D × (N+1) true positions, column 0 the user (static), same frame as
   ///             `nominal` and `obstacles` (the world frame: boxes are axis-aligned there).
-  /// Returns the D × N steps u. Never NaN: degenerate geometry (coincident nodes, a UAV
+  /// Returns the D × N steps u (D ≤ 3; std::invalid_argument otherwise). Never NaN: degenerate geometry (coincident nodes, a UAV
   /// squeezed between constraints) yields a finite, possibly zero, step.
   Points steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                ControlStats* stats = nullptr);
@@ -112,7 +116,8 @@ class Controller {
  private:
   ControllerOptions options_;
   std::vector<char> sliding_;
-  Vec gradient_;  ///< workspace: an obstacle's clearance gradient
+  struct Workspace;  ///< the constraints and projections of one call, kept between calls
+  std::unique_ptr<Workspace> work_;
 };
 
 }  // namespace skein
