@@ -161,7 +161,8 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   // projection then moves out while keeping the nominal step's tangential part, so a UAV
   // jostled at a boundary still progresses along it. Only if that fails, restore alone: the
   // min-norm step onto every violated boundary.
-  Step u = project_feasible<Max>(s, cs, tol, active, &stats.projected);
+  int projected = 0;  // of the step finally taken (a slide projects again)
+  Step u = project_feasible<Max>(s, cs, tol, active, &projected);
   if (!feasible(u, cs, tol)) {
     bad.clear();
     for (int c = 0; c < static_cast<int>(cs.size()); ++c)
@@ -171,6 +172,7 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   const double sn = s.norm();
   if (sn <= tol) {
     sliding = false;
+    stats.projected += projected;
     return u;
   }
   // Deadlock escape (wall following). The projected gradient has local minima: in front
@@ -196,10 +198,12 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
     Step t = r - r.dot(block->n) * block->n;
     if (t.norm() > 1e-12 * sn) {
       t *= sn / t.norm();
-      u = project_feasible<Max>(t, cs, tol, active, &stats.projected);
+      projected = 0;
+      u = project_feasible<Max>(t, cs, tol, active, &projected);
       ++stats.slides;
     }
   }
+  stats.projected += projected;
   if (u.norm() < 1e-3 * sn) ++stats.stopped;
   // At most γ. Scaling toward 0 stays feasible: every half-space here contains u = 0.
   const double len = u.norm();

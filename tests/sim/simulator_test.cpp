@@ -71,6 +71,11 @@ TEST(Simulator, GuardedPolicyNeverViolatesOnThePaperScenarios) {
       }
       EXPECT_LT(r.final_rmse_m, 2.0) << name << " " << to_string(m);
       EXPECT_EQ(r.not_converged_trials, 0);
+      // Each activated constraint is projected on at most once per step, slides included.
+      if (!s.obstacles.empty()) {
+        EXPECT_GT(r.control.slides, 0) << name << " " << to_string(m);
+      }
+      EXPECT_LE(r.control.projected, r.control.activated) << name << " " << to_string(m);
     }
   }
 }
