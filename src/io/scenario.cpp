@@ -557,7 +557,8 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
   }
   if (const YAML::Node r = n["ranging"]) {
     const std::string rk = "sensing.ranging";
-    check_map(r, rk, {"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise"}, "the ranging parameters");
+    check_map(r, rk, {"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm"},
+              "the ranging parameters");
     if (const YAML::Node v = r["sigma_sh_db"]) {
       out.ranging.sigma_sh_db = positive(v, child_key(rk, "sigma_sh_db"), "a shadowing standard deviation in dB");
     }
@@ -566,6 +567,10 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
     }
     if (const YAML::Node v = r["nlos_bias_db"]) {
       out.ranging.nlos_bias_db = non_negative(v, child_key(rk, "nlos_bias_db"), "an NLOS bias in dB");
+    }
+    if (const YAML::Node v = r["reference_power_dbm"]) {
+      out.ranging.reference_power_dbm =
+          number(v, child_key(rk, "reference_power_dbm"), "a received power at 1 m in dBm");
     }
     if (const YAML::Node v = r["noise"]) {
       out.ranging.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"),

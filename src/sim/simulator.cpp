@@ -16,6 +16,7 @@
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
 #include "skein/estimation/ml.h"
+#include "skein/io/readings.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 
@@ -181,10 +182,9 @@ void ClosedLoop::observe() {
     // delivered without them.
     z_ = measure(truth_, links_, sensor_, rng_);
     receive(z_, received_);
-    const Points known = truth_.leftCols(2);
-    EstimatorInput in{received_, known, frame_};
-    if (k_ > 0) in.commands = &commands_;
-    if (k_ > 0 && scenario_.user_path.moving()) in.user_motion = &user_motion_;
+    // The known nodes exactly as the user knows them: its baseline d₁ to UAV 1, nothing else.
+    known_ = known_nodes(scenario_.dimension, truth_(0, 1));
+    EstimatorInput in{received_, known_, frame_, commands(), user_motion()};
     estimate_ = estimator_->estimate(in, &info);
   } else {
     paper_->draw(truth_, frame_, rng_, estimate_, &info);

@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <random>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "skein/core/geometry.h"
@@ -41,6 +42,9 @@ struct RangingParams {
   double path_loss_exponent = 2.0;   ///< α [-], > 0
   double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
   RangingNoise noise = RangingNoise::gaussian;  ///< law of the range error
+  /// P₀ [dBm]: the received power at 1 m, which turns a logged RSS reading into a range
+  /// (io/readings.h); empty when the scenario gives none.
+  std::optional<double> reference_power_dbm;
 };
 
 /// `sensing.bearing`: AOA, z = atan2(Δy, Δx) + v, v ~ N(0, σ0_b²).

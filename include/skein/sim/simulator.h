@@ -111,6 +111,13 @@ class ClosedLoop {
   const RelativeFrame& frame() const { return frame_; }
   const Points& truth() const { return truth_; }
   const Points& estimate() const { return estimate_; }
+  /// What the estimator received at this step (EstimatorInput; empty under the paper's model):
+  /// the measurements, the known nodes (user at the origin, UAV 1 at (d₁, 0[, 0])), the steps
+  /// sent at k − 1 (null at k = 0) and a walking user's own step (null at k = 0 or static).
+  const Received& received() const { return received_; }
+  const Points& known() const { return known_; }
+  const Points* commands() const { return k_ > 0 ? &commands_ : nullptr; }
+  const Vec* user_motion() const { return k_ > 0 && scenario_.user_path.moving() ? &user_motion_ : nullptr; }
   /// Some UAV was not fixed by this step's links (the estimator floored or carried it).
   bool unobservable() const { return unobservable_; }
   /// tr J_k⁻¹ of the posterior CRLB at this step, −1 if it does not run.
@@ -137,6 +144,7 @@ class ClosedLoop {
   std::vector<Link> links_; ///< this step's true links (true LOS flags)
   Measurements z_;          ///< this step's measurements, true LOS flags
   Received received_;       ///< z_ as the estimator receives it
+  Points known_;            ///< D × 2 known nodes of this step (io/readings.h known_nodes)
   Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
   Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
   double bound_trace_ = -1.0;

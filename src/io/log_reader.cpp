@@ -1,0 +1,511 @@
+// The streaming readers of io/measurement_log.h: one epoch at a time through a fixed line
+// buffer (src/io/line_reader.h), every line checked, errors naming FILE:LINE, the column and
+// what was expected.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <charconv>
+#include <climits>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <system_error>
+
+#include "io/line_reader.h"
+#include "skein/core/error.h"
+#include "skein/io/measurement_log.h"
+
+namespace skein {
+
+namespace internal {
+
+LineReader::LineReader(std::istream& in, std::size_t max_line, std::size_t chunk)
+    : in_(in), max_line_(max_line), buffer_(chunk + max_line + 1) {}
+
+bool LineReader::fill() {
+  if (eof_) return false;
+  if (begin_ > 0) {
+    std::memmove(buffer_.data(), buffer_.data() + begin_, end_ - begin_);
+    end_ -= begin_;
+    begin_ = 0;
+  }
+  in_.read(buffer_.data() + end_, static_cast<std::streamsize>(buffer_.size() - end_));
+  const auto got = static_cast<std::size_t>(in_.gcount());
+  end_ += got;
+  if (got == 0 || !in_) eof_ = true;
+  return got > 0;
+}
+
+bool LineReader::next(std::string_view& line) {
+  too_long_ = false;
+  // The rest of a line cut at max_line_ on the previous call.
+  while (skipping_) {
+    const void* nl = std::memchr(buffer_.data() + begin_, '\n', end_ - begin_);
+    if (nl) {
+      begin_ = static_cast<std::size_t>(static_cast<const char*>(nl) - buffer_.data()) + 1;
+      skipping_ = false;
+    } else {
+      begin_ = end_;
+      if (!fill()) {
+        skipping_ = false;
+        if (end_ == begin_) return false;
+      }
+    }
+  }
+  for (;;) {
+    const char* start = buffer_.data() + begin_;
+    const std::size_t unread = end_ - begin_;
+    const void* nl = std::memchr(start, '\n', unread);
+    std::size_t length = nl ? static_cast<std::size_t>(static_cast<const char*>(nl) - start) : unread;
+    if (nl || eof_ || unread > max_line_) {
+      if (!nl && eof_ && unread == 0) return false;
+      ++number_;
+      if (length > max_line_) {
+        too_long_ = true;
+        length = max_line_;
+        if (nl) begin_ += static_cast<std::size_t>(static_cast<const char*>(nl) - start) + 1;
+        else {
+          begin_ += length;
+          skipping_ = true;
+        }
+      } else {
+        begin_ += length + (nl ? 1 : 0);
+      }
+      if (length > 0 && start[length - 1] == '\r') --length;
+      line = std::string_view(start, length);
+      return true;
+    }
+    fill();
+  }
+}
+
+}  // namespace internal
+
+namespace {
+
+using internal::LineReader;
+
+constexpr std::size_t kMeasurementFields = 7;
+constexpr std::size_t kCommandFields = 6;
+
+/// A line's fields split at commas (at most `max` + 1 are kept: more is an error anyway).
+std::size_t split(std::string_view line, std::string_view* fields, std::size_t max) {
+  std::size_t n = 0;
+  for (;;) {
+    const std::size_t comma = line.find(',');
+    if (n < max + 1) fields[n] = line.substr(0, comma);
+    ++n;
+    if (comma == std::string_view::npos) return n;
+    line.remove_prefix(comma + 1);
+  }
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+bool parse_int(std::string_view s, long long& out) {
+  s = trim(s);
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  return ec == std::errc() && end == s.data() + s.size() && !s.empty();
+}
+
+bool parse_double(std::string_view s, double& out) {
+  s = trim(s);
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
+  return ec == std::errc() && end == s.data() + s.size() && !s.empty();
+}
+
+/// Text of a field for a message, cut to a readable length.
+std::string shown(std::string_view s) {
+  constexpr std::size_t kShown = 40;
+  return s.size() <= kShown ? fmt::format("`{}`", s) : fmt::format("`{}…`", s.substr(0, kShown));
+}
+
+/// What went wrong with one line: its column (empty for the line as a whole) and message.
+struct LineProblem {
+  std::string key, message;
+};
+
+/// Checks the version line and the header (comments and blank lines before the header
+/// allowed); throws InputError: a file that is not such a log is refused even with skip_bad.
+void read_preamble(LineReader& lines, const std::string& source, const char* version_line, const char* header,
+                   const char* what) {
+  std::string_view line;
+  const auto where = [&] { return fmt::format("{}:{}", source, lines.number()); };
+  if (!lines.next(line))
+    throw InputError(source, "", fmt::format("empty file; expected a {} log starting with `{}`", what, version_line));
+  if (line != version_line) {
+    const std::string prefix = std::string(version_line, std::strlen(version_line) - 1);  // "# skein measurements "
+    if (line.substr(0, prefix.size()) == prefix)
+      throw InputError(where(), "",
+                       fmt::format("unsupported version {} of the {} log; this skein reads `{}`",
+                                   shown(line.substr(prefix.size())), what, version_line));
+    throw InputError(where(), "", fmt::format("expected the version line `{}`, got {}", version_line, shown(line)));
+  }
+  while (lines.next(line)) {
+    if (line.empty() || line.front() == '#') continue;
+    if (trim(line) == header) return;
+    throw InputError(where(), "", fmt::format("expected the header `{}`, got {}", header, shown(line)));
+  }
+  throw InputError(source, "", fmt::format("the file ends before the header `{}`", header));
+}
+
+std::unique_ptr<std::istream> open_file(const std::filesystem::path& file) {
+  auto in = std::make_unique<std::ifstream>(file, std::ios::binary);
+  if (!*in) throw InputError(file.string(), "", fmt::format("cannot open the file: {}", std::strerror(errno)));
+  return in;
+}
+
+/// Counts and keeps the reasons of skipped lines.
+void note_skipped(SkippedLines& skipped, std::size_t keep, std::string reason) {
+  ++skipped.count;
+  if (skipped.reasons.size() < keep) skipped.reasons.push_back(std::move(reason));
+}
+
+std::string located(const std::string& source, long long line, const std::string& key, const std::string& message) {
+  return key.empty() ? fmt::format("{}:{}: {}", source, line, message)
+                     : fmt::format("{}:{}: {}: {}", source, line, key, message);
+}
+
+}  // namespace
+
+// ---- MeasurementLogReader ------------------------------------------------------------------
+
+struct MeasurementLogReader::State {
+  std::unique_ptr<std::istream> owned;
+  std::string source;
+  LogReaderOptions options;
+  std::unique_ptr<LineReader> lines;
+  EpochAssembler assembler;
+  SkippedLines skipped;
+  /// The first line of the next epoch, read ahead.
+  bool pending = false;
+  int pending_k = 0;
+  double pending_t = 0.0;
+  Reading pending_reading;
+  long long pending_line = 0;
+  std::vector<long long> epoch_lines;  ///< line of each reading given to the assembler this epoch
+  std::vector<ReadingProblem> incomplete;
+  std::vector<std::size_t> dropped;
+  long long epochs = 0;
+
+  State(std::istream& in, std::string name, ReadingsModel model, LogReaderOptions o)
+      : source(std::move(name)), options(o),
+        lines(std::make_unique<LineReader>(in, o.max_line_bytes)), assembler(std::move(model)) {}
+
+  /// A bad line: refused (InputError) or, with skip_bad, counted.
+  void bad(long long line, const std::string& key, const std::string& message) {
+    if (!options.skip_bad) throw InputError(fmt::format("{}:{}", source, line), key, message);
+    note_skipped(skipped, options.kept_reasons, located(source, line, key, message));
+  }
+
+  /// Parses one data line into (k, t, reading); a problem when it is malformed.
+  std::optional<LineProblem> parse(std::string_view line, int& k, double& t, Reading& r) const {
+    std::string_view f[kMeasurementFields + 1];
+    const std::size_t n = split(line, f, kMeasurementFields);
+    if (n != kMeasurementFields && n != kMeasurementFields - 1)
+      return LineProblem{"", fmt::format("expected {} comma-separated fields ({}), got {}", kMeasurementFields,
+                                         kMeasurementLogHeader, n)};
+    long long kk = 0, i = 0, j = 0;
+    if (!parse_int(f[0], kk) || kk < 0 || kk > INT_MAX)
+      return LineProblem{"k", fmt::format("expected an epoch number, an integer in 0..{}, got {}", INT_MAX, shown(f[0]))};
+    if (!parse_double(f[1], t)) return LineProblem{"t_s", fmt::format("expected a time in s, got {}", shown(f[1]))};
+    const int nodes = assembler.model().uav_count;
+    if (!parse_int(f[2], i) || i < INT_MIN || i > INT_MAX)
+      return LineProblem{"i", fmt::format("expected a node id 0..{}, got {}", nodes, shown(f[2]))};
+    if (!parse_int(f[3], j) || j < INT_MIN || j > INT_MAX)
+      return LineProblem{"j", fmt::format("expected a node id 0..{}, got {}", nodes, shown(f[3]))};
+    const std::optional<ReadingKind> kind = parse_reading_kind(trim(f[4]));
+    if (!kind)
+      return LineProblem{"kind", fmt::format("unknown kind {}; expected one of {}", shown(f[4]), reading_kind_names())};
+    if (!parse_double(f[5], r.value))
+      return LineProblem{"value", fmt::format("expected a number, got {}", shown(f[5]))};
+    const std::string_view los = n == kMeasurementFields ? trim(f[6]) : std::string_view();
+    if (los.empty()) r.los.reset();
+    else if (los == "1" || los == "los") r.los = true;
+    else if (los == "0" || los == "nlos") r.los = false;
+    else return LineProblem{"los", fmt::format("expected an empty field, 1 or los, 0 or nlos, got {}", shown(los))};
+    k = static_cast<int>(kk);
+    r.i = static_cast<int>(i);
+    r.j = static_cast<int>(j);
+    r.kind = *kind;
+    return std::nullopt;
+  }
+
+  /// The next well-formed data line; false at the end.
+  bool next_line(int& k, double& t, Reading& r, long long& line_number) {
+    std::string_view line;
+    while (lines->next(line)) {
+      line_number = lines->number();
+      if (lines->too_long()) {
+        bad(line_number, "", fmt::format("line longer than {} bytes", options.max_line_bytes));
+        continue;
+      }
+      if (trim(line).empty() || line.front() == '#') continue;
+      if (auto p = parse(line, k, t, r)) {
+        bad(line_number, p->key, p->message);
+        continue;
+      }
+      return true;
+    }
+    if (lines->failed()) throw InputError(source, "", "read error");
+    return false;
+  }
+};
+
+MeasurementLogReader::MeasurementLogReader(std::istream& in, std::string source, ReadingsModel model,
+                                           LogReaderOptions options)
+    : state_(std::make_unique<State>(in, std::move(source), std::move(model), options)) {
+  read_preamble(*state_->lines, state_->source, kMeasurementLogVersionLine, kMeasurementLogHeader, "measurement");
+}
+
+MeasurementLogReader::MeasurementLogReader(const std::filesystem::path& file, ReadingsModel model,
+                                           LogReaderOptions options) {
+  auto in = open_file(file);
+  state_ = std::make_unique<State>(*in, file.string(), std::move(model), options);
+  state_->owned = std::move(in);
+  read_preamble(*state_->lines, state_->source, kMeasurementLogVersionLine, kMeasurementLogHeader, "measurement");
+}
+
+MeasurementLogReader::~MeasurementLogReader() = default;
+MeasurementLogReader::MeasurementLogReader(MeasurementLogReader&&) noexcept = default;
+MeasurementLogReader& MeasurementLogReader::operator=(MeasurementLogReader&&) noexcept = default;
+
+const SkippedLines& MeasurementLogReader::skipped() const { return state_->skipped; }
+long long MeasurementLogReader::lines() const { return state_->lines->number(); }
+long long MeasurementLogReader::epochs() const { return state_->epochs; }
+
+bool MeasurementLogReader::next(Epoch& out) {
+  State& s = *state_;
+  int k = 0;
+  double t = 0.0;
+  Reading r;
+  long long line = 0;
+  // The epoch's first line: begins it, or is skipped.
+  for (;;) {
+    if (s.pending) {
+      k = s.pending_k;
+      t = s.pending_t;
+      r = s.pending_reading;
+      line = s.pending_line;
+      s.pending = false;
+    } else if (!s.next_line(k, t, r, line)) {
+      return false;
+    }
+    if (auto p = s.assembler.begin(k, t)) {
+      s.bad(line, p->key, p->message);
+      continue;
+    }
+    break;
+  }
+  const int epoch_k = k;
+  const double epoch_t = t;
+  s.epoch_lines.clear();
+  auto add = [&] {
+    s.epoch_lines.push_back(line);  // index i of the assembler's readings: line epoch_lines[i]
+    if (auto p = s.assembler.add(r)) s.bad(line, p->key, p->message);
+  };
+  add();
+  while (s.next_line(k, t, r, line)) {
+    if (k != epoch_k) {
+      s.pending = true;
+      s.pending_k = k;
+      s.pending_t = t;
+      s.pending_reading = r;
+      s.pending_line = line;
+      break;
+    }
+    if (t != epoch_t) {
+      s.bad(line, "t_s",
+            fmt::format("expected t_s = {} on every line of epoch k = {} (its first line's), got {}", epoch_t, k, t));
+      continue;
+    }
+    add();
+  }
+  s.assembler.finish(out, &s.incomplete, &s.dropped);
+  if (!s.incomplete.empty()) {
+    const ReadingProblem& p = s.incomplete.front();
+    if (!s.options.skip_bad) s.bad(s.epoch_lines[p.index], p.key, p.message);
+    // Every reading of a left-out pair is a skipped line; the reason is kept once per pair.
+    for (const ReadingProblem& q : s.incomplete)
+      if (s.skipped.reasons.size() < s.options.kept_reasons)
+        s.skipped.reasons.push_back(located(s.source, s.epoch_lines[q.index], q.key, q.message));
+    s.skipped.count += static_cast<long long>(s.dropped.size());
+  }
+  ++s.epochs;
+  return true;
+}
+
+// ---- CommandLogReader ----------------------------------------------------------------------
+
+struct CommandLogReader::State {
+  std::unique_ptr<std::istream> owned;
+  std::string source;
+  int dimension = 2;
+  int uav_count = 0;
+  LogReaderOptions options;
+  std::unique_ptr<LineReader> lines;
+  SkippedLines skipped;
+  bool any_epoch = false;
+  int last_k = 0;
+  double last_t = 0.0;
+  bool pending = false;
+  int pending_k = 0;
+  double pending_t = 0.0;
+  int pending_uav = 0;
+  Eigen::Vector3d pending_step;
+  long long pending_line = 0;
+  std::vector<char> seen;  ///< per uav (0..N): a row in this epoch
+
+  State(std::istream& in, std::string name, int d, int n, LogReaderOptions o)
+      : source(std::move(name)), dimension(d), uav_count(n), options(o),
+        lines(std::make_unique<LineReader>(in, o.max_line_bytes)), seen(static_cast<std::size_t>(n) + 1, 0) {}
+
+  void bad(long long line, const std::string& key, const std::string& message) {
+    if (!options.skip_bad) throw InputError(fmt::format("{}:{}", source, line), key, message);
+    note_skipped(skipped, options.kept_reasons, located(source, line, key, message));
+  }
+
+  std::optional<LineProblem> parse(std::string_view line, int& k, double& t, int& uav, Eigen::Vector3d& step) const {
+    std::string_view f[kCommandFields + 1];
+    const std::size_t n = split(line, f, kCommandFields);
+    if (n != kCommandFields && !(dimension == 2 && n == kCommandFields - 1))
+      return LineProblem{"", fmt::format("expected {} comma-separated fields ({}), got {}", kCommandFields,
+                                         kCommandLogHeader, n)};
+    long long kk = 0, u = 0;
+    if (!parse_int(f[0], kk) || kk < 0 || kk > INT_MAX)
+      return LineProblem{"k", fmt::format("expected an epoch number, an integer in 0..{}, got {}", INT_MAX, shown(f[0]))};
+    if (!parse_double(f[1], t) || !std::isfinite(t))
+      return LineProblem{"t_s", fmt::format("expected a finite time in s, got {}", shown(f[1]))};
+    if (!parse_int(f[2], u) || u < 0 || u > uav_count)
+      return LineProblem{"uav", fmt::format("expected 0 (the user's own step) or a UAV id 1..{}, got {}", uav_count,
+                                            shown(f[2]))};
+    static constexpr const char* kKeys[3] = {"dx_m", "dy_m", "dz_m"};
+    step.setZero();
+    for (int c = 0; c < 3; ++c) {
+      const std::string_view v = static_cast<std::size_t>(3 + c) < n ? trim(f[3 + c]) : std::string_view();
+      if (c == 2 && dimension == 2) {
+        if (!v.empty()) return LineProblem{"dz_m", fmt::format("expected an empty dz_m in 2-D, got {}", shown(v))};
+        continue;
+      }
+      double x = 0.0;
+      if (!parse_double(v, x) || !std::isfinite(x))
+        return LineProblem{kKeys[c], fmt::format("expected a finite step in m, got {}", shown(v))};
+      step[c] = x;
+    }
+    k = static_cast<int>(kk);
+    uav = static_cast<int>(u);
+    return std::nullopt;
+  }
+
+  bool next_line(int& k, double& t, int& uav, Eigen::Vector3d& step, long long& line_number) {
+    std::string_view line;
+    while (lines->next(line)) {
+      line_number = lines->number();
+      if (lines->too_long()) {
+        bad(line_number, "", fmt::format("line longer than {} bytes", options.max_line_bytes));
+        continue;
+      }
+      if (trim(line).empty() || line.front() == '#') continue;
+      if (auto p = parse(line, k, t, uav, step)) {
+        bad(line_number, p->key, p->message);
+        continue;
+      }
+      return true;
+    }
+    if (lines->failed()) throw InputError(source, "", "read error");
+    return false;
+  }
+};
+
+CommandLogReader::CommandLogReader(std::istream& in, std::string source, int dimension, int uav_count,
+                                   LogReaderOptions options)
+    : state_(std::make_unique<State>(in, std::move(source), dimension, uav_count, options)) {
+  read_preamble(*state_->lines, state_->source, kCommandLogVersionLine, kCommandLogHeader, "command");
+}
+
+CommandLogReader::CommandLogReader(const std::filesystem::path& file, int dimension, int uav_count,
+                                   LogReaderOptions options) {
+  auto in = open_file(file);
+  state_ = std::make_unique<State>(*in, file.string(), dimension, uav_count, options);
+  state_->owned = std::move(in);
+  read_preamble(*state_->lines, state_->source, kCommandLogVersionLine, kCommandLogHeader, "command");
+}
+
+CommandLogReader::~CommandLogReader() = default;
+CommandLogReader::CommandLogReader(CommandLogReader&&) noexcept = default;
+CommandLogReader& CommandLogReader::operator=(CommandLogReader&&) noexcept = default;
+
+const SkippedLines& CommandLogReader::skipped() const { return state_->skipped; }
+long long CommandLogReader::lines() const { return state_->lines->number(); }
+
+bool CommandLogReader::next(CommandEpoch& out) {
+  State& s = *state_;
+  int k = 0, uav = 0;
+  double t = 0.0;
+  Eigen::Vector3d step;
+  long long line = 0;
+  for (;;) {
+    if (s.pending) {
+      k = s.pending_k;
+      t = s.pending_t;
+      uav = s.pending_uav;
+      step = s.pending_step;
+      line = s.pending_line;
+      s.pending = false;
+    } else if (!s.next_line(k, t, uav, step, line)) {
+      return false;
+    }
+    if (s.any_epoch && k <= s.last_k) {
+      s.bad(line, "k",
+            fmt::format("epoch going backwards: k = {} after epoch k = {}; expected each epoch's lines together and "
+                        "k increasing",
+                        k, s.last_k));
+      continue;
+    }
+    if (s.any_epoch && t < s.last_t) {
+      s.bad(line, "t_s", fmt::format("time going backwards: t_s = {} after {}; expected t_s non-decreasing", t, s.last_t));
+      continue;
+    }
+    break;
+  }
+  s.any_epoch = true;
+  s.last_k = k;
+  s.last_t = t;
+  out.k = k;
+  out.t_s = t;
+  out.steps.setZero(s.dimension, s.uav_count);
+  out.user_step.reset();
+  std::fill(s.seen.begin(), s.seen.end(), 0);
+  const int epoch_k = k;
+  for (;;) {
+    if (t != out.t_s) {
+      s.bad(line, "t_s", fmt::format("expected t_s = {} on every line of epoch k = {}, got {}", out.t_s, k, t));
+    } else if (s.seen[static_cast<std::size_t>(uav)]) {
+      s.bad(line, "uav", fmt::format("duplicate row: uav {} already has a step in epoch k = {}", uav, k));
+    } else {
+      s.seen[static_cast<std::size_t>(uav)] = 1;
+      if (uav == 0) out.user_step = step.head(s.dimension);
+      else out.steps.col(uav - 1) = step.head(s.dimension);
+    }
+    if (!s.next_line(k, t, uav, step, line)) break;
+    if (k != epoch_k) {
+      s.pending = true;
+      s.pending_k = k;
+      s.pending_t = t;
+      s.pending_uav = uav;
+      s.pending_step = step;
+      s.pending_line = line;
+      break;
+    }
+  }
+  return true;
+}
+
+}  // namespace skein

@@ -1,0 +1,514 @@
+#include "skein/io/readings.h"
+
+#include <Eigen/Geometry>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <unordered_map>
+
+#include "skein/core/error.h"
+#include "skein/sensing/observation.h"
+
+namespace skein {
+namespace {
+
+constexpr std::array<const char*, 16> kKindNames = {
+    "range_m",  "rss_dbm",  "azimuth_deg", "azimuth_rad", "elevation_deg", "elevation_rad", "baseline_m", "origin_x_m",
+    "origin_y_m", "origin_z_m", "axis_x_x", "axis_x_y",   "axis_x_z",      "axis_y_x",      "axis_y_y",   "axis_y_z"};
+
+constexpr double kDegree = std::numbers::pi / 180.0;
+/// How far a pose axis may be from unit length (and, 3-D, the two axes from orthogonal).
+constexpr double kAxisTolerance = 1e-6;
+/// Node counts up to this use a dense (N+1)² table of pairs; larger ones a hash map.
+constexpr long long kDensePairs = 1 << 20;
+
+/// The pose kinds in the order of State::pose (origin x, y, z; axis x x, y, z; axis y x, y, z).
+bool is_pose(ReadingKind k) { return k >= ReadingKind::origin_x_m; }
+int pose_slot(ReadingKind k) { return static_cast<int>(k) - static_cast<int>(ReadingKind::origin_x_m); }
+bool is_range(ReadingKind k) { return k == ReadingKind::range_m || k == ReadingKind::rss_dbm; }
+bool is_azimuth(ReadingKind k) { return k == ReadingKind::azimuth_deg || k == ReadingKind::azimuth_rad; }
+bool is_elevation(ReadingKind k) { return k == ReadingKind::elevation_deg || k == ReadingKind::elevation_rad; }
+/// Kinds that exist only in 3-D.
+bool is_3d_only(ReadingKind k) {
+  return is_elevation(k) || k == ReadingKind::origin_z_m || k == ReadingKind::axis_x_z || k >= ReadingKind::axis_y_x;
+}
+/// The pose bits an epoch of dimension D must give (all of them, or none).
+unsigned pose_mask(int dimension) {
+  return dimension == 2 ? 0b000'011'011u : 0b111'111'111u;
+}
+
+ReadingProblem problem(std::size_t index, std::string key, std::string message) {
+  return ReadingProblem{index, std::move(key), std::move(message)};
+}
+
+}  // namespace
+
+const char* to_string(ReadingKind kind) { return kKindNames[static_cast<std::size_t>(kind)]; }
+
+std::optional<ReadingKind> parse_reading_kind(std::string_view name) {
+  for (std::size_t n = 0; n < kKindNames.size(); ++n)
+    if (name == kKindNames[n]) return static_cast<ReadingKind>(n);
+  return std::nullopt;
+}
+
+const std::string& reading_kind_names() {
+  static const std::string names = [] {
+    std::string s;
+    for (const char* n : kKindNames) s += (s.empty() ? "" : ", ") + std::string(n);
+    return s;
+  }();
+  return names;
+}
+
+EstimatorInput Epoch::input() const {
+  EstimatorInput in{z, known, frame};
+  if (commands) in.commands = &*commands;
+  if (user_motion) in.user_motion = &*user_motion;
+  return in;
+}
+
+Points known_nodes(int dimension, double baseline_m) {
+  Points known = Points::Zero(dimension, 2);
+  known(0, 1) = baseline_m;
+  return known;
+}
+
+ReadingsModel ReadingsModel::from(const Scenario& s) {
+  ReadingsModel m;
+  m.dimension = s.dimension;
+  m.uav_count = s.uav_count();
+  m.model = s.sensing.model;
+  m.reference_power_dbm = s.sensing.ranging.reference_power_dbm;
+  m.path_loss_exponent = s.sensing.ranging.path_loss_exponent;
+  const Points world = s.with_user(s.start);
+  const std::optional<RelativeFrame> frame = relative_frame(world);
+  if (!frame) throw InputError(s.name, "uavs.start", "the launch formation defines no relative frame");
+  m.launch_frame = *frame;
+  // As the closed loop computes it: UAV 1's x in the launch frame.
+  m.launch_baseline_m = frame->to_relative(world)(0, 1);
+  return m;
+}
+
+/// One unordered pair of an epoch: its readings' values in the internal convention.
+namespace {
+struct Pair {
+  int a = 0, b = 0;  ///< a < b
+  std::optional<double> range, azimuth, elevation;
+  std::optional<bool> los;
+  std::size_t first = 0;              ///< index of its first reading
+  std::vector<std::size_t> readings;  ///< indices of its readings (for dropping)
+};
+}  // namespace
+
+struct EpochAssembler::State {
+  ReadingsModel model;
+  bool open = false;
+  bool any_epoch = false;
+  int k = 0;
+  double t_s = 0.0;
+  std::size_t count = 0;                 ///< add() calls in this epoch
+  std::vector<Pair> pairs;               ///< this epoch's pairs in order of first reading (storage reused)
+  std::size_t used = 0;                  ///< pairs in use this epoch
+  std::vector<int> dense;                ///< (N+1)² pair → index in pairs, −1 none
+  std::unordered_map<long long, int> sparse;  ///< the same when (N+1)² is too large
+  std::optional<double> baseline;        ///< this epoch's baseline_m
+  std::size_t baseline_index = 0;
+  std::optional<double> range01;         ///< bearing model: this epoch's (0, 1) range, the baseline's fallback
+  std::size_t range01_index = 0;
+  std::array<double, 9> pose{};          ///< this epoch's pose rows, by pose_slot
+  std::array<std::size_t, 9> pose_index{};
+  unsigned pose_given = 0;               ///< bit per pose slot
+  double carried_baseline = 0.0;         ///< the baseline of the previous epoch (or the launch)
+  RelativeFrame carried_frame;           ///< the pose of the previous epoch (or the launch)
+
+  long long key(int a, int b) const { return static_cast<long long>(a) * (model.uav_count + 1) + b; }
+  int find(int a, int b) const {
+    if (!dense.empty()) return dense[static_cast<std::size_t>(key(a, b))];
+    const auto it = sparse.find(key(a, b));
+    return it == sparse.end() ? -1 : it->second;
+  }
+  void insert(int a, int b, int index) {
+    if (!dense.empty()) dense[static_cast<std::size_t>(key(a, b))] = index;
+    else sparse[key(a, b)] = index;
+  }
+  void clear_pairs() {
+    if (!dense.empty())
+      for (std::size_t p = 0; p < used; ++p) dense[static_cast<std::size_t>(key(pairs[p].a, pairs[p].b))] = -1;
+    sparse.clear();
+    used = 0;
+  }
+  Pair& new_pair(int a, int b, std::size_t index) {
+    if (used == pairs.size()) pairs.emplace_back();
+    Pair& p = pairs[used];
+    p.a = a;
+    p.b = b;
+    p.range.reset();
+    p.azimuth.reset();
+    p.elevation.reset();
+    p.los.reset();
+    p.first = index;
+    p.readings.clear();
+    insert(a, b, static_cast<int>(used));
+    ++used;
+    return p;
+  }
+};
+
+EpochAssembler::EpochAssembler(ReadingsModel model) : state_(std::make_unique<State>()) {
+  State& s = *state_;
+  s.model = std::move(model);
+  const long long nodes = s.model.uav_count + 1LL;
+  if (nodes * nodes <= kDensePairs) s.dense.assign(static_cast<std::size_t>(nodes * nodes), -1);
+  s.carried_baseline = s.model.launch_baseline_m;
+  s.carried_frame = s.model.launch_frame;
+}
+
+EpochAssembler::~EpochAssembler() = default;
+EpochAssembler::EpochAssembler(EpochAssembler&&) noexcept = default;
+EpochAssembler& EpochAssembler::operator=(EpochAssembler&&) noexcept = default;
+
+const ReadingsModel& EpochAssembler::model() const { return state_->model; }
+bool EpochAssembler::open() const { return state_->open; }
+
+std::optional<ReadingProblem> EpochAssembler::begin(int k, double t_s) {
+  State& s = *state_;
+  if (k < 0) return problem(0, "k", fmt::format("expected an epoch number k ≥ 0, got {}", k));
+  if (!std::isfinite(t_s)) return problem(0, "t_s", fmt::format("expected a finite time in s, got {}", t_s));
+  if (s.any_epoch && k <= s.k)
+    return problem(0, "k",
+                   fmt::format("epoch going backwards: k = {} after epoch k = {}; expected each epoch's lines "
+                               "together and k increasing",
+                               k, s.k));
+  if (s.any_epoch && t_s < s.t_s)
+    return problem(0, "t_s",
+                   fmt::format("time going backwards: t_s = {} after {} of epoch k = {}; expected t_s "
+                               "non-decreasing",
+                               t_s, s.t_s, s.k));
+  s.open = true;
+  s.any_epoch = true;
+  s.k = k;
+  s.t_s = t_s;
+  s.count = 0;
+  s.clear_pairs();
+  s.baseline.reset();
+  s.range01.reset();
+  s.pose_given = 0;
+  return std::nullopt;
+}
+
+namespace {
+
+/// The reading's value checked on its own and brought to the internal convention (radians,
+/// metres, the direction of Δ = p_a − p_b); a problem when it is out of its domain.
+std::optional<ReadingProblem> checked_value(const Reading& r, const ReadingsModel& m, std::size_t index,
+                                            double& value) {
+  const char* kind = to_string(r.kind);
+  if (!std::isfinite(r.value))
+    return problem(index, "value", fmt::format("expected a finite {} value, got {}", kind, r.value));
+  value = r.value;
+  switch (r.kind) {
+    case ReadingKind::range_m:
+    case ReadingKind::baseline_m:
+      if (!(r.value > 0.0))
+        return problem(index, "value", fmt::format("expected a {} greater than 0, got {}", kind, r.value));
+      return std::nullopt;
+    case ReadingKind::rss_dbm: {
+      if (!m.reference_power_dbm)
+        return problem(index, "kind",
+                       "an rss_dbm reading needs the scenario's calibration: expected "
+                       "sensing.ranging.reference_power_dbm (the received power at 1 m)");
+      value = std::pow(10.0, (*m.reference_power_dbm - r.value) / (10.0 * m.path_loss_exponent));
+      if (!(value > 0.0 && std::isfinite(value)))
+        return problem(index, "value",
+                       fmt::format("rss_dbm {} maps to no finite positive range (d = 10^(({} − {}) / (10·{})) = {})",
+                                   r.value, *m.reference_power_dbm, r.value, m.path_loss_exponent, value));
+      return std::nullopt;
+    }
+    case ReadingKind::azimuth_deg:
+    case ReadingKind::azimuth_rad:
+      if (r.kind == ReadingKind::azimuth_deg) value = r.value * kDegree;
+      if (r.i < r.j) value = wrap_angle(value + std::numbers::pi);
+      return std::nullopt;
+    case ReadingKind::elevation_deg:
+    case ReadingKind::elevation_rad: {
+      const bool deg = r.kind == ReadingKind::elevation_deg;
+      const double limit = deg ? 90.0 : std::numbers::pi / 2.0;
+      if (!(std::abs(r.value) <= limit))
+        return problem(index, "value", fmt::format("expected an elevation in [−{0}, {0}] {1}, got {2}", deg ? "90" : "π/2",
+                                                   deg ? "deg" : "rad", r.value));
+      if (deg) value = r.value * kDegree;
+      if (r.i < r.j) value = -value;
+      return std::nullopt;
+    }
+    case ReadingKind::axis_x_x:
+    case ReadingKind::axis_x_y:
+    case ReadingKind::axis_x_z:
+    case ReadingKind::axis_y_x:
+    case ReadingKind::axis_y_y:
+    case ReadingKind::axis_y_z:
+      if (!(std::abs(r.value) <= 1.0 + kAxisTolerance))
+        return problem(index, "value",
+                       fmt::format("expected a component of a unit vector, in [−1, 1], got {}", r.value));
+      return std::nullopt;
+    default:
+      return std::nullopt;
+  }
+}
+
+}  // namespace
+
+namespace {
+
+/// The reading's ids, kind and flag checked on their own against the model.
+std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, std::size_t index) {
+  const int n = m.uav_count;
+  const char* kind = to_string(r.kind);
+  for (const auto& [id, key] : {std::pair{r.i, "i"}, std::pair{r.j, "j"}})
+    if (id < 0 || id > n)
+      return problem(index, key,
+                     fmt::format("unknown node id {}: expected 0 (the user) or a UAV 1..{}", id, n));
+  if (m.dimension == 2 && is_3d_only(r.kind))
+    return problem(index, "kind", fmt::format("{} is a 3-D reading; the scenario is 2-D", kind));
+  if (is_pose(r.kind)) {
+    if (r.i != 0 || r.j != 0)
+      return problem(index, "i", fmt::format("a pose row ({}) is on (i, j) = (0, 0), got ({}, {})", kind, r.i, r.j));
+  } else if (r.i == r.j) {
+    return problem(index, "j", fmt::format("expected two different nodes, got i = j = {}", r.i));
+  }
+  if (r.kind == ReadingKind::baseline_m && (std::min(r.i, r.j) != 0 || std::max(r.i, r.j) != 1))
+    return problem(index, "i",
+                   fmt::format("baseline_m is the user's distance to UAV 1, on (i, j) = (0, 1); got ({}, {})", r.i, r.j));
+  const bool on_baseline = std::min(r.i, r.j) == 0 && std::max(r.i, r.j) == 1;
+  if (is_range(r.kind) && m.model == SensingModel::bearing && !on_baseline)
+    return problem(index, "kind",
+                   fmt::format("a {} reading between UAVs, but the scenario measures bearings only "
+                               "(sensing.model: bearing; a (0, 1) range serves as the baseline)",
+                               kind));
+  if ((is_azimuth(r.kind) || is_elevation(r.kind)) && m.model == SensingModel::ranging)
+    return problem(index, "kind",
+                   fmt::format("a {} reading, but the scenario measures ranges only (sensing.model: ranging)", kind));
+  if (r.los && (is_pose(r.kind) || r.kind == ReadingKind::baseline_m))
+    return problem(index, "los", fmt::format("a {} row carries no LOS flag; expected an empty los", kind));
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
+  State& s = *state_;
+  const std::size_t index = s.count++;
+  if (!s.open) return problem(index, "", "a reading outside an epoch (begin() first)");
+  if (auto p = check(r, s.model, index)) return p;
+  double value = 0.0;
+  if (auto p = checked_value(r, s.model, index, value)) return p;
+  if (is_pose(r.kind)) {
+    const int slot = pose_slot(r.kind);
+    const unsigned bit = 1u << slot;
+    if (s.pose_given & bit)
+      return problem(index, "kind",
+                     fmt::format("duplicate pose row: {} already given in epoch k = {}", to_string(r.kind), s.k));
+    s.pose_given |= bit;
+    s.pose[static_cast<std::size_t>(slot)] = r.value;
+    s.pose_index[static_cast<std::size_t>(slot)] = index;
+    return std::nullopt;
+  }
+  if (r.kind == ReadingKind::baseline_m) {
+    if (s.baseline)
+      return problem(index, "kind", fmt::format("duplicate baseline_m in epoch k = {}", s.k));
+    s.baseline = value;
+    s.baseline_index = index;
+    return std::nullopt;
+  }
+  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
+  if (is_range(r.kind) && s.model.model == SensingModel::bearing) {  // the (0, 1) range: the baseline's fallback
+    if (s.range01)
+      return problem(index, "kind", fmt::format("duplicate pair: (0, 1) already carries a range in epoch k = {}", s.k));
+    s.range01 = value;
+    s.range01_index = index;
+    return std::nullopt;
+  }
+  const int found = s.find(a, b);
+  Pair* pair = found >= 0 ? &s.pairs[static_cast<std::size_t>(found)] : nullptr;
+  std::optional<double> Pair::*slot = is_range(r.kind) ? &Pair::range : is_azimuth(r.kind) ? &Pair::azimuth : &Pair::elevation;
+  const char* what = is_range(r.kind) ? "a range" : is_azimuth(r.kind) ? "an azimuth" : "an elevation";
+  if (pair && (pair->*slot))
+    return problem(index, "kind",
+                   fmt::format("duplicate pair: ({}, {}) already carries {} in epoch k = {}", a, b, what, s.k));
+  if (pair && r.los && pair->los && *pair->los != *r.los)
+    return problem(index, "los",
+                   fmt::format("conflicting LOS flags: the pair ({}, {}) is reported {} by another reading of "
+                               "epoch k = {}",
+                               a, b, *pair->los ? "LOS" : "NLOS", s.k));
+  if (!pair) pair = &s.new_pair(a, b, index);
+  pair->*slot = value;
+  if (r.los) pair->los = r.los;
+  pair->readings.push_back(index);
+  return std::nullopt;
+}
+
+void EpochAssembler::finish(Epoch& out, std::vector<ReadingProblem>* incomplete, std::vector<std::size_t>* dropped) {
+  State& s = *state_;
+  const ReadingsModel& m = s.model;
+  const int angles = m.dimension - 1;
+  const bool ranging = m.model != SensingModel::bearing;
+  const bool bearing = m.model != SensingModel::ranging;
+  if (incomplete) incomplete->clear();
+  if (dropped) dropped->clear();
+  auto report = [&](std::size_t first, std::string message, const std::vector<std::size_t>& indices) {
+    if (incomplete) incomplete->push_back(problem(first, "", std::move(message)));
+    if (dropped) dropped->insert(dropped->end(), indices.begin(), indices.end());
+  };
+  // Which pairs are complete.
+  std::size_t links = 0;
+  for (std::size_t p = 0; p < s.used; ++p) {
+    Pair& pair = s.pairs[p];
+    const bool has_range = pair.range.has_value();
+    const bool has_bearing = pair.azimuth && (angles == 1 || pair.elevation);
+    if ((ranging && !has_range) || (bearing && !has_bearing)) {
+      std::string lack = ranging && !has_range ? "a range (range_m or rss_dbm)"
+                         : !pair.azimuth       ? "an azimuth"
+                                               : "an elevation";
+      report(pair.first,
+             fmt::format("incomplete pair: ({}, {}) in epoch k = {} lacks {}; under sensing.model: {} every measured "
+                         "pair carries {}",
+                         pair.a, pair.b, s.k, lack, to_string(m.model),
+                         m.model == SensingModel::ranging ? "a range"
+                         : m.model == SensingModel::bearing
+                             ? (angles == 1 ? "an azimuth" : "an azimuth and an elevation")
+                             : (angles == 1 ? "a range and an azimuth" : "a range, an azimuth and an elevation")),
+             pair.readings);
+      pair.first = static_cast<std::size_t>(-1);  // marks it left out
+      continue;
+    }
+    ++links;
+  }
+  out.k = s.k;
+  out.t_s = s.t_s;
+  out.z.links.resize(links);
+  out.z.range.resize(ranging ? static_cast<Eigen::Index>(links) : 0);
+  out.z.bearing.resize(bearing ? angles : 0, bearing ? static_cast<Eigen::Index>(links) : 0);
+  std::optional<double> range01;
+  std::size_t l = 0;
+  for (std::size_t p = 0; p < s.used; ++p) {
+    const Pair& pair = s.pairs[p];
+    if (pair.first == static_cast<std::size_t>(-1)) continue;
+    out.z.links[l] = ReceivedLink{pair.a, pair.b, pair.los};
+    if (ranging) out.z.range[static_cast<Eigen::Index>(l)] = *pair.range;
+    if (bearing) {
+      out.z.bearing(0, static_cast<Eigen::Index>(l)) = *pair.azimuth;
+      if (angles == 2) out.z.bearing(1, static_cast<Eigen::Index>(l)) = *pair.elevation;
+    }
+    if (pair.a == 0 && pair.b == 1 && ranging) range01 = pair.range;
+    ++l;
+  }
+  if (!ranging) range01 = s.range01;
+  if (s.baseline) s.carried_baseline = *s.baseline;
+  else if (range01) s.carried_baseline = *range01;
+  // The pose: complete and orthonormal, or kept from the previous epoch.
+  const unsigned need = pose_mask(m.dimension);
+  if (s.pose_given != 0) {
+    std::vector<std::size_t> indices;
+    std::size_t first = static_cast<std::size_t>(-1);
+    for (int slot = 0; slot < 9; ++slot)
+      if (s.pose_given & (1u << slot)) {
+        indices.push_back(s.pose_index[static_cast<std::size_t>(slot)]);
+        first = std::min(first, s.pose_index[static_cast<std::size_t>(slot)]);
+      }
+    std::string missing;
+    for (int slot = 0; slot < 9; ++slot)
+      if ((need & (1u << slot)) && !(s.pose_given & (1u << slot)))
+        missing += (missing.empty() ? "" : ", ") +
+                   std::string(to_string(static_cast<ReadingKind>(slot + static_cast<int>(ReadingKind::origin_x_m))));
+    const auto& q = s.pose;
+    std::string bad;
+    if (missing.empty()) {
+      const Eigen::Vector3d ax(q[3], q[4], m.dimension == 3 ? q[5] : 0.0);
+      const Eigen::Vector3d ay(q[6], q[7], q[8]);
+      if (std::abs(ax.norm() - 1.0) > kAxisTolerance)
+        bad = fmt::format("the frame's x-axis ({}, {}{}) is not a unit vector (length {})", ax[0], ax[1],
+                          m.dimension == 3 ? fmt::format(", {}", ax[2]) : "", ax.norm());
+      else if (m.dimension == 3 && std::abs(ay.norm() - 1.0) > kAxisTolerance)
+        bad = fmt::format("the frame's y-axis ({}, {}, {}) is not a unit vector (length {})", ay[0], ay[1], ay[2],
+                          ay.norm());
+      else if (m.dimension == 3 && std::abs(ax.dot(ay)) > kAxisTolerance)
+        bad = fmt::format("the frame's axes are not orthogonal (x·y = {})", ax.dot(ay));
+    }
+    if (!missing.empty()) {
+      report(first, fmt::format("incomplete pose in epoch k = {}: missing {}; expected every pose row or none", s.k, missing),
+             indices);
+    } else if (!bad.empty()) {
+      report(first, fmt::format("bad pose in epoch k = {}: {}", s.k, bad), indices);
+    } else {
+      RelativeFrame& f = s.carried_frame;
+      const int d = m.dimension;
+      f.origin.resize(d);
+      f.rotation.setZero(d, d);
+      for (int c = 0; c < d; ++c) {
+        f.origin[c] = q[static_cast<std::size_t>(c)];
+        f.rotation(0, c) = q[static_cast<std::size_t>(3 + c)];
+      }
+      if (d == 2) {
+        f.rotation(1, 0) = -f.rotation(0, 1);
+        f.rotation(1, 1) = f.rotation(0, 0);
+      } else {
+        // Row 2 as relative_frame (core/frame.h) computes it: x × y.
+        const Eigen::Vector3d x3 = f.rotation.row(0).transpose();
+        const Eigen::Vector3d ey(q[6], q[7], q[8]);
+        f.rotation.row(1) = ey.transpose();
+        f.rotation.row(2) = x3.cross(ey).transpose();
+      }
+    }
+  }
+  out.baseline_m = s.carried_baseline;
+  out.known = known_nodes(m.dimension, out.baseline_m);
+  out.frame = s.carried_frame;
+  out.commands.reset();
+  out.user_motion.reset();
+  s.open = false;
+}
+
+void convert_epoch(EpochAssembler& assembler, int k, double t_s, const std::vector<Reading>& readings,
+                   const ReadingLocator& where, Epoch& out) {
+  auto raise = [&](const ReadingProblem& p) {
+    auto [source, key] = where(p.index, p.key);
+    throw InputError(std::move(source), std::move(key), p.message);
+  };
+  if (auto p = assembler.begin(k, t_s)) raise(*p);
+  for (const Reading& r : readings)
+    if (auto p = assembler.add(r)) raise(*p);
+  std::vector<ReadingProblem> incomplete;
+  assembler.finish(out, &incomplete);
+  if (!incomplete.empty()) raise(incomplete.front());
+}
+
+void epoch_readings(const Received& z, double baseline_m, const RelativeFrame& frame, std::vector<Reading>& out) {
+  out.clear();
+  const Eigen::Index dim = frame.rotation.rows();
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const ReceivedLink& link = z.links[l];
+    const auto c = static_cast<Eigen::Index>(l);
+    // Row (b, a): the direction from b toward a, the internal convention as it stands.
+    if (z.range.size() > 0) out.push_back({link.j, link.i, ReadingKind::range_m, z.range[c], link.reported_los});
+    if (z.bearing.size() > 0) {
+      out.push_back({link.j, link.i, ReadingKind::azimuth_rad, z.bearing(0, c), link.reported_los});
+      if (z.bearing.rows() > 1)
+        out.push_back({link.j, link.i, ReadingKind::elevation_rad, z.bearing(1, c), link.reported_los});
+    }
+  }
+  out.push_back({0, 1, ReadingKind::baseline_m, baseline_m, std::nullopt});
+  const auto origin = static_cast<int>(ReadingKind::origin_x_m);
+  const auto axis_x = static_cast<int>(ReadingKind::axis_x_x);
+  const auto axis_y = static_cast<int>(ReadingKind::axis_y_x);
+  for (Eigen::Index c = 0; c < dim; ++c)
+    out.push_back({0, 0, static_cast<ReadingKind>(origin + c), frame.origin[c], std::nullopt});
+  for (Eigen::Index c = 0; c < dim; ++c)
+    out.push_back({0, 0, static_cast<ReadingKind>(axis_x + c), frame.rotation(0, c), std::nullopt});
+  if (dim == 3)
+    for (Eigen::Index c = 0; c < dim; ++c)
+      out.push_back({0, 0, static_cast<ReadingKind>(axis_y + c), frame.rotation(1, c), std::nullopt});
+}
+
+}  // namespace skein
