@@ -83,6 +83,7 @@ ReadingsModel ReadingsModel::from(const Scenario& s) {
   m.model = s.sensing.model;
   m.reference_power_dbm = s.sensing.ranging.reference_power_dbm;
   m.path_loss_exponent = s.sensing.ranging.path_loss_exponent;
+  m.noise = s.sensing.ranging.noise;
   const Points world = s.with_user(s.start);
   const std::optional<RelativeFrame> frame = relative_frame(world);
   if (!frame) throw InputError(s.name, "uavs.start", "the launch formation defines no relative frame");
@@ -211,6 +212,12 @@ std::optional<ReadingProblem> checked_value(const Reading& r, const ReadingsMode
   value = r.value;
   switch (r.kind) {
     case ReadingKind::range_m:
+      // The gaussian law z = d + v has density on the whole line; ln z needs z > 0.
+      if (m.noise == RangingNoise::lognormal && !(r.value > 0.0))
+        return problem(index, "value",
+                       fmt::format("expected a range_m greater than 0 (sensing.ranging.noise: lognormal), got {}",
+                                   r.value));
+      return std::nullopt;
     case ReadingKind::baseline_m:
       if (!(r.value > 0.0))
         return problem(index, "value", fmt::format("expected a {} greater than 0, got {}", kind, r.value));
@@ -234,10 +241,12 @@ std::optional<ReadingProblem> checked_value(const Reading& r, const ReadingsMode
       return std::nullopt;
     case ReadingKind::elevation_deg:
     case ReadingKind::elevation_rad: {
+      // A direction's elevation lies in [−π/2, π/2]; an NLOS outlier of the AOA model
+      // (docs/model.md) is uniform on the whole circle, so a reading may lie anywhere in [−π, π].
       const bool deg = r.kind == ReadingKind::elevation_deg;
-      const double limit = deg ? 90.0 : std::numbers::pi / 2.0;
+      const double limit = deg ? 180.0 : std::numbers::pi;
       if (!(std::abs(r.value) <= limit))
-        return problem(index, "value", fmt::format("expected an elevation in [−{0}, {0}] {1}, got {2}", deg ? "90" : "π/2",
+        return problem(index, "value", fmt::format("expected an elevation in [−{0}, {0}] {1}, got {2}", deg ? "180" : "π",
                                                    deg ? "deg" : "rad", r.value));
       if (deg) value = r.value * kDegree;
       if (r.i < r.j) value = -value;

@@ -71,6 +71,7 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
       out.clearance_violations += m.min_clearance_m < s.control.obstacle_distance;
     }
     out.unobservable += loop.unobservable();
+    if (options.on_step) options.on_step(trial, loop);
     if (record) {
       out.trajectory.truth.push_back(world.rightCols(n));
       out.trajectory.estimate.push_back(loop.frame().to_world(loop.estimate()).rightCols(n));

@@ -232,6 +232,7 @@ TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
   const ReadingsModel r = model("{model: ranging}");
   const ReadingsModel b = model("{model: bearing}");
   const ReadingsModel h = model("{model: hybrid}");
+  const ReadingsModel ln = model("{ranging: {noise: lognormal}}");
   struct Case {
     const ReadingsModel* model;
     std::vector<Reading> readings;
@@ -243,8 +244,9 @@ TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
       {&r, {range(2, 2, 2.0)}, "reading 0.j", "two different nodes"},
       {&r, {range(2, 1, 2.0), range(3, 1, kNan)}, "reading 1.value", "finite"},
       {&r, {range(2, 1, std::numeric_limits<double>::infinity())}, "reading 0.value", "finite"},
-      {&r, {range(2, 1, -1.0)}, "reading 0.value", "greater than 0"},
-      {&r, {range(2, 1, 0.0)}, "reading 0.value", "greater than 0"},
+      {&ln, {range(2, 1, -1.0)}, "reading 0.value", "greater than 0 (sensing.ranging.noise: lognormal)"},
+      {&ln, {range(2, 1, 0.0)}, "reading 0.value", "greater than 0"},
+      {&r, {rd(0, 1, ReadingKind::baseline_m, -2.0)}, "reading 0.value", "baseline_m greater than 0"},
       {&r, {range(2, 1, 2.0), range(1, 2, 2.1)}, "reading 1.kind", "duplicate pair: (1, 2) already carries a range"},
       {&r, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}, "reading 0.kind", "ranges only"},
       {&r, {rd(2, 1, ReadingKind::elevation_rad, 0.1)}, "reading 0.kind", "3-D reading"},
@@ -270,9 +272,17 @@ TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
   }
   // 3-D: elevations in their domain, and a bearing pair needs both angles.
   const ReadingsModel b3 = model("{model: bearing}", 3);
-  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_deg, 91.0)}).find("[−90, 90] deg"), std::string::npos);
-  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_rad, 1.6)}).find("[−π/2, π/2] rad"), std::string::npos);
+  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_deg, 181.0)}).find("[−180, 180] deg"), std::string::npos);
+  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_rad, 3.2)}).find("[−π, π] rad"), std::string::npos);
   EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}).find("lacks an elevation"), std::string::npos);
+}
+
+// The paper's gaussian law z = d + v draws z ≤ 0 at times: such a range is a reading of it.
+TEST(Readings, GaussianRangesMayBeNonPositive) {
+  EpochAssembler a(model("{ranging: {noise: gaussian}}"));
+  const Epoch e = convert(a, 0, 0.0, {range(2, 1, -0.25), range(3, 1, 0.0)});
+  EXPECT_EQ(e.z.range[0], -0.25);
+  EXPECT_EQ(e.z.range[1], 0.0);
 }
 
 TEST(Readings, EpochsGoForwardInKAndTime) {

@@ -5,13 +5,15 @@
 //
 // A reading (k, t, i, j, kind, value, los) is one number about the ordered pair of nodes
 // (i, j), node 0 the user and 1..N the UAVs:
-//   range_m          a ranging radio's distance d > 0 [m]
+//   range_m          a ranging radio's distance [m]: finite, and > 0 under the lognormal law
+//                    (the paper's gaussian law z = d + v itself draws z ≤ 0 at times)
 //   rss_dbm          a received power, a range under the log-distance law of docs/model.md
 //                    with the scenario's calibration (sensing.ranging.reference_power_dbm P₀ at
 //                    1 m, the path-loss exponent α):  d̂ = 10^((P₀ − RSS) / (10 α))
 //   azimuth_deg/rad  the direction from i toward j, counter-clockwise from the relative frame's
 //                    x-axis (the user's baseline toward UAV 1)
-//   elevation_deg/rad (3-D) the elevation from i toward j, in [−π/2, π/2]
+//   elevation_deg/rad (3-D) the elevation from i toward j, in [−π/2, π/2] (a reading may lie
+//                    in [−π, π]: the AOA model's NLOS outliers are uniform on the circle)
 //   baseline_m       on the pair (0, 1): the user's distance to UAV 1, which fixes the known
 //                    node at (d₁, 0[, 0]) of the relative frame (core/frame.h)
 //   origin_*_m, axis_x_*, axis_y_* on (0, 0): the frame's pose in the obstacle map (the user's
@@ -111,6 +113,7 @@ struct ReadingsModel {
   SensingModel model = SensingModel::ranging;
   std::optional<double> reference_power_dbm;  ///< P₀ [dBm at 1 m]; rss_dbm is refused without it
   double path_loss_exponent = 2.0;    ///< α
+  RangingNoise noise = RangingNoise::gaussian;  ///< lognormal: a range must be > 0
   double launch_baseline_m = 0.0;     ///< d₁ of the launch formation
   RelativeFrame launch_frame;         ///< the frame of the launch formation (the world's pose)
 

@@ -42,6 +42,8 @@
 
 namespace skein {
 
+class ClosedLoop;
+
 struct SimulationOptions {
   int threads = 0;             ///< worker threads; 0 = all cores
   bool record_trajectory = true;  ///< keep trial 0's trajectory
@@ -51,6 +53,9 @@ struct SimulationOptions {
   /// The caller's estimator, one per trial (called from worker threads); unset: the
   /// scenario's (ClosedLoop).
   std::function<std::unique_ptr<Estimator>(const Scenario&)> estimator;
+  /// Called at every step k = 0..K of every trial, after the step's estimate (before its
+  /// control), with (trial, loop); from the trial's worker thread. Unset: none.
+  std::function<void(int, const ClosedLoop&)> on_step;
 };
 
 /// Trial 0's trajectory in the world frame: entry k is D × N.

@@ -1,0 +1,68 @@
+#pragma once
+// Logs of the closed loop and estimation over logs (docs/logs.md).
+//
+// LoopLogWriter writes what a ClosedLoop's estimator received, step by step, as the
+// measurement and command logs of io/measurement_log.h. track() runs the EKF
+// (estimation/ekf.h) over a measurement log (and its command log), started as the closed loop
+// starts it: reset() with the scenario's launch formation in the launch frame, then one
+// estimate per epoch from the EstimatorInput the epoch carries — with the commands sent after
+// the previous epoch (zero for a UAV without a row; none without a command log: the UAVs were
+// told to hold) and a walking user's own step. On a log written by LoopLogWriter it gives the
+// in-loop EKF's estimates bit for bit. localize() runs the snapshot ML localizer
+// (estimation/ml.h) on each epoch alone, with the CRLB at its estimate (bounds/crlb.h).
+#include <Eigen/Core>
+#include <functional>
+#include <iosfwd>
+#include <vector>
+
+#include "skein/core/geometry.h"
+#include "skein/io/measurement_log.h"
+#include "skein/io/readings.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/simulator.h"
+
+namespace skein {
+
+/// Writes a closed loop's logs: call write() at every step k = 0..K (SimulationOptions::on_step).
+class LoopLogWriter {
+ public:
+  LoopLogWriter(std::ostream& measurements, std::ostream& commands, LogWriterOptions options = {});
+  /// Step k: its measurements, baseline and pose, and (k > 0) the commands sent after k − 1
+  /// with a walking user's own step. t = k Δt.
+  void write(const ClosedLoop& loop);
+
+ private:
+  MeasurementLogWriter measurements_;
+  CommandLogWriter commands_;
+};
+
+/// The 1-σ ellipse of a 2 × 2 covariance block (the horizontal one in 3-D).
+struct Ellipse {
+  double major_m = 0.0;    ///< semi-major axis √λ_max [m]
+  double minor_m = 0.0;    ///< semi-minor axis √λ_min [m]
+  double angle_rad = 0.0;  ///< of the major axis from +x, in (−π/2, π/2]
+};
+Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance);
+
+/// One epoch's estimates.
+struct EpochEstimate {
+  int k = 0;
+  double t_s = 0.0;
+  Points estimate;                          ///< D × (N+1), relative frame (columns 0, 1 known)
+  std::vector<Eigen::MatrixXd> covariance;  ///< per UAV 1..N, D × D (zero for known coordinates)
+  bool unobservable = false;                ///< some UAV was not fixed by this epoch's links
+};
+
+struct ReplaySummary {
+  long long epochs = 0;
+  long long unobservable_epochs = 0;
+  SkippedLines skipped_measurements;
+  SkippedLines skipped_commands;
+};
+
+/// The EKF over `log`'s epochs (see the header); `commands` may be null. Calls `on_epoch` per
+/// epoch. Throws InputError from the readers, std::runtime_error if an estimate is not finite.
+ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
+                    const std::function<void(const EpochEstimate&)>& on_epoch);
+
+}  // namespace skein

@@ -1,0 +1,90 @@
+#include "skein/sim/replay.h"
+
+#include <Eigen/Eigenvalues>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <stdexcept>
+
+#include "skein/core/frame.h"
+#include "skein/estimation/estimator.h"
+
+namespace skein {
+
+LoopLogWriter::LoopLogWriter(std::ostream& measurements, std::ostream& commands, LogWriterOptions options)
+    : measurements_(measurements, options), commands_(commands, options) {}
+
+void LoopLogWriter::write(const ClosedLoop& loop) {
+  const int k = loop.k();
+  const double dt = loop.scenario().control.dt;
+  if (const Points* sent = loop.commands())
+    commands_.write(k - 1, static_cast<double>(k - 1) * dt, *sent, loop.user_motion());
+  measurements_.write(k, static_cast<double>(k) * dt, loop.received(), loop.known()(0, 1), loop.frame());
+}
+
+Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance);
+  Ellipse e;
+  e.major_m = std::sqrt(std::max(0.0, eig.eigenvalues()[1]));
+  e.minor_m = std::sqrt(std::max(0.0, eig.eigenvalues()[0]));
+  const Eigen::Vector2d axis = eig.eigenvectors().col(1);
+  double angle = std::atan2(axis[1], axis[0]);
+  if (angle > std::numbers::pi / 2) angle -= std::numbers::pi;
+  if (angle <= -std::numbers::pi / 2) angle += std::numbers::pi;
+  e.angle_rad = angle;
+  return e;
+}
+
+ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
+                    const std::function<void(const EpochEstimate&)>& on_epoch) {
+  Scenario s = scenario;
+  s.simulation.estimator = EstimatorKind::ekf;
+  const std::unique_ptr<Estimator> ekf = make_estimator(s);
+  // Started as ClosedLoop starts it: the launch formation in the launch frame.
+  const Points world = s.with_user(s.start);
+  ekf->reset(relative_frame(world)->to_relative(world));
+  const int n = s.uav_count();
+  ReplaySummary summary;
+  Epoch epoch;
+  EpochEstimate out;
+  CommandEpoch sent;
+  bool sent_read = false, sent_end = commands == nullptr;
+  bool first = true;
+  int previous_k = 0;
+  while (log.next(epoch)) {
+    if (!first && commands) {
+      // The commands sent after the previous epoch: its row set, or zero steps.
+      while (!sent_end && (!sent_read || sent.k < previous_k)) {
+        sent_read = commands->next(sent);
+        sent_end = !sent_read;
+      }
+      if (sent_read && sent.k == previous_k) {
+        epoch.commands = sent.steps;
+        if (sent.user_step) epoch.user_motion = sent.user_step;
+      } else {
+        epoch.commands = Points::Zero(s.dimension, n);
+      }
+    }
+    EstimateInfo info;
+    out.estimate = ekf->estimate(epoch.input(), &info);
+    if (!out.estimate.allFinite())
+      throw std::runtime_error(fmt::format("the EKF's estimate of epoch k = {} is not finite", epoch.k));
+    out.k = epoch.k;
+    out.t_s = epoch.t_s;
+    out.unobservable = info.unobservable;
+    out.covariance.resize(static_cast<std::size_t>(n));
+    for (int i = 1; i <= n; ++i) out.covariance[static_cast<std::size_t>(i - 1)] = ekf->node_covariance(i);
+    ++summary.epochs;
+    summary.unobservable_epochs += info.unobservable;
+    on_epoch(out);
+    first = false;
+    previous_k = epoch.k;
+  }
+  summary.skipped_measurements = log.skipped();
+  if (commands) summary.skipped_commands = commands->skipped();
+  return summary;
+}
+
+}  // namespace skein
