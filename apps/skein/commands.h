@@ -11,5 +11,6 @@ using Command = std::function<int()>;
 Command add_crlb_command(CLI::App& app);
 Command add_reproduce_command(CLI::App& app);
 Command add_simulate_command(CLI::App& app);
+Command add_track_command(CLI::App& app);
 
 }  // namespace skein::cli

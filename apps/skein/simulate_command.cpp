@@ -1,12 +1,14 @@
 // `skein simulate SCENARIO`: the closed loop, N_MC Monte Carlo trials, into one directory.
 #include <fmt/format.h>
 
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
 
 #include "commands.h"
 #include "output.h"
+#include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
 
 namespace fs = std::filesystem;
@@ -18,9 +20,30 @@ struct SimulateArgs {
   std::string scenario;
   std::optional<int> trials, steps, threads;
   std::optional<std::uint64_t> seed;
-  std::string policy, model, estimator, out;
+  std::string policy, model, estimator, out, log;
   double convergence = 5.0;
   bool no_plots = false;
+};
+
+/// One trial's two log files, open while the trial runs.
+struct TrialLogs {
+  std::ofstream measurements, commands;
+  LoopLogWriter writer;
+  explicit TrialLogs(const fs::path& dir)
+      : measurements(open(dir, "measurements.csv")), commands(open(dir, "commands.csv")),
+        writer(measurements, commands) {}
+  static std::ofstream open(const fs::path& dir, const char* name) {
+    fs::create_directories(dir);
+    std::ofstream f(dir / name, std::ios::binary);
+    if (!f) throw std::runtime_error(fmt::format("cannot write {}", (dir / name).string()));
+    return f;
+  }
+  /// Closes both files; a failure to write them is an error of the run.
+  void finish(const fs::path& dir) {
+    measurements.close();
+    commands.close();
+    if (!measurements || !commands) throw std::runtime_error(fmt::format("cannot write the logs in {}", dir.string()));
+  }
 };
 
 }  // namespace
@@ -45,6 +68,9 @@ Command add_simulate_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--out", a->out, "output directory (default: out/simulate-<scenario name>)");
   cmd->add_flag("--no-plots", a->no_plots, "no trajectories.png (no matplotlib needed)");
+  cmd->add_option("--log", a->log,
+                  "each trial's measurement and command logs into DIR/trial-NNNN/{measurements,commands}.csv "
+                  "(docs/logs.md; needs an estimator of the measurements: ml or ekf), all or nothing");
   return [a]() -> int {
     Scenario s = load_scenario(a->scenario);
     if (a->trials) s.simulation.trials = *a->trials;
@@ -57,8 +83,30 @@ Command add_simulate_command(CLI::App& app) {
     opt.threads = a->threads.value_or(0);
     opt.convergence_m = a->convergence;
     opt.progress = progress_bar(s.name);
-    const SimulationResult r = simulate(s, opt);
+    if (!a->log.empty() && s.simulation.estimator == EstimatorKind::paper)
+      throw InputError("--log", "",
+                       "the paper's estimation model draws no measurements to log; expected an estimator of the "
+                       "measurements (simulation.estimator or --estimator: ml or ekf)");
+    SimulationResult r;
     const fs::path out = a->out.empty() ? fs::path("out") / ("simulate-" + s.name) : fs::path(a->out);
+    // With --log both directories are published only when the whole run succeeded.
+    const auto run = [&](const fs::path& log_dir) {
+      std::vector<std::unique_ptr<TrialLogs>> logs(static_cast<std::size_t>(s.simulation.trials));
+      if (!log_dir.empty())
+        opt.on_step = [&](int trial, const ClosedLoop& loop) {
+          auto& t = logs[static_cast<std::size_t>(trial)];  // each trial runs on one thread
+          const fs::path dir = log_dir / fmt::format("trial-{:04}", trial);
+          if (!t) t = std::make_unique<TrialLogs>(dir);
+          t->writer.write(loop);
+          if (loop.done()) {
+            t->finish(dir);
+            t.reset();
+          }
+        };
+      r = simulate(s, opt);
+    };
+    if (!a->log.empty()) write_all_or_nothing(a->log, run);
+    else run({});
     write_all_or_nothing(out, [&](const fs::path& dir) {
       write_text(dir / "summary.json", simulation_json(s, r).dump(2) + "\n");
       write_text(dir / "rmse.csv", rmse_csv(r.rmse_m));
@@ -81,6 +129,7 @@ Command add_simulate_command(CLI::App& app) {
     if (!r.bound_rmse_m.empty()) fmt::print(" (posterior CRLB {:.3f} m)", r.bound_rmse_m.back());
     fmt::print("\n");
     fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
+    if (!a->log.empty()) fmt::print("wrote {}\n", fs::absolute(a->log).lexically_normal().string());
     return kSuccess;
   };
 }

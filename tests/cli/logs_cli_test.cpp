@@ -1,0 +1,188 @@
+// End-to-end tests of the log commands: `skein simulate --log`, `skein track` on its logs, and
+// bad input — refused with exit 2 naming file:line and what was expected, or skipped and
+// counted with --skip-bad, never a NaN in an estimate.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int code;
+  std::string out;  // stdout and stderr
+};
+
+CliRun run(const std::string& args) {
+  const std::string cmd = std::string(SKEIN_CLI) + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return {-1, ""};
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+const std::string kScenario = std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-nlos.yaml";
+
+std::string read(const fs::path& p) {
+  std::ifstream is(p);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+
+void write(const fs::path& p, const std::string& text) {
+  std::ofstream os(p);
+  os << text;
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("skein-logs-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+/// A simulated log of 2 trials × 40 steps (ekf), once per test binary run.
+const fs::path& simulated_logs() {
+  static const fs::path dir = [] {
+    const fs::path d = fresh_dir("simulated");
+    const CliRun r = run("simulate " + kScenario + " --estimator ekf --trials 2 --steps 40 --threads 1 --no-plots --out " +
+                         (d / "out").string() + " --log " + (d / "logs").string());
+    EXPECT_EQ(r.code, 0) << r.out;
+    return d / "logs";
+  }();
+  return dir;
+}
+
+/// The rows of a CSV file without its header.
+std::vector<std::string> rows(const fs::path& file) {
+  std::istringstream in(read(file));
+  std::vector<std::string> out;
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) out.push_back(line);
+  return out;
+}
+
+TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
+  const fs::path& logs = simulated_logs();
+  for (const char* trial : {"trial-0000", "trial-0001"}) {
+    EXPECT_EQ(read(logs / trial / "measurements.csv").rfind("# skein measurements 1\nk,t_s,i,j,kind,value,los\n", 0), 0u);
+    EXPECT_EQ(read(logs / trial / "commands.csv").rfind("# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n", 0), 0u);
+  }
+  const fs::path out = fresh_dir("track");
+  const CliRun r = run("track " + (logs / "trial-0001" / "measurements.csv").string() + " --commands " +
+                       (logs / "trial-0001" / "commands.csv").string() + " --scenario " + kScenario + " --out " +
+                       out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["epochs"], 41);
+  EXPECT_EQ(j["skipped_lines"]["measurements"]["count"], 0);
+  const std::vector<std::string> est = rows(out / "estimates.csv");
+  EXPECT_EQ(est.size(), 41u * 9u);
+  for (const std::string& row : est) EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+  fs::remove_all(out);
+}
+
+TEST(CliLogs, SimulateLogRefusesThePaperModelAndWritesNothing) {
+  const fs::path d = fresh_dir("paper");
+  const CliRun r = run("simulate " + kScenario + " --trials 1 --steps 3 --no-plots --out " + (d / "out").string() +
+                       " --log " + (d / "logs").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--log: the paper's estimation model draws no measurements"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(d / "logs"));
+  EXPECT_FALSE(fs::exists(d / "out"));
+}
+
+/// trial 0's measurement log with `bad` inserted after line `after` (1-based), into `file`.
+void corrupt(const fs::path& file, std::size_t after, const std::string& bad) {
+  std::istringstream in(read(simulated_logs() / "trial-0000" / "measurements.csv"));
+  std::string text, line;
+  for (std::size_t n = 1; std::getline(in, line); ++n) {
+    text += line + "\n";
+    if (n == after) text += bad;
+  }
+  write(file, text);
+}
+
+TEST(CliLogs, BadLogLinesExitTwoWithFileLineAndWhatWasExpected) {
+  const fs::path d = fresh_dir("bad");
+  fs::create_directories(d);
+  const fs::path log = d / "m.csv";
+  struct Case {
+    std::string bad, text;
+  };
+  // Line 10 is inside epoch 0 (its 45 pairs, then the baseline and the pose).
+  const std::vector<Case> cases = {
+      {"0,0,2,1,range_m\n", ":11: expected 7 comma-separated fields"},
+      {"0,0,12,1,range_m,2,\n", ":11: i: unknown node id 12: expected 0 (the user) or a UAV 1..9"},
+      {"0,0,7,8,range_m,nan,\n", ":11: value: expected a finite range_m value, got nan"},
+      {"0,0,2,0,range_m,2,\n", ":11: kind: duplicate pair: (0, 2) already carries a range"},
+      {"0,0,0,2,range_m,2,\n", ":11: kind: duplicate pair"},
+  };
+  for (const Case& c : cases) {
+    corrupt(log, 10, c.bad);
+    const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("skein: error: " + log.string() + c.text), std::string::npos) << r.out << "\nexpected " << c.text;
+    EXPECT_FALSE(fs::exists(d / "out"));
+  }
+  // An epoch going backwards: a line of epoch 0 after epoch 1 began (line 2 + 50 + 1 = 53).
+  corrupt(log, 53, "0,0,2,1,range_m,2,\n");
+  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find(log.string() + ":54: k: epoch going backwards: k = 0 after epoch k = 1"), std::string::npos) << r.out;
+  fs::remove_all(d);
+}
+
+TEST(CliLogs, SkipBadSkipsAndCountsTheBadLines) {
+  const fs::path d = fresh_dir("skip");
+  fs::create_directories(d);
+  const fs::path log = d / "m.csv";
+  corrupt(log, 10, "0,0,2,1,range_m\n0,0,12,1,range_m,2,\n0,0,7,8,range_m,nan,\n0,0,2,0,range_m,2,\nrubbish\n");
+  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --skip-bad --out " + (d / "out").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
+  EXPECT_EQ(j["epochs"], 41);
+  EXPECT_EQ(j["skipped_lines"]["measurements"]["count"], 5);
+  ASSERT_EQ(j["skipped_lines"]["measurements"]["reasons"].size(), 5u);
+  EXPECT_NE(j["skipped_lines"]["measurements"]["reasons"][1].get<std::string>().find(":12: i: unknown node id 12"),
+            std::string::npos);
+  for (const std::string& row : rows(d / "out" / "estimates.csv")) EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+  fs::remove_all(d);
+}
+
+// Epochs without links: the EKF carries its prediction, the epochs are reported unobservable,
+// and no estimate is a NaN.
+TEST(CliLogs, EpochsThatFixNoUavAreReportedNotNaN) {
+  const fs::path d = fresh_dir("empty");
+  fs::create_directories(d);
+  std::string text = "# skein measurements 1\nk,t_s,i,j,kind,value,los\n";
+  for (int k = 0; k < 5; ++k) text += std::to_string(k) + "," + std::to_string(0.1 * k) + ",0,1,baseline_m,2,\n";
+  write(d / "m.csv", text);
+  const CliRun r = run("track " + (d / "m.csv").string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
+  EXPECT_EQ(j["epochs"], 5);
+  EXPECT_EQ(j["unobservable_epochs"], 5);
+  for (const std::string& row : rows(d / "out" / "estimates.csv")) {
+    EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+    EXPECT_EQ(row.back(), '1') << row;
+  }
+  fs::remove_all(d);
+}
+
+}  // namespace
