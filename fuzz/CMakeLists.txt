@@ -25,3 +25,11 @@ target_compile_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZ
                        -fno-sanitize-recover=all -fno-omit-frame-pointer)
 target_link_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
 target_link_libraries(skein_fuzz_scenario PRIVATE skein_fuzz_reader skein_options)
+
+# The log readers (io/measurement_log.h), seeded by scripts/fuzz-log.sh from fuzz/log-seeds/.
+add_executable(skein_fuzz_log log_fuzz.cpp)
+target_compile_options(skein_fuzz_log PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS}
+                       -fno-sanitize-recover=all -fno-omit-frame-pointer)
+target_link_options(skein_fuzz_log PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
+target_compile_definitions(skein_fuzz_log PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(skein_fuzz_log PRIVATE skein_fuzz_reader skein_options)
