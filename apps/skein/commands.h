@@ -12,5 +12,6 @@ Command add_crlb_command(CLI::App& app);
 Command add_reproduce_command(CLI::App& app);
 Command add_simulate_command(CLI::App& app);
 Command add_track_command(CLI::App& app);
+Command add_localize_command(CLI::App& app);
 
 }  // namespace skein::cli

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   const Command simulate = add_simulate_command(app);
   const Command reproduce = add_reproduce_command(app);
   const Command track = add_track_command(app);
+  const Command localize = add_localize_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -32,6 +33,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("simulate")) return simulate();
     if (app.got_subcommand("reproduce")) return reproduce();
     if (app.got_subcommand("track")) return track();
+    if (app.got_subcommand("localize")) return localize();
     return kBadInput;
   } catch (const skein::InputError& e) {
     std::cerr << "skein: error: " << e.what() << "\n";

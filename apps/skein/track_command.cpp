@@ -1,4 +1,5 @@
-// `skein track LOG --scenario S [--commands C]`: the EKF over a measurement log (sim/replay.h),
+// `skein track LOG --scenario S [--commands C]`: the EKF over a measurement log (sim/replay.h);
+// `skein localize LOG --scenario S`: the ML estimator with the CRLB at its estimates. Both write
 // estimates.csv and summary.json into --out, all or nothing.
 #include <fmt/format.h>
 
@@ -8,6 +9,7 @@
 #include <optional>
 
 #include "commands.h"
+#include "replay_command.h"
 #include "output.h"
 #include "skein/io/measurement_log.h"
 #include "skein/sim/replay.h"
@@ -22,11 +24,13 @@ struct TrackArgs {
   bool skip_bad = false;
 };
 
-/// The header of estimates.csv in dimension D.
-std::string estimates_header(int dimension) {
-  return dimension == 2 ? "k,t_s,uav,x_m,y_m,cov_xx,cov_xy,cov_yy,sigma_major_m,sigma_minor_m,ellipse_angle_rad,unobservable\n"
-                        : "k,t_s,uav,x_m,y_m,z_m,cov_xx,cov_xy,cov_yy,cov_xz,cov_yz,cov_zz,sigma_major_m,sigma_minor_m,"
-                          "ellipse_angle_rad,unobservable\n";
+/// The header of estimates.csv in dimension D (localize: with the CRLB's column).
+std::string estimates_header(int dimension, bool crlb) {
+  return std::string(dimension == 2
+                         ? "k,t_s,uav,x_m,y_m,cov_xx,cov_xy,cov_yy,sigma_major_m,sigma_minor_m,ellipse_angle_rad,unobservable"
+                         : "k,t_s,uav,x_m,y_m,z_m,cov_xx,cov_xy,cov_yy,cov_xz,cov_yz,cov_zz,sigma_major_m,sigma_minor_m,"
+                           "ellipse_angle_rad,unobservable") +
+         (crlb ? ",crlb_rmse_m\n" : "\n");
 }
 
 /// One epoch's rows of estimates.csv (positions in shortest round-trip form).
@@ -41,7 +45,9 @@ void append_rows(const EpochEstimate& e, std::string& out) {
     fmt::format_to(it, ",{},{},{}", c(0, 0), c(0, 1), c(1, 1));
     if (dim == 3) fmt::format_to(it, ",{},{},{}", c(0, 2), c(1, 2), c(2, 2));
     const Ellipse el = sigma_ellipse(c.topLeftCorner<2, 2>());
-    fmt::format_to(it, ",{},{},{},{}\n", el.major_m, el.minor_m, el.angle_rad, e.unobservable ? 1 : 0);
+    fmt::format_to(it, ",{},{},{},{}", el.major_m, el.minor_m, el.angle_rad, e.unobservable ? 1 : 0);
+    if (e.crlb_rmse_m >= 0.0) fmt::format_to(it, ",{}", e.crlb_rmse_m);
+    out += '\n';
   }
 }
 
@@ -51,31 +57,35 @@ nlohmann::json skipped_json(const SkippedLines& s) {
 
 }  // namespace
 
-Command add_track_command(CLI::App& app) {
+Command add_replay_command(CLI::App& app, bool ml) {
   auto a = std::make_shared<TrackArgs>();
-  CLI::App* cmd = app.add_subcommand("track",
-                                     "The EKF over a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: "
-                                     "position, covariance, 1-sigma ellipse) and summary.json into --out, all or nothing.");
+  const char* name = ml ? "localize" : "track";
+  CLI::App* cmd = app.add_subcommand(
+      name, ml ? "The ML estimator on each epoch of a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: "
+                 "position, covariance, 1-sigma ellipse, the CRLB at the estimate) and summary.json into --out, all or "
+                 "nothing."
+               : "The EKF over a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: position, "
+                 "covariance, 1-sigma ellipse) and summary.json into --out, all or nothing.");
   cmd->add_option("log", a->log, "measurement log (CSV, docs/logs.md)")->required();
   cmd->add_option("--scenario", a->scenario, "scenario YAML file (swarm, sensing, obstacles)")->required();
   cmd->add_option("--commands", a->commands, "command log (the steps sent after each epoch); without it the UAVs are "
                                              "taken to hold");
-  cmd->add_option("--out", a->out, "output directory (default: out/track-<log file stem>)");
+  cmd->add_option("--out", a->out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
   cmd->add_flag("--skip-bad", a->skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
-  return [a]() -> int {
+  return [a, ml, name]() -> int {
     const Scenario s = load_scenario(a->scenario);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;
     MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);
     std::optional<CommandLogReader> commands;
     if (!a->commands.empty()) commands.emplace(fs::path(a->commands), s.dimension, s.uav_count(), options);
-    const fs::path out = a->out.empty() ? fs::path("out") / ("track-" + fs::path(a->log).stem().string()) : fs::path(a->out);
+    const fs::path out = a->out.empty() ? fs::path("out") / (std::string(name) + "-" + fs::path(a->log).stem().string()) : fs::path(a->out);
     ReplaySummary summary;
     write_all_or_nothing(out, [&](const fs::path& dir) {
       const fs::path file = dir / "estimates.csv";
       std::ofstream csv(file, std::ios::binary);
-      std::string rows = estimates_header(s.dimension);
-      summary = track(s, log, commands ? &*commands : nullptr, [&](const EpochEstimate& e) {
+      std::string rows = estimates_header(s.dimension, ml);
+      summary = (ml ? &localize : &track)(s, log, commands ? &*commands : nullptr, [&](const EpochEstimate& e) {
         append_rows(e, rows);
         if (rows.size() > (1u << 16)) {
           csv << rows;
@@ -89,7 +99,7 @@ Command add_track_command(CLI::App& app) {
       j["log"] = a->log;
       j["commands"] = a->commands.empty() ? nlohmann::json() : nlohmann::json(a->commands);
       j["scenario"] = s.name;
-      j["estimator"] = "ekf";
+      j["estimator"] = ml ? "ml" : "ekf";
       j["frame"] = "relative";
       j["epochs"] = summary.epochs;
       j["unobservable_epochs"] = summary.unobservable_epochs;
@@ -97,12 +107,14 @@ Command add_track_command(CLI::App& app) {
                             {"commands", skipped_json(summary.skipped_commands)}};
       write_text(dir / "summary.json", j.dump(2) + "\n");
     });
-    fmt::print("{}: {} epochs tracked, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
-               a->log, summary.epochs, summary.unobservable_epochs, summary.skipped_measurements.count,
+    fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
+               a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,
                summary.skipped_commands.count);
     fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
     return kSuccess;
   };
 }
+
+Command add_track_command(CLI::App& app) { return add_replay_command(app, false); }
 
 }  // namespace skein::cli

@@ -9,7 +9,9 @@
 #include <stdexcept>
 
 #include "skein/core/frame.h"
+#include "skein/bounds/crlb.h"
 #include "skein/estimation/estimator.h"
+#include "skein/estimation/ml.h"
 
 namespace skein {
 
@@ -37,14 +39,15 @@ Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance) {
   return e;
 }
 
-ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
-                    const std::function<void(const EpochEstimate&)>& on_epoch) {
-  Scenario s = scenario;
-  s.simulation.estimator = EstimatorKind::ekf;
-  const std::unique_ptr<Estimator> ekf = make_estimator(s);
+namespace {
+
+/// `estimator` over the log's epochs (see the header); `crlb`: the CRLB at each estimate.
+ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, MeasurementLogReader& log,
+                     CommandLogReader* commands, const std::function<void(const EpochEstimate&)>& on_epoch) {
   // Started as ClosedLoop starts it: the launch formation in the launch frame.
   const Points world = s.with_user(s.start);
-  ekf->reset(relative_frame(world)->to_relative(world));
+  estimator.reset(relative_frame(world)->to_relative(world));
+  const SensorModel model = SensorModel::from(s.sensing);
   const int n = s.uav_count();
   ReplaySummary summary;
   Epoch epoch;
@@ -68,14 +71,18 @@ ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, Command
       }
     }
     EstimateInfo info;
-    out.estimate = ekf->estimate(epoch.input(), &info);
+    out.estimate = estimator.estimate(epoch.input(), &info);
     if (!out.estimate.allFinite())
-      throw std::runtime_error(fmt::format("the EKF's estimate of epoch k = {} is not finite", epoch.k));
+      throw std::runtime_error(fmt::format("the estimate of epoch k = {} is not finite", epoch.k));
     out.k = epoch.k;
     out.t_s = epoch.t_s;
     out.unobservable = info.unobservable;
     out.covariance.resize(static_cast<std::size_t>(n));
-    for (int i = 1; i <= n; ++i) out.covariance[static_cast<std::size_t>(i - 1)] = ekf->node_covariance(i);
+    for (int i = 1; i <= n; ++i) out.covariance[static_cast<std::size_t>(i - 1)] = estimator.node_covariance(i);
+    if (crlb) {
+      const Measurements z = with_predicted_los(epoch.z, out.estimate, epoch.frame, s.obstacles);
+      out.crlb_rmse_m = anchor_free_crlb(out.estimate, z.links, model).rmse_m;
+    }
     ++summary.epochs;
     summary.unobservable_epochs += info.unobservable;
     on_epoch(out);
@@ -85,6 +92,24 @@ ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, Command
   summary.skipped_measurements = log.skipped();
   if (commands) summary.skipped_commands = commands->skipped();
   return summary;
+}
+
+}  // namespace
+
+ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
+                    const std::function<void(const EpochEstimate&)>& on_epoch) {
+  Scenario s = scenario;
+  s.simulation.estimator = EstimatorKind::ekf;
+  const std::unique_ptr<Estimator> ekf = make_estimator(s);
+  return replay(s, *ekf, false, log, commands, on_epoch);
+}
+
+ReplaySummary localize(const Scenario& s, MeasurementLogReader& log, CommandLogReader* commands,
+                       const std::function<void(const EpochEstimate&)>& on_epoch) {
+  MlOptions options;
+  options.covariance = true;
+  MlEstimator ml(SensorModel::from(s.sensing), s.obstacles, options);
+  return replay(s, ml, true, log, commands, on_epoch);
 }
 
 }  // namespace skein

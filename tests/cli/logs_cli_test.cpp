@@ -97,6 +97,28 @@ TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   fs::remove_all(out);
 }
 
+TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
+  const fs::path& logs = simulated_logs();
+  const fs::path out = fresh_dir("localize");
+  const CliRun r = run("localize " + (logs / "trial-0000" / "measurements.csv").string() + " --commands " +
+                       (logs / "trial-0000" / "commands.csv").string() + " --scenario " + kScenario + " --out " +
+                       out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["estimator"], "ml");
+  EXPECT_EQ(j["epochs"], 41);
+  EXPECT_EQ(read(out / "estimates.csv").rfind("k,t_s,uav,x_m,y_m,cov_xx,", 0), 0u);
+  const std::vector<std::string> est = rows(out / "estimates.csv");
+  ASSERT_EQ(est.size(), 41u * 9u);
+  for (const std::string& row : est) {
+    EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+    const double crlb = std::stod(row.substr(row.rfind(',') + 1));
+    EXPECT_GT(crlb, 0.0) << row;
+    EXPECT_TRUE(std::isfinite(crlb)) << row;
+  }
+  fs::remove_all(out);
+}
+
 TEST(CliLogs, SimulateLogRefusesThePaperModelAndWritesNothing) {
   const fs::path d = fresh_dir("paper");
   const CliRun r = run("simulate " + kScenario + " --trials 1 --steps 3 --no-plots --out " + (d / "out").string() +

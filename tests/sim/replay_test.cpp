@@ -21,9 +21,10 @@ Scenario shipped(const std::string& name) {
   return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
 }
 
-/// Flies trial `trial` of `s` with the EKF, logging it; then tracks the logs and compares.
-void expect_round_trip(Scenario s, int trial) {
-  s.simulation.estimator = EstimatorKind::ekf;
+/// Flies trial `trial` of `s` with `estimator` (ekf: track(), ml: localize()), logging it; then
+/// runs over the logs and compares.
+void expect_round_trip(Scenario s, int trial, EstimatorKind estimator = EstimatorKind::ekf) {
+  s.simulation.estimator = estimator;
   std::ostringstream measurements, commands;
   std::vector<Points> in_loop;
   {
@@ -41,8 +42,12 @@ void expect_round_trip(Scenario s, int trial) {
   CommandLogReader sent(c, "commands.csv", s.dimension, s.uav_count());
   std::size_t k = 0;
   long long mismatches = 0;
-  const ReplaySummary summary = track(s, log, &sent, [&](const EpochEstimate& e) {
+  const auto run = estimator == EstimatorKind::ekf ? &track : &localize;
+  const ReplaySummary summary = run(s, log, &sent, [&](const EpochEstimate& e) {
     ASSERT_LT(k, in_loop.size());
+    if (estimator == EstimatorKind::ml) {
+      EXPECT_GE(e.crlb_rmse_m, 0.0);
+    }
     EXPECT_EQ(e.k, static_cast<int>(k));
     if (!(e.estimate.array() == in_loop[k].array()).all()) {
       if (mismatches++ < 3)
@@ -75,6 +80,15 @@ TEST(Replay, TrackGivesTheInLoopEkfBitForBitWithAWalkingUserAndIn3D) {
   Scenario indoor = shipped("indoor-3d");
   indoor.simulation.steps = 300;
   expect_round_trip(indoor, 0);
+}
+
+TEST(Replay, LocalizeGivesTheInLoopMlBitForBit) {
+  Scenario s = shipped("paper-formation-nlos");
+  s.simulation.steps = 200;
+  for (const SensingModel model : {SensingModel::ranging, SensingModel::bearing}) {
+    s.sensing.model = model;
+    expect_round_trip(s, 0, EstimatorKind::ml);
+  }
 }
 
 TEST(Replay, WithoutCommandsTheUavsAreTrackedAsHolding) {

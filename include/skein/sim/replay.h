@@ -51,6 +51,9 @@ struct EpochEstimate {
   Points estimate;                          ///< D × (N+1), relative frame (columns 0, 1 known)
   std::vector<Eigen::MatrixXd> covariance;  ///< per UAV 1..N, D × D (zero for known coordinates)
   bool unobservable = false;                ///< some UAV was not fixed by this epoch's links
+  /// localize(): the CRLB at the estimate, √(tr κ / N_u) [m] (bounds/crlb.h), its links' LOS
+  /// predicted from the estimate; −1 for track().
+  double crlb_rmse_m = -1.0;
 };
 
 struct ReplaySummary {
@@ -64,5 +67,11 @@ struct ReplaySummary {
 /// epoch. Throws InputError from the readers, std::runtime_error if an estimate is not finite.
 ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
                     const std::function<void(const EpochEstimate&)>& on_epoch);
+
+/// The ML estimator (estimation/ml.h, its covariance κ = J(θ̂)⁻¹ on) over `log`'s epochs, fed
+/// as track() feeds the EKF; on a LoopLogWriter log it gives the in-loop `ml` estimates bit for
+/// bit. Each epoch also carries the CRLB at its estimate.
+ReplaySummary localize(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
+                       const std::function<void(const EpochEstimate&)>& on_epoch);
 
 }  // namespace skein
