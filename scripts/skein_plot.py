@@ -9,6 +9,7 @@ usage: skein_plot.py fig4 ELLIPSES.csv OUT.png --known "x0,y0;x1,y1"
                      bearing LOS, ranging NLOS, bearing NLOS) [--targets "x,y;..."] [--every 100]
        skein_plot.py fig7 RMSE_VS_K.csv OUT.png
        skein_plot.py fig8 RANGING.csv BEARING.csv OUT.png
+       skein_plot.py localize ESTIMATES.csv OUT.png [--title T] [--every 100]
 
 Trajectory CSVs have columns k,uav,x,y,x_est,y_est (world frame, metres). OBSTACLES is
 "x0,y0,x1,y1;..." (min and max corner of each rectangle) or "-" for none. Values that begin
@@ -478,6 +479,50 @@ class Parser(argparse.ArgumentParser):
         return super()._parse_optional(arg_string)
 
 
+def localize(args):
+    """Estimates of `skein localize` / `skein track` (relative frame): each UAV's track, and its
+    1-σ ellipses at every `--every`-th epoch and the last one."""
+    cols = ("k", "uav", "x_m", "y_m", "sigma_major_m", "sigma_minor_m", "ellipse_angle_rad")
+    rows = read_rows(args.csv, cols)
+    ks = column(rows, "k", args.csv, int)
+    uavs = column(rows, "uav", args.csv, int)
+    xs = column(rows, "x_m", args.csv)
+    ys = column(rows, "y_m", args.csv)
+    major = column(rows, "sigma_major_m", args.csv)
+    minor = column(rows, "sigma_minor_m", args.csv)
+    angle = column(rows, "ellipse_angle_rad", args.csv)
+    epochs = sorted(set(ks))
+    shown = {epochs[-1]} | ({k for n, k in enumerate(epochs) if n % args.every == 0} if args.every > 0 else set())
+    fig, ax = plt.subplots(figsize=(6.6, 6.4))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for u in sorted(set(uavs)):
+        idx = [n for n, v in enumerate(uavs) if v == u]
+        color = colors[(u - 1) % len(colors)]
+        ax.plot([xs[n] for n in idx], [ys[n] for n in idx], "-", color=color, lw=0.8, alpha=0.6)
+        last = idx[-1]
+        ax.plot(xs[last], ys[last], "o", mfc="none", mec=color, ms=5)
+        ax.annotate(str(u), (xs[last], ys[last]), textcoords="offset points", xytext=(5, 5), fontsize=8)
+        for n in idx:
+            if ks[n] in shown and major[n] > 0:
+                ax.add_patch(Ellipse((xs[n], ys[n]), 2 * major[n], 2 * minor[n], angle=np.degrees(angle[n]),
+                                     fill=False, color=color, lw=1.0))
+    ax.plot([0], [0], "x", color="k", ms=9, mew=2, label="user (origin)")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.margins(0.1)
+    ax.set_xlabel("x [m] (relative frame: +x toward UAV 1)")
+    ax.set_ylabel("y [m]")
+    ax.set_title(args.title or f"Estimates and 1-σ ellipses, epochs {epochs[0]}–{epochs[-1]}")
+    ax.grid(True, alpha=0.3)
+    handles = [Line2D([], [], color="grey", lw=0.8, label="estimated track"),
+               Line2D([], [], marker="o", ls="", mfc="none", mec="grey", label="last estimate"),
+               Patch(fill=False, edgecolor="grey", label="1-σ ellipse" + (f" (every {args.every} epochs)" if args.every else "")),
+               Line2D([], [], marker="x", ls="", color="k", mew=2, label="user (origin)")]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(args.png, dpi=150)
+
+
 def main(argv):
     p = Parser(prog="skein_plot.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
@@ -532,6 +577,13 @@ def main(argv):
     s.add_argument("pcrlb_csv", help="k,pcrlb_<case>,...")
     s.add_argument("png")
     s.set_defaults(func=estimators)
+
+    s = sub.add_parser("localize", help="estimates of skein localize / track with their 1-sigma ellipses")
+    s.add_argument("csv", help="estimates.csv: k,uav,x_m,y_m,...,sigma_major_m,sigma_minor_m,ellipse_angle_rad")
+    s.add_argument("png")
+    s.add_argument("--title", default=None)
+    s.add_argument("--every", type=int, default=100, help="ellipses every N epochs besides the last (0: last only)")
+    s.set_defaults(func=localize)
 
     args = p.parse_args(argv)
     try:

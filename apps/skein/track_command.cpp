@@ -22,6 +22,7 @@ namespace {
 struct TrackArgs {
   std::string log, commands, scenario, out;
   bool skip_bad = false;
+  bool no_plots = false;
 };
 
 /// The header of estimates.csv in dimension D (localize: with the CRLB's column).
@@ -62,16 +63,17 @@ Command add_replay_command(CLI::App& app, bool ml) {
   const char* name = ml ? "localize" : "track";
   CLI::App* cmd = app.add_subcommand(
       name, ml ? "The ML estimator on each epoch of a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: "
-                 "position, covariance, 1-sigma ellipse, the CRLB at the estimate) and summary.json into --out, all or "
-                 "nothing."
+                 "position, covariance, 1-sigma ellipse, the CRLB at the estimate), summary.json and estimates.png into "
+                 "--out, all or nothing."
                : "The EKF over a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: position, "
-                 "covariance, 1-sigma ellipse) and summary.json into --out, all or nothing.");
+                 "covariance, 1-sigma ellipse), summary.json and estimates.png into --out, all or nothing.");
   cmd->add_option("log", a->log, "measurement log (CSV, docs/logs.md)")->required();
   cmd->add_option("--scenario", a->scenario, "scenario YAML file (swarm, sensing, obstacles)")->required();
   cmd->add_option("--commands", a->commands, "command log (the steps sent after each epoch); without it the UAVs are "
                                              "taken to hold");
   cmd->add_option("--out", a->out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
   cmd->add_flag("--skip-bad", a->skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
+  cmd->add_flag("--no-plots", a->no_plots, "no estimates.png (no matplotlib needed)");
   return [a, ml, name]() -> int {
     const Scenario s = load_scenario(a->scenario);
     LogReaderOptions options;
@@ -106,6 +108,10 @@ Command add_replay_command(CLI::App& app, bool ml) {
       j["skipped_lines"] = {{"measurements", skipped_json(summary.skipped_measurements)},
                             {"commands", skipped_json(summary.skipped_commands)}};
       write_text(dir / "summary.json", j.dump(2) + "\n");
+      if (!a->no_plots)
+        run_plot("localize", {file.string(), (dir / "estimates.png").string(), "--title",
+                              fmt::format("{} ({}): {} epochs", fs::path(a->log).filename().string(), name,
+                                          summary.epochs)});
     });
     fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
                a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,

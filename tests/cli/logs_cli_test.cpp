@@ -85,7 +85,7 @@ TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   }
   const fs::path out = fresh_dir("track");
   const CliRun r = run("track " + (logs / "trial-0001" / "measurements.csv").string() + " --commands " +
-                       (logs / "trial-0001" / "commands.csv").string() + " --scenario " + kScenario + " --out " +
+                       (logs / "trial-0001" / "commands.csv").string() + " --scenario " + kScenario + " --no-plots --out " +
                        out.string());
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
@@ -106,6 +106,7 @@ TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
   EXPECT_EQ(j["estimator"], "ml");
+  EXPECT_GT(fs::file_size(out / "estimates.png"), 10000u);
   EXPECT_EQ(j["epochs"], 41);
   EXPECT_EQ(read(out / "estimates.csv").rfind("k,t_s,uav,x_m,y_m,cov_xx,", 0), 0u);
   const std::vector<std::string> est = rows(out / "estimates.csv");
@@ -157,14 +158,14 @@ TEST(CliLogs, BadLogLinesExitTwoWithFileLineAndWhatWasExpected) {
   };
   for (const Case& c : cases) {
     corrupt(log, 10, c.bad);
-    const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+    const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --no-plots --out " + (d / "out").string());
     EXPECT_EQ(r.code, 2) << r.out;
     EXPECT_NE(r.out.find("skein: error: " + log.string() + c.text), std::string::npos) << r.out << "\nexpected " << c.text;
     EXPECT_FALSE(fs::exists(d / "out"));
   }
   // An epoch going backwards: a line of epoch 0 after epoch 1 began (line 2 + 50 + 1 = 53).
   corrupt(log, 53, "0,0,2,1,range_m,2,\n");
-  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --no-plots --out " + (d / "out").string());
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find(log.string() + ":54: k: epoch going backwards: k = 0 after epoch k = 1"), std::string::npos) << r.out;
   fs::remove_all(d);
@@ -175,7 +176,7 @@ TEST(CliLogs, SkipBadSkipsAndCountsTheBadLines) {
   fs::create_directories(d);
   const fs::path log = d / "m.csv";
   corrupt(log, 10, "0,0,2,1,range_m\n0,0,12,1,range_m,2,\n0,0,7,8,range_m,nan,\n0,0,2,0,range_m,2,\nrubbish\n");
-  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --skip-bad --out " + (d / "out").string());
+  const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --skip-bad --no-plots --out " + (d / "out").string());
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
   EXPECT_EQ(j["epochs"], 41);
@@ -195,7 +196,7 @@ TEST(CliLogs, EpochsThatFixNoUavAreReportedNotNaN) {
   std::string text = "# skein measurements 1\nk,t_s,i,j,kind,value,los\n";
   for (int k = 0; k < 5; ++k) text += std::to_string(k) + "," + std::to_string(0.1 * k) + ",0,1,baseline_m,2,\n";
   write(d / "m.csv", text);
-  const CliRun r = run("track " + (d / "m.csv").string() + " --scenario " + kScenario + " --out " + (d / "out").string());
+  const CliRun r = run("track " + (d / "m.csv").string() + " --scenario " + kScenario + " --no-plots --out " + (d / "out").string());
   ASSERT_EQ(r.code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
   EXPECT_EQ(j["epochs"], 5);
