@@ -491,8 +491,12 @@ bool CommandLogReader::next(CommandEpoch& out) {
       s.bad(line, "uav", fmt::format("duplicate row: uav {} already has a step in epoch k = {}", uav, k));
     } else {
       s.seen[static_cast<std::size_t>(uav)] = 1;
-      if (uav == 0) out.user_step = step.head(s.dimension);
-      else out.steps.col(uav - 1) = step.head(s.dimension);
+      // Coefficient by coefficient: GCC 12 misreads the vectorized copy of a head of a
+      // 3-vector into a dynamic vector as an over-read (-Wstringop-overread).
+      Vec v(s.dimension);
+      for (int c = 0; c < s.dimension; ++c) v[c] = step[c];
+      if (uav == 0) out.user_step = std::move(v);
+      else out.steps.col(uav - 1) = v;
     }
     if (!s.next_line(k, t, uav, step, line)) break;
     if (k != epoch_k) {
