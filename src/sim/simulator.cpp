@@ -18,18 +18,13 @@
 #include "skein/estimation/ml.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
+#include "skein/sim/central_unit.h"
+#include "skein/sim/swarm.h"
 
 namespace skein {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-/// Trial m's generator: a function of (seed, m) only.
-std::mt19937_64 trial_rng(std::uint64_t seed, int trial) {
-  std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
-                    static_cast<std::uint32_t>(trial), 0x5eedu};
-  return std::mt19937_64(seq);
-}
 
 struct TrialOut {
   std::vector<double> err2;  // (K+1) × N, row-major in k
@@ -82,13 +77,6 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
   const double convergence_m = options.convergence_m;
   for (int i = 0; i < n; ++i) out.not_converged[i] = last[i] > convergence_m * convergence_m;
   return out;
-}
-
-/// The controller of a scenario; a walking user's step widens its d_S constraint.
-ControllerOptions controller_options(const Scenario& s) {
-  ControllerOptions o = ControllerOptions::from(s.control);
-  if (s.user_path.moving()) o.user_step_m = s.user_path.speed_mps * s.control.dt;
-  return o;
 }
 
 }  // namespace
@@ -145,18 +133,13 @@ PosteriorCrlb make_posterior_crlb(const Scenario& s) {
 ClosedLoop::ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> estimator,
                        std::unique_ptr<Controller> controller)
     : scenario_(std::move(scenario)),
-      controller_(controller ? std::move(controller)
-                             : std::make_unique<Controller>(controller_options(scenario_), scenario_.uav_count())),
-      rng_(trial_rng(scenario_.simulation.seed, trial)),
-      estimator_(estimator ? std::move(estimator) : make_estimator(scenario_)),
-      world_(scenario_.with_user(scenario_.start)),
-      nominal_(scenario_.dimension, scenario_.uav_count()),
-      frame_(*relative_frame(world_)),
-      sensor_(SensorModel::from(scenario_.sensing)),
+      swarm_(std::make_unique<Swarm>(scenario_, trial)),
+      central_(std::make_unique<CentralUnit>(scenario_, estimator ? std::move(estimator) : make_estimator(scenario_),
+                                             std::move(controller))),
       steps_(scenario_.simulation.steps) {
-  const Points initial = frame_.to_relative(world_);
-  if (estimator_) {
-    estimator_->reset(initial);
+  const Points initial = swarm_->frame().to_relative(swarm_->world());
+  if (central_->estimating()) {
+    central_->reset(initial);
   } else {
     paper_ = std::make_unique<PaperModel>(make_paper_model(scenario_));
     paper_->reset(initial);
@@ -171,49 +154,22 @@ ClosedLoop::ClosedLoop(ClosedLoop&&) noexcept = default;
 ClosedLoop& ClosedLoop::operator=(ClosedLoop&&) noexcept = default;
 
 void ClosedLoop::observe() {
-  // UAV 1 cannot reach the user under the constraints; if it did, keep the last frame.
-  if (relative_frame(world_, next_frame_)) std::swap(frame_, next_frame_);
-  frame_.to_relative(world_, truth_);
-  if (estimator_ || bound_) links_within(world_, scenario_.obstacles, sensor_.max_range_m, links_);
+  Swarm& w = *swarm_;
+  if (central_->estimating() || bound_) w.link();
   EstimateInfo info;
-  if (estimator_) {
-    // Measured in the relative frame (the swarm shares its heading), with the true LOS flags;
-    // delivered without them.
-    z_ = measure(truth_, links_, sensor_, rng_);
-    receive(z_, received_);
-    const Points known = truth_.leftCols(2);
-    EstimatorInput in{received_, known, frame_};
-    if (k_ > 0) in.commands = &commands_;
-    if (k_ > 0 && scenario_.user_path.moving()) in.user_motion = &user_motion_;
-    estimate_ = estimator_->estimate(in, &info);
+  if (central_->estimating()) {
+    w.measure();
+    estimate_ = central_->estimate(w.received(), w.known(), w.frame(), w.user_motion(), &info);
   } else {
-    paper_->draw(truth_, frame_, rng_, estimate_, &info);
+    paper_->draw(w.truth(), w.frame(), w.rng(), estimate_, &info);
   }
   unobservable_ = info.unobservable;
-  if (bound_) bound_trace_ = bound_->update(truth_, links_);
+  if (bound_) bound_trace_ = bound_->update(w.truth(), w.links());
 }
 
 void ClosedLoop::step() {
-  const Scenario& s = scenario_;
-  const int n = s.uav_count();
-  for (int i = 1; i <= n; ++i)
-    nominal_step(estimate_.col(i), s.target.col(i - 1), controller_->options().step_m, nominal_.col(i - 1));
-  // Commands are expressed in the relative frame; the UAVs share its heading.
-  nominal_world_.noalias() = frame_.rotation.transpose() * nominal_;
-  controller_->steps(nominal_world_, world_, s.obstacles, u_, &stats_);
-  const Points& u = u_;
-  world_.rightCols(n) += u;
-  if (s.control.actuation_noise_m > 0.0) {
-    std::normal_distribution<double> n01;
-    for (Eigen::Index c = 1; c < world_.cols(); ++c)
-      for (Eigen::Index d = 0; d < world_.rows(); ++d) world_(d, c) += s.control.actuation_noise_m * n01(rng_);
-  }
-  commands_.noalias() = frame_.rotation * u;  // what the user sent, in its frame
-  if (s.user_path.moving()) {  // the user walks on; it knows its own step
-    const Vec next = s.user_path.at(static_cast<double>(k_ + 1) * s.control.dt);
-    user_motion_ = frame_.rotation * (next - world_.col(0));
-    world_.col(0) = next;
-  }
+  // The controller sees the true positions: the UAVs' on-board proximity sensing.
+  swarm_->move(central_->command(estimate_, swarm_->frame(), swarm_->world(), &stats_));
   ++k_;
   observe();
 }

@@ -39,6 +39,8 @@
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/central_unit.h"
+#include "skein/sim/swarm.h"
 
 namespace skein {
 
@@ -88,10 +90,14 @@ struct SimulationResult {
 /// One trial of the closed loop, step by step (setup → step → done?):
 ///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
 ///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
+/// The world side is a Swarm (sim/swarm.h), the user's side a CentralUnit
+/// (sim/central_unit.h): the swarm's measurements go to the central unit's estimator, its
+/// commands back to the swarm, the true positions to its controller as proximity sensing.
 /// The loop owns its scenario. The estimator and the controller are the caller's when given,
-/// otherwise the scenario's (simulation.estimator: make_estimator, or the paper's model;
-/// the controller from `control`). The posterior CRLB runs when the scenario's estimator is
-/// `ekf` and simulation.bound is set, whoever supplies the estimator.
+/// otherwise the scenario's (simulation.estimator: make_estimator, or the paper's model —
+/// an oracle drawn around the truth on the world side; the controller from `control`). The
+/// posterior CRLB runs when the scenario's estimator is `ekf` and simulation.bound is set,
+/// whoever supplies the estimator.
 /// Precondition: validate_navigation (io/scenario.h) passed.
 class ClosedLoop {
  public:
@@ -106,39 +112,37 @@ class ClosedLoop {
   bool done() const { return k_ >= steps_; }
   int k() const { return k_; }
   /// D × (N+1) true positions in the world (column 0 the user).
-  const Points& world() const { return world_; }
+  const Points& world() const { return swarm_->world(); }
   /// This step's relative frame and the true and estimated positions in it.
-  const RelativeFrame& frame() const { return frame_; }
-  const Points& truth() const { return truth_; }
+  const RelativeFrame& frame() const { return swarm_->frame(); }
+  const Points& truth() const { return swarm_->truth(); }
   const Points& estimate() const { return estimate_; }
+  /// What the estimator received at this step (EstimatorInput; empty under the paper's model):
+  /// the measurements, the known nodes, the steps sent at k − 1 (null at k = 0) and a walking
+  /// user's own step (null at k = 0 or static).
+  const Received& received() const { return swarm_->received(); }
+  const Points& known() const { return swarm_->known(); }
+  const Points* commands() const { return central_->commands(); }
+  const Vec* user_motion() const { return swarm_->user_motion(); }
   /// Some UAV was not fixed by this step's links (the estimator floored or carried it).
   bool unobservable() const { return unobservable_; }
   /// tr J_k⁻¹ of the posterior CRLB at this step, −1 if it does not run.
   double bound_trace() const { return bound_trace_; }
   const ControlStats& control_stats() const { return stats_; }
   const Scenario& scenario() const { return scenario_; }
+  const CentralUnit& central_unit() const { return *central_; }
 
  private:
   void observe();
 
   Scenario scenario_;
-  std::unique_ptr<Controller> controller_;
-  std::mt19937_64 rng_;
-  std::unique_ptr<Estimator> estimator_;   ///< null when the paper's model runs
+  std::unique_ptr<Swarm> swarm_;
+  std::unique_ptr<CentralUnit> central_;
   std::unique_ptr<PaperModel> paper_;      ///< the paper's model, when no estimator
   std::unique_ptr<PosteriorCrlb> bound_;   ///< null unless the bound runs
-  Points world_, truth_, estimate_, nominal_;
-  Points nominal_world_, u_;  ///< workspaces of step(): the nominal steps in the world, the safe steps
-  RelativeFrame frame_;
-  RelativeFrame next_frame_;  ///< workspace of observe()
+  Points estimate_;
   bool unobservable_ = false;
   ControlStats stats_;
-  SensorModel sensor_;      ///< the scenario's sensing, for the measurements
-  std::vector<Link> links_; ///< this step's true links (true LOS flags)
-  Measurements z_;          ///< this step's measurements, true LOS flags
-  Received received_;       ///< z_ as the estimator receives it
-  Points commands_;         ///< D × N, the relative-frame steps sent at k − 1
-  Vec user_motion_;         ///< a walking user's step since k − 1, relative frame
   double bound_trace_ = -1.0;
   int k_ = 0;
   int steps_ = 0;

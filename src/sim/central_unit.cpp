@@ -1,0 +1,54 @@
+#include "skein/sim/central_unit.h"
+
+#include <stdexcept>
+#include <utility>
+
+namespace skein {
+
+ControllerOptions controller_options(const Scenario& s) {
+  ControllerOptions o = ControllerOptions::from(s.control);
+  if (s.user_path.moving()) o.user_step_m = s.user_path.speed_mps * s.control.dt;
+  return o;
+}
+
+CentralUnit::CentralUnit(const Scenario& s, std::unique_ptr<Estimator> estimator,
+                         std::unique_ptr<Controller> controller)
+    : uav_count_(s.uav_count()),
+      target_(s.target),
+      obstacles_(s.obstacles),
+      estimator_(std::move(estimator)),
+      controller_(controller ? std::move(controller) : std::make_unique<Controller>(controller_options(s), s.uav_count())),
+      nominal_(s.dimension, s.uav_count()) {
+  step_m_ = controller_->options().step_m;
+}
+
+CentralUnit::~CentralUnit() = default;
+CentralUnit::CentralUnit(CentralUnit&&) noexcept = default;
+CentralUnit& CentralUnit::operator=(CentralUnit&&) noexcept = default;
+
+void CentralUnit::reset(const Points& launch) {
+  if (estimator_) estimator_->reset(launch);
+  commanded_ = false;
+}
+
+const Points& CentralUnit::estimate(const Received& z, const Points& known, const RelativeFrame& frame,
+                                    const Vec* user_motion, EstimateInfo* info) {
+  if (!estimator_) throw std::logic_error("CentralUnit::estimate: no estimator");
+  EstimatorInput in{z, known, frame, commands(), commanded_ ? user_motion : nullptr};
+  estimate_ = estimator_->estimate(in, info);
+  return estimate_;
+}
+
+const Points& CentralUnit::command(const Points& estimate, const RelativeFrame& frame, const Points& proximity,
+                                   ControlStats* stats) {
+  for (Eigen::Index i = 1; i <= uav_count_; ++i)
+    nominal_step(estimate.col(i), target_.col(i - 1), step_m_, nominal_.col(i - 1));
+  // Commands are expressed in the relative frame; the UAVs share its heading.
+  nominal_world_.noalias() = frame.rotation.transpose() * nominal_;
+  controller_->steps(nominal_world_, proximity, obstacles_, u_, stats);
+  commands_.noalias() = frame.rotation * u_;  // what the user sends, in its frame
+  commanded_ = true;
+  return u_;
+}
+
+}  // namespace skein
