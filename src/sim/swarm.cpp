@@ -2,6 +2,8 @@
 
 #include <utility>
 
+#include "skein/io/readings.h"
+
 namespace skein {
 
 std::mt19937_64 trial_rng(std::uint64_t seed, int trial) {
@@ -35,7 +37,8 @@ void Swarm::measure() {
   // delivered without them.
   z_ = skein::measure(truth_, links_, sensor_, rng_);
   receive(z_, received_);
-  known_ = truth_.leftCols(2);
+  // The known nodes exactly as the user knows them: its baseline d₁ to UAV 1, nothing else.
+  known_ = known_nodes(static_cast<int>(truth_.rows()), truth_(0, 1));
 }
 
 void Swarm::move(const Points& u) {
