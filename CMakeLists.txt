@@ -36,6 +36,10 @@ if(NOT CHOLMOD_INCLUDE_DIR OR NOT CHOLMOD_LIBRARY)
   message(FATAL_ERROR "CHOLMOD not found: install Debian's libsuitesparse-dev (scripts/setup.sh does)")
 endif()
 
+# ZeroMQ (Debian libzmq3-dev + cppzmq-dev, header-only C++ binding): the transport of skein serve.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SKEIN_ZMQ REQUIRED IMPORTED_TARGET cppzmq)
+
 # Project-wide compile settings live on an interface target, not in global flags.
 add_library(skein_options INTERFACE)
 target_compile_options(skein_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -80,7 +84,8 @@ target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLU
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})
 set_target_properties(skein_cli PROPERTIES OUTPUT_NAME skein)
-target_link_libraries(skein_cli PRIVATE skein::skein skein_options CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
+target_link_libraries(skein_cli PRIVATE skein::skein skein_options CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json
+                      PkgConfig::SKEIN_ZMQ)
 target_compile_definitions(skein_cli PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(SKEIN_BUILD_TESTS)

@@ -2,7 +2,8 @@ find_package(benchmark REQUIRED)
 file(GLOB SKEIN_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
 add_executable(skein_bench ${SKEIN_BENCH_SOURCES})
 target_include_directories(skein_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(skein_bench PRIVATE skein::skein skein_options benchmark::benchmark_main)
+target_link_libraries(skein_bench PRIVATE skein::skein skein_options benchmark::benchmark_main nlohmann_json::nlohmann_json
+                      fmt::fmt PkgConfig::SKEIN_ZMQ)
 if(SKEIN_BUILD_TESTS)
   # The benchmark binary runs (a smoke test, not a timing: timings are read from the benchmark).
   add_test(NAME bench_smoke COMMAND skein_bench --benchmark_filter=/10$ --benchmark_min_time=0.001)

@@ -1,4 +1,5 @@
-# libFuzzer target of the scenario reader: any byte string must give a Scenario or an
+# libFuzzer targets of the scenario reader (skein_fuzz_scenario) and of skein serve's message
+# parser with the epoch conversion (skein_fuzz_protocol). The scenario reader: any byte string must give a Scenario or an
 # InputError, with no crash, sanitizer report, other exception or hang. Clang only; built by
 # scripts/fuzz.sh in its own build directory (build-fuzz/). Only the reader and what it links
 # are compiled, instrumented for coverage (fuzzer-no-link) and checked by ASan + UBSan.
@@ -18,10 +19,19 @@ target_compile_options(skein_fuzz_reader PRIVATE -fsanitize=fuzzer-no-link,${SKE
 # tracing there guides no mutation and costs most of the run time.
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/proximity.cpp DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                             PROPERTIES COMPILE_OPTIONS -fno-sanitize-coverage=trace-cmp)
-target_link_libraries(skein_fuzz_reader PUBLIC Eigen3::Eigen skein_arch yaml-cpp fmt::fmt PRIVATE skein_options)
+target_link_libraries(skein_fuzz_reader PUBLIC Eigen3::Eigen skein_arch yaml-cpp fmt::fmt nlohmann_json::nlohmann_json
+                      PRIVATE skein_options)
 
 add_executable(skein_fuzz_scenario scenario_fuzz.cpp)
 target_compile_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS}
                        -fno-sanitize-recover=all -fno-omit-frame-pointer)
 target_link_options(skein_fuzz_scenario PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
 target_link_libraries(skein_fuzz_scenario PRIVATE skein_fuzz_reader skein_options)
+
+# The message parser: any byte string gives a Message or an InputError; an epoch's readings
+# round-trip through write_epoch_message and convert without a crash.
+add_executable(skein_fuzz_protocol protocol_fuzz.cpp)
+target_compile_options(skein_fuzz_protocol PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS}
+                       -fno-sanitize-recover=all -fno-omit-frame-pointer)
+target_link_options(skein_fuzz_protocol PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
+target_link_libraries(skein_fuzz_protocol PRIVATE skein_fuzz_reader skein_options)

@@ -7,7 +7,9 @@
 # tenths of a second in the release build and a few seconds instrumented and sanitized, so
 # the 10 s timeout catches a hang or an all-pairs check (which take hours at that size). Exits
 # non-zero on any finding; the input that triggered it is kept under build-fuzz/findings/.
-# Usage: bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
+# SKEIN_FUZZ_TARGET=protocol fuzzes skein serve's message parser instead (parse_message and the
+# epoch conversion), seeded from fuzz/protocol-seeds/.
+# Usage: [SKEIN_FUZZ_TARGET=scenario|protocol] bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -17,14 +19,20 @@ jobs=$(nproc)
 echo "== fuzz build (clang, libFuzzer + ASan + UBSan): build-fuzz/" >&2
 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \
       -DSKEIN_BUILD_FUZZ=ON -DSKEIN_BUILD_TESTS=OFF -DSKEIN_BUILD_BENCH=OFF -DSKEIN_WERROR=ON >/dev/null
-cmake --build build-fuzz -j"$jobs" --target skein_fuzz_scenario
+target=${SKEIN_FUZZ_TARGET:-scenario}
+case "$target" in
+  scenario) seeds=(scenarios/*.yaml tests/data/*.yaml tests/data/bad/*.yaml); max_len=4096 ;;
+  protocol) seeds=(fuzz/protocol-seeds/*); max_len=65536 ;;
+  *) echo "fuzz.sh: SKEIN_FUZZ_TARGET is scenario or protocol, not $target" >&2; exit 2 ;;
+esac
+cmake --build build-fuzz -j"$jobs" --target "skein_fuzz_$target"
 
 corpus=$(mktemp -d)
 trap 'rm -rf "$corpus"' EXIT
-cp scenarios/*.yaml tests/data/*.yaml tests/data/bad/*.yaml "$corpus"/
+cp "${seeds[@]}" "$corpus"/
 mkdir -p build-fuzz/findings
-echo "== fuzzing parse_scenario for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
+echo "== fuzzing $target for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
-  build-fuzz/fuzz/skein_fuzz_scenario "$corpus" -dict=fuzz/scenario.dict -max_total_time="$seconds" \
-  -timeout=10 -rss_limit_mb=2048 -max_len=4096 -print_final_stats=1 \
+  "build-fuzz/fuzz/skein_fuzz_$target" "$corpus" -dict="fuzz/$target.dict" -max_total_time="$seconds" \
+  -timeout=10 -rss_limit_mb=2048 -max_len="$max_len" -print_final_stats=1 \
   -artifact_prefix=build-fuzz/findings/ "$@"

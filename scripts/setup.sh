@@ -10,6 +10,8 @@ packages=(
   # parallel itself).
   libopenblas0-serial
   libgtest-dev libgmock-dev libbenchmark-dev
+  # skein serve's transport (ZeroMQ) and the Python client's (examples/swarm_client.py).
+  libzmq3-dev cppzmq-dev python3-zmq
   # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
   clang libclang-rt-14-dev
   python3 python3-matplotlib python3-numpy

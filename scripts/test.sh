@@ -2,7 +2,7 @@
 # Sets up everything (Debian packages), builds skein and runs the whole test suite twice:
 # an optimized build (AVX2 where the CPU has it, as scripts/reproduce.sh builds), then an
 # AddressSanitizer + UndefinedBehaviorSanitizer build (the portable x86-64 default); then
-# fuzzes the scenario reader for a minute (scripts/fuzz.sh).
+# fuzzes the scenario reader for a minute and skein serve's message parser for 30 s (scripts/fuzz.sh).
 # Exits non-zero on any failure. Usage: bash scripts/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,3 +23,6 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:ha
 
 echo "== fuzzing the scenario reader (libFuzzer, ~60 s): build-fuzz/" >&2
 bash scripts/fuzz.sh 60
+
+echo "== fuzzing skein serve's message parser (libFuzzer, ~30 s): build-fuzz/" >&2
+SKEIN_FUZZ_TARGET=protocol bash scripts/fuzz.sh 30

@@ -3,7 +3,8 @@ include(GoogleTest)
 file(GLOB_RECURSE SKEIN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(skein_tests ${SKEIN_TEST_SOURCES})
 target_include_directories(skein_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtest_main nlohmann_json::nlohmann_json)
+target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtest_main nlohmann_json::nlohmann_json
+                      PkgConfig::SKEIN_ZMQ)
 target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")
 add_dependencies(skein_tests skein_cli)
@@ -33,3 +34,24 @@ target_compile_definitions(skein_allocation_tests PRIVATE SKEIN_SOURCE_DIR="${PR
 gtest_discover_tests(skein_allocation_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 add_subdirectory(install)
+
+# The Python reference client (examples/swarm_client.py) flies a short session against
+# `skein serve` when python3 has zmq and numpy (Debian's python3, as the CLI's plots use).
+if(EXISTS /usr/bin/python3)
+  set(SKEIN_TEST_PYTHON /usr/bin/python3)
+else()
+  set(SKEIN_TEST_PYTHON python3)
+endif()
+execute_process(COMMAND ${SKEIN_TEST_PYTHON} -c "import zmq, numpy" RESULT_VARIABLE SKEIN_PYTHON_ZMQ_MISSING
+                OUTPUT_QUIET ERROR_QUIET)
+if(SKEIN_PYTHON_ZMQ_MISSING EQUAL 0)
+  set(SKEIN_CLIENT_ENDPOINT ipc://${CMAKE_CURRENT_BINARY_DIR}/swarm-client-test.sock)
+  add_test(NAME swarm_client
+           COMMAND sh -c "\"$1\" serve --scenario \"$2/scenarios/paper-formation-los.yaml\" --bind $3 >/dev/null & s=$!; \
+\"$4\" \"$2/examples/swarm_client.py\" --connect $3 --epochs 150 --require-progress; r=$?; \
+[ $r -eq 0 ] || kill $s; wait $s; exit $r"
+                   sh $<TARGET_FILE:skein_cli> ${PROJECT_SOURCE_DIR} ${SKEIN_CLIENT_ENDPOINT} ${SKEIN_TEST_PYTHON})
+  set_tests_properties(swarm_client PROPERTIES LABELS unit TIMEOUT 60)
+else()
+  message(STATUS "python3-zmq or python3-numpy missing: the swarm_client test is left out")
+endif()

@@ -10,6 +10,7 @@ using Command = std::function<int()>;
 
 Command add_crlb_command(CLI::App& app);
 Command add_reproduce_command(CLI::App& app);
+Command add_serve_command(CLI::App& app);
 Command add_simulate_command(CLI::App& app);
 
 }  // namespace skein::cli

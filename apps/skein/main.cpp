@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   const Command crlb = add_crlb_command(app);
   const Command simulate = add_simulate_command(app);
   const Command reproduce = add_reproduce_command(app);
+  const Command serve = add_serve_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -30,6 +31,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("crlb")) return crlb();
     if (app.got_subcommand("simulate")) return simulate();
     if (app.got_subcommand("reproduce")) return reproduce();
+    if (app.got_subcommand("serve")) return serve();
     return kBadInput;
   } catch (const skein::InputError& e) {
     std::cerr << "skein: error: " << e.what() << "\n";
