@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """A simulated swarm flown against `skein serve` (docs/protocol.md).
 
-The client is the world side: it keeps the true positions, measures ranges (lognormal, the
-physical RSS law) and/or bearings (Gaussian) between the pairs within the sensing range, sends
+The client is the world side: it keeps the true positions, measures ranges and/or bearings with
+the scenario's noise (hello's `noise`: the range law and σ0, the bearing σ, the actuation σ_a;
+every link LOS, no obstacle blocks a link here) between the pairs within the sensing range, sends
 each epoch with the user's baseline, the frame's pose and the true positions as proximity
 sensing, and moves the UAVs by the server's world steps plus actuation noise. It prints the
 formation error (the mean distance of the UAVs to their targets, relative frame) as it flies.
@@ -37,7 +38,7 @@ def frame_of(world):
     return origin, rotation
 
 
-def epoch_message(k, dt, world, hello, args, rng):
+def epoch_message(k, dt, world, hello, noise, rng):
     dim = hello["dimension"]
     origin, rotation = frame_of(world)
     rel = rotation @ (world - origin[:, None])
@@ -53,13 +54,17 @@ def epoch_message(k, dt, world, hello, args, rng):
                 continue
             # Row (b, a): the direction from b toward a is Δ = p_a − p_b.
             if sensing in ("ranging", "hybrid"):
-                readings.append([b, a, "range_m", d * math.exp(args.range_sigma * rng.standard_normal()), None])
+                v = noise["range_sigma0"] * rng.standard_normal()
+                z = d * math.exp(v) if noise["range_law"] == "lognormal" else d * (1.0 + v)
+                if z > 0.0:
+                    readings.append([b, a, "range_m", z, None])
             if sensing in ("bearing", "hybrid"):
-                az = math.atan2(delta[1], delta[0]) + args.bearing_sigma_rad * rng.standard_normal()
+                az = math.atan2(delta[1], delta[0]) + noise["bearing_sigma_rad"] * rng.standard_normal()
                 readings.append([b, a, "azimuth_rad", math.atan2(math.sin(az), math.cos(az)), None])
                 if dim == 3:
                     el = math.atan2(delta[2], math.hypot(delta[0], delta[1]))
-                    readings.append([b, a, "elevation_rad", el + args.bearing_sigma_rad * rng.standard_normal(), None])
+                    el = min(max(el + noise["bearing_sigma_rad"] * rng.standard_normal(), -math.pi / 2), math.pi / 2)
+                    readings.append([b, a, "elevation_rad", el, None])
     readings.append([0, 1, "baseline_m", float(rel[0, 1]), None])
     pose = {"origin": origin.tolist(), "axis_x": rotation[0].tolist()}
     if dim == 3:
@@ -75,9 +80,9 @@ def main():
     p.add_argument("--connect", default="tcp://127.0.0.1:5555", help="the server's endpoint")
     p.add_argument("--epochs", type=int, default=300, help="epochs to fly")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--range-sigma", type=float, default=0.1, help="σ of ln(range) [-]")
-    p.add_argument("--bearing-sigma-rad", type=float, default=math.radians(5.0))
-    p.add_argument("--actuation-sigma", type=float, default=0.05, help="σ_a per step and axis [m]")
+    p.add_argument("--range-sigma0", type=float, help="σ0 of a range (default: the scenario's LOS σ0)")
+    p.add_argument("--bearing-sigma-rad", type=float, help="σ of a bearing (default: the scenario's)")
+    p.add_argument("--actuation-sigma", type=float, help="σ_a per step and axis [m] (default: the scenario's)")
     p.add_argument("--timeout-s", type=float, default=10.0, help="give up on a reply after this long")
     p.add_argument("--every", type=int, default=50, help="print the formation error every this many epochs")
     p.add_argument("--require-progress", action="store_true",
@@ -101,11 +106,18 @@ def main():
     world = np.array(hello["launch"], dtype=float).T  # D × (N+1), column 0 the user
     targets = np.array(hello["targets"], dtype=float).T
     dt = hello["dt_s"]
+    noise = dict(hello["noise"])
+    if args.range_sigma0 is not None:
+        noise["range_sigma0"] = args.range_sigma0
+    if args.bearing_sigma_rad is not None:
+        noise["bearing_sigma_rad"] = args.bearing_sigma_rad
+    if args.actuation_sigma is not None:
+        noise["actuation_m"] = args.actuation_sigma
     print(f"swarm_client: {hello['scenario']}: {hello['uavs']} UAVs, {hello['sensing']}, "
           f"{hello['estimator']} estimator, {hello['policy']} policy")
     error = first = math.nan
     for k in range(args.epochs):
-        message, rel = epoch_message(k, dt, world, hello, args, rng)
+        message, rel = epoch_message(k, dt, world, hello, noise, rng)
         reply = ask(message)
         error = float(np.mean(np.linalg.norm(rel[:, 1:] - targets, axis=0)))
         if k == 0:
@@ -116,7 +128,7 @@ def main():
             silent = ", silent " + str(reply["silent"]) if reply["silent"] else ""
             print(f"k={k:5d}  formation error {error:8.3f} m  estimation RMSE {estimation:7.3f} m{silent}")
         steps = np.array([u["step_world"] for u in reply["uavs"]]).T
-        world[:, 1:] += steps + args.actuation_sigma * rng.standard_normal(steps.shape)
+        world[:, 1:] += steps + noise["actuation_m"] * rng.standard_normal(steps.shape)
     bye = ask({"skein": 1, "type": "bye"})
     print(f"swarm_client: final formation error {error:.3f} m after {bye['epochs']} epochs "
           f"({bye['errors']} errors, {bye['dropped_readings']} readings dropped)")

@@ -243,6 +243,10 @@ std::string write_hello_reply(const HelloReply& r) {
   for (const Box& b : r.obstacles) boxes.push_back(Json{{"min", array_of(b.min)}, {"max", array_of(b.max)}});
   j["obstacles"] = std::move(boxes);
   j["max_range_m"] = std::isfinite(r.max_range_m) ? Json(r.max_range_m) : Json(nullptr);
+  j["noise"] = Json{{"range_sigma0", r.range_sigma0},
+                    {"range_law", r.range_noise},
+                    {"bearing_sigma_rad", r.bearing_sigma_rad},
+                    {"actuation_m", r.actuation_noise_m}};
   return j.dump(-1, ' ', false, Json::error_handler_t::replace);
 }
 
