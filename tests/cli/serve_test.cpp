@@ -8,16 +8,16 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 #include <zmq.hpp>
 
 #include "sim/swarm_messages.h"
-#include "skein/io/measurement_log.h"
-#include "skein/io/readings.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
 
@@ -163,8 +163,8 @@ std::vector<Json> logged_replies(const fs::path& dir) {
 }
 
 // Killed with SIGKILL in the middle of a flight, the server's log holds every reply it sent,
-// and the EKF over its measurement and command logs (what `skein track` runs) gives the
-// estimates of those replies bit for bit.
+// and `skein track` on its measurement and command logs gives the estimates of those replies
+// bit for bit.
 TEST(Serve, KilledMidFlightItsLogGivesTheRepliesItSent) {
   const Scenario s = ekf_scenario();
   const fs::path dir = fs::temp_directory_path() / ("skein-serve-kill-" + std::to_string(::getpid()));
@@ -184,25 +184,32 @@ TEST(Serve, KilledMidFlightItsLogGivesTheRepliesItSent) {
   ASSERT_GE(logged.size(), sent.size());
   ASSERT_LE(logged.size(), sent.size() + 1);
   for (std::size_t k = 0; k < sent.size(); ++k) EXPECT_EQ(logged[k], sent[k]) << "k = " << k;
-  // The EKF over the logs, started and fed as `skein track` does.
-  MeasurementLogReader measurements(dir / "measurements.csv", ReadingsModel::from(s));
-  CommandLogReader commands(dir / "commands.csv", 2, s.uav_count());
-  std::unique_ptr<Estimator> ekf = make_estimator(s);
-  const Points launch = s.with_user(s.start);
-  ekf->reset(relative_frame(launch)->to_relative(launch));
-  Epoch epoch;
-  CommandEpoch previous;
-  bool have_previous = false;
-  std::size_t k = 0;
-  for (; measurements.next(epoch); ++k) {
-    if (have_previous) epoch.commands = previous.steps;
-    const Points estimate = ekf->estimate(epoch.input());
-    if (k < sent.size()) {
-      EXPECT_EQ(estimate.rightCols(s.uav_count()), test::reply_columns(logged[k], "position", 2)) << "k = " << k;
-    }
-    have_previous = commands.next(previous);
+  // `skein track` on the server's log: every estimate it replied, bit for bit.
+  const std::string track = std::string(SKEIN_CLI) + " track " + (dir / "measurements.csv").string() +
+                            " --commands " + (dir / "commands.csv").string() + " --scenario " + nlos() +
+                            " --out " + (dir / "track").string() + " >/dev/null 2>&1";
+  ASSERT_EQ(std::system(track.c_str()), 0) << track;
+  std::ifstream csv(dir / "track" / "estimates.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(csv, line));
+  ASSERT_EQ(line.rfind("k,t_s,uav,x_m,y_m,", 0), 0u) << line;
+  std::size_t rows = 0;
+  while (std::getline(csv, line)) {
+    std::stringstream fields(line);
+    std::string k, t, uav, x, y;
+    std::getline(fields, k, ',');
+    std::getline(fields, t, ',');
+    std::getline(fields, uav, ',');
+    std::getline(fields, x, ',');
+    std::getline(fields, y, ',');
+    const std::size_t e = std::stoul(k);
+    if (e >= sent.size()) continue;
+    const Json& position = logged[e].at("uavs")[std::stoul(uav) - 1].at("position");
+    EXPECT_EQ(std::stod(x), position[0].get<double>()) << line;
+    EXPECT_EQ(std::stod(y), position[1].get<double>()) << line;
+    ++rows;
   }
-  EXPECT_GE(k, sent.size());
+  EXPECT_EQ(rows, sent.size() * static_cast<std::size_t>(s.uav_count()));
   fs::remove_all(dir);
 }
 
