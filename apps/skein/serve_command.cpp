@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <csignal>
+#include <cstdint>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -35,6 +36,8 @@ int serve(const ServeArgs& a) {
   zmq::context_t context(1);
   zmq::socket_t socket(context, zmq::socket_type::rep);
   socket.set(zmq::sockopt::linger, 0);
+  // A larger message closes its peer's connection before it is read (the client sees no reply).
+  socket.set(zmq::sockopt::maxmsgsize, std::int64_t{64} << 20);
   try {
     socket.bind(a.bind);
   } catch (const zmq::error_t& e) {
@@ -57,7 +60,16 @@ int serve(const ServeArgs& a) {
       throw;
     }
     if (!got) continue;
-    const std::string reply = session.handle(request.to_string_view());
+    // A request is one frame; the parts of a multipart message are read and refused whole.
+    bool multipart = false;
+    while (request.more()) {
+      multipart = true;
+      zmq::message_t part;
+      (void)socket.recv(part, zmq::recv_flags::none);
+      request = std::move(part);
+    }
+    const std::string reply = multipart ? session.refuse("message: expected one frame, got a multipart message")
+                                        : session.handle(request.to_string_view());
     socket.send(zmq::buffer(reply), zmq::send_flags::none);
   }
   session.close_log();

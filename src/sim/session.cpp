@@ -237,6 +237,8 @@ std::string Session::handle(std::string_view request) {
   return reply;
 }
 
+std::string Session::refuse(const std::string& error) { return state_->error(error); }
+
 bool Session::finished() const { return state_->finished; }
 const SessionCounters& Session::counters() const { return state_->counters; }
 void Session::close_log() { state_->write_pending(nullptr); }

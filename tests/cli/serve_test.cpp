@@ -94,6 +94,13 @@ class Client {
     if (!socket_.recv(reply)) throw std::runtime_error("no reply within 20 s");
     return Json::parse(reply.to_string_view());
   }
+  Json ask_multipart(const std::vector<std::string>& parts) {
+    for (std::size_t p = 0; p < parts.size(); ++p)
+      socket_.send(zmq::buffer(parts[p]), p + 1 < parts.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    zmq::message_t reply;
+    if (!socket_.recv(reply)) throw std::runtime_error("no reply within 20 s");
+    return Json::parse(reply.to_string_view());
+  }
   void send_only(const std::string& request) { socket_.send(zmq::buffer(request), zmq::send_flags::none); }
 
  private:
@@ -142,6 +149,7 @@ TEST(Serve, SurvivesGarbageAndAVanishedClient) {
     Client client(server.endpoint());
     EXPECT_EQ(client.ask("\xff\xfe garbage").at("type"), "error");
     EXPECT_EQ(client.ask("").at("type"), "error");
+    EXPECT_EQ(client.ask_multipart({"{\"skein\":1,", "\"type\":\"hello\"}"}).at("type"), "error");
     EXPECT_EQ(client.ask(test::swarm_epoch_message(swarm, s.control.dt)).at("type"), "estimate");
     swarm.move(Points::Zero(2, s.uav_count()));
     client.send_only(test::swarm_epoch_message(swarm, s.control.dt));  // epoch 1, then vanishes

@@ -49,6 +49,8 @@ class Session {
   /// The reply to one request. Never throws on a client's bytes: every refusal is an error
   /// reply. Throws only when its own log cannot be written (std::runtime_error).
   std::string handle(std::string_view request);
+  /// The error reply of a request the transport refused (counted as an error).
+  std::string refuse(const std::string& error);
   /// A `bye` was answered.
   bool finished() const;
   const SessionCounters& counters() const;
