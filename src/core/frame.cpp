@@ -48,8 +48,7 @@ bool relative_frame(const Points& nodes, RelativeFrame& frame, double tolerance_
   frame.rotation.setZero(dim, dim);
   frame.rotation.row(0) = (nodes.col(1) - frame.origin).transpose() / d1;
   if (dim == 2) {
-    frame.rotation(1, 0) = -frame.rotation(0, 1);
-    frame.rotation(1, 1) = frame.rotation(0, 0);
+    complete_rotation(frame.rotation);
     return true;
   }
   if (nodes.cols() < 3) return false;
@@ -60,8 +59,19 @@ bool relative_frame(const Points& nodes, RelativeFrame& frame, double tolerance_
   if (h < tolerance_m) return false;
   ey /= h;
   frame.rotation.row(1) = ey.transpose();
-  frame.rotation.row(2) = x3.cross(ey).transpose();
+  complete_rotation(frame.rotation);
   return true;
+}
+
+void complete_rotation(Eigen::MatrixXd& rotation) {
+  if (rotation.rows() == 2) {
+    rotation(1, 0) = -rotation(0, 1);
+    rotation(1, 1) = rotation(0, 0);
+    return;
+  }
+  const Eigen::Vector3d x3 = rotation.row(0).transpose();
+  const Eigen::Vector3d y3 = rotation.row(1).transpose();
+  rotation.row(2) = x3.cross(y3).transpose();
 }
 
 Gauge Gauge::anchor_free(int dimension, int nodes) {

@@ -459,16 +459,9 @@ void EpochAssembler::finish(Epoch& out, std::vector<ReadingProblem>* incomplete,
         f.origin[c] = q[static_cast<std::size_t>(c)];
         f.rotation(0, c) = q[static_cast<std::size_t>(3 + c)];
       }
-      if (d == 2) {
-        f.rotation(1, 0) = -f.rotation(0, 1);
-        f.rotation(1, 1) = f.rotation(0, 0);
-      } else {
-        // Row 2 as relative_frame (core/frame.h) computes it: x × y.
-        const Eigen::Vector3d x3 = f.rotation.row(0).transpose();
-        const Eigen::Vector3d ey(q[6], q[7], q[8]);
-        f.rotation.row(1) = ey.transpose();
-        f.rotation.row(2) = x3.cross(ey).transpose();
-      }
+      if (d == 3)
+        for (int c = 0; c < 3; ++c) f.rotation(1, c) = q[static_cast<std::size_t>(6 + c)];
+      complete_rotation(f.rotation);  // as relative_frame completes it (core/frame.h)
     }
   }
   out.baseline_m = s.carried_baseline;

@@ -316,7 +316,11 @@ TEST(ClosedLoop, FliesWithAnEstimatorOfTheCaller) {
   ClosedLoop loop(paper("paper-formation-los"), 0, std::move(tracker));
   loop.step();
   EXPECT_EQ(seen->calls, 2);
-  EXPECT_EQ(loop.estimate().col(1), loop.truth().col(1));
+  // UAV 1 is the known node (d₁, 0): the truth's, up to the rounding of its frame coordinates.
+  EXPECT_EQ(loop.estimate().col(1), loop.known().col(1));
+  EXPECT_EQ(loop.known()(0, 1), loop.truth()(0, 1));
+  EXPECT_EQ(loop.known()(1, 1), 0.0);
+  EXPECT_NEAR(loop.truth()(1, 1), 0.0, 1e-12);
   EXPECT_LT((loop.estimate() - loop.truth()).norm(), 5.0);
 }
 

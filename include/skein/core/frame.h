@@ -37,6 +37,11 @@ std::optional<RelativeFrame> relative_frame(const Points& nodes, double toleranc
 /// The same into `out` (its storage reused); false, `out` unspecified, when undefined.
 bool relative_frame(const Points& nodes, RelativeFrame& out, double tolerance_m = 1e-9);
 
+/// Completes a rotation whose first row (2-D) or first two rows (3-D, orthonormal) are set:
+/// 2-D row 1 = row 0 turned by +π/2, 3-D row 2 = row 0 × row 1 — what relative_frame does, so
+/// a frame rebuilt from its axes (a log's pose) equals it to the bit.
+void complete_rotation(Eigen::MatrixXd& rotation);
+
 /// Where each node's unknown coordinates sit in θ.
 struct Gauge {
   int dimension = 2;
