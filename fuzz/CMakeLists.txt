@@ -36,7 +36,7 @@ target_compile_options(skein_fuzz_protocol PRIVATE -fsanitize=fuzzer,${SKEIN_FUZ
 target_link_options(skein_fuzz_protocol PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS})
 target_link_libraries(skein_fuzz_protocol PRIVATE skein_fuzz_reader skein_options)
 
-# The log readers (io/measurement_log.h), seeded by scripts/fuzz-log.sh from fuzz/log-seeds/.
+# The log readers (io/measurement_log.h), seeded by SKEIN_FUZZ_TARGET=log scripts/fuzz.sh from fuzz/log-seeds/.
 add_executable(skein_fuzz_log log_fuzz.cpp)
 target_compile_options(skein_fuzz_log PRIVATE -fsanitize=fuzzer,${SKEIN_FUZZ_SANITIZERS}
                        -fno-sanitize-recover=all -fno-omit-frame-pointer)

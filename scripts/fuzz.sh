@@ -8,8 +8,9 @@
 # the 10 s timeout catches a hang or an all-pairs check (which take hours at that size). Exits
 # non-zero on any finding; the input that triggered it is kept under build-fuzz/findings/.
 # SKEIN_FUZZ_TARGET=protocol fuzzes skein serve's message parser instead (parse_message and the
-# epoch conversion), seeded from fuzz/protocol-seeds/.
-# Usage: [SKEIN_FUZZ_TARGET=scenario|protocol] bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
+# epoch conversion), seeded from fuzz/protocol-seeds/; SKEIN_FUZZ_TARGET=log the log readers
+# (io/measurement_log.h), seeded from fuzz/log-seeds/ (a simulated log and bad lines).
+# Usage: [SKEIN_FUZZ_TARGET=scenario|protocol|log] bash scripts/fuzz.sh [SECONDS] [extra libFuzzer flags]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -23,8 +24,11 @@ target=${SKEIN_FUZZ_TARGET:-scenario}
 case "$target" in
   scenario) seeds=(scenarios/*.yaml tests/data/*.yaml tests/data/bad/*.yaml); max_len=4096 ;;
   protocol) seeds=(fuzz/protocol-seeds/*); max_len=65536 ;;
-  *) echo "fuzz.sh: SKEIN_FUZZ_TARGET is scenario or protocol, not $target" >&2; exit 2 ;;
+  log) seeds=(fuzz/log-seeds/*); max_len=8192 ;;
+  *) echo "fuzz.sh: SKEIN_FUZZ_TARGET is scenario, protocol or log, not $target" >&2; exit 2 ;;
 esac
+dict=()
+if [ -f "fuzz/$target.dict" ]; then dict=(-dict="fuzz/$target.dict"); fi
 cmake --build build-fuzz -j"$jobs" --target "skein_fuzz_$target"
 
 corpus=$(mktemp -d)
@@ -33,6 +37,6 @@ cp "${seeds[@]}" "$corpus"/
 mkdir -p build-fuzz/findings
 echo "== fuzzing $target for ${seconds} s (seeds: $(ls "$corpus" | wc -l) files)" >&2
 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ASAN_OPTIONS=detect_leaks=1 \
-  "build-fuzz/fuzz/skein_fuzz_$target" "$corpus" -dict="fuzz/$target.dict" -max_total_time="$seconds" \
+  "build-fuzz/fuzz/skein_fuzz_$target" "$corpus" "${dict[@]}" -max_total_time="$seconds" \
   -timeout=10 -rss_limit_mb=2048 -max_len="$max_len" -print_final_stats=1 \
   -artifact_prefix=build-fuzz/findings/ "$@"

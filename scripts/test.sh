@@ -3,7 +3,7 @@
 # an optimized build (AVX2 where the CPU has it, as scripts/reproduce.sh builds), then an
 # AddressSanitizer + UndefinedBehaviorSanitizer build (the portable x86-64 default); then
 # fuzzes the scenario reader for a minute (scripts/fuzz.sh), the log readers for half a
-# minute (scripts/fuzz-log.sh) and skein serve's message parser for half a minute
+# minute (SKEIN_FUZZ_TARGET=log scripts/fuzz.sh) and skein serve's message parser for half a minute
 # (SKEIN_FUZZ_TARGET=protocol scripts/fuzz.sh).
 # Exits non-zero on any failure. Usage: bash scripts/test.sh
 set -euo pipefail
@@ -27,7 +27,7 @@ echo "== fuzzing the scenario reader (libFuzzer, ~60 s): build-fuzz/" >&2
 bash scripts/fuzz.sh 60
 
 echo "== fuzzing the log readers (libFuzzer, ~30 s): build-fuzz/" >&2
-bash scripts/fuzz-log.sh 30
+SKEIN_FUZZ_TARGET=log bash scripts/fuzz.sh 30
 
 echo "== fuzzing skein serve's message parser (libFuzzer, ~30 s): build-fuzz/" >&2
 SKEIN_FUZZ_TARGET=protocol bash scripts/fuzz.sh 30
