@@ -26,36 +26,57 @@ Scenario nlos_ekf() {
   return s;
 }
 
-// The paper's NLOS scenario served epoch by epoch gives the closed loop's estimates, commands
-// and so its trajectory and formation error, bit for bit.
+/// Serves scenario `s` epoch by epoch to a Swarm and flies a ClosedLoop beside it: the same
+/// estimates, commands, world and so formation error, bit for bit.
+void expect_served_flight_is_the_closed_loop(const Scenario& s) {
+  ClosedLoop loop(s, 0);
+  Swarm swarm(s, 0);
+  Session session(s);
+  const int n = s.uav_count();
+  const int d = s.dimension;
+  double served_error = 0.0, loop_error = 0.0;
+  for (;;) {
+    const Json reply = Json::parse(session.handle(test::swarm_epoch_message(swarm, s.control.dt)));
+    ASSERT_EQ(reply.at("type"), "estimate") << reply.dump();
+    ASSERT_EQ(reply.at("k"), loop.k());
+    ASSERT_EQ(test::reply_columns(reply, "position", d), loop.estimate().rightCols(n)) << "k = " << loop.k();
+    for (int i = 1; i <= n; ++i) {
+      served_error += (swarm.truth().col(i) - s.target.col(i - 1)).norm();
+      loop_error += (loop.truth().col(i) - s.target.col(i - 1)).norm();
+    }
+    if (loop.done()) break;
+    swarm.move(test::reply_columns(reply, "step_world", d));
+    loop.step();
+    ASSERT_EQ(swarm.world(), loop.world()) << "k = " << loop.k();
+    ASSERT_EQ(*loop.commands(), test::reply_columns(reply, "step", d));
+  }
+  EXPECT_EQ(served_error, loop_error);
+  if (s.user_path.moving()) {
+    EXPECT_GT((swarm.world().col(0) - s.user).norm(), 1.0);  // it walked
+  }
+  EXPECT_EQ(session.counters().epochs, s.simulation.steps + 1);
+  EXPECT_EQ(session.counters().errors, 0);
+}
+
+// The paper's NLOS scenario, ranging and bearing.
 TEST(Session, FliesThePaperNlosScenarioAsTheClosedLoop) {
   for (SensingModel model : {SensingModel::ranging, SensingModel::bearing}) {
     Scenario s = nlos_ekf();
     s.sensing.model = model;
     s.simulation.steps = 300;
-    ClosedLoop loop(s, 0);
-    Swarm swarm(s, 0);
-    Session session(s);
-    const int n = s.uav_count();
-    double served_error = 0.0, loop_error = 0.0;
-    for (;;) {
-      const Json reply = Json::parse(session.handle(test::swarm_epoch_message(swarm, s.control.dt)));
-      ASSERT_EQ(reply.at("type"), "estimate") << reply.dump();
-      ASSERT_EQ(reply.at("k"), loop.k());
-      ASSERT_EQ(test::reply_columns(reply, "position", 2), loop.estimate().rightCols(n)) << "k = " << loop.k();
-      for (int i = 1; i <= n; ++i) {
-        served_error += (swarm.truth().col(i) - s.target.col(i - 1)).norm();
-        loop_error += (loop.truth().col(i) - s.target.col(i - 1)).norm();
-      }
-      if (loop.done()) break;
-      swarm.move(test::reply_columns(reply, "step_world", 2));
-      loop.step();
-      ASSERT_EQ(swarm.world(), loop.world()) << "k = " << loop.k();
-      ASSERT_EQ(*loop.commands(), test::reply_columns(reply, "step", 2));
-    }
-    EXPECT_EQ(served_error, loop_error);
-    EXPECT_EQ(session.counters().epochs, s.simulation.steps + 1);
-    EXPECT_EQ(session.counters().errors, 0);
+    SCOPED_TRACE(to_string(model));
+    expect_served_flight_is_the_closed_loop(s);
+  }
+}
+
+// A walking user (its own step travels in the epoch message) and a 3-D swarm with hybrid sensing.
+TEST(Session, FliesAWalkingUserAndA3dSwarmAsTheClosedLoop) {
+  for (const char* name : {"corridor-walk", "indoor-3d"}) {
+    Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+    s.simulation.estimator = EstimatorKind::ekf;
+    s.simulation.steps = 150;
+    SCOPED_TRACE(name);
+    expect_served_flight_is_the_closed_loop(s);
   }
 }
 
