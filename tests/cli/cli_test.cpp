@@ -12,25 +12,14 @@
 #include <sstream>
 #include <string>
 
+#include "cli/cli_run.h"
+
 namespace fs = std::filesystem;
 
 namespace {
 
-struct CliRun {
-  int code;
-  std::string out;  // stdout and stderr
-};
-
-CliRun run(const std::string& args, const std::string& env = "") {
-  const std::string cmd = env + " " + std::string(SKEIN_CLI) + " " + args + " 2>&1";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return {-1, ""};
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  const int status = ::pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using skein::test::CliRun;
+using skein::test::run;
 
 std::string scenario(const std::string& name) { return std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml"; }
 
