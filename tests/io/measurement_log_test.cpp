@@ -337,6 +337,18 @@ class GeneratedLog : public std::streambuf {
   std::string text_;
 };
 
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
 /// The process's resident set [kB] (Linux /proc/self/status VmRSS).
 long resident_kb() {
   std::ifstream status("/proc/self/status");
@@ -378,7 +390,11 @@ TEST(MeasurementLogReader, TenMillionLinesInConstantMemory) {
   EXPECT_EQ(links, epochs * 45 - (kLines % 50 == 0 ? 0 : 45));
   EXPECT_EQ(log.skipped().count, 0);
   ASSERT_GT(before, 0);
-  EXPECT_LT(after - before, 4 * 1024) << "resident set grew from " << before << " kB to " << after << " kB";
+  // AddressSanitizer keeps freed blocks in its quarantine (up to 256 MB), so there the resident
+  // set grows with the allocations made, not with what is kept: the bound is checked without it.
+  if (!kAddressSanitizer) {
+    EXPECT_LT(after - before, 4 * 1024) << "resident set grew from " << before << " kB to " << after << " kB";
+  }
   std::printf("[ rate     ] %lld lines in %.2f s: %.2f M lines/s (%lld epochs); resident %ld → %ld kB\n", kLines, seconds,
               static_cast<double>(kLines) / seconds / 1e6, epochs, before, after);
 }
