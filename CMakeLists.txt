@@ -74,7 +74,8 @@ file(GLOB_RECURSE SKEIN_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cp
 add_library(skein ${SKEIN_SOURCES})
 add_library(skein::skein ALIAS skein)
 # yaml-cpp 0.7's inline node code trips GCC 12's -Wdangling-pointer (a known false positive).
-set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp ${PROJECT_SOURCE_DIR}/src/io/sweep.cpp
+                            ${PROJECT_SOURCE_DIR}/src/io/yaml_document.cpp PROPERTIES COMPILE_OPTIONS -Wno-dangling-pointer)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
                       nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
@@ -114,6 +115,13 @@ set_target_properties(skein PROPERTIES VERSION ${PROJECT_VERSION}
 file(RELATIVE_PATH SKEIN_BIN_TO_DATA ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_DATADIR}/skein)
 file(RELATIVE_PATH SKEIN_BIN_TO_LIB ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR})
 target_compile_definitions(skein_cli PRIVATE SKEIN_BIN_TO_DATA="${SKEIN_BIN_TO_DATA}")
+# The Python package (the sweep's cluster runner): installed beside the CLI, else the build tree's.
+if(NOT DEFINED SKEIN_PYTHON_INSTALL_DIR)
+  set(SKEIN_PYTHON_INSTALL_DIR ${CMAKE_INSTALL_FULL_LIBDIR}/python3/dist-packages)
+endif()
+file(RELATIVE_PATH SKEIN_BIN_TO_PYTHON ${CMAKE_INSTALL_FULL_BINDIR} ${SKEIN_PYTHON_INSTALL_DIR})
+target_compile_definitions(skein_cli PRIVATE SKEIN_BIN_TO_PYTHON="${SKEIN_BIN_TO_PYTHON}"
+                           SKEIN_PYTHON_BUILD_DIR="${PROJECT_BINARY_DIR}/python")
 set_target_properties(skein_cli PROPERTIES INSTALL_RPATH "$ORIGIN/${SKEIN_BIN_TO_LIB}")
 
 install(TARGETS skein skein_arch EXPORT skeinTargets

@@ -10,6 +10,7 @@ usage: skein_plot.py fig4 ELLIPSES.csv OUT.png --known "x0,y0;x1,y1"
        skein_plot.py fig7 RMSE_VS_K.csv OUT.png
        skein_plot.py fig8 RANGING.csv BEARING.csv OUT.png
        skein_plot.py localize ESTIMATES.csv OUT.png [--title T] [--every 100]
+       skein_plot.py sweep SUMMARY.csv KEY OUT.png [--title T]
 
 Trajectory CSVs have columns k,uav,x,y,x_est,y_est (world frame, metres). OBSTACLES is
 "x0,y0,x1,y1;..." (min and max corner of each rectangle) or "-" for none. Values that begin
@@ -523,6 +524,50 @@ def localize(args):
     fig.savefig(args.png, dpi=150)
 
 
+def as_number(text):
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def sweep(args):
+    """Summary of `skein sweep` against one swept key: final formation and estimation RMSE,
+    one line per combination of the other swept keys (rows where the key is not swept: left out)."""
+    rows = read_rows(args.csv, required=("configuration", args.key, "final_rmse_m", "final_estimation_rmse_m"))
+    header = list(rows[0].keys())
+    keys = header[1:header.index("scenario_name")]
+    others = [k for k in keys if k != args.key]
+    groups = {}
+    for r in rows:
+        if r[args.key] == "":
+            continue
+        label = ", ".join(f"{k}={r[k]}" for k in others if r[k] != "")
+        groups.setdefault(label, []).append(r)
+    if not groups:
+        raise InputError(f"{args.csv}: no row sweeps {args.key}")
+    values = [r[args.key] for g in groups.values() for r in g]
+    numeric = all(as_number(v) is not None for v in values)
+    categories = list(dict.fromkeys(values))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for label, g in groups.items():
+        x = [as_number(r[args.key]) if numeric else categories.index(r[args.key]) for r in g]
+        for ax, col in zip(axes, ("final_rmse_m", "final_estimation_rmse_m")):
+            ax.plot(x, column(g, col, args.csv), marker="o", label=label or None)
+    for ax, what in zip(axes, ("formation RMSE at k = K [m]", "estimation RMSE at k = K [m]")):
+        ax.set_xlabel(args.key)
+        ax.set_ylabel(what)
+        ax.grid(True, alpha=0.3)
+        if not numeric:
+            ax.set_xticks(range(len(categories)), categories, rotation=20, fontsize=8)
+    if any(groups.keys()):
+        axes[0].legend(fontsize=7)
+    if args.title:
+        fig.suptitle(args.title)
+    fig.tight_layout()
+    fig.savefig(args.png, dpi=150)
+
+
 def main(argv):
     p = Parser(prog="skein_plot.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
@@ -584,6 +629,13 @@ def main(argv):
     s.add_argument("--title", default=None)
     s.add_argument("--every", type=int, default=100, help="ellipses every N epochs besides the last (0: last only)")
     s.set_defaults(func=localize)
+
+    s = sub.add_parser("sweep", help="final RMSE of a sweep against one swept key")
+    s.add_argument("csv", help="summary.csv of skein sweep")
+    s.add_argument("key", help="the swept key (a column of the CSV)")
+    s.add_argument("png")
+    s.add_argument("--title", default=None)
+    s.set_defaults(func=sweep)
 
     args = p.parse_args(argv)
     try:

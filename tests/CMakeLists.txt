@@ -3,7 +3,7 @@ include(GoogleTest)
 file(GLOB_RECURSE SKEIN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(skein_tests ${SKEIN_TEST_SOURCES})
 target_include_directories(skein_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtest_main nlohmann_json::nlohmann_json
+target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtest_main nlohmann_json::nlohmann_json fmt::fmt
                       PkgConfig::SKEIN_ZMQ)
 target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")

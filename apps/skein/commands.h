@@ -12,6 +12,7 @@ Command add_crlb_command(CLI::App& app);
 Command add_reproduce_command(CLI::App& app);
 Command add_serve_command(CLI::App& app);
 Command add_simulate_command(CLI::App& app);
+Command add_sweep_command(CLI::App& app);
 Command add_track_command(CLI::App& app);
 Command add_localize_command(CLI::App& app);
 

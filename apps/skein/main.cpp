@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   const Command simulate = add_simulate_command(app);
   const Command reproduce = add_reproduce_command(app);
   const Command serve = add_serve_command(app);
+  const Command sweep = add_sweep_command(app);
   const Command track = add_track_command(app);
   const Command localize = add_localize_command(app);
   try {
@@ -34,6 +35,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("simulate")) return simulate();
     if (app.got_subcommand("reproduce")) return reproduce();
     if (app.got_subcommand("serve")) return serve();
+    if (app.got_subcommand("sweep")) return sweep();
     if (app.got_subcommand("track")) return track();
     if (app.got_subcommand("localize")) return localize();
     return kBadInput;

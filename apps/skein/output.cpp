@@ -119,9 +119,24 @@ fs::path scenario_dir() {
   return data_path("scenarios", "scenarios");
 }
 
-void run_plot(const std::string& figure, const std::vector<std::string>& args) {
+std::string python_interpreter() {
   const char* env = std::getenv("SKEIN_PYTHON");
-  const std::string python = env ? env : (fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3");
+  return env ? env : (fs::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3");
+}
+
+fs::path python_package_path() {
+  if (const char* env = std::getenv("SKEIN_PYTHONPATH")) return env;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path installed = (exe.parent_path() / SKEIN_BIN_TO_PYTHON).lexically_normal();
+    if (fs::exists(installed / "skein" / "__init__.py", ec)) return installed;
+  }
+  return SKEIN_PYTHON_BUILD_DIR;
+}
+
+void run_plot(const std::string& figure, const std::vector<std::string>& args) {
+  const std::string python = python_interpreter();
   const fs::path script = data_path("skein_plot.py", fs::path("scripts") / "skein_plot.py");
   std::vector<std::string> argv_s{python, script.string(), figure};
   argv_s.insert(argv_s.end(), args.begin(), args.end());

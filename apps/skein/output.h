@@ -33,6 +33,14 @@ nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model);
 /// tree's `scripts/skein_plot.py`.
 void run_plot(const std::string& figure, const std::vector<std::string>& args);
 
+/// The Python interpreter skein runs (plots, the sweep's cluster runner): SKEIN_PYTHON, else
+/// Debian's /usr/bin/python3, else python3 on PATH.
+std::string python_interpreter();
+
+/// The directory that holds skein's Python package (`skein/`): SKEIN_PYTHONPATH, else the
+/// installed site directory when the executable runs from an installed tree, else the build tree's.
+std::filesystem::path python_package_path();
+
 /// The directory of the shipped scenarios: SKEIN_SCENARIOS, else the installed
 /// `<prefix>/share/skein/scenarios` beside the executable's `<prefix>/bin`, else the source tree's.
 std::filesystem::path scenario_dir();

@@ -26,24 +26,13 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-struct TrialOut {
-  std::vector<double> err2;  // (K+1) × N, row-major in k
-  std::vector<double> est2;  // (K+1): Σ_{i≥2} ‖θ̂_i − θ_i‖² / N_u
-  std::vector<double> bound; // (K+1): tr J_k⁻¹ / N_u, or empty
-  double min_separation = kInf;
-  long separation_violations = 0;
-  double min_clearance = kInf;
-  long clearance_violations = 0;
-  long unobservable = 0;
-  std::vector<char> not_converged;
-  ControlStats control;
-  Trajectory trajectory;
-};
+}  // namespace
 
-TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOptions& options) {
+TrialRecord run_trial(const Scenario& s, int trial, const SimulationOptions& options, bool record) {
   const int n = s.uav_count();
   const int steps = s.simulation.steps;
-  TrialOut out;
+  TrialRecord out;
+  out.trial = trial;
   out.err2.assign(static_cast<std::size_t>(steps + 1) * n, 0.0);
   out.est2.assign(static_cast<std::size_t>(steps + 1), 0.0);
   out.not_converged.assign(static_cast<std::size_t>(n), 0);
@@ -58,13 +47,13 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
       if (out.bound.empty()) out.bound.assign(static_cast<std::size_t>(steps + 1), 0.0);
       out.bound[k] = loop.bound_trace() / unknown;
     }
-    out.min_separation = std::min(out.min_separation, m.min_separation_m);
+    out.min_separation_m = std::min(out.min_separation_m, m.min_separation_m);
     out.separation_violations += m.min_separation_m < s.control.safety_distance;
     if (!s.obstacles.empty()) {
-      out.min_clearance = std::min(out.min_clearance, m.min_clearance_m);
+      out.min_clearance_m = std::min(out.min_clearance_m, m.min_clearance_m);
       out.clearance_violations += m.min_clearance_m < s.control.obstacle_distance;
     }
-    out.unobservable += loop.unobservable();
+    out.unobservable_steps += loop.unobservable();
     if (options.on_step) options.on_step(trial, loop);
     if (record) {
       out.trajectory.truth.push_back(world.rightCols(n));
@@ -80,7 +69,6 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
   return out;
 }
 
-}  // namespace
 
 StepMetrics step_metrics(const ClosedLoop& loop, double* target_error2) {
   const Scenario& s = loop.scenario();
@@ -175,61 +163,93 @@ void ClosedLoop::step() {
   observe();
 }
 
+TrialReducer::TrialReducer(const Scenario& s)
+    : n_(s.uav_count()), steps_(s.simulation.steps), trials_(s.simulation.trials) {
+  r_.trials = trials_;
+  r_.steps = steps_;
+  r_.not_converged_uavs.assign(static_cast<std::size_t>(n_), 0);
+  r_.min_separation_m = kInf;
+  r_.min_clearance_m = kInf;
+  r_.targets_world = relative_frame(s.with_user(s.start))->to_world(s.target);
+  sum_err2_.assign(static_cast<std::size_t>(steps_ + 1) * n_, 0.0);
+  sum_est2_.assign(static_cast<std::size_t>(steps_ + 1), 0.0);
+  sum_est4_.assign(static_cast<std::size_t>(steps_ + 1), 0.0);
+}
+
+void TrialReducer::add(TrialRecord t) {
+  if (t.trial != next_ || next_ >= trials_)
+    throw std::invalid_argument(fmt::format("TrialReducer: got trial {}, expected trial {} of {}", t.trial, next_, trials_));
+  if (t.err2.size() != sum_err2_.size() || t.est2.size() != sum_est2_.size() ||
+      t.not_converged.size() != static_cast<std::size_t>(n_) || (!t.bound.empty() && t.bound.size() != sum_est2_.size()))
+    throw std::invalid_argument(fmt::format("TrialReducer: trial {}'s record does not match the scenario's {} UAVs × {} steps",
+                                            t.trial, n_, steps_));
+  for (std::size_t k = 0; k < sum_err2_.size(); ++k) sum_err2_[k] += t.err2[k];
+  for (std::size_t k = 0; k < sum_est2_.size(); ++k) {
+    sum_est2_[k] += t.est2[k];
+    sum_est4_[k] += t.est2[k] * t.est2[k];
+  }
+  if (!t.bound.empty()) {
+    if (sum_bound_.empty()) sum_bound_.assign(t.bound.size(), 0.0);
+    for (std::size_t k = 0; k < sum_bound_.size(); ++k) sum_bound_[k] += t.bound[k];
+  }
+  r_.min_separation_m = std::min(r_.min_separation_m, t.min_separation_m);
+  r_.separation_violations += t.separation_violations;
+  r_.min_clearance_m = std::min(r_.min_clearance_m, t.min_clearance_m);
+  r_.clearance_violations += t.clearance_violations;
+  r_.unobservable_steps += t.unobservable_steps;
+  bool any = false;
+  for (int i = 0; i < n_; ++i) {
+    r_.not_converged_uavs[i] += t.not_converged[i];
+    any = any || t.not_converged[i];
+  }
+  r_.not_converged_trials += any;
+  r_.control.activated += t.control.activated;
+  r_.control.projected += t.control.projected;
+  r_.control.slides += t.control.slides;
+  r_.control.stopped += t.control.stopped;
+  if (!t.trajectory.truth.empty()) r_.trajectory = std::move(t.trajectory);
+  ++next_;
+}
+
+SimulationResult TrialReducer::finish() {
+  if (next_ != trials_)
+    throw std::logic_error(fmt::format("TrialReducer: {} of {} trials merged", next_, trials_));
+  SimulationResult r = std::move(r_);
+  next_ = -1;  // finished
+  r.rmse_m.resize(static_cast<std::size_t>(steps_ + 1));
+  for (int k = 0; k <= steps_; ++k) {
+    double acc = 0.0;
+    for (int i = 0; i < n_; ++i) acc += std::sqrt(sum_err2_[static_cast<std::size_t>(k) * n_ + i] / trials_);
+    r.rmse_m[k] = acc / n_;
+  }
+  r.final_rmse_m = r.rmse_m.back();
+  r.estimation_rmse_m.resize(sum_est2_.size());
+  r.estimation_rmse_se_m.resize(sum_est2_.size());
+  for (std::size_t k = 0; k < sum_est2_.size(); ++k) {
+    const double mse = sum_est2_[k] / trials_;
+    r.estimation_rmse_m[k] = std::sqrt(mse);
+    // SE of the mean of the per-trial MSEs, carried to the RMSE: SE(√m) ≈ SE(m) / (2√m).
+    const double var = trials_ > 1 ? std::max(0.0, (sum_est4_[k] / trials_ - mse * mse) * trials_ / (trials_ - 1)) : 0.0;
+    r.estimation_rmse_se_m[k] = mse > 0.0 ? std::sqrt(var / trials_) / (2.0 * std::sqrt(mse)) : 0.0;
+  }
+  for (double b : sum_bound_) r.bound_rmse_m.push_back(std::sqrt(b / trials_));
+  return r;
+}
+
 SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  const int n = s.uav_count();
-  const int steps = s.simulation.steps;
   const int trials = s.simulation.trials;
-  SimulationResult r;
-  r.trials = trials;
-  r.steps = steps;
-  r.not_converged_uavs.assign(static_cast<std::size_t>(n), 0);
-  r.min_separation_m = kInf;
-  r.min_clearance_m = kInf;
-  r.targets_world = relative_frame(s.with_user(s.start))->to_world(s.target);
-  std::vector<double> sum_err2(static_cast<std::size_t>(steps + 1) * n, 0.0);
-  std::vector<double> sum_est2(static_cast<std::size_t>(steps + 1), 0.0);
-  std::vector<double> sum_est4(static_cast<std::size_t>(steps + 1), 0.0);
-  std::vector<double> sum_bound;
-
+  TrialReducer reducer(s);
   // Trials finish in any order; they are merged strictly in trial order (determinism).
-  std::vector<std::unique_ptr<TrialOut>> pending(static_cast<std::size_t>(trials));
-  int next_merge = 0;
+  std::vector<std::unique_ptr<TrialRecord>> pending(static_cast<std::size_t>(trials));
   std::mutex mutex;
-  auto merge = [&](TrialOut& t) {
-    for (std::size_t k = 0; k < sum_err2.size(); ++k) sum_err2[k] += t.err2[k];
-    for (std::size_t k = 0; k < sum_est2.size(); ++k) {
-      sum_est2[k] += t.est2[k];
-      sum_est4[k] += t.est2[k] * t.est2[k];
-    }
-    if (!t.bound.empty()) {
-      if (sum_bound.empty()) sum_bound.assign(t.bound.size(), 0.0);
-      for (std::size_t k = 0; k < sum_bound.size(); ++k) sum_bound[k] += t.bound[k];
-    }
-    r.min_separation_m = std::min(r.min_separation_m, t.min_separation);
-    r.separation_violations += t.separation_violations;
-    r.min_clearance_m = std::min(r.min_clearance_m, t.min_clearance);
-    r.clearance_violations += t.clearance_violations;
-    r.unobservable_steps += t.unobservable;
-    bool any = false;
-    for (int i = 0; i < n; ++i) {
-      r.not_converged_uavs[i] += t.not_converged[i];
-      any = any || t.not_converged[i];
-    }
-    r.not_converged_trials += any;
-    r.control.activated += t.control.activated;
-    r.control.projected += t.control.projected;
-    r.control.slides += t.control.slides;
-    r.control.stopped += t.control.stopped;
-    if (!t.trajectory.truth.empty()) r.trajectory = std::move(t.trajectory);
-  };
   std::atomic<int> next{0};
   std::exception_ptr failure;
   auto worker = [&]() {
     for (int m = next++; m < trials; m = next++) {
-      std::unique_ptr<TrialOut> out;
+      std::unique_ptr<TrialRecord> out;
       try {
-        out = std::make_unique<TrialOut>(run_trial(s, m, options.record_trajectory && m == 0, options));
+        out = std::make_unique<TrialRecord>(run_trial(s, m, options, options.record_trajectory && m == 0));
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!failure) failure = std::current_exception();
@@ -238,39 +258,23 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
       }
       std::lock_guard<std::mutex> lock(mutex);
       pending[m] = std::move(out);
-      while (next_merge < trials && pending[next_merge]) {
-        merge(*pending[next_merge]);
-        pending[next_merge].reset();
-        ++next_merge;
-        if (options.progress) options.progress(next_merge, trials);
+      for (int j = reducer.next_trial(); j < trials && pending[j]; j = reducer.next_trial()) {
+        reducer.add(std::move(*pending[j]));
+        pending[j].reset();
+        if (options.progress) options.progress(reducer.next_trial(), trials);
       }
     }
   };
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  r.threads = std::clamp(options.threads > 0 ? options.threads : hw, 1, std::max(1, trials));
+  const int threads = std::clamp(options.threads > 0 ? options.threads : hw, 1, std::max(1, trials));
   {
     std::vector<std::jthread> pool;
-    for (int t = 1; t < r.threads; ++t) pool.emplace_back(worker);
+    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
     worker();
   }
   if (failure) std::rethrow_exception(failure);
-  r.rmse_m.resize(static_cast<std::size_t>(steps + 1));
-  for (int k = 0; k <= steps; ++k) {
-    double acc = 0.0;
-    for (int i = 0; i < n; ++i) acc += std::sqrt(sum_err2[static_cast<std::size_t>(k) * n + i] / trials);
-    r.rmse_m[k] = acc / n;
-  }
-  r.final_rmse_m = r.rmse_m.back();
-  r.estimation_rmse_m.resize(sum_est2.size());
-  r.estimation_rmse_se_m.resize(sum_est2.size());
-  for (std::size_t k = 0; k < sum_est2.size(); ++k) {
-    const double mse = sum_est2[k] / trials;
-    r.estimation_rmse_m[k] = std::sqrt(mse);
-    // SE of the mean of the per-trial MSEs, carried to the RMSE: SE(√m) ≈ SE(m) / (2√m).
-    const double var = trials > 1 ? std::max(0.0, (sum_est4[k] / trials - mse * mse) * trials / (trials - 1)) : 0.0;
-    r.estimation_rmse_se_m[k] = mse > 0.0 ? std::sqrt(var / trials) / (2.0 * std::sqrt(mse)) : 0.0;
-  }
-  for (double b : sum_bound) r.bound_rmse_m.push_back(std::sqrt(b / trials));
+  SimulationResult r = reducer.finish();
+  r.threads = threads;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

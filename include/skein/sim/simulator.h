@@ -92,6 +92,49 @@ struct SimulationResult {
   Points targets_world;                ///< D × N targets mapped to the world with the start frame
 };
 
+/// One trial's raw record: the unit of work of simulate() and of a sweep (sim/sweep.h), and
+/// everything the reduction over trials needs. A trial depends only on (scenario, trial): its
+/// generator is seeded by (simulation.seed, trial).
+struct TrialRecord {
+  int trial = 0;
+  std::vector<double> err2;   ///< (K+1) × N, row-major in k: ‖θ_i − θ*_i‖² per step and UAV
+  std::vector<double> est2;   ///< K+1: (1/N_u) Σ_{i≥2} ‖θ̂_i − θ_i‖²
+  std::vector<double> bound;  ///< K+1: tr J_k⁻¹ / N_u; empty when the posterior CRLB does not run
+  double min_separation_m = std::numeric_limits<double>::infinity();
+  long separation_violations = 0;
+  double min_clearance_m = std::numeric_limits<double>::infinity();
+  long clearance_violations = 0;
+  long unobservable_steps = 0;
+  std::vector<char> not_converged;  ///< N flags: UAV i+1 ended beyond SimulationOptions::convergence_m
+  ControlStats control;
+  Trajectory trajectory;  ///< when recorded
+};
+
+/// Flies trial `trial` of the scenario (options: estimator, on_step, convergence_m).
+/// Precondition: validate_navigation (io/scenario.h) passed.
+TrialRecord run_trial(const Scenario& scenario, int trial, const SimulationOptions& options = {},
+                      bool record_trajectory = false);
+
+/// Reduces trial records into a SimulationResult, strictly in trial order 0, 1, … (so the
+/// sums, and hence the result, are bit-identical however the trials were distributed).
+class TrialReducer {
+ public:
+  explicit TrialReducer(const Scenario& scenario);
+  /// The trial the next add() expects.
+  int next_trial() const { return next_; }
+  /// Merges the record of trial next_trial(); std::invalid_argument for another trial or a
+  /// record of another size.
+  void add(TrialRecord record);
+  /// The result over scenario.simulation.trials trials (std::logic_error if some are missing);
+  /// `seconds` and `threads` are the caller's. Moves the reduction out: call it once.
+  SimulationResult finish();
+
+ private:
+  int n_ = 0, steps_ = 0, trials_ = 0, next_ = 0;
+  SimulationResult r_;
+  std::vector<double> sum_err2_, sum_est2_, sum_est4_, sum_bound_;
+};
+
 /// One trial of the closed loop, step by step (setup → step → done?):
 ///   ClosedLoop loop(scenario, trial);   // step k = 0 observed: frame, truth, estimate
 ///   while (!loop.done()) loop.step();   // control from θ̂⁽ᵏ⁾, move, observe step k + 1
