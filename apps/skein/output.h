@@ -49,8 +49,6 @@ std::string rmse_csv(const std::vector<double>& rmse);
 std::string obstacles_arg(const std::vector<Box>& obstacles);
 /// Points as "x,y;x,y;…" (first two coordinates).
 std::string points_arg(const Points& p);
-/// summary.json of a simulation.
-nlohmann::json simulation_json(const Scenario& s, const SimulationResult& r);
 /// A progress callback drawing a bar on stderr when it is a terminal (else none).
 std::function<void(int, int)> progress_bar(const std::string& label);
 

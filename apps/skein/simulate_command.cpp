@@ -108,7 +108,7 @@ Command add_simulate_command(CLI::App& app) {
     if (!a->log.empty()) write_all_or_nothing(a->log, run);
     else run({});
     write_all_or_nothing(out, [&](const fs::path& dir) {
-      write_text(dir / "summary.json", simulation_json(s, r).dump(2) + "\n");
+      write_text(dir / "summary.json", simulation_summary_json(s, r) + "\n");
       write_text(dir / "rmse.csv", rmse_csv(r.rmse_m));
       write_text(dir / "trajectories.csv", trajectory_csv(r.trajectory));
       if (!a->no_plots)

@@ -92,10 +92,15 @@ void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, E
 
 /// The controller of a swarm (one per trial: it remembers which UAVs are sliding along a
 /// constraint, the deadlock escape of the guarded policy).
+/// Another control law derives from it and overrides the `out` overload of steps(), the one the
+/// closed loop calls (the returning overload forwards to it): it writes D × N finite steps into
+/// `out` (resized to D × N: a no-op on the closed loop's reused storage, so an override
+/// that writes in place allocates nothing), may add to `*stats` when given, and takes `options()` as its step length and
+/// distances. Bring the other overload into scope (`using Controller::steps;`).
 class Controller {
  public:
   Controller(const ControllerOptions& options, int uav_count);
-  ~Controller();
+  virtual ~Controller();
   Controller(Controller&&) noexcept;
   Controller& operator=(Controller&&) noexcept;
 
@@ -108,8 +113,8 @@ class Controller {
   Points steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                ControlStats* stats = nullptr);
   /// The same into `out` (D × N, its storage reused).
-  void steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles, Points& out,
-             ControlStats* stats = nullptr);
+  virtual void steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles, Points& out,
+                     ControlStats* stats = nullptr);
 
   const ControllerOptions& options() const { return options_; }
 

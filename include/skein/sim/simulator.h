@@ -179,4 +179,10 @@ PosteriorCrlb make_posterior_crlb(const Scenario& scenario);
 /// Precondition: validate_navigation (io/scenario.h) passed.
 SimulationResult simulate(const Scenario& scenario, const SimulationOptions& options = {});
 
+/// The summary of a simulation as JSON text indented by 2 (`summary.json` of `skein simulate`,
+/// docs/cli.md): the scenario's name, model, policy, estimator and seed, the result's curves
+/// (rmse_m, estimation_rmse_m, pcrlb_rmse_m when the bound ran) and counters; min_clearance_m
+/// is null without obstacles.
+std::string simulation_summary_json(const Scenario& scenario, const SimulationResult& result);
+
 }  // namespace skein
