@@ -15,6 +15,7 @@ option(SKEIN_WERROR "Treat warnings as errors" ON)
 option(SKEIN_AVX2 "Target x86-64-v3 (AVX2 + FMA); OFF builds for the x86-64 baseline" OFF)
 option(BUILD_SHARED_LIBS "Build libskein as a shared library (OFF: static)" ON)
 option(SKEIN_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SKEIN_BUILD_PYTHON "Build the Python bindings (pybind11, Debian's python3; docs/python.md)" ON)
 option(SKEIN_BUILD_FUZZ "Build the libFuzzer target of the scenario reader (clang; scripts/fuzz.sh)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -90,6 +91,12 @@ target_compile_definitions(skein_cli PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_
 
 if(SKEIN_BUILD_TESTS)
   enable_testing()
+endif()
+# Before tests/: the install test imports the installed package with this interpreter.
+if(SKEIN_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
+if(SKEIN_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 if(SKEIN_BUILD_BENCH)

@@ -15,6 +15,8 @@ packages=(
   # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
   clang libclang-rt-14-dev
   python3 python3-matplotlib python3-numpy
+  # The Python bindings (python/, docs/python.md), their tests and benchmarks; Dask for sweeps.
+  pybind11-dev python3-pybind11 python3-dev python3-pytest python3-pytest-benchmark python3-distributed
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -17,7 +17,8 @@ cmake --build build -j"$jobs"
 ctest --test-dir build --output-on-failure -j"$jobs"
 
 echo "== sanitizer build (ASan + UBSan): build-asan/" >&2
-cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKEIN_SANITIZE=ON -DSKEIN_BUILD_BENCH=OFF \
+# No Python bindings here: an uninstrumented interpreter cannot load an ASan-instrumented extension.
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKEIN_SANITIZE=ON -DSKEIN_BUILD_BENCH=OFF -DSKEIN_BUILD_PYTHON=OFF \
       -DSKEIN_WERROR=ON >/dev/null
 cmake --build build-asan -j"$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -1,11 +1,15 @@
 # Driver of the `install_consumer` test (cmake -P). Inputs: BUILD_DIR (a built skein), WORK_DIR
 # (scratch, emptied first), SOURCE_DIR (skein's sources), CONSUMER_DIR, GENERATOR, CXX_COMPILER,
-# BUILD_TYPE, SANITIZE_FLAGS, AVX2 (the build's SKEIN_AVX2).
+# BUILD_TYPE, SANITIZE_FLAGS, AVX2 (the build's SKEIN_AVX2), PYTHON (the interpreter of the
+# Python package; empty when it is not built), PYTHON_SITE (its install directory, relative to the
+# prefix or absolute).
 #  1. cmake --install BUILD_DIR into WORK_DIR/prefix; the layout holds exactly what is promised.
 #  2. The consumer project configures against that prefix alone, builds and runs; its CRLB
 #     agrees with the installed CLI's.
 #  3. The installed CLI, run from another working directory with no data overrides, finds the
 #     installed scenarios and plotting script — also after the prefix is moved elsewhere.
+#  4. The installed Python package imports from the installed site directory alone (its extension
+#     finds the installed libskein) and computes the CLI's bound.
 cmake_minimum_required(VERSION 3.25)
 
 function(run_checked)
@@ -92,6 +96,36 @@ string(JSON cli_rmse GET "${crlb_json}" rmse_m)
 run_checked(COMMAND ${consumer_build}/consumer ${cli_rmse} WORKING_DIRECTORY ${elsewhere} OUTPUT consumer_out)
 expect_contains("${consumer_out}" "uavs 9, rmse_m" "consumer's bound")
 expect_contains("${consumer_out}" "bad scenario: <bad>" "consumer's InputError")
+
+# 4. The installed Python package, imported from another directory with the site directory as its
+#    only path: its version, and the bound of the installed CLI.
+if(PYTHON)
+  if(IS_ABSOLUTE ${PYTHON_SITE})
+    message(FATAL_ERROR "SKEIN_PYTHON_INSTALL_DIR ${PYTHON_SITE} is absolute: the test installs into a temporary prefix")
+  endif()
+  set(site ${prefix}/${PYTHON_SITE})
+  foreach(f skein/__init__.py skein/__init__.pyi)
+    if(NOT EXISTS ${site}/${f})
+      message(FATAL_ERROR "not installed: ${site}/${f}")
+    endif()
+  endforeach()
+  # A script file: a `;` in a -c argument would split it into a CMake list.
+  file(WRITE ${WORK_DIR}/import_skein.py "import sys\nimport skein\nprint(skein.__version__)\nprint(skein.__file__)\n"
+       "rmse = skein.scenario_crlb(skein.load_scenario(sys.argv[1])).rmse_m\n"
+       "print('the CLI bound' if rmse == float(sys.argv[2]) else f'another bound {rmse!r}')\n"
+       "print(*sorted({l.split()[-1] for l in open('/proc/self/maps') if 'libskein' in l}))\n")
+  run_checked(COMMAND ${CMAKE_COMMAND} -E env --unset=LD_LIBRARY_PATH PYTHONPATH=${site}
+                      ${PYTHON} ${WORK_DIR}/import_skein.py ${scenario} ${cli_rmse}
+              WORKING_DIRECTORY ${elsewhere} OUTPUT python_out)
+  expect_contains("${python_out}" "${site}/skein/__init__.py" "the installed Python package")
+  expect_contains("${python_out}" "${prefix}/lib/libskein" "the installed extension's libskein")
+  expect_contains("${python_out}" "the CLI bound" "the installed Python package's bound")
+  string(REGEX MATCH "^[0-9.]+" python_version "${python_out}")
+  if(NOT python_version)
+    message(FATAL_ERROR "the installed Python package printed no version:\n${python_out}")
+  endif()
+  message(STATUS "installed Python package: skein ${python_version}")
+endif()
 
 # 3. The installed CLI finds its data by itself.
 # reproduce reads scenario_dir()/paper-localization.yaml and plots with skein_plot.py.
