@@ -92,7 +92,7 @@ void BM_FactorAndSample(benchmark::State& state) {
   }
 }
 
-BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging, skein::CrlbSolver::automatic)

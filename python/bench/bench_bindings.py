@@ -1,6 +1,6 @@
 """The cost of the Python bindings at N = 9: one CRLB call and one closed-loop step from Python
 against the same C++ calls (Google Benchmarks BM_Crlb/ranging/9 and BM_ClosedLoopStep/ranging/9 of
-bench/, run in the same session), docs/benchmarks.md.
+bench/, run in the same session; each Python round times 100 calls), docs/benchmarks.md.
 
 Not a pass/fail test. Run from the source tree after building (Release, with benchmarks):
     PYTHONPATH=build/python /usr/bin/python3 -m pytest python/bench/bench_bindings.py -p no:cacheprovider -q -s \
@@ -11,6 +11,7 @@ import json
 import math
 import os
 import pathlib
+import statistics
 import subprocess
 import time
 
@@ -26,17 +27,20 @@ N = 9
 
 @pytest.fixture(scope="module")
 def cpp():
-    """The C++ side, µs per call (median of 5, wall-clock and CPU time), run now: the same machine state
-    as the Python side."""
+    """The C++ side, µs per call over 10 repetitions (min and median, wall-clock and CPU time), run
+    now: the same machine state as the Python side."""
     run = subprocess.run([str(BENCH), "--benchmark_filter=^(BM_Crlb/ranging/9|BM_ClosedLoopStep/ranging/9)$",
-                          "--benchmark_format=json", "--benchmark_repetitions=5",
-                          "--benchmark_report_aggregates_only=true"], capture_output=True, text=True, check=True)
+                          "--benchmark_format=json", "--benchmark_repetitions=10"],
+                         capture_output=True, text=True, check=True)
     scale = {"ns": 1e-3, "us": 1.0, "ms": 1e3, "s": 1e6}
-    out = {}
+    runs = {}
     for b in json.loads(run.stdout)["benchmarks"]:
-        if b.get("aggregate_name") == "median":
-            out[b["run_name"]] = {"real": b["real_time"] * scale[b["time_unit"]],
-                                  "cpu": b["cpu_time"] * scale[b["time_unit"]]}
+        if b.get("run_type") == "iteration":
+            for clock in ("real", "cpu"):
+                runs.setdefault((b["run_name"], clock), []).append(b[f"{clock}_time"] * scale[b["time_unit"]])
+    out = {}
+    for (name, clock), times in runs.items():
+        out.setdefault(name, {})[clock] = {"min": min(times), "median": statistics.median(times)}
     return out
 
 
@@ -58,21 +62,22 @@ def loop_scenario(n):
 
 
 def report(name, benchmark, cpp_us):
-    """Python's median against the C++ median of the same clock: CPU time under
-    --benchmark-timer=time.process_time (the documented command), wall-clock otherwise."""
-    cpu = getattr(benchmark, "_timer", None) is time.process_time
-    ref = cpp_us["cpu" if cpu else "real"]
-    py_us = benchmark.stats.stats.median * 1e6
-    benchmark.extra_info.update(cpp_us=ref, overhead_us=py_us - ref)
-    print(f"\n{name} ({'CPU' if cpu else 'wall'}): C++ {ref:.2f} µs, Python {py_us:.2f} µs, "
-          f"overhead {py_us - ref:+.2f} µs (C++ wall {cpp_us['real']:.2f}, CPU {cpp_us['cpu']:.2f})")
+    """Python against C++ on the same clock — CPU time under --benchmark-timer=time.process_time (the
+    documented command), wall-clock otherwise — as min against min (the least disturbed by the load)
+    and median against median."""
+    clock = "cpu" if getattr(benchmark, "_timer", None) is time.process_time else "real"
+    ref = cpp_us[clock]
+    py = {"min": benchmark.stats.stats.min * 1e6, "median": benchmark.stats.stats.median * 1e6}
+    benchmark.extra_info.update(cpp_us=ref, overhead_us={k: py[k] - ref[k] for k in py})
+    print(f"\n{name} ({clock}): " + ", ".join(
+        f"{k} C++ {ref[k]:.2f} µs, Python {py[k]:.2f} µs, overhead {py[k] - ref[k]:+.2f} µs" for k in ("min", "median")))
 
 
 def test_crlb(benchmark, cpp):
     nodes = circle_nodes(N)
     links, los = skein.all_links(nodes)
     model = skein.load_scenario(ROOT / "scenarios" / "paper-localization.yaml").sensor_model
-    r = benchmark(skein.crlb, nodes, links, model, los=los)
+    r = benchmark.pedantic(skein.crlb, (nodes, links, model), {"los": los}, rounds=300, iterations=100, warmup_rounds=5)
     assert np.isfinite(r.rmse_m)
     report("crlb N=9", benchmark, cpp["BM_Crlb/ranging/9"])
 

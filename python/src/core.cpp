@@ -13,21 +13,22 @@
 namespace skein::python {
 
 std::vector<Link> links_from_arrays(const py::object& pairs, const py::object& los) {
-  const auto ij = py::cast<Eigen::Matrix<long, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(pairs);
-  if (ij.size() > 0 && ij.cols() != 2)
-    throw py::value_error("links: an (L, 2) array of node pairs expected, got " + std::to_string(ij.rows()) + " × " +
-                          std::to_string(ij.cols()));
-  std::vector<Link> links(static_cast<std::size_t>(ij.size() > 0 ? ij.rows() : 0));
-  Eigen::Array<bool, Eigen::Dynamic, 1> flags;
+  // numpy's own conversion (no copy for a C-ordered int64 array), read in place.
+  const auto ij = py::array_t<long, py::array::c_style | py::array::forcecast>::ensure(pairs);
+  if (!ij) throw py::value_error("links: an (L, 2) integer array of node pairs expected");
+  if (!(ij.ndim() == 2 && ij.shape(1) == 2) && ij.size() > 0)
+    throw py::value_error("links: an (L, 2) array of node pairs expected, got shape " +
+                          py::repr(py::getattr(ij, "shape")).cast<std::string>());
+  const std::size_t count = ij.size() > 0 ? static_cast<std::size_t>(ij.shape(0)) : 0;
+  std::vector<Link> links(count);
+  const long* p = ij.data();
+  for (std::size_t l = 0; l < count; ++l) links[l] = {static_cast<int>(p[2 * l]), static_cast<int>(p[2 * l + 1]), true};
   if (!los.is_none()) {
-    flags = py::cast<Eigen::Array<bool, Eigen::Dynamic, 1>>(los);
-    if (flags.size() != static_cast<Eigen::Index>(links.size()))
-      throw py::value_error("los: one flag per link expected (" + std::to_string(links.size()) + "), got " +
-                            std::to_string(flags.size()));
-  }
-  for (std::size_t l = 0; l < links.size(); ++l) {
-    const auto r = static_cast<Eigen::Index>(l);
-    links[l] = {static_cast<int>(ij(r, 0)), static_cast<int>(ij(r, 1)), flags.size() ? flags[r] : true};
+    const auto flags = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(los);
+    if (!flags || flags.ndim() != 1 || static_cast<std::size_t>(flags.size()) != count)
+      throw py::value_error("los: one flag per link expected (" + std::to_string(count) + ")");
+    const bool* f = flags.data();
+    for (std::size_t l = 0; l < count; ++l) links[l].los = f[l];
   }
   return links;
 }
