@@ -3,6 +3,12 @@
 # `PYTHONPATH=build/python python3 -c "import skein"` works from the build tree; `cmake --install`
 # puts the same package into SKEIN_PYTHON_INSTALL_DIR.
 
+if(SKEIN_SANITIZE)
+  # An uninstrumented python3 cannot load an AddressSanitizer-instrumented extension.
+  message(WARNING "SKEIN_SANITIZE=ON: the Python bindings are left out (configure with -DSKEIN_BUILD_PYTHON=OFF)")
+  return()
+endif()
+
 # The interpreter: Debian's /usr/bin/python3 unless the caller names one. Its dist-packages hold
 # the numpy, pybind11 and pytest that scripts/setup.sh installs, whereas a python3 found earlier
 # on PATH (a pyenv or a virtualenv) may have none of them and would be picked by FindPython.

@@ -19,16 +19,18 @@ def relative_nodes(s):
     return skein.relative_frame(world).to_relative(world), world
 
 
-def test_the_bound_is_the_clis(paper):
-    nodes, world = relative_nodes(paper)
-    links, los = skein.links_within(world, paper.obstacles, np.inf)
-    r = skein.crlb(nodes, links, paper.sensor_model, los=los)
-    cli = json.loads(subprocess.run([str(CLI), "crlb", str(SCENARIOS / "paper-localization.yaml"), "--json", "-"],
+@pytest.mark.parametrize("name", ["paper-localization.yaml", "paper-formation-nlos.yaml", "indoor-3d.yaml"])
+def test_the_bound_is_the_clis(name):
+    s = skein.load_scenario(SCENARIOS / name)
+    nodes, world = relative_nodes(s)
+    links, los = skein.links_within(world, s.obstacles, s.sensing["max_range_m"] or np.inf)
+    r = skein.crlb(nodes, links, s.sensor_model, los=los)
+    cli = json.loads(subprocess.run([str(CLI), "crlb", str(SCENARIOS / name), "--json", "-"],
                                     capture_output=True, text=True, check=True).stdout)
-    assert r.rmse_m == cli["rmse_m"]
-    assert skein.scenario_crlb(paper).rmse_m == cli["rmse_m"]
+    assert r.rmse_m == cli["rmse_m"] and r.covariance.shape[1:] == (s.dimension, s.dimension)
+    assert skein.scenario_crlb(s).rmse_m == cli["rmse_m"]
     for n, u in enumerate(cli["uavs"]):
-        assert r.ids[n] == u["id"]
+        assert r.ids[n] == u["id"] and r.observable[n] == u["observable"]
         np.testing.assert_array_equal(r.covariance[n], np.array(u["covariance"]))
         assert r.semi_major_m[n] == u["ellipse"]["semi_major_m"]
         assert r.angle_deg[n] == u["ellipse"]["angle_deg"]

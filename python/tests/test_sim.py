@@ -177,6 +177,9 @@ def test_a_python_estimator_under_threads_is_the_cpp_one():
     np.testing.assert_array_equal(ours.estimation_rmse_m, theirs.estimation_rmse_m)
     np.testing.assert_array_equal(ours.bound_rmse_m, theirs.bound_rmse_m)
     assert ours.threads == 2 and ours.summary["pcrlb_rmse_m"] == theirs.summary["pcrlb_rmse_m"]
+    # A C++ estimator made in Python runs in the worker threads without the GIL.
+    cpp = skein.simulate(s, trials=6, threads=2, estimator=skein.make_estimator)
+    np.testing.assert_array_equal(cpp.estimation_rmse_m, theirs.estimation_rmse_m)
 
 
 def test_simulate_releases_the_gil():

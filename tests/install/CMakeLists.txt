@@ -14,6 +14,6 @@ add_test(NAME install_consumer
                  -DCONSUMER_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer -DGENERATOR=${CMAKE_GENERATOR}
                  -DCXX_COMPILER=${CMAKE_CXX_COMPILER} -DBUILD_TYPE=${CMAKE_BUILD_TYPE}
                  -DSANITIZE_FLAGS=${SKEIN_CONSUMER_SANITIZE_FLAGS} -DAVX2=${SKEIN_AVX2}
-                 -DPYTHON=$<$<BOOL:${SKEIN_BUILD_PYTHON}>:${Python3_EXECUTABLE}> -DPYTHON_SITE=${SKEIN_PYTHON_INSTALL_DIR}
+                 -DPYTHON=$<$<TARGET_EXISTS:skein_python>:${Python3_EXECUTABLE}> -DPYTHON_SITE=${SKEIN_PYTHON_INSTALL_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake)
 set_tests_properties(install_consumer PROPERTIES LABELS install)
