@@ -58,11 +58,12 @@ class SameLaw(skein.Controller):
         return super().steps(nominal, positions, obstacles)
 
 
-def fly(loop, observe=None):
-    frames = [(loop.truth, loop.estimate)]
+def fly(loop):
+    """Every step's truth, estimate, unobservable flag and posterior-CRLB trace."""
+    frames = [(loop.truth, loop.estimate, loop.unobservable, loop.bound_trace)]
     while not loop.done:
         loop.step()
-        frames.append((loop.truth, loop.estimate))
+        frames.append((loop.truth, loop.estimate, loop.unobservable, loop.bound_trace))
     return frames
 
 
@@ -72,9 +73,11 @@ def test_a_python_estimator_that_delegates_flies_the_paper_scenario_bit_for_bit(
     ours, theirs = skein.ClosedLoop(s, 3, estimator=python), skein.ClosedLoop(s, 3)
     a, b = fly(ours), fly(theirs)
     assert len(a) == 151 and python.calls == 151
-    for (ta, ea), (tb, eb) in zip(a, b):
+    for (ta, ea, ua, ba), (tb, eb, ub, bb) in zip(a, b):
         np.testing.assert_array_equal(ta, tb)
         np.testing.assert_array_equal(ea, eb)
+        assert (ua, ba) == (ub, bb)
+    assert a[-1][3] > 0  # the posterior CRLB ran beside the Python estimator
     np.testing.assert_array_equal(ours.node_covariance(4), theirs.node_covariance(4))
     assert ours.control_stats == theirs.control_stats
 
