@@ -58,11 +58,12 @@ class SameLaw(skein.Controller):
         return super().steps(nominal, positions, obstacles)
 
 
-def fly(loop, observe=None):
-    frames = [(loop.truth, loop.estimate)]
+def fly(loop):
+    """Every step's truth, estimate, unobservable flag and posterior-CRLB trace."""
+    frames = [(loop.truth, loop.estimate, loop.unobservable, loop.bound_trace)]
     while not loop.done:
         loop.step()
-        frames.append((loop.truth, loop.estimate))
+        frames.append((loop.truth, loop.estimate, loop.unobservable, loop.bound_trace))
     return frames
 
 
@@ -72,9 +73,11 @@ def test_a_python_estimator_that_delegates_flies_the_paper_scenario_bit_for_bit(
     ours, theirs = skein.ClosedLoop(s, 3, estimator=python), skein.ClosedLoop(s, 3)
     a, b = fly(ours), fly(theirs)
     assert len(a) == 151 and python.calls == 151
-    for (ta, ea), (tb, eb) in zip(a, b):
+    for (ta, ea, ua, ba), (tb, eb, ub, bb) in zip(a, b):
         np.testing.assert_array_equal(ta, tb)
         np.testing.assert_array_equal(ea, eb)
+        assert (ua, ba) == (ub, bb)
+    assert a[-1][3] > 0  # the posterior CRLB ran beside the Python estimator
     np.testing.assert_array_equal(ours.node_covariance(4), theirs.node_covariance(4))
     assert ours.control_stats == theirs.control_stats
 
@@ -177,6 +180,9 @@ def test_a_python_estimator_under_threads_is_the_cpp_one():
     np.testing.assert_array_equal(ours.estimation_rmse_m, theirs.estimation_rmse_m)
     np.testing.assert_array_equal(ours.bound_rmse_m, theirs.bound_rmse_m)
     assert ours.threads == 2 and ours.summary["pcrlb_rmse_m"] == theirs.summary["pcrlb_rmse_m"]
+    # A C++ estimator made in Python runs in the worker threads without the GIL.
+    cpp = skein.simulate(s, trials=6, threads=2, estimator=skein.make_estimator)
+    np.testing.assert_array_equal(cpp.estimation_rmse_m, theirs.estimation_rmse_m)
 
 
 def test_simulate_releases_the_gil():
