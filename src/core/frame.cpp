@@ -33,6 +33,10 @@ void RelativeFrame::to_world(const Points& relative, Points& out) const {
   out.colwise() += origin;
 }
 
+Eigen::MatrixXd RelativeFrame::covariance_to_world(const Eigen::MatrixXd& relative) const {
+  return rotation.transpose() * relative * rotation;
+}
+
 std::optional<RelativeFrame> relative_frame(const Points& nodes, double tolerance_m) {
   RelativeFrame frame;
   if (!relative_frame(nodes, frame, tolerance_m)) return std::nullopt;

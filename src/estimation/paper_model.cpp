@@ -19,6 +19,8 @@ void PaperModel::reset(const Points& initial) {
   previous_ = initial;
   gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
   noise_.resize(gauge_.size);
+  dense_drawn_ = false;
+  covariance_factor_.resize(0, 0);
 }
 
 Points PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, EstimateInfo* info) {
@@ -42,6 +44,8 @@ void PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19
   // Range-limited large swarms: the sparse factor (its sample only, no selected inverse);
   // otherwise the dense one. Same distribution N(0, κ), where J is definite.
   bool definite = true;
+  dense_drawn_ = false;
+  covariance_factor_.resize(0, 0);
   if (gauge_.size >= options_.sparse_min_parameters && sparse_links(links_.size(), static_cast<int>(previous_.cols()))) {
     const Eigen::SparseMatrix<double> fisher =
         sparse_fisher_information(previous_, links_, model_, gauge_, options_.min_link_m);
@@ -61,12 +65,26 @@ void PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19
     dense_->factorize(sigma_max);
     definite = dense_->positive_definite();
     dense_->sample(noise_, omega_);
+    dense_drawn_ = true;
   }
   est = truth;
   for (int n = 0; n < gauge_.node_count(); ++n)
     for (int c = 0; c < gauge_.free[n]; ++c) est(c, n) += omega_[gauge_.offset[n] + c];
   if (info) info->unobservable = !definite;
   previous_ = est;
+}
+
+Eigen::MatrixXd PaperModel::node_covariance(int n) const {
+  if (!dense_drawn_) return {};
+  if (covariance_factor_.size() == 0) covariance_factor_ = dense_->covariance_factor();
+  const int dim = static_cast<int>(previous_.rows());
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
+  const int o = gauge_.offset[n], f = gauge_.free[n];
+  if (f > 0) {
+    const auto r = covariance_factor_.middleCols(o, f);
+    c.topLeftCorner(f, f).noalias() = r.transpose() * r;
+  }
+  return c;
 }
 
 }  // namespace skein

@@ -77,6 +77,7 @@ ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, Measure
     out.k = epoch.k;
     out.t_s = epoch.t_s;
     out.unobservable = info.unobservable;
+    out.frame = epoch.frame;
     out.covariance.resize(static_cast<std::size_t>(n));
     for (int i = 1; i <= n; ++i) out.covariance[static_cast<std::size_t>(i - 1)] = estimator.node_covariance(i);
     if (crlb) {

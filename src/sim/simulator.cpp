@@ -40,6 +40,32 @@ struct TrialOut {
   Trajectory trajectory;
 };
 
+/// Appends the loop's current step to `t` (Trajectory); `err2` the step's N ‖θ_i − θ*_i‖².
+void record_step(const ClosedLoop& loop, const double* err2, const SimulationOptions& options, Trajectory& t) {
+  const int n = loop.scenario().uav_count();
+  const RelativeFrame& frame = loop.frame();
+  t.truth.push_back(loop.world().rightCols(n));
+  t.estimate.push_back(frame.to_world(loop.estimate()).rightCols(n));
+  t.target.push_back(frame.to_world(loop.scenario().target));
+  t.user.push_back(loop.world().col(0));
+  double rmse = 0.0;
+  for (int i = 0; i < n; ++i) rmse += std::sqrt(err2[i]);
+  t.formation_rmse_m.push_back(rmse / n);
+  if (!options.record_covariance) return;
+  const Eigen::Index dim = frame.rotation.rows();
+  Eigen::MatrixXd cov(dim * dim, n);
+  for (int i = 1; i <= n; ++i) {
+    const Eigen::MatrixXd c = loop.node_covariance(i);
+    if (c.size() == 0) {
+      cov.resize(0, 0);
+      break;
+    }
+    const Eigen::MatrixXd w = frame.covariance_to_world(c);
+    cov.col(i - 1) = Eigen::Map<const Eigen::VectorXd>(w.data(), w.size());
+  }
+  t.covariance.push_back(std::move(cov));
+}
+
 TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOptions& options) {
   const int n = s.uav_count();
   const int steps = s.simulation.steps;
@@ -51,7 +77,6 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
   const double unknown = std::max(1, n - 1);
   for (;;) {
     const int k = loop.k();
-    const Points& world = loop.world();
     const StepMetrics m = step_metrics(loop, out.err2.data() + static_cast<std::size_t>(k) * n);
     out.est2[k] = m.estimation_error2;
     if (loop.bound_trace() >= 0.0) {
@@ -66,10 +91,7 @@ TrialOut run_trial(const Scenario& s, int trial, bool record, const SimulationOp
     }
     out.unobservable += loop.unobservable();
     if (options.on_step) options.on_step(trial, loop);
-    if (record) {
-      out.trajectory.truth.push_back(world.rightCols(n));
-      out.trajectory.estimate.push_back(loop.frame().to_world(loop.estimate()).rightCols(n));
-    }
+    if (record) record_step(loop, out.err2.data() + static_cast<std::size_t>(k) * n, options, out.trajectory);
     if (loop.done()) break;
     loop.step();
   }
@@ -153,6 +175,11 @@ ClosedLoop::ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> 
 ClosedLoop::~ClosedLoop() = default;
 ClosedLoop::ClosedLoop(ClosedLoop&&) noexcept = default;
 ClosedLoop& ClosedLoop::operator=(ClosedLoop&&) noexcept = default;
+
+Eigen::MatrixXd ClosedLoop::node_covariance(int n) const {
+  if (paper_) return paper_->node_covariance(n);
+  return central_->estimator()->node_covariance(n);
+}
 
 void ClosedLoop::observe() {
   Swarm& w = *swarm_;

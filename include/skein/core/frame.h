@@ -29,6 +29,8 @@ struct RelativeFrame {
   /// The same into `out` (its storage reused; `out` must not alias the argument).
   void to_relative(const Points& world, Points& out) const;
   void to_world(const Points& relative, Points& out) const;
+  /// A D × D covariance of a relative position in the world: Σ_w = Rᵀ Σ R.
+  Eigen::MatrixXd covariance_to_world(const Eigen::MatrixXd& relative) const;
 };
 
 /// The anchor-free frame of D × M `nodes` (column 0 the user, 1 UAV 1, 2 UAV 2).

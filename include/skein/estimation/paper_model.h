@@ -53,6 +53,12 @@ class PaperModel {
   /// second step on for a swarm with all pairs in range.
   void draw(const Points& truth, const RelativeFrame& frame, std::mt19937_64& rng, Points& out,
             EstimateInfo* info = nullptr);
+  /// Node n's D × D block of the κ the last draw used (κ(θ̂⁽ᵏ⁻¹⁾), floored as the draw floors
+  /// it; zero rows and columns for its known coordinates), as Estimator::node_covariance gives
+  /// an estimator's. Empty before the first draw and on the sparse path, whose factor serves
+  /// samples only. The first call after a draw inverts the factor (n³/3 flops), the next
+  /// ones read the inverse.
+  Eigen::MatrixXd node_covariance(int n) const;
 
  private:
   SensorModel model_;
@@ -66,6 +72,9 @@ class PaperModel {
   std::vector<Link> links_;
   Points previous_world_;
   std::unique_ptr<FisherFactor> dense_;
+  bool dense_drawn_ = false;  ///< the last draw went through dense_
+  /// R with κ = Rᵀ R of the last dense draw, computed by the first node_covariance() after it.
+  mutable Eigen::MatrixXd covariance_factor_;
   Eigen::VectorXd omega_;
   /// Range-limited large swarms: a supernodal sparse Cholesky (CHOLMOD, sparse.h) kept between
   /// steps, its symbolic analysis reused while J's pattern stays the same.

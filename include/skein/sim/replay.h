@@ -15,6 +15,7 @@
 #include <iosfwd>
 #include <vector>
 
+#include "skein/core/frame.h"
 #include "skein/core/geometry.h"
 #include "skein/io/measurement_log.h"
 #include "skein/io/readings.h"
@@ -50,6 +51,9 @@ struct EpochEstimate {
   double t_s = 0.0;
   Points estimate;                          ///< D × (N+1), relative frame (columns 0, 1 known)
   std::vector<Eigen::MatrixXd> covariance;  ///< per UAV 1..N, D × D (zero for known coordinates)
+  /// The epoch's frame pose in the obstacle map (the log's, else the previous epoch's, else the
+  /// launch frame: io/readings.h): the world of the estimates.
+  RelativeFrame frame;
   bool unobservable = false;                ///< some UAV was not fixed by this epoch's links
   /// localize(): the CRLB at the estimate, √(tr κ / N_u) [m] (bounds/crlb.h), its links' LOS
   /// predicted from the estimate; −1 for track().

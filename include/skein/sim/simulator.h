@@ -49,6 +49,8 @@ class ClosedLoop;
 struct SimulationOptions {
   int threads = 0;             ///< worker threads; 0 = all cores
   bool record_trajectory = true;  ///< keep trial 0's trajectory
+  /// Also keep its covariances (Trajectory::covariance): N node_covariance() calls per step.
+  bool record_covariance = false;
   double convergence_m = 5.0;  ///< a UAV has converged when it ends within this of its target [m]
   /// Called after each finished trial with (finished, total); from worker threads, serialized.
   std::function<void(int, int)> progress;
@@ -60,10 +62,24 @@ struct SimulationOptions {
   std::function<void(int, const ClosedLoop&)> on_step;
 };
 
-/// Trial 0's trajectory in the world frame: entry k is D × N.
+/// Trial 0's trajectory in the world frame, one entry per step k = 0..K, with R⁽ᵏ⁾, p_0⁽ᵏ⁾
+/// step k's relative frame (p_rel = R (p_world − p_0)):
+///   truth, estimate  D × N true and estimated UAV positions (p = Rᵀ θ + p_0);
+///   target           D × N targets where step k's frame puts them: Rᵀ θ*_i + p_0;
+///   user             the user's true position p_0⁽ᵏ⁾ (it walks where it walks);
+///   formation_rmse_m the trial's formation error, eq. (22) for one trial:
+///                    (1/N) Σ_i ‖θ_i − θ*_i‖ (true positions, current targets);
+///   covariance       (SimulationOptions::record_covariance) D·D × N, column i − 1 UAV i's
+///                    world covariance Σ_w = Rᵀ Σ R of its estimate (column-major), Σ the
+///                    estimator's node_covariance (for the paper's model the κ its draw used);
+///                    0 × 0 when the estimator keeps none.
 struct Trajectory {
   std::vector<Points> truth;
   std::vector<Points> estimate;
+  std::vector<Points> target;
+  std::vector<Vec> user;
+  std::vector<double> formation_rmse_m;
+  std::vector<Eigen::MatrixXd> covariance;
 };
 
 struct SimulationResult {
@@ -90,6 +106,7 @@ struct SimulationResult {
   int threads = 1;                     ///< threads used
   Trajectory trajectory;               ///< trial 0 (when recorded)
   Points targets_world;                ///< D × N targets mapped to the world with the start frame
+                                       ///< (Trajectory::target: with each step's frame)
 };
 
 /// One trial of the closed loop, step by step (setup → step → done?):
@@ -122,6 +139,10 @@ class ClosedLoop {
   const RelativeFrame& frame() const { return swarm_->frame(); }
   const Points& truth() const { return swarm_->truth(); }
   const Points& estimate() const { return estimate_; }
+  /// Node n's D × D covariance at this step (relative frame): the estimator's
+  /// node_covariance, or under the paper's model the κ its draw used (PaperModel); empty if
+  /// none is kept.
+  Eigen::MatrixXd node_covariance(int n) const;
   /// What the estimator received at this step (EstimatorInput; empty under the paper's model):
   /// the measurements, the known nodes, the steps sent at k − 1 (null at k = 0) and a walking
   /// user's own step (null at k = 0 or static).
