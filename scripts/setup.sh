@@ -14,7 +14,8 @@ packages=(
   libzmq3-dev cppzmq-dev python3-zmq
   # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
   clang libclang-rt-14-dev
-  python3 python3-matplotlib python3-numpy
+  # The figures and the flight's film (matplotlib's Pillow writer; ffmpeg, when present, adds an mp4).
+  python3 python3-matplotlib python3-numpy python3-pil
 )
 missing=()
 for p in "${packages[@]}"; do

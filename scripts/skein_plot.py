@@ -10,8 +10,11 @@ usage: skein_plot.py fig4 ELLIPSES.csv OUT.png --known "x0,y0;x1,y1"
        skein_plot.py fig7 RMSE_VS_K.csv OUT.png
        skein_plot.py fig8 RANGING.csv BEARING.csv OUT.png
        skein_plot.py localize ESTIMATES.csv OUT.png [--title T] [--every 100]
+       skein_plot.py flight FLIGHT.csv OUT.gif [--mp4 OUT.mp4] [--obstacles ...] [--title T] [--fps 15]
 
-Trajectory CSVs have columns k,uav,x,y,x_est,y_est (world frame, metres). OBSTACLES is
+Trajectory CSVs have columns k,uav,x,y,x_est,y_est[,x_target,y_target] (world frame, metres; the
+targets where step k's frame puts them: `trajectories` draws the last step's, and --targets faint
+as the start frame's). OBSTACLES is
 "x0,y0,x1,y1;..." (min and max corner of each rectangle) or "-" for none. Values that begin
 with a minus sign ("-26,4,-20,12") are accepted as option arguments.
 Errors in an input file end the script with exit status 1 and a one-line message naming the file.
@@ -148,7 +151,7 @@ def fig5(args):
 # ---------------------------------------------------------------- trajectories (Fig. 6)
 
 def read_trajectories(path):
-    """{uav: (k[], x[], y[])} sorted by k, from a k,uav,x,y,x_est,y_est CSV."""
+    """{uav: (k[], x[], y[])} sorted by k, from a k,uav,x,y,... trajectory CSV."""
     rows = read_rows(path, ("k", "uav", "x", "y"))
     ks = column(rows, "k", path, int)
     xs = column(rows, "x", path)
@@ -181,8 +184,10 @@ def scene_extent(trajs, user, obstacles, targets):
     return x0 - pad, x1 + pad, y0 - pad, y1 + pad
 
 
-def draw_trajectories(ax, trajs, user, obstacles, targets, every, title=None, extent=None):
-    """One navigation scene as in the paper's Fig. 6; returns (handles, labels) for a legend."""
+def draw_trajectories(ax, trajs, user, obstacles, targets, every, title=None, extent=None, start_targets=(),
+                      target_label="target"):
+    """One navigation scene as in the paper's Fig. 6; returns (handles, labels) for a legend.
+    `start_targets` (faint): the targets where the start frame put them, beside `targets`."""
     cmap = plt.get_cmap("tab10" if len(trajs) <= 10 else "tab20")
     for x0, y0, x1, y1 in obstacles:
         ax.add_patch(Rectangle((min(x0, x1), min(y0, y1)), abs(x1 - x0), abs(y1 - y0), facecolor="0.6",
@@ -197,6 +202,9 @@ def draw_trajectories(ax, trajs, user, obstacles, targets, every, title=None, ex
     finals = np.array([(x[-1], y[-1]) for _, x, y in trajs.values()])
     ax.plot(starts[:, 0], starts[:, 1], "s", mfc="white", mec="black", mew=0.9, ms=6, zorder=4)
     ax.plot(finals[:, 0], finals[:, 1], "s", mfc="cyan", mec="0.2", mew=0.6, ms=6, zorder=4)
+    if start_targets:
+        ax.plot([t[0] for t in start_targets], [t[1] for t in start_targets], "+", color="0.6", ms=6, mew=0.8,
+                zorder=5)
     if targets:
         ax.plot([t[0] for t in targets], [t[1] for t in targets], "+", color="black", ms=6, mew=1.0, zorder=5)
     ax.plot([user[0]], [user[1]], "^", mfc="red", mec="darkred", ms=9, zorder=6)
@@ -219,7 +227,9 @@ def draw_trajectories(ax, trajs, user, obstacles, targets, every, title=None, ex
     if every > 0:
         entries.append((f"every {every} steps", Line2D([], [], ls="none", marker="o", color="0.3", ms=3)))
     if targets:
-        entries.append(("target", Line2D([], [], ls="none", marker="+", color="black", ms=6)))
+        entries.append((target_label, Line2D([], [], ls="none", marker="+", color="black", ms=6)))
+    if start_targets:
+        entries.append(("target (start frame)", Line2D([], [], ls="none", marker="+", color="0.6", ms=6)))
     labels = [e[0] for e in entries]
     handles = [e[1] for e in entries]
     return handles, labels
@@ -251,6 +261,18 @@ def box_edges(b):
             if sum(a != b for a, b in zip(c[i], c[j])) == 1]
 
 
+def final_targets(path, width):
+    """The targets of a trajectory CSV's last step (x_target, y_target[, z_target]: where the final
+    step's frame puts them), or [] without those columns."""
+    cols = ("x_target", "y_target", "z_target")[:width]
+    rows = read_rows(path, ("k", "uav"))
+    if any(c not in rows[0] for c in cols):
+        return []
+    ks = column(rows, "k", path, int)
+    last = [r for r, k in zip(rows, ks) if k == max(ks)]
+    return list(zip(*(column(last, c, path) for c in cols)))
+
+
 def trajectories_3d(args):
     """A 3-D scene: perspective view and top view side by side."""
     user = parse_points(args.user, "--user", 3)
@@ -258,7 +280,10 @@ def trajectories_3d(args):
         raise InputError(f"--user: expected one point X,Y,Z, got {args.user!r}")
     user = user[0]
     obstacles = parse_points(args.obstacles, "--obstacles", 6)
-    targets = parse_points(args.targets, "--targets", 3)
+    start_targets = parse_points(args.targets, "--targets", 3)
+    targets = final_targets(args.csv, 3)
+    if not targets:
+        targets, start_targets = start_targets, []
     trajs = read_trajectories_3d(args.csv)
     fig = plt.figure(figsize=(12.8, 6.6))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -272,6 +297,8 @@ def trajectories_3d(args):
                 [t[3][0] for t in trajs.values()], marker="s", facecolors="white", edgecolors="black", s=25)
     ax3.scatter([t[1][-1] for t in trajs.values()], [t[2][-1] for t in trajs.values()],
                 [t[3][-1] for t in trajs.values()], marker="s", color="cyan", edgecolors="0.2", s=25)
+    if start_targets:
+        ax3.scatter(*zip(*start_targets), marker="+", color="0.6", s=40)
     if targets:
         ax3.scatter(*zip(*targets), marker="+", color="black", s=40)
     ax3.scatter([user[0]], [user[1]], [user[2]], marker="^", color="red", edgecolors="darkred", s=70)
@@ -283,7 +310,9 @@ def trajectories_3d(args):
     ax2 = fig.add_subplot(1, 2, 2)
     flat = {u: (k, x, y) for u, (k, x, y, z) in trajs.items()}
     handles, labels = draw_trajectories(ax2, flat, user[:2], [(b[0], b[1], b[3], b[4]) for b in obstacles],
-                                        [t[:2] for t in targets], args.every, "top view")
+                                        [t[:2] for t in targets], args.every, "top view",
+                                        start_targets=[t[:2] for t in start_targets],
+                                        target_label="target (final frame)" if start_targets else "target")
     if args.title:
         fig.suptitle(args.title)
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
@@ -298,10 +327,15 @@ def trajectories(args):
         return trajectories_3d(args)
     user = parse_user(args.user)
     obstacles = parse_points(args.obstacles, "--obstacles", 4)
-    targets = parse_points(args.targets, "--targets")
+    start_targets = parse_points(args.targets, "--targets")
+    targets = final_targets(args.csv, 2)
+    if not targets:
+        targets, start_targets = start_targets, []
     trajs = read_trajectories(args.csv)
     fig, ax = plt.subplots(figsize=(6.4, 6.8))
-    handles, labels = draw_trajectories(ax, trajs, user, obstacles, targets, args.every, args.title)
+    handles, labels = draw_trajectories(ax, trajs, user, obstacles, targets, args.every, args.title,
+                                        start_targets=start_targets,
+                                        target_label="target (final frame)" if start_targets else "target")
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(args.png, dpi=150)
@@ -523,6 +557,186 @@ def localize(args):
     fig.savefig(args.png, dpi=150)
 
 
+# ---------------------------------------------------------------- the flight as a film
+
+def cell(row, col):
+    """A number of a flight.csv cell; None for an empty one (nothing to say)."""
+    v = (row.get(col) or "").strip()
+    return float(v) if v else None
+
+
+def read_flight(path):
+    """The frames of flight.csv in order: one dict per k (see docs/cli.md for the columns)."""
+    cols = ("k", "t_s", "uav", "x", "y", "x_est", "y_est", "sigma_major_m", "sigma_minor_m", "ellipse_angle_rad",
+            "x_target", "y_target", "formation_rmse_m")
+    rows = read_rows(path, cols)
+    frames = {}
+    for i, r in enumerate(rows):
+        try:
+            k, uav = int(r["k"]), int(r["uav"])
+            f = frames.setdefault(k, {"k": k, "t": float(r["t_s"]), "rmse": cell(r, "formation_rmse_m"), "uavs": []})
+            if uav == 0:
+                f["user"] = (float(r["x_est"]), float(r["y_est"]))
+                continue
+            truth = (cell(r, "x"), cell(r, "y"))
+            f["uavs"].append({
+                "truth": truth if None not in truth else None,
+                "est": (float(r["x_est"]), float(r["y_est"])),
+                "ellipse": None if cell(r, "sigma_major_m") is None else
+                (float(r["sigma_major_m"]), float(r["sigma_minor_m"]), float(r["ellipse_angle_rad"])),
+                "target": (float(r["x_target"]), float(r["y_target"])),
+            })
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: line {i + 2}: expected numbers in k, t_s, uav, the estimate and the target, "
+                             f"got {dict(r)!r}") from None
+    out = [frames[k] for k in sorted(frames)]
+    for f in out:
+        if "user" not in f:
+            raise InputError(f"{path}: k = {f['k']}: no row of the user (uav = 0)")
+    return out
+
+
+def flight_extent(frames, obstacles):
+    """(xmin, xmax, ymin, ymax) of every position, target and obstacle of the film, with a margin."""
+    pts = [f["user"] for f in frames] + [u[key] for f in frames for u in f["uavs"]
+                                         for key in ("est", "target", "truth") if u[key] is not None]
+    xs = [p[0] for p in pts] + [v for o in obstacles for v in (o[0], o[2])]
+    ys = [p[1] for p in pts] + [v for o in obstacles for v in (o[1], o[3])]
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    pad = 0.06 * max(x1 - x0, y1 - y0, 1.0)
+    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
+
+
+def still_background(fig, ax, moving, still):
+    """Renders what does not move (axes, ticks, grid, title, legend, obstacles) once into an image
+    behind the axes and hides it, so that each frame renders only the `moving` artists."""
+    for a in moving:
+        a.set_visible(False)
+    fig.canvas.draw()
+    background = np.asarray(fig.canvas.buffer_rgba()).copy()
+    for a in moving:
+        a.set_visible(True)
+    for a in still:
+        a.set_visible(False)
+    ax.axis("off")
+    ax.patch.set_visible(False)
+    ax.set_zorder(1)  # above the background image
+    from matplotlib.image import FigureImage
+
+    bottom_up = np.ascontiguousarray(background[::-1])  # the renderer's rows run upward
+
+    class Still(FigureImage):
+        """The background as rendered: drawn pixel for pixel, not resampled."""
+
+        def make_image(self, renderer, magnification=1.0, unsampled=False):
+            return bottom_up, 0, 0, None
+
+    still_image = Still(fig, zorder=0)
+    still_image.set_data(background)
+    fig.add_artist(still_image)
+
+
+def flight(args):
+    """The flight as a film: one frame per k of flight.csv, written by matplotlib's Pillow writer
+    (GIF) and, with --mp4, its ffmpeg writer, from the same frames."""
+    from contextlib import ExitStack
+
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+
+    with open(args.csv, newline="") as f:
+        three = "z_est" in f.readline().strip().split(",")
+    frames = read_flight(args.csv)
+    boxes = parse_points(args.obstacles, "--obstacles", 6 if three else 4)
+    obstacles = [(b[0], b[1], b[3], b[4]) for b in boxes] if three else boxes
+    n = len(frames[0]["uavs"])
+    has_truth = frames[0]["uavs"][0]["truth"] is not None
+    has_cov = any(u["ellipse"] is not None for f in frames for u in f["uavs"])
+    x0, x1, y0, y1 = flight_extent(frames, obstacles)
+    # The frame follows the scene's shape: 6.4 in wide, the plot's height from its aspect,
+    # an even number of pixels each way (the mp4's yuv420p needs it).
+    width = 6.4
+    height = width * min(max((y1 - y0) / (x1 - x0), 0.35), 1.25) + 1.5
+    height = 2 * round(height * args.dpi / 2) / args.dpi
+    fig, ax = plt.subplots(figsize=(width, height), dpi=args.dpi)
+    cmap = plt.get_cmap("tab10" if n <= 10 else "tab20")
+    colors = [cmap(i % cmap.N) for i in range(n)]
+    for ox0, oy0, ox1, oy1 in obstacles:
+        ax.add_patch(Rectangle((min(ox0, ox1), min(oy0, oy1)), abs(ox1 - ox0), abs(oy1 - oy0), facecolor="0.6",
+                               edgecolor="0.35", lw=0.8, zorder=1))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, alpha=0.3)
+    title = fig.suptitle((args.title + ": " if args.title else "") + ("top view (x, y)" if three else "world frame"),
+                         fontsize=9)
+    user_path, = ax.plot([], [], "-", color="red", lw=0.8, alpha=0.5, zorder=2)
+    user, = ax.plot([], [], "^", mfc="red", mec="darkred", ms=9, zorder=7)
+    targets, = ax.plot([], [], "+", color="black", ms=8, mew=1.2, zorder=5)
+    trails = [ax.plot([], [], "-", color=c, lw=0.7, alpha=0.45, zorder=2)[0] for c in colors]
+    tracked = "truth" if has_truth else "est"  # the tracks drawn: true, else (a log) estimated
+    truth = ax.scatter(np.zeros(n), np.zeros(n), s=30, c=colors, edgecolors="black", linewidths=0.5,
+                       zorder=6) if has_truth else None
+    est = ax.scatter(np.zeros(n), np.zeros(n), s=36, c=colors, marker="x", linewidths=1.4, zorder=6)
+    ellipses = []
+    if has_cov:
+        for c in colors:
+            e = Ellipse((0, 0), 0, 0, fill=False, color=c, lw=1.0, zorder=4)
+            ax.add_patch(e)
+            ellipses.append(e)
+    clock = ax.text(0.0, 1.015, "k = 0  t = 0.0 s  formation RMSE = 0.00 m", transform=ax.transAxes, va="bottom",
+                    ha="left", fontsize=9, family="monospace", zorder=8)
+    entries = [("user", Line2D([], [], ls="none", marker="^", mfc="red", mec="darkred", ms=8))]
+    if has_truth:
+        entries.append(("UAV, true position", Line2D([], [], ls="none", marker="o", mfc="0.6", mec="black", ms=6)))
+    entries.append(("estimate", Line2D([], [], ls="none", marker="x", color="0.3", mew=1.4, ms=6)))
+    entries.append(("true track so far" if has_truth else "estimated track so far",
+                    Line2D([], [], ls="-", color="0.3", lw=0.7, alpha=0.6)))
+    entries.append(("1-σ ellipse (estimator's covariance)" if has_cov else "no ellipse: the estimator keeps no covariance",
+                    Patch(fill=False, edgecolor="0.3") if has_cov else Line2D([], [], ls="none")))
+    entries.append(("target (current frame)", Line2D([], [], ls="none", marker="+", color="black", ms=8)))
+    if obstacles:
+        entries.append(("obstacle", Patch(facecolor="0.6", edgecolor="0.35")))
+    legend = fig.legend([e[1] for e in entries], [e[0] for e in entries], loc="lower center", ncol=3, fontsize=8,
+                        frameon=False)
+    fig.tight_layout(rect=(0, 0.9 / height, 1, 1))
+    moving = [user_path, user, targets, est, clock, *trails, *ellipses] + ([truth] if truth is not None else [])
+    still_background(fig, ax, moving, [legend, title, *ax.patches[:len(obstacles)]])
+
+    def draw(i):
+        f = frames[i]
+        past = frames[:i + 1]
+        user_path.set_data([g["user"][0] for g in past], [g["user"][1] for g in past])
+        user.set_data([f["user"][0]], [f["user"][1]])
+        targets.set_data([u["target"][0] for u in f["uavs"]], [u["target"][1] for u in f["uavs"]])
+        if has_truth:
+            truth.set_offsets([u["truth"] for u in f["uavs"]])
+        for j, line in enumerate(trails):
+            line.set_data([g["uavs"][j][tracked][0] for g in past], [g["uavs"][j][tracked][1] for g in past])
+        est.set_offsets([u["est"] for u in f["uavs"]])
+        for e, u in zip(ellipses, f["uavs"]):
+            major, minor, angle = u["ellipse"] or (0.0, 0.0, 0.0)
+            e.set_center(u["est"])
+            e.width, e.height, e.angle = 2 * major, 2 * minor, np.degrees(angle)
+        text = f"k = {f['k']}  t = {f['t']:.1f} s"
+        if f["rmse"] is not None:
+            text += f"  formation RMSE = {f['rmse']:.2f} m"
+        clock.set_text(text)
+
+    writers = [(PillowWriter(fps=args.fps), args.gif)]
+    if args.mp4:
+        writers.append((FFMpegWriter(fps=args.fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]), args.mp4))
+    with ExitStack() as stack:
+        for w, path in writers:
+            stack.enter_context(w.saving(fig, path, dpi=args.dpi))
+        for i in range(len(frames)):
+            draw(i)
+            for w, _ in writers:
+                w.grab_frame()
+    plt.close(fig)
+
+
 def main(argv):
     p = Parser(prog="skein_plot.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="figure", required=True, metavar="FIGURE")
@@ -539,11 +753,13 @@ def main(argv):
     s.set_defaults(func=fig5)
 
     s = sub.add_parser("trajectories", help="one navigation scene (a panel of Fig. 6)")
-    s.add_argument("csv", help="k,uav,x,y,x_est,y_est (3-D: k,uav,x,y,z,x_est,y_est,z_est: a 3-D and a top view)")
+    s.add_argument("csv", help="k,uav,x,y,x_est,y_est[,x_target,y_target] (3-D: k,uav,x,y,z,x_est,y_est,z_est"
+                               "[,x_target,y_target,z_target]: a 3-D and a top view)")
     s.add_argument("png")
     s.add_argument("--user", required=True, help="user position 'X,Y' (3-D: 'X,Y,Z')")
     s.add_argument("--obstacles", default="", help="rectangles 'x0,y0,x1,y1;...' (3-D: boxes 'x0,y0,z0,x1,y1,z1;...') or '-'")
-    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...' (3-D: 'x,y,z;...')")
+    s.add_argument("--targets", default="", help="desired positions 'x,y;x,y;...' (3-D: 'x,y,z;...') in the start "
+                                                 "frame; drawn faint beside the CSV's final-frame targets when it has them")
     s.add_argument("--title", default=None)
     s.add_argument("--every", type=int, default=100, help="intermediate markers every N steps (0: none)")
     s.set_defaults(func=trajectories)
@@ -584,6 +800,16 @@ def main(argv):
     s.add_argument("--title", default=None)
     s.add_argument("--every", type=int, default=100, help="ellipses every N epochs besides the last (0: last only)")
     s.set_defaults(func=localize)
+
+    s = sub.add_parser("flight", help="the flight as a film (skein simulate/track --animate)")
+    s.add_argument("csv", help="flight.csv: one row per frame k and node (uav 0 the user), world frame")
+    s.add_argument("gif")
+    s.add_argument("--mp4", default=None, help="also this mp4 (needs ffmpeg)")
+    s.add_argument("--obstacles", default="", help="rectangles 'x0,y0,x1,y1;...' (3-D: boxes 'x0,y0,z0,x1,y1,z1;...') or '-'")
+    s.add_argument("--title", default=None)
+    s.add_argument("--fps", type=int, default=15, help="frames per second")
+    s.add_argument("--dpi", type=int, default=80, help="pixels per inch of the frames, 6.4 in wide")
+    s.set_defaults(func=flight)
 
     args = p.parse_args(argv)
     try:

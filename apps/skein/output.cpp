@@ -148,17 +148,15 @@ namespace skein::cli {
 std::string trajectory_csv(const Trajectory& t) {
   const bool three = !t.truth.empty() && t.truth[0].rows() == 3;
   fmt::memory_buffer csv;
-  fmt::format_to(std::back_inserter(csv), "{}", three ? "k,uav,x,y,z,x_est,y_est,z_est\n" : "k,uav,x,y,x_est,y_est\n");
+  auto it = std::back_inserter(csv);
+  fmt::format_to(it, "{}", three ? "k,uav,x,y,z,x_est,y_est,z_est,x_target,y_target,z_target\n"
+                                 : "k,uav,x,y,x_est,y_est,x_target,y_target\n");
   for (std::size_t k = 0; k < t.truth.size(); ++k)
     for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i) {
-      const auto& p = t.truth[k];
-      const auto& e = t.estimate[k];
-      if (three)
-        fmt::format_to(std::back_inserter(csv), "{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i),
-                       p(1, i), p(2, i), e(0, i), e(1, i), e(2, i));
-      else
-        fmt::format_to(std::back_inserter(csv), "{},{},{:.6f},{:.6f},{:.6f},{:.6f}\n", k, i + 1, p(0, i), p(1, i),
-                       e(0, i), e(1, i));
+      fmt::format_to(it, "{},{}", k, i + 1);
+      for (const Points* p : {&t.truth[k], &t.estimate[k], &t.target[k]})
+        for (Eigen::Index d = 0; d < p->rows(); ++d) fmt::format_to(it, ",{:.6f}", (*p)(d, i));
+      fmt::format_to(it, "\n");
     }
   return fmt::to_string(csv);
 }

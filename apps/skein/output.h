@@ -41,7 +41,8 @@ std::filesystem::path scenario_dir();
 
 namespace skein::cli {
 
-/// `k,uav,x,y,x_est,y_est` rows of a recorded trajectory (world frame).
+/// `k,uav,x,y,x_est,y_est,x_target,y_target` rows of a recorded trajectory (world frame; 3-D
+/// with z, z_est, z_target): true and estimated positions, the target where step k's frame puts it.
 std::string trajectory_csv(const Trajectory& t);
 /// `k,rmse_m` rows.
 std::string rmse_csv(const std::vector<double>& rmse);

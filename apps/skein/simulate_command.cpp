@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "commands.h"
+#include "flight.h"
 #include "output.h"
 #include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
@@ -23,6 +24,8 @@ struct SimulateArgs {
   std::string policy, model, estimator, out, log;
   double convergence = 5.0;
   bool no_plots = false;
+  bool animate = false;
+  int animate_every = 0;  ///< 0: ⌈K / kFilmFrames⌉ (flight.h)
 };
 
 /// One trial's two log files, open while the trial runs.
@@ -52,7 +55,8 @@ Command add_simulate_command(CLI::App& app) {
   auto a = std::make_shared<SimulateArgs>();
   CLI::App* cmd = app.add_subcommand("simulate",
                                      "Closed-loop localization and formation control, Monte Carlo over trials: "
-                                     "summary.json, rmse.csv, trajectories.csv/png (trial 0) into --out, all or nothing.");
+                                     "summary.json, rmse.csv, trajectories.csv/png (trial 0; --animate: "
+                                     "flight.csv/gif/mp4) into --out, all or nothing.");
   cmd->add_option("scenario", a->scenario, "scenario YAML file")->required();
   cmd->add_option("--trials", a->trials, "override simulation.trials (N_MC)")->check(CLI::PositiveNumber);
   cmd->add_option("--steps", a->steps, "override simulation.steps (K)")->check(CLI::PositiveNumber);
@@ -68,6 +72,13 @@ Command add_simulate_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--out", a->out, "output directory (default: out/simulate-<scenario name>)");
   cmd->add_flag("--no-plots", a->no_plots, "no trajectories.png (no matplotlib needed)");
+  cmd->add_flag("--animate", a->animate,
+                fmt::format("the flight of trial 0 as a film: flight.csv and flight.gif ({} fps; flight.mp4 too when "
+                            "ffmpeg is on PATH; needs python3-matplotlib and python3-pil)", kFilmFps));
+  cmd->add_option("--animate-every", a->animate_every,
+                  fmt::format("a film frame every N steps, and the last one (default: every ceil(K/{})-th, at most {} "
+                              "frames)", kFilmFrames, kFilmFrames + 2))
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--log", a->log,
                   "each trial's measurement and command logs into DIR/trial-NNNN/{measurements,commands}.csv "
                   "(docs/logs.md; needs an estimator of the measurements: ml or ekf), all or nothing");
@@ -82,6 +93,7 @@ Command add_simulate_command(CLI::App& app) {
     SimulationOptions opt;
     opt.threads = a->threads.value_or(0);
     opt.convergence_m = a->convergence;
+    opt.record_covariance = a->animate;
     opt.progress = progress_bar(s.name);
     if (!a->log.empty() && s.simulation.estimator == EstimatorKind::paper)
       throw InputError("--log", "",
@@ -117,6 +129,12 @@ Command add_simulate_command(CLI::App& app) {
                                   "--targets", points_arg(r.targets_world), "--title",
                                   fmt::format("{}: {} / {} policy, trial 0", s.name, to_string(s.sensing.model),
                                               to_string(s.control.policy))});
+      if (a->animate) {
+        write_text(dir / "flight.csv", flight_csv(r.trajectory, s, a->animate_every));
+        plot_flight(dir / "flight.csv", s,
+                    fmt::format("{}: {} / {}, trial 0", s.name, to_string(s.sensing.model),
+                                to_string(s.simulation.estimator)));
+      }
     });
     fmt::print("{}: {} trials × {} steps on {} thread(s) in {:.2f} s\n", s.name, r.trials, r.steps, r.threads, r.seconds);
     fmt::print("final RMSE {:.3f} m; min separation {:.3f} m ({} violating steps); ", r.final_rmse_m, r.min_separation_m,

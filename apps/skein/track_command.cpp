@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "commands.h"
+#include "flight.h"
 #include "replay_command.h"
 #include "output.h"
 #include "skein/io/measurement_log.h"
@@ -23,6 +24,8 @@ struct TrackArgs {
   std::string log, commands, scenario, out;
   bool skip_bad = false;
   bool no_plots = false;
+  bool animate = false;
+  int animate_every = 0;  ///< 0: the doubling stride (flight.h)
 };
 
 /// The header of estimates.csv in dimension D (localize: with the CRLB's column).
@@ -66,7 +69,8 @@ Command add_replay_command(CLI::App& app, bool ml) {
                  "position, covariance, 1-sigma ellipse, the CRLB at the estimate), summary.json and estimates.png into "
                  "--out, all or nothing."
                : "The EKF over a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: position, "
-                 "covariance, 1-sigma ellipse), summary.json and estimates.png into --out, all or nothing.");
+                 "covariance, 1-sigma ellipse), summary.json and estimates.png (--animate: flight.csv/gif/mp4) into "
+                 "--out, all or nothing.");
   cmd->add_option("log", a->log, "measurement log (CSV, docs/logs.md)")->required();
   cmd->add_option("--scenario", a->scenario, "scenario YAML file (swarm, sensing, obstacles)")->required();
   cmd->add_option("--commands", a->commands, "command log (the steps sent after each epoch); without it the UAVs are "
@@ -74,6 +78,15 @@ Command add_replay_command(CLI::App& app, bool ml) {
   cmd->add_option("--out", a->out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
   cmd->add_flag("--skip-bad", a->skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
   cmd->add_flag("--no-plots", a->no_plots, "no estimates.png (no matplotlib needed)");
+  if (!ml) {
+    cmd->add_flag("--animate", a->animate,
+                  fmt::format("the tracked flight as a film: flight.csv and flight.gif ({} fps; flight.mp4 too when "
+                              "ffmpeg is on PATH; needs python3-matplotlib and python3-pil)", kFilmFps));
+    cmd->add_option("--animate-every", a->animate_every,
+                    fmt::format("a film frame every N epochs (k a multiple of N), and the last one (default: at most "
+                                "{} frames, evenly spaced)", kFilmFrames + 2))
+        ->check(CLI::PositiveNumber);
+  }
   return [a, ml, name]() -> int {
     const Scenario s = load_scenario(a->scenario);
     LogReaderOptions options;
@@ -87,8 +100,10 @@ Command add_replay_command(CLI::App& app, bool ml) {
       const fs::path file = dir / "estimates.csv";
       std::ofstream csv(file, std::ios::binary);
       std::string rows = estimates_header(s.dimension, ml);
+      FilmFrames film(a->animate_every);
       summary = (ml ? &localize : &track)(s, log, commands ? &*commands : nullptr, [&](const EpochEstimate& e) {
         append_rows(e, rows);
+        if (a->animate) film.add(e.k, flight_rows(e, s));
         if (rows.size() > (1u << 16)) {
           csv << rows;
           rows.clear();
@@ -112,6 +127,10 @@ Command add_replay_command(CLI::App& app, bool ml) {
         run_plot("localize", {file.string(), (dir / "estimates.png").string(), "--title",
                               fmt::format("{} ({}): {} epochs", fs::path(a->log).filename().string(), name,
                                           summary.epochs)});
+      if (a->animate) {
+        write_text(dir / "flight.csv", film.csv(s.dimension));
+        plot_flight(dir / "flight.csv", s, fmt::format("{} (track, EKF)", fs::path(a->log).filename().string()));
+      }
     });
     fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
                a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,

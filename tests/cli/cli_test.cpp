@@ -127,7 +127,7 @@ TEST(Cli, ReproduceWritesEveryOutput) {
   EXPECT_EQ(first_line(read(out / "fig8_ranging.csv")),
             "k,los_0.5,nlos_0.5,los_1.5,nlos_1.5,los_2.5,nlos_2.5,los_3.5,nlos_3.5,los_4.5,nlos_4.5,los_5.5,nlos_5.5");
   EXPECT_EQ(first_line(read(out / "fig8_bearing.csv")), "k,los_5,nlos_5,los_10,nlos_10,los_20,nlos_20,los_30,nlos_30");
-  EXPECT_EQ(first_line(read(out / "fig6_ranging_los.csv")), "k,uav,x,y,x_est,y_est");
+  EXPECT_EQ(first_line(read(out / "fig6_ranging_los.csv")), "k,uav,x,y,x_est,y_est,x_target,y_target");
   const std::string fig4 = read(out / "fig4_ellipses.csv");
   EXPECT_EQ(fig4.substr(0, fig4.find('\n')), "model,uav,x,y,semi_major_m,semi_minor_m,angle_deg");
   EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 1 + 3 * 8);
@@ -189,7 +189,7 @@ TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
   EXPECT_EQ(first_line(rmse), "k,rmse_m");
   EXPECT_EQ(std::count(rmse.begin(), rmse.end(), '\n'), 1 + 51);
   const std::string traj = read(out / "trajectories.csv");
-  EXPECT_EQ(first_line(traj), "k,uav,x,y,x_est,y_est");
+  EXPECT_EQ(first_line(traj), "k,uav,x,y,x_est,y_est,x_target,y_target");
   EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 51 * 9);
   EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
   // The paper policy and another model from the command line.
@@ -214,7 +214,7 @@ TEST(Cli, SimulateThreeDimensional) {
   EXPECT_EQ(j["clearance_violations"].get<int>(), 0);
   EXPECT_TRUE(std::isfinite(j["final_rmse_m"].get<double>()));
   const std::string traj = read(out / "trajectories.csv");
-  EXPECT_EQ(first_line(traj), "k,uav,x,y,z,x_est,y_est,z_est");
+  EXPECT_EQ(first_line(traj), "k,uav,x,y,z,x_est,y_est,z_est,x_target,y_target,z_target");
   EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 121 * 16);
   EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
   for (const char* estimator : {"ml", "ekf"}) {
