@@ -122,6 +122,22 @@ TEST(Film, SimulateAnimateWritesTheFramesTheOptionsSay) {
   fs::remove_all(out);
 }
 
+// The film is part of the all-or-nothing output: when it cannot be drawn, nothing changes.
+TEST(Film, AFilmThatCannotBeDrawnPublishesNothing) {
+  const fs::path out = fresh_dir("nothing");
+  const std::string args = "simulate " + scenario("paper-formation-los") + " --trials 1 --no-plots --animate --out " +
+                           out.string() + " --steps ";
+  const CliRun good = run(args + "12");
+  ASSERT_EQ(good.code, 0) << good.out;
+  const auto before = read_csv(out / "flight.csv");
+  const CliRun bad = run(args + "20", "SKEIN_PYTHON=/bin/false");
+  EXPECT_NE(bad.code, 0) << bad.out;
+  EXPECT_NE(bad.out.find("plotting flight failed"), std::string::npos) << bad.out;
+  EXPECT_EQ(read_csv(out / "flight.csv"), before);
+  EXPECT_EQ(read_csv(out / "rmse.csv").size(), 1u + 13u);
+  fs::remove_all(out);
+}
+
 TEST(Film, TrackAnimateDrawsTheLogWithoutTruth) {
   const fs::path out = fresh_dir("track");
   const fs::path logs = out / "logs";
