@@ -1,7 +1,7 @@
 // `skein sweep SWEEP.yaml`: every configuration of a sweep file × its trials, into one directory
 // (steps.csv, summary.csv, a figure per swept key), all or nothing. Trials run on this machine's
 // threads, or on a Dask cluster (--scheduler) through the Python package's runner
-// (`python3 -m skein.sweep --stream`, python/skein/sweep.py), which streams the records back.
+// (`python3 -m skein sweep-runner`, python/skein/sweeps.py), which streams the records back.
 #include <fmt/format.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -102,7 +102,7 @@ std::vector<SimulationResult> run_on_cluster(const SweepPlan& plan, const std::v
   int to_child[2], from_child[2];
   if (::pipe(to_child) != 0 || ::pipe(from_child) != 0) throw std::runtime_error("cannot create the runner's pipes");
   const std::string python = python_interpreter();
-  std::vector<std::string> argv_s{python, "-m", "skein.sweep", "--stream", "--scheduler", a.scheduler};
+  std::vector<std::string> argv_s{python, "-m", "skein", "sweep-runner", "--scheduler", a.scheduler};
   std::vector<char*> argv;
   for (auto& s : argv_s) argv.push_back(s.data());
   argv.push_back(nullptr);
@@ -172,7 +172,7 @@ std::vector<SimulationResult> run_on_cluster(const SweepPlan& plan, const std::v
   const int status = child.wait();
   if (interrupted) throw SweepCancelled();
   if (!done || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    throw std::runtime_error(fmt::format("the sweep runner ({} -m skein.sweep, PYTHONPATH={}) failed (exit {})", python,
+    throw std::runtime_error(fmt::format("the sweep runner ({} -m skein sweep-runner, PYTHONPATH={}) failed (exit {})", python,
                                          pythonpath, WIFEXITED(status) ? WEXITSTATUS(status) : -1));
   return reducer.finish();
 }

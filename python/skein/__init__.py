@@ -9,6 +9,7 @@ import json as _json
 
 from ._skein import *  # noqa: F401,F403  (the compiled module: every public name)
 from ._skein import __version__, parse_scenario
+from .sweeps import SweepResult, sweep  # noqa: F401  (skein.sweep(...): docs/sweeps.md)
 
 
 def _plain(value):

@@ -19,6 +19,7 @@
 #include "skein/estimation/estimator.h"
 #include "skein/io/readings.h"
 #include "skein/sensing/measurement.h"
+#include "skein/sim/simulator.h"
 
 namespace skein::python {
 
@@ -28,7 +29,15 @@ void bind_core(py::module_& m);        // errors, geometry, frames, Scenario (co
 void bind_bounds(py::module_& m);      // the anchor-free CRLB (bounds.cpp)
 void bind_estimation(py::module_& m);  // Estimator, EKF, ML, the snapshot localizer, logs (estimation.cpp)
 void bind_sim(py::module_& m);         // Controller, ClosedLoop, simulate (sim.cpp)
-// The sweep (sweep.cpp) adds `void bind_sweep(py::module_& m);` here and its call in module.cpp.
+void bind_sweep(py::module_& m);       // sweep files, trials as records, Dask's unit of work (sweep.cpp)
+
+/// simulate()'s result with its summary (the CLI's summary.json, parsed): skein.SimulationResult.
+struct Simulation {
+  SimulationResult result;
+  py::object summary;
+};
+/// The Python result of a simulation of `scenario` (takes the GIL's json module).
+Simulation make_simulation(const Scenario& scenario, SimulationResult result);
 
 /// Links from an (L, 2) integer array of node pairs i < j and an optional length-L LOS array
 /// (all LOS when absent). ValueError on a wrong shape.

@@ -8,4 +8,5 @@ PYBIND11_MODULE(_skein, m) {
   skein::python::bind_bounds(m);
   skein::python::bind_estimation(m);
   skein::python::bind_sim(m);
+  skein::python::bind_sweep(m);
 }

@@ -178,12 +178,6 @@ void bind_closed_loop(py::module_& m) {
           "obstacles) and target_error2 per UAV (N,).");
 }
 
-/// simulate()'s result with its summary (the CLI's summary.json, parsed).
-struct Simulation {
-  SimulationResult result;
-  py::object summary;
-};
-
 /// A read-only numpy view of a vector of the result (kept alive by the view).
 py::array_t<double> view(const std::vector<double>& v, const py::object& owner) {
   py::array_t<double> a(static_cast<py::ssize_t>(v.size()), v.data(), owner);
@@ -276,13 +270,12 @@ void bind_simulation(py::module_& m) {
             py::gil_scoped_acquire gil;
             (*f)(done, total);
           };
-        Simulation out;
+        SimulationResult result;
         {
           py::gil_scoped_release release;
-          out.result = simulate(s, o);
+          result = simulate(s, o);
         }
-        out.summary = py::module_::import("json").attr("loads")(simulation_summary_json(s, out.result));
-        return out;
+        return make_simulation(s, std::move(result));
       },
       py::arg("scenario"), py::arg("trials") = py::none(), py::arg("threads") = 0, py::kw_only(),
       py::arg("steps") = py::none(), py::arg("seed") = py::none(), py::arg("estimator") = py::none(),
@@ -295,6 +288,13 @@ void bind_simulation(py::module_& m) {
 }
 
 }  // namespace
+
+Simulation make_simulation(const Scenario& scenario, SimulationResult result) {
+  Simulation out;
+  out.summary = py::module_::import("json").attr("loads")(simulation_summary_json(scenario, result));
+  out.result = std::move(result);
+  return out;
+}
 
 void bind_sim(py::module_& m) {
   bind_controller(m);

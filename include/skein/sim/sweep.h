@@ -7,7 +7,7 @@
 // share their random streams unless the seed is swept (common random numbers: differences
 // between configurations are not masked by independent noise). Each configuration's records are
 // reduced in trial order (TrialReducer), so a result is bit-identical however the trials were
-// distributed: threads here, or processes of a Dask cluster (python/skein/sweep.py), whose
+// distributed: threads here, or processes of a Dask cluster (python/skein/sweeps.py), whose
 // records cross processes as encode_trial_record bytes.
 #include <atomic>
 #include <cstdint>
