@@ -70,7 +70,9 @@ else()
   set(SKEIN_PYTHON_FULL_INSTALL_DIR ${CMAKE_INSTALL_PREFIX}/${SKEIN_PYTHON_INSTALL_DIR})
 endif()
 file(RELATIVE_PATH SKEIN_PYTHON_TO_LIB ${SKEIN_PYTHON_FULL_INSTALL_DIR}/skein ${CMAKE_INSTALL_FULL_LIBDIR})
-set_target_properties(skein_python PROPERTIES INSTALL_RPATH "$ORIGIN/${SKEIN_PYTHON_TO_LIB}")
+# The absolute library directory after it: a copy of the package into another interpreter's site
+# directory (scripts/reproduce.sh) still finds libskein.
+set_target_properties(skein_python PROPERTIES INSTALL_RPATH "$ORIGIN/${SKEIN_PYTHON_TO_LIB};${CMAKE_INSTALL_FULL_LIBDIR}")
 install(TARGETS skein_python LIBRARY DESTINATION ${SKEIN_PYTHON_INSTALL_DIR}/skein)
 install(FILES ${SKEIN_PYTHON_FILES} DESTINATION ${SKEIN_PYTHON_INSTALL_DIR}/skein)
 

@@ -14,4 +14,16 @@ cmake --build build -j"$(nproc)" --target skein_cli skein_python
 # The Python package into Debian's python3 (/usr/local/lib/python3.X/dist-packages): afterwards
 # `python3 -c "import skein"` works from anywhere (docs/python.md).
 cmake --install build >/dev/null
+# The python3 first on PATH may be another CPython than Debian's (a pyenv, say). When it loads the
+# same extensions (same EXT_SUFFIX), it gets a copy of the installed package too; the numpy,
+# matplotlib and Dask that the package's calls use are Debian's, so /usr/bin/python3 stays the
+# interpreter to use.
+built_for="$(sed -n 's/^Python3_EXECUTABLE:FILEPATH=//p' build/CMakeCache.txt)"
+ext_suffix() { "$1" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))'; }
+if command -v python3 >/dev/null && ! python3 -c "import skein" 2>/dev/null &&
+   [ "$(ext_suffix python3)" = "$(ext_suffix "$built_for")" ]; then
+  installed="$(cd / && "$built_for" -c 'import os, skein; print(os.path.dirname(skein.__file__))')"
+  site="$(python3 -c 'import sysconfig; print(sysconfig.get_path("platlib"))')"
+  rm -rf "$site/skein" && cp -r "$installed" "$site/skein"
+fi
 ./build/skein reproduce --out "${1:-out}"
