@@ -19,10 +19,11 @@ cmake --install build >/dev/null
 # matplotlib and Dask that the package's calls use are Debian's, so /usr/bin/python3 stays the
 # interpreter to use.
 built_for="$(sed -n 's/^Python3_EXECUTABLE:FILEPATH=//p' build/CMakeCache.txt)"
+package_dir() { (cd / && "$1" -c 'import os, skein; print(os.path.dirname(skein.__file__))' 2>/dev/null); }
 ext_suffix() { "$1" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))'; }
-if command -v python3 >/dev/null && ! python3 -c "import skein" 2>/dev/null &&
+installed="$(package_dir "$built_for")"
+if command -v python3 >/dev/null && [ "$(package_dir python3)" != "$installed" ] &&
    [ "$(ext_suffix python3)" = "$(ext_suffix "$built_for")" ]; then
-  installed="$(cd / && "$built_for" -c 'import os, skein; print(os.path.dirname(skein.__file__))')"
   site="$(python3 -c 'import sysconfig; print(sysconfig.get_path("platlib"))')"
   rm -rf "$site/skein" && cp -r "$installed" "$site/skein"
 fi
