@@ -15,3 +15,5 @@
 #include "skein/control/controller.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "skein/io/sweep.h"
+#include "skein/sim/sweep.h"
