@@ -82,12 +82,15 @@ def test_a_worker_killed_mid_sweep_loses_nothing(sweep_file):
             if done >= 3 and not killed:  # most of the 16 trials still to come
                 address, pid = sorted(pids.items())[0]
                 os.kill(pid, signal.SIGKILL)
-                killed.append(address)
+                killed.append((address, done, total))
 
         r = sweep(sweep_file, scheduler=client, progress=kill_one)
         client.wait_for_workers(2, timeout=60)
         after = set(client.scheduler_info()["workers"])
-    assert killed and killed[0] not in after and before != after  # the nanny started a new worker
+    assert killed, "no worker was killed"
+    address, done, total = killed[0]
+    assert done < total  # mid-sweep: trials were still to come
+    assert address not in after and before != after  # the nanny started a new worker
     assert r.steps_csv == local.steps_csv
     assert r.summary_csv == local.summary_csv
 
