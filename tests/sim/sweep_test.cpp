@@ -124,7 +124,7 @@ TEST(Sweep, CancelStopsTheSweep) {
   long seen = 0;
   o.progress = [&](long done, long) {
     seen = done;
-    if (done == 2) cancel = true;
+    if (done >= 2) cancel = true;  // merged counts can jump: records wait for their predecessors
   };
   EXPECT_THROW(run_sweep(scenarios, o), SweepCancelled);
   EXPECT_LT(seen, 12);
