@@ -90,6 +90,13 @@ TEST(SweepFile, SetsNewKeysAndWholeValues) {
   EXPECT_NEAR(s.target.col(0).norm(), 30.0, 1e-12);
 }
 
+TEST(SweepFile, SweepsTheSwarmSizeOfAGenerator) {
+  const SweepPlan p = parse("scenario: swarm-1000.yaml\ngrid: {uavs.start.count: [9, 100, 1000]}\n");
+  ASSERT_EQ(p.configurations.size(), 3u);
+  for (std::size_t c = 0; c < 3; ++c)
+    EXPECT_EQ(configuration_scenario(p.configurations[c]).uav_count(), std::stoi(p.configurations[c].values[0]));
+}
+
 TEST(SweepFile, ShippedFig8HasTwentyConfigurations) {
   const SweepPlan p = load_sweep(kScenarios / "sweeps" / "fig8.yaml");
   EXPECT_EQ(p.name, "fig8");
