@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <cctype>
 #include <map>
-#include <regex>
 #include <set>
 
 #include "io/yaml_document.h"
@@ -71,9 +71,21 @@ class SweepReader {
     throw InputError(source_, key, message);
   }
 
+  /// `key` when it is names joined by dots, each [A-Za-z_][A-Za-z0-9_]*; InputError(where) otherwise.
   std::string check_path(const std::string& where, const std::string& key) const {
-    static const std::regex path(R"([A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*)");
-    if (!std::regex_match(key, path))
+    bool ok = !key.empty();
+    bool start = true;  // at the first character of a name
+    for (const char c : key) {
+      const bool letter = std::isalpha(static_cast<unsigned char>(c)) || c == '_';
+      if (c == '.') {
+        ok = ok && !start;
+        start = true;
+      } else {
+        ok = ok && (letter || (!start && std::isdigit(static_cast<unsigned char>(c))));
+        start = false;
+      }
+    }
+    if (!ok || start)
       fail(where, fmt::format("\"{}\" is not a key path; expected names joined by dots (e.g. sensing.ranging.sigma_sh_db)", key));
     return key;
   }
