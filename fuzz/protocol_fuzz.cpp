@@ -15,9 +15,10 @@
 
 namespace {
 
-skein::ReadingsModel model(int dimension) {
+skein::ReadingsModel model(int dimension, skein::RangingNoise noise) {
   skein::ReadingsModel m;
   m.dimension = dimension;
+  m.noise = noise;
   m.uav_count = 9;
   m.model = dimension == 3 ? skein::SensingModel::hybrid : skein::SensingModel::ranging;
   m.reference_power_dbm = -40.0;
@@ -50,14 +51,20 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (back.epoch.readings.size() != m.epoch.readings.size()) std::abort();
     for (std::size_t r = 0; r < m.epoch.readings.size(); ++r)
       if (!same(back.epoch.readings[r], m.epoch.readings[r])) std::abort();
-    skein::EpochAssembler assembler(model(dimension));
-    if (assembler.begin(m.epoch.k, m.epoch.t_s)) continue;
-    for (const skein::Reading& r : m.epoch.readings) (void)assembler.add(r);
-    skein::Epoch epoch;
-    std::vector<skein::ReadingProblem> incomplete;
-    assembler.finish(epoch, &incomplete);
-    for (Eigen::Index l = 0; l < epoch.z.range.size(); ++l)
-      if (!std::isfinite(epoch.z.range[l]) || epoch.z.range[l] <= 0.0) std::abort();
+    // Ranges are finite; under the lognormal law also positive (the gaussian law z = d + v
+    // draws ranges ≤ 0, and they are accepted: docs/logs.md).
+    for (const auto noise : {skein::RangingNoise::gaussian, skein::RangingNoise::lognormal}) {
+      skein::EpochAssembler assembler(model(dimension, noise));
+      if (assembler.begin(m.epoch.k, m.epoch.t_s)) continue;
+      for (const skein::Reading& r : m.epoch.readings) (void)assembler.add(r);
+      skein::Epoch epoch;
+      std::vector<skein::ReadingProblem> incomplete;
+      assembler.finish(epoch, &incomplete);
+      for (Eigen::Index l = 0; l < epoch.z.range.size(); ++l)
+        if (!std::isfinite(epoch.z.range[l]) ||
+            (noise == skein::RangingNoise::lognormal && epoch.z.range[l] <= 0.0))
+          std::abort();
+    }
   }
   return 0;
 }
