@@ -44,6 +44,7 @@ void bind_sweep(py::module_& m) {
                     "Per SweepPlan.keys, the value as written in the file ('' where this grid does not sweep it).")
       .def_readonly("scenario_yaml", &SweepConfiguration::scenario_yaml, "The configuration's whole scenario document.")
       .def_readonly("source", &SweepConfiguration::source, "Names it in errors: 'FILE: configuration I (key=value, …)'.")
+      .def_readonly("scenario_name", &SweepConfiguration::scenario_name, "Its scenario's `name`.")
       .def("scenario", &configuration_scenario, "The configuration's Scenario (validated).");
   py::class_<SweepPlan>(m, "SweepPlan", "A sweep file's configurations (io/sweep.h; docs/sweeps.md).")
       .def_readonly("name", &SweepPlan::name, "`name` (default: the file's stem).")

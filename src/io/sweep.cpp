@@ -187,7 +187,7 @@ class SweepReader {
       YAML::Emitter e;
       e << doc;
       c.scenario_yaml = std::string(e.c_str()) + "\n";
-      configuration_scenario(c);  // every configuration is checked before anything runs
+      c.scenario_name = configuration_scenario(c).name;  // every configuration is checked before anything runs
       plan.configurations.push_back(std::move(c));
       // Next index of the Cartesian product, the last key fastest.
       std::size_t g = grid.size();

@@ -201,15 +201,26 @@ TrialReducer::TrialReducer(const Scenario& s)
   sum_err2_.assign(static_cast<std::size_t>(steps_ + 1) * n_, 0.0);
   sum_est2_.assign(static_cast<std::size_t>(steps_ + 1), 0.0);
   sum_est4_.assign(static_cast<std::size_t>(steps_ + 1), 0.0);
+  pending_.resize(static_cast<std::size_t>(trials_));
 }
 
 void TrialReducer::add(TrialRecord t) {
-  if (t.trial != next_ || next_ >= trials_)
-    throw std::invalid_argument(fmt::format("TrialReducer: got trial {}, expected trial {} of {}", t.trial, next_, trials_));
+  const int m = t.trial;
+  if (next_ < 0 || m < next_ || m >= trials_ || pending_[m])
+    throw std::invalid_argument(
+        fmt::format("TrialReducer: trial {} is out of range 0..{} or was received already", m, trials_ - 1));
   if (t.err2.size() != sum_err2_.size() || t.est2.size() != sum_est2_.size() ||
       t.not_converged.size() != static_cast<std::size_t>(n_) || (!t.bound.empty() && t.bound.size() != sum_est2_.size()))
     throw std::invalid_argument(fmt::format("TrialReducer: trial {}'s record does not match the scenario's {} UAVs × {} steps",
                                             t.trial, n_, steps_));
+  pending_[m] = std::make_unique<TrialRecord>(std::move(t));
+  for (; next_ < trials_ && pending_[next_]; ++next_) {
+    merge(*pending_[next_]);
+    pending_[next_].reset();
+  }
+}
+
+void TrialReducer::merge(TrialRecord& t) {
   for (std::size_t k = 0; k < sum_err2_.size(); ++k) sum_err2_[k] += t.err2[k];
   for (std::size_t k = 0; k < sum_est2_.size(); ++k) {
     sum_est2_[k] += t.est2[k];
@@ -235,7 +246,6 @@ void TrialReducer::add(TrialRecord t) {
   r_.control.slides += t.control.slides;
   r_.control.stopped += t.control.stopped;
   if (!t.trajectory.truth.empty()) r_.trajectory = std::move(t.trajectory);
-  ++next_;
 }
 
 SimulationResult TrialReducer::finish() {
@@ -266,17 +276,15 @@ SimulationResult TrialReducer::finish() {
 SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   const int trials = s.simulation.trials;
-  TrialReducer reducer(s);
-  // Trials finish in any order; they are merged strictly in trial order (determinism).
-  std::vector<std::unique_ptr<TrialRecord>> pending(static_cast<std::size_t>(trials));
+  TrialReducer reducer(s);  // trials finish in any order; it merges them in trial order
   std::mutex mutex;
   std::atomic<int> next{0};
   std::exception_ptr failure;
   auto worker = [&]() {
     for (int m = next++; m < trials; m = next++) {
-      std::unique_ptr<TrialRecord> out;
+      TrialRecord out;
       try {
-        out = std::make_unique<TrialRecord>(run_trial(s, m, options, options.record_trajectory && m == 0));
+        out = run_trial(s, m, options, options.record_trajectory && m == 0);
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!failure) failure = std::current_exception();
@@ -284,12 +292,10 @@ SimulationResult simulate(const Scenario& s, const SimulationOptions& options) {
         return;
       }
       std::lock_guard<std::mutex> lock(mutex);
-      pending[m] = std::move(out);
-      for (int j = reducer.next_trial(); j < trials && pending[j]; j = reducer.next_trial()) {
-        reducer.add(std::move(*pending[j]));
-        pending[j].reset();
-        if (options.progress) options.progress(reducer.next_trial(), trials);
-      }
+      const int before = reducer.merged();
+      reducer.add(std::move(out));
+      if (options.progress)
+        for (int done = before + 1; done <= reducer.merged(); ++done) options.progress(done, trials);
     }
   };
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));

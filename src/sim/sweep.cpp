@@ -109,7 +109,6 @@ class Reader {
 SweepReducer::SweepReducer(const std::vector<Scenario>& scenarios) {
   for (const Scenario& s : scenarios) {
     reducers_.emplace_back(s);
-    pending_.emplace_back(static_cast<std::size_t>(s.simulation.trials));
     total_ += s.simulation.trials;
   }
 }
@@ -117,17 +116,10 @@ SweepReducer::SweepReducer(const std::vector<Scenario>& scenarios) {
 void SweepReducer::add(int c, TrialRecord record) {
   if (c < 0 || c >= static_cast<int>(reducers_.size()))
     throw std::invalid_argument(fmt::format("SweepReducer: no configuration {}", c));
-  auto& pending = pending_[c];
   TrialReducer& reducer = reducers_[c];
-  const int m = record.trial;
-  if (m < reducer.next_trial() || m >= static_cast<int>(pending.size()) || pending[m])
-    throw std::invalid_argument(fmt::format("SweepReducer: configuration {}: trial {} out of range or received twice", c, m));
-  pending[m] = std::make_unique<TrialRecord>(std::move(record));
-  for (int j = reducer.next_trial(); j < static_cast<int>(pending.size()) && pending[j]; j = reducer.next_trial()) {
-    reducer.add(std::move(*pending[j]));
-    pending[j].reset();
-    ++merged_;
-  }
+  const int before = reducer.merged();
+  reducer.add(std::move(record));
+  merged_ += reducer.merged() - before;
 }
 
 std::vector<SimulationResult> SweepReducer::finish() {
@@ -218,8 +210,8 @@ std::string sweep_summary_csv(const SweepPlan& plan, const std::vector<Simulatio
                     "separation_violations,min_clearance_m,clearance_violations,unobservable_steps,not_converged_trials\n";
   for (std::size_t c = 0; c < results.size(); ++c) {
     const SimulationResult& r = results[c];
-    const Scenario s = configuration_scenario(plan.configurations[c]);
-    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", key_cells(plan.configurations[c]), cell(s.name),
+    const SweepConfiguration& config = plan.configurations[c];
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", key_cells(config), cell(config.scenario_name),
                        r.trials, r.steps, number(r.final_rmse_m), number(r.estimation_rmse_m.back()),
                        r.bound_rmse_m.empty() ? "" : number(r.bound_rmse_m.back()), number(r.min_separation_m),
                        r.separation_violations, number(r.min_clearance_m), r.clearance_violations,

@@ -31,6 +31,7 @@ struct SweepConfiguration {
   std::vector<std::string> values;  ///< per SweepPlan::keys, the value as written ("" if not swept here)
   std::string scenario_yaml;        ///< the configuration's scenario document
   std::string source;               ///< names it in errors: "FILE: configuration I (key=value, …)"
+  std::string scenario_name;        ///< its scenario's `name`
 };
 
 struct SweepPlan {

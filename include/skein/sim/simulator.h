@@ -132,24 +132,28 @@ struct TrialRecord {
 TrialRecord run_trial(const Scenario& scenario, int trial, const SimulationOptions& options = {},
                       bool record_trajectory = false);
 
-/// Reduces trial records into a SimulationResult, strictly in trial order 0, 1, … (so the
-/// sums, and hence the result, are bit-identical however the trials were distributed).
+/// Reduces trial records into a SimulationResult. Records may arrive in any order; each is kept
+/// until the trials before it have arrived and they are merged strictly in trial order 0, 1, …
+/// (so the sums, and hence the result, are bit-identical however the trials were distributed).
 class TrialReducer {
  public:
   explicit TrialReducer(const Scenario& scenario);
-  /// The trial the next add() expects.
-  int next_trial() const { return next_; }
-  /// Merges the record of trial next_trial(); std::invalid_argument for another trial or a
-  /// record of another size.
+  /// Trials merged so far (0, 1, …, merged() − 1).
+  int merged() const { return next_; }
+  /// Keeps the record, then merges what is in order. std::invalid_argument for a trial out of
+  /// range, one already received, or a record of another size.
   void add(TrialRecord record);
   /// The result over scenario.simulation.trials trials (std::logic_error if some are missing);
   /// `seconds` and `threads` are the caller's. Moves the reduction out: call it once.
   SimulationResult finish();
 
  private:
+  void merge(TrialRecord& record);
+
   int n_ = 0, steps_ = 0, trials_ = 0, next_ = 0;
   SimulationResult r_;
   std::vector<double> sum_err2_, sum_est2_, sum_est4_, sum_bound_;
+  std::vector<std::unique_ptr<TrialRecord>> pending_;  ///< received, not yet merged
 };
 
 /// One trial of the closed loop, step by step (setup → step → done?):

@@ -47,8 +47,9 @@ struct SweepResult {
 class SweepReducer {
  public:
   explicit SweepReducer(const std::vector<Scenario>& scenarios);
-  /// Keeps the record until the trials before it have arrived, then merges. std::invalid_argument
-  /// for an unknown configuration, a trial out of range or one already received.
+  /// The record goes to its configuration's TrialReducer (kept until the trials before it have
+  /// arrived). std::invalid_argument for an unknown configuration, a trial out of range or one
+  /// already received.
   void add(int configuration, TrialRecord record);
   long merged() const { return merged_; }
   long total() const { return total_; }
@@ -57,7 +58,6 @@ class SweepReducer {
 
  private:
   std::vector<TrialReducer> reducers_;
-  std::vector<std::vector<std::unique_ptr<TrialRecord>>> pending_;
   long merged_ = 0, total_ = 0;
 };
 
