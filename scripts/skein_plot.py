@@ -473,7 +473,7 @@ def fig8(args):
 # ---------------------------------------------------------------- command line
 
 ESTIMATOR_STYLE = {"paper": ("tab:grey", "paper model (CRLB draw)"), "ml": ("tab:blue", "ML snapshot"),
-                   "ekf": ("tab:red", "iterated EKF")}
+                   "ekf": ("tab:red", "iterated EKF"), "smoother": ("tab:green", "fixed-lag smoother")}
 CASE_TITLES = {"ranging_los": "Ranging-only, LOS", "bearing_los": "Bearing-only, LOS",
                "ranging_nlos": "Ranging-only, NLOS", "bearing_nlos": "Bearing-only, NLOS"}
 
@@ -491,8 +491,9 @@ def estimators(args):
             ax.plot(k, column(formation, col, args.formation_csv), color=color, lw=1.6, label=f"{label}: formation")
             ax.plot(k, column(estimation, col, args.estimation_csv), color=color, lw=1.0, ls="--",
                     label=f"{label}: estimation")
-        ax.plot(kb, column(bound, f"pcrlb_{case}", args.pcrlb_csv), color="black", lw=1.0, ls=":",
-                label="EKF posterior CRLB")
+        for est, ls in (("ekf", ":"), ("smoother", "-.")):
+            ax.plot(kb, column(bound, f"pcrlb_{est}_{case}", args.pcrlb_csv), color="black", lw=1.0, ls=ls,
+                    label=f"{ESTIMATOR_STYLE[est][1]}: posterior CRLB")
         ax.set_yscale("log")
         ax.set_title(CASE_TITLES[case])
         ax.grid(True, which="both", alpha=0.3)
@@ -833,7 +834,7 @@ def main(argv):
     s = sub.add_parser("estimators", help="formation and estimation RMSE of the three estimators (beyond the paper)")
     s.add_argument("formation_csv", help="k,<paper|ml|ekf>_<case>,...")
     s.add_argument("estimation_csv", help="same columns, estimation RMSE")
-    s.add_argument("pcrlb_csv", help="k,pcrlb_<case>,...")
+    s.add_argument("pcrlb_csv", help="k,pcrlb_ekf_<case>,pcrlb_smoother_<case>,...")
     s.add_argument("png")
     s.set_defaults(func=estimators)
 

@@ -5,7 +5,7 @@
 //   fig7  RMSE⁽ᵏ⁾ over time for the same four cases, N_MC = 100, and the safety metrics of
 //         both policies on both formation scenarios
 //   estimators (beyond the paper) the paper's model, the ML localizer and the EKF in the loop:
-//         fig7_estimators.csv/.png, fig7_estimation_error.csv, fig7_ekf_pcrlb.csv
+//         fig7_estimators.csv/.png, fig7_estimation_error.csv, fig7_pcrlb.csv
 //   fig8  RMSE⁽ᵏ⁾ for σ_sh ∈ {0.5, …, 5.5} dB (ranging) and σ0_b ∈ {5, 10, 20, 30}° (bearing)
 // Each figure is a CSV (the numbers) and a PNG (matplotlib, scripts/skein_plot.py);
 // report.md states each result of the paper next to the number measured here.
@@ -253,13 +253,15 @@ Fig8 run_fig8(const Scenario& los, const Scenario& nlos, const fs::path& dir, bo
 
 struct EstimatorRuns {
   std::vector<std::string> cases;                     // ranging_los, bearing_los, ranging_nlos, bearing_nlos
-  std::vector<std::vector<SimulationResult>> result;  // [case][crlb, ml, ekf]
+  std::vector<std::vector<SimulationResult>> result;  // [case][paper, ml, ekf, smoother]
   double sigma_a = 0.0;
   ControlPolicy policy = ControlPolicy::guarded;
 };
 
 const std::vector<std::pair<EstimatorKind, std::string>> kEstimators = {
-    {EstimatorKind::paper, "paper"}, {EstimatorKind::ml, "ml"}, {EstimatorKind::ekf, "ekf"}};
+    {EstimatorKind::paper, "paper"}, {EstimatorKind::ml, "ml"}, {EstimatorKind::ekf, "ekf"},
+    {EstimatorKind::smoother, "smoother"}};
+constexpr std::size_t kEkf = 2, kSmoother = 3;  // their rows in kEstimators
 
 EstimatorRuns run_estimators(const Scenario& los, const Scenario& nlos, const fs::path& dir, bool plots) {
   EstimatorRuns runs;
@@ -295,18 +297,20 @@ EstimatorRuns run_estimators(const Scenario& los, const Scenario& nlos, const fs
   write_text(dir / "fig7_estimators.csv", table([](const SimulationResult& r, std::size_t k) { return r.rmse_m[k]; }));
   write_text(dir / "fig7_estimation_error.csv",
              table([](const SimulationResult& r, std::size_t k) { return r.estimation_rmse_m[k]; }));
+  // Each tracker's posterior CRLB on its own flight (the truth differs where the estimates steer it).
   std::string bound = "k";
-  for (const std::string& c : runs.cases) bound += ",pcrlb_" + c;
+  for (const std::string& c : runs.cases) bound += ",pcrlb_ekf_" + c + ",pcrlb_smoother_" + c;
   bound += "\n";
-  for (std::size_t k = 0; k < runs.result[0][2].bound_rmse_m.size(); ++k) {
+  for (std::size_t k = 0; k < runs.result[0][kEkf].bound_rmse_m.size(); ++k) {
     bound += fmt::format("{}", k);
-    for (const auto& per_case : runs.result) bound += fmt::format(",{:.6f}", per_case[2].bound_rmse_m[k]);
+    for (const auto& per_case : runs.result)
+      bound += fmt::format(",{:.6f},{:.6f}", per_case[kEkf].bound_rmse_m[k], per_case[kSmoother].bound_rmse_m[k]);
     bound += "\n";
   }
-  write_text(dir / "fig7_ekf_pcrlb.csv", bound);
+  write_text(dir / "fig7_pcrlb.csv", bound);
   if (plots)
     run_plot("estimators", {(dir / "fig7_estimators.csv").string(), (dir / "fig7_estimation_error.csv").string(),
-                            (dir / "fig7_ekf_pcrlb.csv").string(), (dir / "fig7_estimators.png").string()});
+                            (dir / "fig7_pcrlb.csv").string(), (dir / "fig7_estimators.png").string()});
   return runs;
 }
 
@@ -316,19 +320,30 @@ void report_estimators(std::ostringstream& md, const EstimatorRuns& e) {
                     "actuation error σ_a = {:g} m per step)\n\n",
                     any.trials, any.steps, to_string(e.policy), e.sigma_a)
      << "`paper` is the paper's estimation model (θ̂ = θ + ω, ω ~ N(0, κ)); `ml` the snapshot maximum-likelihood "
-        "localizer on each step's measurements; `ekf` the iterated EKF that also uses the commands. Formation RMSE "
-        "is eq. (22) at k = K; estimation RMSE √(mean ‖θ̂ − θ‖²/N_u) at k = K, beside the EKF's posterior CRLB. "
-        "The paper has no such claim: these are measurements, not verdicts.\n\n"
-     << "| case | formation RMSE paper / ml / ekf [m] | paper ÷ ekf | estimation RMSE paper / ml / ekf [m] | "
-        "EKF PCRLB [m] | violations (d_S, d_O) paper / ml / ekf |\n|---|---|---|---|---|---|\n";
+        "localizer on each step's measurements; `ekf` the iterated EKF that also uses the commands; `smoother` the "
+        "fixed-lag smoother over the last epochs. Formation RMSE is eq. (22) at k = K; estimation RMSE "
+        "√(mean ‖θ̂ − θ‖²/N_u) at k = K, beside each tracker's posterior CRLB; \"worst ÷ PCRLB\" the largest ratio "
+        "of the estimation RMSE to its bound over all k. The paper has no such claim: these are measurements, not "
+        "verdicts.\n\n"
+     << "| case | formation RMSE paper / ml / ekf / smoother [m] | estimation RMSE paper / ml / ekf / smoother [m] | "
+        "PCRLB ekf / smoother [m] | worst ÷ PCRLB ekf / smoother | violations (d_S, d_O) paper / ml / ekf / smoother "
+        "|\n|---|---|---|---|---|---|\n";
+  auto worst = [](const SimulationResult& x) {
+    double w = 0.0;
+    for (std::size_t k = 0; k < x.bound_rmse_m.size(); ++k)
+      if (x.bound_rmse_m[k] > 0.0) w = std::max(w, x.estimation_rmse_m[k] / x.bound_rmse_m[k]);
+    return w;
+  };
+  auto last_bound = [](const SimulationResult& x) { return x.bound_rmse_m.empty() ? 0.0 : x.bound_rmse_m.back(); };
+  auto viol = [](const SimulationResult& x) { return fmt::format("{}, {}", x.separation_violations, x.clearance_violations); };
   for (std::size_t c = 0; c < e.cases.size(); ++c) {
     const auto& r = e.result[c];
-    const double ratio = r[0].final_rmse_m / r[2].final_rmse_m;
-    auto viol = [](const SimulationResult& x) { return fmt::format("{}, {}", x.separation_violations, x.clearance_violations); };
-    md << fmt::format("| {} | {:.3f} / {:.3f} / {:.3f} | {:.2f} | {:.3f} / {:.3f} / {:.3f} | {:.3f} | {} / {} / {} |\n",
-                      e.cases[c], r[0].final_rmse_m, r[1].final_rmse_m, r[2].final_rmse_m, ratio,
-                      r[0].estimation_rmse_m.back(), r[1].estimation_rmse_m.back(), r[2].estimation_rmse_m.back(),
-                      r[2].bound_rmse_m.empty() ? 0.0 : r[2].bound_rmse_m.back(), viol(r[0]), viol(r[1]), viol(r[2]));
+    md << fmt::format("| {} | {:.3f} / {:.3f} / {:.3f} / {:.3f} | {:.3f} / {:.3f} / {:.3f} / {:.3f} | {:.3f} / {:.3f} | "
+                      "{:.2f} / {:.2f} | {} / {} / {} / {} |\n",
+                      e.cases[c], r[0].final_rmse_m, r[1].final_rmse_m, r[kEkf].final_rmse_m, r[kSmoother].final_rmse_m,
+                      r[0].estimation_rmse_m.back(), r[1].estimation_rmse_m.back(), r[kEkf].estimation_rmse_m.back(),
+                      r[kSmoother].estimation_rmse_m.back(), last_bound(r[kEkf]), last_bound(r[kSmoother]),
+                      worst(r[kEkf]), worst(r[kSmoother]), viol(r[0]), viol(r[1]), viol(r[kEkf]), viol(r[kSmoother]));
   }
 }
 

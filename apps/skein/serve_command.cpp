@@ -94,9 +94,9 @@ Command add_serve_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--log-dir", a->log_dir,
                   "write measurements.csv, commands.csv and replies.jsonl here, flushed per epoch");
-  cmd->add_option("--estimator", a->estimator, "override simulation.estimator (ml, ekf; default ekf when the "
-                                               "scenario names the paper's model)")
-      ->check(CLI::IsMember({"ml", "ekf"}));
+  cmd->add_option("--estimator", a->estimator, "override simulation.estimator (ml, ekf, smoother; default ekf "
+                                               "when the scenario names the paper's model)")
+      ->check(CLI::IsMember({"ml", "ekf", "smoother"}));
   cmd->add_option("--policy", a->policy, "override control.policy")->check(CLI::IsMember({"paper", "guarded"}));
   return [a]() -> int { return serve(*a); };
 }

@@ -64,8 +64,8 @@ Command add_simulate_command(CLI::App& app) {
   cmd->add_option("--threads", a->threads, "worker threads (default: all cores)")->check(CLI::PositiveNumber);
   cmd->add_option("--policy", a->policy, "override control.policy")->check(CLI::IsMember({"paper", "guarded"}));
   cmd->add_option("--model", a->model, "override sensing.model")->check(CLI::IsMember({"ranging", "bearing", "hybrid"}));
-  cmd->add_option("--estimator", a->estimator, "override simulation.estimator (paper: the paper's model, alias crlb; ml; ekf)")
-      ->check(CLI::IsMember({"paper", "crlb", "ml", "ekf"}));
+  cmd->add_option("--estimator", a->estimator, "override simulation.estimator (paper: the paper's model, alias crlb; ml; ekf; smoother)")
+      ->check(CLI::IsMember({"paper", "crlb", "ml", "ekf", "smoother"}));
   cmd->add_option("--convergence", a->convergence,
                   "a UAV has converged when it ends within this distance of its target [m]")
       ->check(CLI::PositiveNumber)

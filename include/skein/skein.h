@@ -11,6 +11,7 @@
 #include "skein/estimation/paper_model.h"
 #include "skein/estimation/ml.h"
 #include "skein/estimation/ekf.h"
+#include "skein/estimation/smoother.h"
 #include "skein/estimation/localizer.h"
 #include "skein/control/controller.h"
 #include "skein/io/scenario.h"

@@ -47,6 +47,7 @@ const char* to_string(EstimatorKind e) {
     case EstimatorKind::paper: return "paper";
     case EstimatorKind::ml: return "ml";
     case EstimatorKind::ekf: return "ekf";
+    case EstimatorKind::smoother: return "smoother";
   }
   return "?";
 }
@@ -82,10 +83,11 @@ ControlPolicy parse_control_policy(const std::string& s, const std::string& file
 }
 
 EstimatorKind parse_estimator(const std::string& s, const std::string& file, const std::string& key) {
-  for (EstimatorKind e : {EstimatorKind::paper, EstimatorKind::ml, EstimatorKind::ekf})
+  for (EstimatorKind e : {EstimatorKind::paper, EstimatorKind::ml, EstimatorKind::ekf, EstimatorKind::smoother})
     if (s == to_string(e)) return e;
   if (s == "crlb") return EstimatorKind::paper;  // the version-1 name of the paper's model
-  throw InputError(file, key, fmt::format("expected one of paper|ml|ekf (or crlb, an alias of paper), got \"{}\"", s));
+  throw InputError(file, key,
+                   fmt::format("expected one of paper|ml|ekf|smoother (or crlb, an alias of paper), got \"{}\"", s));
 }
 
 // ---------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
 #include "skein/estimation/ml.h"
+#include "skein/estimation/smoother.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sim/central_unit.h"
@@ -120,6 +121,11 @@ std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
       o.actuation_noise_m = s.control.actuation_noise_m;
       return std::make_unique<EkfEstimator>(model, s.obstacles, o);
     }
+    case EstimatorKind::smoother: {
+      SmootherOptions o;
+      o.actuation_noise_m = s.control.actuation_noise_m;
+      return std::make_unique<SmootherEstimator>(model, s.obstacles, o);
+    }
     case EstimatorKind::paper:
       break;
   }
@@ -155,7 +161,7 @@ ClosedLoop::ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> 
     paper_ = std::make_unique<PaperModel>(make_paper_model(scenario_));
     paper_->reset(initial);
   }
-  if (scenario_.simulation.estimator == EstimatorKind::ekf && scenario_.simulation.bound)
+  if (tracks(scenario_.simulation.estimator) && scenario_.simulation.bound)
     bound_ = std::make_unique<PosteriorCrlb>(make_posterior_crlb(scenario_));
   observe();
 }

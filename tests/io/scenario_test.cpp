@@ -490,7 +490,7 @@ TEST(ScenarioEnums, RejectOtherSpellings) {
     parse_estimator("kalman", "cli", "--estimator");
     FAIL() << "expected InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of paper|ml|ekf (or crlb, an alias of paper), got \"kalman\"");
+    EXPECT_EQ(std::string(e.what()), "cli: --estimator: expected one of paper|ml|ekf|smoother (or crlb, an alias of paper), got \"kalman\"");
   }
 }
 

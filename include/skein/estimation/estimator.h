@@ -84,8 +84,11 @@ class Estimator {
 };
 
 /// θ̂⁽ᵏ⁻¹⁾ moved by the commands and turned into the frame that UAV 1's commanded position
-/// defines, with the known nodes of `known` (D × ≥2: user, UAV 1) put in place.
+/// defines, with the known nodes of `known` (D × ≥2: user, UAV 1) put in place:
+///   p_i⁻ = R (p_i + u_i − m),   m the user's own step (0 for a static user),
+/// R that frame's rotation (identity where it is undefined). `rotation` (optional): R, D × D,
+/// so that each UAV's predicted position is affine in its previous one, ∂p_i⁻/∂p_i = R.
 Points predict_positions(const Points& previous, const Points& commands, const Points& known,
-                         const Vec* user_motion = nullptr);
+                         const Vec* user_motion = nullptr, Eigen::MatrixXd* rotation = nullptr);
 
 }  // namespace skein

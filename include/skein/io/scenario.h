@@ -33,9 +33,11 @@
 namespace skein {
 
 /// `paper`: the paper's estimation model (estimation/paper_model.h; `crlb` is accepted as its
-/// alias, the name of version-1 files); `ml`, `ekf`: estimators of the measurements.
-enum class EstimatorKind { paper, ml, ekf };
+/// alias, the name of version-1 files); `ml`, `ekf`, `smoother`: estimators of the measurements.
+enum class EstimatorKind { paper, ml, ekf, smoother };
 const char* to_string(EstimatorKind e);
+/// Whether `e` tracks the swarm over time (ekf, smoother): its bound is the posterior CRLB.
+inline bool tracks(EstimatorKind e) { return e == EstimatorKind::ekf || e == EstimatorKind::smoother; }
 
 
 /// Parse helpers used by the scenario reader and the CLI; throw InputError(file, key, …).
@@ -53,8 +55,8 @@ struct SimulationParams {
   int steps = 1200;       ///< K, ≥ 1
   int trials = 100;       ///< N_MC, ≥ 1
   std::uint64_t seed = 1; ///< RNG seed, ≥ 0
-  EstimatorKind estimator = EstimatorKind::paper;  ///< paper (alias crlb) | ml | ekf
-  /// ekf: run its posterior CRLB recursion beside the filter (the `bound` column); false
+  EstimatorKind estimator = EstimatorKind::paper;  ///< paper (alias crlb) | ml | ekf | smoother
+  /// ekf, smoother: run their posterior CRLB recursion beside the filter (the `bound` column); false
   /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
   bool bound = true;
 };

@@ -1,0 +1,70 @@
+#pragma once
+// `estimator: smoother` — a fixed-lag smoother: the maximum a posteriori trajectory of the
+// last L epochs, relinearized at every epoch, the older ones marginalized into a prior (the
+// sliding-window idea of iSAM2 and visual–inertial odometry, on the closed loop's model of
+// ekf.h and bounds/posterior_crlb.h). Over the window's epochs j = k−L+1 … k it minimizes
+//   ½‖θ_{k−L+1} − μ‖²_Y                                    (the prior of the older epochs)
+//   + Σ_j ½‖θ_j − A_j θ_{j−1} − c_j‖²_{Q_j⁻¹}               (motion: the commands sent)
+//   + Σ_j ½ Σ_l r_l(θ_j)²                                  (the measurements, eq. (8)–(11))
+// where θ_j⁻ = A_j θ_{j−1} + c_j is the prediction of estimator.h (the commands, then the turn
+// into the frame of UAV 1's commanded position: A_j the frame's rotation on each UAV), Q_j the
+// random walk's process noise σ_a² I + (σ_a/d1)² v vᵀ (bounds/posterior_crlb.h), and r_l the
+// whitened residuals of the EKF (σ of the gaussian law at the current estimate).
+//   Gauss–Newton on the window: the normal equations are block tridiagonal (one block per
+//   epoch), solved by a block Cholesky in L·n³; the last block's Schur complement is the
+//   newest epoch's marginal information, whose inverse is the reported covariance.
+//   Each epoch's residuals are gated once, when it arrives (innovations beyond `gate_sigma`
+//   σ of their predicted spread, as the EKF's), and keep that verdict in the window.
+//   Marginalization of the oldest epoch j0 (linearized at its current estimate θ̄):
+//     Λ = Y + HᵀH,  m = θ̄ + Λ⁻¹ (−Hᵀr − Y (θ̄ − μ)),
+//     prior of epoch j0+1:  μ ← A m + c,  Y ← (A Λ⁻¹ Aᵀ + Q)⁻¹.
+//   With σ_a = 0 the motion is exact and Q⁻¹ infinite: Q takes `process_noise_floor_m`
+//   instead (a random walk of that size, far below the bound), so the window stays definite.
+//   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾, as the
+//   EKF's, with a 1/σ_max² prior.
+// Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h). A lag of 1
+// is the iterated EKF with its linearization frozen on arrival.
+#include <memory>
+#include <vector>
+
+#include "skein/bounds/crlb.h"
+#include "skein/bounds/posterior_crlb.h"
+#include "skein/core/geometry.h"
+#include "skein/estimation/estimator.h"
+#include "skein/sensing/measurement.h"
+
+namespace skein {
+
+struct SmootherOptions {
+  int lag = 20;  ///< L: epochs relinearized together (≥ 1)
+  double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a [m per step]
+  /// σ of Q where σ_a is below it [m per step] (see the header).
+  double process_noise_floor_m = 1e-4;
+  int iterations = 2;       ///< at most this many Gauss–Newton steps over the window per epoch
+  /// stop once a step δ has δᵀ A δ / (L n) below this (the EKF's rule over the window).
+  double tolerance = 1e-4;
+  double gate_sigma = 5.0;  ///< innovations beyond this many σ are rejected on arrival
+  double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< prior 1/σ_max² at the start
+};
+
+class SmootherEstimator final : public Estimator {
+ public:
+  /// Throws std::invalid_argument for lag < 1, iterations < 1, negative noises.
+  SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options = {});
+  ~SmootherEstimator() override;
+  SmootherEstimator(SmootherEstimator&&) noexcept;
+  SmootherEstimator& operator=(SmootherEstimator&&) noexcept;
+  void reset(const Points& initial) override;
+  Points estimate(const EstimatorInput& in, EstimateInfo* info = nullptr) override;
+  /// The newest epoch's marginal covariance (gauge.size²); empty before the first estimate.
+  const Eigen::MatrixXd& covariance() const;
+  Eigen::MatrixXd node_covariance(int n) const override;
+  /// Epochs in the window (≤ lag).
+  int window() const;
+
+ private:
+  struct Window;
+  std::unique_ptr<Window> w_;
+};
+
+}  // namespace skein

@@ -1,0 +1,145 @@
+#pragma once
+// Internal to the estimators (ekf.h, smoother.h), not installed: the Gauss–Newton normal
+// equations of one step's whitened measurement residuals (the laws of docs/model.md, paper
+// eq. (8)–(11)), the gate against a residual's predicted spread, and θ's packing. Written
+// once for the filter and the smoother.
+//   ranging, gaussian   r = (z − d) / (σ0 d_ref)       (σ at the reference positions)
+//   ranging, lognormal  r = (ln z − ln d) / σ0
+//   bearing             r = wrap(z − φ) / σ0_b  (and the elevation in 3-D), LOS links only
+// with ∂r/∂p_i from the observation Jacobians of observation.h (∂r/∂p_j = −∂r/∂p_i).
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "skein/core/frame.h"
+#include "skein/core/geometry.h"
+#include "skein/sensing/measurement.h"
+#include "skein/sensing/observation.h"
+
+namespace skein {
+
+/// Gauss–Newton normal equations of the whitened measurement residuals at `nodes`:
+/// Hᵀ H over the unknowns goes to `sink(i, j, g gᵀ)` per residual (g = ∂r/∂p_i, ∂r/∂p_j = −g),
+/// b −= Hᵀ r; `info` (D × D per node) collects each node's own block of Hᵀ H. Residuals beyond
+/// `gate` are left out: r² > gate² · spread(l, i, j, g), spread = 1 + g_fᵀ P⁻ g_f over the free
+/// coordinates (the whitened residual against its predicted spread, so a filter still far
+/// from the truth is not gated blind). Returns the number gated.
+/// The gaussian law's σ = σ0 d is evaluated at `reference` (the prediction), as an EKF
+/// evaluates R(θ⁻): iterating it with d in the denominator would bias d by (1 + σ0²) — the
+/// minimizer of Σ (z_k/d − 1)² is Σz²/Σz, 15 % long at σ0 = 0.39.
+/// `form` (below) chooses the exact likelihood, collects the cost, keeps the gate's verdicts.
+struct ResidualForm {
+  /// The gaussian law's exact −ln f = (z − d)²/(2σ0²d²) + ln d instead of the reference's
+  /// weighting, by Fisher scoring: per link the row √F ∂d/∂p_i and the residual
+  /// (∂(−ln f)/∂d)/√F, so that Hᵀ r is the gradient and Hᵀ H the Fisher information,
+  /// F = 1/(σ0² d²) + 2/d² (eq. (14) with ξ = 1). Its minimizer is the ML estimate; the
+  /// reference's weighting leaves out the variance term's information (23 % at σ0 = 0.39).
+  /// Far from the minimum it needs step control (the caller's). The gate reads r²/F·F as it
+  /// is; use it without a gate.
+  bool likelihood = false;
+  /// Σ −ln f (up to constants) of the kept residuals: ½ r², or the exact gaussian term.
+  double* cost = nullptr;
+  /// Each gated residual's entry is set NaN here (the same links as `z`): the verdict kept.
+  Measurements* strike = nullptr;
+};
+
+template <int D, class Spread, class Sink>
+int accumulate_residuals(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
+                         const Gauge& gauge, double gate, const Spread& spread, const Sink& sink, Eigen::VectorXd& b,
+                         std::vector<Eigen::MatrixXd>& info, const ResidualForm& form = {}) {
+  using V = Eigen::Matrix<double, D, 1>;
+  using M = Eigen::Matrix<double, D, D>;
+  int gated = 0;
+  const double sb = model.sigma_bearing_rad;
+  // `entry`: the residual's value in `strike` (row 0 the range, 1.. the angles).
+  double cost = 0.0;
+  // `entry`: the residual's row in `form.strike` (0 the range, 1.. the angles); `c` its cost.
+  auto add = [&](std::size_t l, int entry, int i, int j, const V& g, double r, double c) {
+    if (r * r > gate * gate * spread(l, i, j, g)) {
+      ++gated;
+      if (form.strike) {
+        const auto e = static_cast<Eigen::Index>(l);
+        constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+        if (entry == 0) form.strike->range[e] = nan;
+        else form.strike->bearing(entry - 1, e) = nan;
+      }
+      return;
+    }
+    cost += c;
+    const M gg = g * g.transpose();
+    const int oi = gauge.offset[i], fi = gauge.free[i], oj = gauge.offset[j], fj = gauge.free[j];
+    if (fi > 0) b.segment(oi, fi) -= (g * r).head(fi);
+    if (fj > 0) b.segment(oj, fj) += (g * r).head(fj);
+    sink(i, j, gg);
+    info[i].template topLeftCorner<D, D>() += gg;
+    info[j].template topLeftCorner<D, D>() += gg;
+  };
+  using G = Eigen::Matrix<double, 1, D>;
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
+    const auto e = static_cast<Eigen::Index>(l);
+    const V delta = nodes.col(link.i).template head<D>() - nodes.col(link.j).template head<D>();
+    G jacobian;  // ∂h/∂p_i of the observation (observation.h); the whitened row is ∂r/∂p_i = −J/σ
+    const double d = range(delta, model.ranging() ? &jacobian : nullptr);
+    if (!(d > 1e-9)) continue;
+    if (model.ranging() && z.range.size() > 0) {
+      const double zr = z.range[e];
+      if (std::isfinite(zr) && zr > 0.0) {
+        const double s0 = model.sigma0(link.los);
+        double r, dr_dd, c = -1.0;  // the residual, its derivative along d, its cost (−1: ½ r²)
+        if (model.noise == RangingNoise::gaussian && form.likelihood) {
+          const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
+          r = (-(zr - d) * zr / (s0 * s0 * d * d * d) + 1.0 / d) / root;   // ∂(−ln f)/∂d / √F
+          dr_dd = root;
+          c = (zr - d) * (zr - d) / (2.0 * s0 * s0 * d * d) + std::log(d);
+        } else if (model.noise == RangingNoise::gaussian) {
+          const double d_ref = std::max(1e-9, (reference.col(link.i) - reference.col(link.j)).norm());
+          r = (zr - d) / (s0 * d_ref);
+          dr_dd = -1.0 / (s0 * d_ref);
+        } else {
+          r = (std::log(zr) - std::log(d)) / s0;
+          dr_dd = -1.0 / (s0 * d);
+        }
+        add(l, 0, link.i, link.j, V(dr_dd * jacobian.transpose()), r, c < 0.0 ? 0.5 * r * r : c);
+      }
+    }
+    if (model.bearing() && z.bearing.size() > 0 && link.los) {
+      if (!bearing_defined(delta, 1e-9)) continue;
+      const double phi = azimuth(delta, &jacobian);
+      const double zb = z.bearing(0, e);
+      if (std::isfinite(zb)) {
+        const double rb = wrap_angle(zb - phi) / sb;
+        add(l, 1, link.i, link.j, V(jacobian.transpose() / -sb), rb, 0.5 * rb * rb);
+      }
+      if constexpr (D == 3) {
+        const double el = elevation(delta, &jacobian);
+        const double ze = z.bearing(1, e);
+        if (std::isfinite(ze)) {
+          const double re = wrap_angle(ze - el) / sb;
+          add(l, 2, link.i, link.j, V(jacobian.transpose() / -sb), re, 0.5 * re * re);
+        }
+      }
+    }
+  }
+  if (form.cost) *form.cost = cost;
+  return gated;
+}
+
+
+/// The dense normal equations: a = Hᵀ H, b = −Hᵀ r, gated against the dense P⁻ (null: no
+/// gate spread); `form` as in accumulate_residuals. Returns the number gated.
+int normal_equations(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
+                     const Gauge& gauge, double gate, const Eigen::MatrixXd* p_pred, Eigen::MatrixXd& a,
+                     Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& info, const ResidualForm& form = {});
+
+/// θ (the gauge's unknowns) of D × (N+1) `nodes`, and back.
+Eigen::VectorXd pack(const Points& nodes, const Gauge& g);
+void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes);
+
+/// Whether some node's own information block (`own`, from the normal equations) has an
+/// eigenvalue below `floor`: the step's links do not fix it.
+bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double floor);
+
+}  // namespace skein

@@ -1,0 +1,201 @@
+// The fixed-lag smoother (estimation/smoother.h) and the residuals it shares with the EKF
+// (src/estimation/residuals.h).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "estimation/residuals.h"
+#include "skein/bounds/crlb.h"
+#include "skein/estimation/smoother.h"
+#include "skein/sim/simulator.h"
+
+namespace skein {
+namespace {
+
+Scenario paper(const std::string& name) {
+  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+}
+
+/// A 2-D swarm of 6 nodes (user at the origin, UAV 1 on +x) and one draw of all its pairs.
+struct Snapshot {
+  Points nodes;
+  Measurements z;
+  Gauge gauge;
+};
+
+Snapshot snapshot(const SensorModel& model, std::uint64_t seed) {
+  Snapshot s;
+  s.nodes.resize(2, 6);
+  s.nodes << 0, 4, 1, 6, -3, 2,  //
+      0, 0, 5, 4, 2, -4;
+  std::mt19937_64 rng(seed);
+  s.z = measure(s.nodes, all_links(s.nodes, {}), model, rng);
+  s.gauge = Gauge::anchor_free(2, 6);
+  return s;
+}
+
+/// The residuals' cost at `nodes`, σ of the reference form at `reference`.
+double cost_at(const Snapshot& s, const Points& nodes, const Points& reference, const SensorModel& model,
+               bool likelihood) {
+  double cost = 0.0;
+  ResidualForm form;
+  form.likelihood = likelihood;
+  form.cost = &cost;
+  Eigen::MatrixXd a;
+  Eigen::VectorXd b;
+  std::vector<Eigen::MatrixXd> own;
+  normal_equations(nodes, reference, s.z, model, s.gauge, 1e300, nullptr, a, b, own, form);
+  return cost;
+}
+
+// b = −∇cost (central differences) in both forms; in the likelihood form Hᵀ H is the Fisher
+// information of the bound (crlb.h, ξ = 1), and the cost is −Λ of measurement.h up to a constant.
+TEST(Residuals, LikelihoodFormIsTheGradientAndFisherOfTheGaussianLaw) {
+  for (SensingModel m : {SensingModel::ranging, SensingModel::hybrid}) {
+    Sensing sensing;
+    sensing.model = m;
+    const SensorModel model = SensorModel::from(sensing);
+    const Snapshot s = snapshot(model, 3);
+    Points at = s.nodes;
+    at(0, 3) += 0.4;  // away from the truth: a non-zero gradient
+    at(1, 5) -= 0.3;
+    for (bool likelihood : {false, true}) {
+      SCOPED_TRACE(std::string(to_string(m)) + (likelihood ? " likelihood" : " reference"));
+      ResidualForm form;
+      form.likelihood = likelihood;
+      Eigen::MatrixXd a;
+      Eigen::VectorXd b;
+      std::vector<Eigen::MatrixXd> own;
+      normal_equations(at, at, s.z, model, s.gauge, 1e300, nullptr, a, b, own, form);
+      const Eigen::VectorXd theta = pack(at, s.gauge);
+      for (int k = 0; k < s.gauge.size; ++k) {
+        const double h = 1e-6;
+        Points plus = at, minus = at;
+        Eigen::VectorXd t = theta;
+        t[k] += h;
+        unpack(t, s.gauge, plus);
+        t[k] -= 2 * h;
+        unpack(t, s.gauge, minus);
+        // The reference form holds σ at `reference`: differentiate with it fixed.
+        const double numeric =
+            -(cost_at(s, plus, at, model, likelihood) - cost_at(s, minus, at, model, likelihood)) / (2 * h);
+        EXPECT_NEAR(b[k], numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << "coordinate " << k;
+      }
+      if (likelihood) {
+        const Eigen::MatrixXd fisher = fisher_information(at, s.z.links, model, s.gauge);
+        EXPECT_LT((a - fisher).norm(), 1e-9 * fisher.norm());
+        // The cost differs from −Λ by a constant: compare two positions.
+        const double d_cost = cost_at(s, at, at, model, true) - cost_at(s, s.nodes, s.nodes, model, true);
+        const double d_loglik = log_likelihood(s.z, s.nodes, model) - log_likelihood(s.z, at, model);
+        EXPECT_NEAR(d_cost, d_loglik, 1e-9 * std::max(1.0, std::abs(d_loglik)));
+      }
+    }
+  }
+}
+
+// The Fisher information is the expected Hessian of the cost: a Monte Carlo over draws of z of
+// the numerical Hessian of the likelihood form's cost at the truth.
+TEST(Residuals, FisherIsTheExpectedHessianOfTheLikelihoodForm) {
+  Sensing sensing;
+  const SensorModel model = SensorModel::from(sensing);
+  const Snapshot base = snapshot(model, 1);
+  const Eigen::VectorXd theta = pack(base.nodes, base.gauge);
+  const int n = base.gauge.size;
+  Eigen::MatrixXd mean = Eigen::MatrixXd::Zero(n, n);
+  constexpr int kDraws = 4000;
+  for (int draw = 0; draw < kDraws; ++draw) {
+    const Snapshot s = snapshot(model, 100 + draw);
+    auto gradient = [&](const Eigen::VectorXd& t) {
+      Points p = s.nodes;
+      unpack(t, s.gauge, p);
+      ResidualForm form;
+      form.likelihood = true;
+      Eigen::MatrixXd a;
+      Eigen::VectorXd b;
+      std::vector<Eigen::MatrixXd> own;
+      normal_equations(p, p, s.z, model, s.gauge, 1e300, nullptr, a, b, own, form);
+      return Eigen::VectorXd(-b);
+    };
+    for (int k = 0; k < n; ++k) {
+      Eigen::VectorXd plus = theta, minus = theta;
+      plus[k] += 1e-5;
+      minus[k] -= 1e-5;
+      mean.col(k) += (gradient(plus) - gradient(minus)) / 2e-5;
+    }
+  }
+  mean /= kDraws;
+  const Eigen::MatrixXd fisher = fisher_information(base.nodes, base.z.links, model, base.gauge);
+  EXPECT_LT((mean - fisher).norm(), 0.05 * fisher.norm()) << "mean Hessian\n" << mean << "\nFisher\n" << fisher;
+}
+
+TEST(Smoother, RejectsBadOptions) {
+  const SensorModel model = SensorModel::from(Sensing{});
+  SmootherOptions o;
+  o.lag = 0;
+  EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+  o = {};
+  o.iterations = 0;
+  EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+  o = {};
+  o.actuation_noise_m = -1;
+  EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+}
+
+TEST(Smoother, ScenarioNamesIt) {
+  Scenario s = paper("paper-formation-los");
+  EXPECT_EQ(parse_estimator("smoother", "f", "k"), EstimatorKind::smoother);
+  EXPECT_STREQ(to_string(EstimatorKind::smoother), "smoother");
+  EXPECT_TRUE(tracks(EstimatorKind::smoother));
+  s.simulation.estimator = EstimatorKind::smoother;
+  EXPECT_NE(dynamic_cast<SmootherEstimator*>(make_estimator(s).get()), nullptr);
+}
+
+// The window holds at most `lag` epochs, the covariance is the newest epoch's and finite.
+TEST(Smoother, WindowAndCovariance) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.estimator = EstimatorKind::smoother;
+  SmootherOptions o;
+  o.lag = 5;
+  auto smoother = std::make_unique<SmootherEstimator>(SensorModel::from(s.sensing), s.obstacles, o);
+  SmootherEstimator* raw = smoother.get();
+  ClosedLoop loop(s, 0, std::move(smoother));
+  EXPECT_EQ(raw->window(), 1);
+  for (int k = 0; k < 12; ++k) loop.step();
+  EXPECT_EQ(raw->window(), 5);
+  const Eigen::MatrixXd& p = raw->covariance();
+  ASSERT_EQ(p.rows(), 2 * (s.uav_count() - 1));
+  EXPECT_TRUE(p.allFinite());
+  EXPECT_GT(p.diagonal().minCoeff(), 0.0);
+  EXPECT_TRUE(raw->node_covariance(1).isZero());  // UAV 1 is known
+  EXPECT_GT(raw->node_covariance(3).trace(), 0.0);
+}
+
+// The smoother's Monte Carlo RMSE between its posterior CRLB (less 3 standard errors) and
+// 1.3× it from step 20 on, on the paper's LOS formation with and without actuation noise.
+TEST(Smoother, RmseWithinOnePointThreeOfThePosteriorCrlb) {
+  for (double sigma_a : {0.0, 0.05}) {
+    for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+      SCOPED_TRACE(std::string(to_string(m)) + " σ_a = " + std::to_string(sigma_a));
+      Scenario s = paper("paper-formation-los");
+      s.sensing.model = m;
+      s.control.actuation_noise_m = sigma_a;
+      s.simulation.estimator = EstimatorKind::smoother;
+      s.simulation.trials = 40;
+      s.simulation.steps = 300;
+      const SimulationResult r = simulate(s);
+      double worst = 0.0;
+      for (std::size_t k = 20; k < r.bound_rmse_m.size(); k += 10) {
+        const double est = r.estimation_rmse_m[k], se = r.estimation_rmse_se_m[k], bound = r.bound_rmse_m[k];
+        EXPECT_GT(est + 3.0 * se, bound) << "k = " << k;
+        EXPECT_LT(est, 1.3 * bound) << "k = " << k;
+        worst = std::max(worst, est / bound);
+      }
+      RecordProperty("worst_ratio_" + std::string(to_string(m)) + "_" + std::to_string(sigma_a), std::to_string(worst));
+      EXPECT_EQ(r.separation_violations, 0);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace skein
