@@ -4,6 +4,8 @@
 // separate component (skein/bounds/posterior_crlb.h). Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
+#include <type_traits>
+
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/smoother.h"
 #include "skein/core/frame.h"
@@ -38,6 +40,7 @@ void tracker_step(benchmark::State& state, skein::SensingModel m) {
     state.ResumeTiming();
     benchmark::DoNotOptimize(ekf.estimate({received, known, frame, &commands}).data());
   }
+  if constexpr (std::is_same_v<Tracker, skein::SmootherEstimator>) state.counters["window"] = ekf.window();
 }
 
 void BM_EkfStep(benchmark::State& state, skein::SensingModel m) { tracker_step<skein::EkfEstimator>(state, m); }

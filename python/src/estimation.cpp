@@ -1,4 +1,4 @@
-// Estimators of the closed loop (estimation/estimator.h, ekf.h, ml.h), the snapshot localizer
+// Estimators of the closed loop (estimation/estimator.h, ekf.h, smoother.h, ml.h), the snapshot localizer
 // (estimation/localizer.h) and estimation over measurement logs (io/measurement_log.h,
 // sim/replay.h). A Python subclass of skein.Estimator is a C++ Estimator (PyEstimator below).
 #include <pybind11/stl/filesystem.h>
@@ -9,6 +9,7 @@
 
 #include "bindings.h"
 #include "skein/estimation/ekf.h"
+#include "skein/estimation/smoother.h"
 #include "skein/estimation/estimator.h"
 #include "skein/estimation/localizer.h"
 #include "skein/estimation/ml.h"
@@ -225,6 +226,25 @@ void bind_estimators(py::module_& m) {
       .def_property_readonly("sparse", &EkfEstimator::sparse, "Runs on the sparse path (decided at its first step).")
       .def_property_readonly("pattern_choices", &EkfEstimator::pattern_choices, "Sparse path: pattern choices so far.");
 
+  py::class_<SmootherEstimator, Estimator>(
+      m, "SmootherEstimator", "`estimator: smoother`, the fixed-lag smoother (estimation/smoother.h).")
+      .def(py::init([](const SensorModel& model, const py::object& obstacles, int lag, double actuation_noise_m,
+                       int iterations, double gate_sigma) {
+             SmootherOptions o;
+             o.lag = lag;
+             o.actuation_noise_m = actuation_noise_m;
+             o.iterations = iterations;
+             o.gate_sigma = gate_sigma;
+             return std::make_unique<SmootherEstimator>(model, boxes_from(obstacles), o);
+           }),
+           py::arg("model"), py::arg("obstacles") = py::none(), py::kw_only(), py::arg("lag") = SmootherOptions{}.lag,
+           py::arg("actuation_noise_m") = SmootherOptions{}.actuation_noise_m,
+           py::arg("iterations") = SmootherOptions{}.iterations, py::arg("gate_sigma") = SmootherOptions{}.gate_sigma,
+           "A smoother for a SensorModel and the obstacle boxes (world frame). Defaults: SmootherOptions.")
+      .def_property_readonly("covariance", &SmootherEstimator::covariance,
+                             "The newest epoch's marginal covariance (gauge size²).")
+      .def_property_readonly("window", &SmootherEstimator::window, "Epochs in the window.");
+
   py::class_<MlEstimator, Estimator>(m, "MlEstimator",
                                      "`estimator: ml`, the snapshot ML localizer on each step, warm-started (estimation/ml.h).")
       .def(py::init([](const SensorModel& model, const py::object& obstacles, bool covariance) {
@@ -241,6 +261,10 @@ void bind_estimators(py::module_& m) {
         if (auto* ekf = dynamic_cast<EkfEstimator*>(e.get())) {
           e.release();
           return py::cast(std::unique_ptr<EkfEstimator>(ekf));
+        }
+        if (auto* smoother = dynamic_cast<SmootherEstimator*>(e.get())) {
+          e.release();
+          return py::cast(std::unique_ptr<SmootherEstimator>(smoother));
         }
         if (auto* ml = dynamic_cast<MlEstimator*>(e.get())) {
           e.release();

@@ -8,10 +8,10 @@ import skein
 from conftest import CLI, SCENARIOS
 
 
-def ekf_scenario(steps=40, name="paper-formation-los.yaml"):
-    text = (SCENARIOS / name).read_text().replace("estimator: paper", "estimator: ekf")
+def ekf_scenario(steps=40, name="paper-formation-los.yaml", estimator="ekf"):
+    text = (SCENARIOS / name).read_text().replace("estimator: paper", f"estimator: {estimator}")
     text = text.replace("steps: 1200", f"steps: {steps}")
-    assert "estimator: ekf" in text and f"steps: {steps}" in text
+    assert f"estimator: {estimator}" in text and f"steps: {steps}" in text
     return skein.parse_scenario(text, str(SCENARIOS / name))
 
 
@@ -59,6 +59,21 @@ def test_the_ekf_step_by_step_is_the_loops():
         loop.step()
     assert loop.k == 30
     assert ekf.covariance.shape == (16, 16) and not ekf.sparse
+
+
+def test_the_smoother_step_by_step_is_the_loops():
+    s = ekf_scenario(steps=30, estimator="smoother")
+    loop = skein.ClosedLoop(s, 0)
+    smoother = skein.SmootherEstimator(s.sensor_model, s.obstacles, actuation_noise_m=s.control["actuation_noise_m"])
+    assert isinstance(skein.make_estimator(s), skein.SmootherEstimator)
+    smoother.reset(loop.truth)
+    while True:
+        np.testing.assert_array_equal(smoother.estimate(loop.epoch), loop.estimate)
+        np.testing.assert_array_equal(smoother.node_covariance(3), loop.node_covariance(3))
+        if loop.done:
+            break
+        loop.step()
+    assert 1 <= smoother.window <= 20 and smoother.covariance.shape == (16, 16)
 
 
 def test_track_log_replays_the_loops_ekf(tmp_path):

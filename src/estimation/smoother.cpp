@@ -100,6 +100,7 @@ struct SmootherEstimator::Window {
   double optimize(int iterations);
   void restart_from_reckoning(double cost);
   bool launch_in_window = true;  ///< no epoch marginalized yet
+  double oldest_step = kNoGate;  ///< the oldest epoch's largest move in the last Gauss–Newton step [m]
 };
 
 void SmootherEstimator::Window::start(const EstimatorInput& in) {
@@ -217,7 +218,7 @@ bool SmootherEstimator::Window::solve(const Linearization& lin, std::vector<Eige
     Eigen::VectorXd r = lin.rhs[j];
     if (j > 0) {
       x[j] = llt[j - 1].matrixL().solve(Eigen::MatrixXd(lin.off[j].transpose()));
-      s.noalias() -= x[j].transpose() * x[j];
+      s.selfadjointView<Eigen::Lower>().rankUpdate(x[j].transpose(), -1.0);  // LLT reads the lower triangle
       r.noalias() -= x[j].transpose() * y[j - 1];
     }
     llt[j].compute(s);
@@ -261,6 +262,7 @@ double SmootherEstimator::Window::optimize(int iterations) {
       break;
     }
     std::swap(lin, trial);
+    oldest_step = scale * delta.front().lpNorm<Eigen::Infinity>();
     if (decrease < options.tolerance * unknowns) break;
   }
   newest_own = std::move(lin.newest_own);
@@ -313,6 +315,13 @@ Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info)
   if (w.epochs.empty()) w.start(in);
   else w.arrive(in);
   if (static_cast<int>(w.epochs.size()) > w.options.lag) w.marginalize_oldest();
+  // Once the launch has left the window, an oldest epoch that the last relinearization no
+  // longer moves has its final linearization: marginalized at once (the window shrinks where
+  // the problem is near linear).
+  if (!w.launch_in_window && w.epochs.size() > 1 && w.gauge.size > 0 &&
+      w.oldest_step < w.options.settled * std::sqrt(w.covariance.trace() / w.gauge.size))
+    w.marginalize_oldest();
+  w.oldest_step = kNoGate;
   const double cost = w.optimize(w.options.iterations);
   if (w.launch_in_window) w.restart_from_reckoning(cost);
   if (info)

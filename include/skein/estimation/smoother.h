@@ -36,7 +36,11 @@
 namespace skein {
 
 struct SmootherOptions {
-  int lag = 20;  ///< L: epochs relinearized together (≥ 1)
+  int lag = 20;  ///< L: at most this many epochs relinearized together (≥ 1)
+  /// An oldest epoch whose coordinates the last Gauss–Newton step moved by less than this
+  /// fraction of the newest epoch's RMS σ (√(tr P / n)) is marginalized before the window is
+  /// full: its linearization is final to well within the estimate's own error.
+  double settled = 0.1;
   double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a [m per step]
   /// σ of Q where σ_a is below it [m per step] (see the header).
   double process_noise_floor_m = 1e-4;
