@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "flight.h"
 #include "output.h"
+#include "skein/estimation/ml.h"
 #include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
 
@@ -81,7 +82,7 @@ Command add_simulate_command(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--log", a->log,
                   "each trial's measurement and command logs into DIR/trial-NNNN/{measurements,commands}.csv "
-                  "(docs/logs.md; needs an estimator of the measurements: ml or ekf), all or nothing");
+                  "(docs/logs.md; needs an estimator of the measurements: ml, ekf or smoother), all or nothing");
   return [a]() -> int {
     Scenario s = load_scenario(a->scenario);
     if (a->trials) s.simulation.trials = *a->trials;
@@ -98,7 +99,10 @@ Command add_simulate_command(CLI::App& app) {
     if (!a->log.empty() && s.simulation.estimator == EstimatorKind::paper)
       throw InputError("--log", "",
                        "the paper's estimation model draws no measurements to log; expected an estimator of the "
-                       "measurements (simulation.estimator or --estimator: ml or ekf)");
+                       "measurements (simulation.estimator or --estimator: ml, ekf or smoother)");
+    if (s.simulation.estimator == EstimatorKind::ml)
+      if (const auto caveat = snapshot_ml_caveat(SensorModel::from(s.sensing)))
+        fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     SimulationResult r;
     const fs::path out = a->out.empty() ? fs::path("out") / ("simulate-" + s.name) : fs::path(a->out);
     // With --log both directories are published only when the whole run succeeded.

@@ -233,6 +233,25 @@ TEST(Cli, SimulateThreeDimensional) {
   fs::remove_all(out);
 }
 
+// `--estimator ml` on range-only sensing above the snapshot's noise limit says so when it starts
+// (estimation/ml.h); bearings, or ranging at low noise, start without it.
+TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
+  const fs::path out = fresh_dir("ml-caveat");
+  const std::string base = "simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
+                           out.string() + " --estimator ml";
+  const CliRun noisy = run(base);
+  ASSERT_EQ(noisy.code, 0) << noisy.out;
+  EXPECT_NE(noisy.out.find("warning: range-only sensing with σ0 = 0.39 (above 0.15)"), std::string::npos) << noisy.out;
+  const CliRun bearing = run(base + " --model bearing");
+  ASSERT_EQ(bearing.code, 0) << bearing.out;
+  EXPECT_EQ(bearing.out.find("warning"), std::string::npos) << bearing.out;
+  const CliRun tracker = run("simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
+                             out.string() + " --estimator smoother");
+  ASSERT_EQ(tracker.code, 0) << tracker.out;
+  EXPECT_EQ(tracker.out.find("warning"), std::string::npos) << tracker.out;
+  fs::remove_all(out);
+}
+
 TEST(Cli, SimulateRefusesAnUnsafeScenarioBeforeRunning) {
   const fs::path dir = fresh_dir("unsafe");
   fs::create_directories(dir);

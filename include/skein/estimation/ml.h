@@ -3,6 +3,13 @@
 // measurements, started from the previous estimate moved by the commands (a warm start; the
 // LOS flags of the links come from that prediction and the obstacle map, never from the
 // truth). Its covariance, when asked for, is κ = J(θ̂)⁻¹, the anchor-free CRLB at the estimate.
+//
+// Range-only at high noise no snapshot estimator flies the loop: one epoch's likelihood is far
+// from its asymptotic regime (σ = σ0 d is 8.8 m at 45 m for σ0 = 0.2), its maximum folds, and
+// the formation does not converge (docs/model.md, "Estimation", has the measurements). There
+// a tracker (ekf, smoother) is the estimator to use; snapshot_ml_caveat() says so.
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "skein/core/frame.h"
@@ -17,6 +24,14 @@ struct MlOptions {
   /// default in the loop, where nothing reads it.
   bool covariance = false;
 };
+
+/// The largest LOS ranging σ0 at which the snapshot ML flies a range-only loop without a
+/// caveat (0.15: σ_sh ≈ 1.3 dB at α = 2; docs/model.md measures 0.13 and 0.20).
+inline constexpr double kSnapshotMlMaxSigma0 = 0.15;
+
+/// Why the snapshot ML should not fly the loop under `model` (range-only with σ0_los above
+/// kSnapshotMlMaxSigma0), as a sentence naming σ0 and the trackers; empty otherwise.
+std::optional<std::string> snapshot_ml_caveat(const SensorModel& model);
 
 class MlEstimator final : public Estimator {
  public:
