@@ -19,7 +19,8 @@ set(SKEIN_STATISTICAL_TESTS
     SupernodalCholesky.SamplesHave*:Ekf.Rmse*:EkfSparse.*:MlEstimator.InTheLoop*
     Measurement.NoiseLawsHaveTheirMoments:Measurement.BearingsLosGaussianNlosUniform
     Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*
-    ClosedLoop.FliesWithAnEstimatorOfTheCaller:Trajectory.WorldCovarianceOfThePaperModelWhitensItsErrors)
+    ClosedLoop.FliesWithAnEstimatorOfTheCaller:Trajectory.WorldCovarianceOfThePaperModelWhitensItsErrors
+    NearObstacles.*EstimatorsConverge*)
 list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)
