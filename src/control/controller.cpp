@@ -34,6 +34,7 @@ struct Constraint {
   Step n;
   double g = 0.0;
   double b = 0.0;
+  bool escape = true;  ///< may start or keep the guarded deadlock escape (wall following)
 };
 using Constraints = std::vector<Constraint>;
 
@@ -185,7 +186,7 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   double most = 0.0;
   for (const Constraint& c : cs) {
     const double opposed = -c.n.dot(s);
-    if (opposed <= most) continue;
+    if (opposed <= most || !c.escape) continue;
     const bool blocks = sliding || (c.b > -1e-6 && c.n.dot(u) <= c.b + 1e-9 && opposed > 0.5 * sn);
     if (blocks) {
       most = opposed;
@@ -249,6 +250,18 @@ Controller::Controller(const ControllerOptions& options, int uav_count)
 Controller::~Controller() = default;
 Controller::Controller(Controller&&) noexcept = default;
 Controller& Controller::operator=(Controller&&) noexcept = default;
+
+void Controller::set_targets(const Points* targets) {
+  if (!targets) {
+    targets_.resize(0, 0);
+    return;
+  }
+  if (targets->cols() != static_cast<Eigen::Index>(sliding_.size()) || targets->rows() > 3 || targets->rows() < 1)
+    throw std::invalid_argument("Controller::set_targets: " + std::to_string(targets->rows()) + " × " +
+                                std::to_string(targets->cols()) + " targets, expected D × " +
+                                std::to_string(sliding_.size()) + " (one column per UAV, D ≤ 3)");
+  targets_ = *targets;
+}
 
 Points Controller::steps(const Points& nominal, const Points& positions, const std::vector<Box>& obstacles,
                          ControlStats* stats_out) {
@@ -317,7 +330,9 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
       const double l = clearance(p, box, &w.gradient);
       const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
       if (g >= (guarded ? gamma : 0.0)) continue;
-      cs.push_back({w.gradient, g, g < 0.0 ? std::min(gamma, -g) : -g});
+      // Wall following pays only toward a target behind the box (set_targets).
+      const bool behind = targets_.size() == 0 || w.gradient.dot(targets_.col(i - 1) - p) + l < 0.0;
+      cs.push_back({w.gradient, g, g < 0.0 ? std::min(gamma, -g) : -g, behind});
     }
     stats.activated += static_cast<int>(cs.size());
     if (cs.empty()) {  // the laws below with no constraint: s, at most γ under `guarded`

@@ -45,6 +45,10 @@ const Points& CentralUnit::command(const Points& estimate, const RelativeFrame& 
     nominal_step(estimate.col(i), target_.col(i - 1), step_m_, nominal_.col(i - 1));
   // Commands are expressed in the relative frame; the UAVs share its heading.
   nominal_world_.noalias() = frame.rotation.transpose() * nominal_;
+  if (!obstacles_.empty()) {  // the targets where this frame puts them, for the deadlock escape
+    frame.to_world(target_, target_world_);
+    controller_->set_targets(&target_world_);
+  }
   controller_->steps(nominal_world_, proximity, obstacles_, u_, stats);
   commands_.noalias() = frame.rotation * u_;  // what the user sends, in its frame
   commanded_ = true;

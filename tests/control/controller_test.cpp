@@ -103,6 +103,70 @@ TEST(Controller, UavAimedAtAnObstacleFaceGoesAroundWithClearance) {
   EXPECT_GT(f.reached_at, 0) << "final " << f.final_positions.col(1).transpose();
 }
 
+/// A UAV whose estimate is off its true position by `bias` flies for `steps` steps toward
+/// `target` beside `box` (user far away), the controller told the targets or not; the final
+/// true position and the slides.
+struct BiasedFlight {
+  Vec final_position;
+  int slides = 0;
+  double min_clearance = 1e300;
+};
+BiasedFlight fly_biased(const Vec& start, const Vec& target, const Vec& bias, const Box& box, bool tell_targets,
+                        int steps) {
+  ControllerOptions o = options(ControlPolicy::guarded, 0.1, 0.5, 1.0);
+  Points world(2, 2), nominal(2, 1), targets(2, 1);
+  world.col(0) << -100, -100;
+  world.col(1) = start;
+  targets.col(0) = target;
+  Controller controller(o, 1);
+  if (tell_targets) controller.set_targets(&targets);
+  BiasedFlight f;
+  ControlStats stats;
+  for (int k = 0; k < steps; ++k) {
+    nominal.col(0) = nominal_step(world.col(1) + bias, target, o.step_m);
+    world.col(1) += controller.steps(nominal, world, {box}, &stats).col(0);
+    f.min_clearance = std::min(f.min_clearance, clearance(world.col(1), box));
+  }
+  f.final_position = world.col(1);
+  f.slides = stats.slides;
+  return f;
+}
+
+TEST(Controller, BiasedNominalStepIntoAWallIsProjectedWhenTheTargetIsOnTheUavsSide) {
+  // Target 1.5 m above the top face of a 2 m box (d_O = 1); the estimate is 1 m above the
+  // truth, so the nominal step holds the UAV pressing down on the wall at clearance d_O.
+  const Box box{v2(0, 0), v2(2, 2)};
+  const Vec target = v2(1, 3.5), bias = v2(0, 1.0), start = v2(1.2, 4.0);
+  const BiasedFlight told = fly_biased(start, target, bias, box, true, 2000);
+  EXPECT_EQ(told.slides, 0);
+  EXPECT_LT((told.final_position - target).norm(), bias.norm()) << told.final_position.transpose();
+  EXPECT_GE(told.min_clearance, 1.0 - 1e-9);
+  // Untold, the head-on block starts the wall following, which carries the UAV off the wall
+  // above the target.
+  const BiasedFlight untold = fly_biased(start, target, bias, box, false, 2000);
+  EXPECT_GT(untold.slides, 0);
+  EXPECT_GE(untold.min_clearance, 1.0 - 1e-9);
+}
+
+TEST(Controller, TargetsOfAnotherSwarmAreRefused) {
+  Controller controller(options(ControlPolicy::guarded), 2);
+  const Points three = Points::Zero(2, 3);
+  EXPECT_THROW(controller.set_targets(&three), std::invalid_argument);
+  const Points two = Points::Zero(2, 2);
+  EXPECT_NO_THROW(controller.set_targets(&two));
+  EXPECT_NO_THROW(controller.set_targets(nullptr));
+}
+
+TEST(Controller, TargetBehindAWallStillStartsTheEscapeWhenTold) {
+  // The same box, the target 1.5 m beyond its bottom face: the UAV must go around.
+  const Box box{v2(0, 0), v2(2, 2)};
+  const Vec target = v2(1, -1.5);
+  const BiasedFlight f = fly_biased(v2(1.05, 4.0), target, v2(0, 0), box, true, 2000);
+  EXPECT_GT(f.slides, 0);
+  EXPECT_LT((f.final_position - target).norm(), 1e-9) << f.final_position.transpose();
+  EXPECT_GE(f.min_clearance, 1.0 - 1e-9);
+}
+
 TEST(Controller, SqueezedUavGetsAFiniteStep) {
   // UAV 1 between UAV 2 and UAV 3 and under an obstacle: every direction is blocked or
   // conflicting, and NᵀN is singular for the paper law (opposite normals).

@@ -36,9 +36,9 @@ Tally fly(Scenario s, EstimatorKind kind) {
   return {r.trials - r.not_converged_trials, r.separation_violations, r.clearance_violations};
 }
 
-// The acceptance test of the near-obstacle convergence goal; the ekf does not meet it on this
-// set (near box corners a UAV can be held off its target, docs/model.md), so it is run on
-// demand: --gtest_also_run_disabled_tests --gtest_filter='NearObstacles.*'.
+// The acceptance test of the convergence goal near obstacles; `ekf` does not meet it on this
+// set (some launches of these high-noise formations diverge in the first steps, docs/model.md),
+// so it is run on demand: --gtest_also_run_disabled_tests --gtest_filter='NearObstacles.*'.
 TEST(NearObstacles, DISABLED_EstimatorsConvergeWhereThePaperModelDoesOnGeneratedFormations) {
   constexpr int kPerKind = 25;  // 25 held + 25 moving formations
   Tally paper;

@@ -27,7 +27,8 @@
 //                   by a constraint at its boundary slides along the tangent on its right, and
 //                   keeps sliding while an activated constraint opposes it (wall following,
 //                   as the Bug algorithms): around an obstacle face; two UAVs meeting head-on
-//                   both keep right.
+//                   both keep right. Given the targets (set_targets), only an obstacle with
+//                   the target behind it is followed.
 // Every step has length ≤ γ under `guarded`; `paper` follows the print (restoration may add).
 // With actuation error (u executed as u + N(0, σ_a² I)) no deterministic law can promise the
 // distances; `guarded` keeps a 5-σ_a margin on top of d_S and d_O (noise_margin_m).
@@ -118,9 +119,21 @@ class Controller {
 
   const ControllerOptions& options() const { return options_; }
 
+  /// The UAVs' targets for the next steps() calls (D × N, the frame of `positions`), or null:
+  /// none. With them the guarded deadlock escape follows an obstacle's wall only when the
+  /// UAV's target lies behind the box, beyond the tangent plane at the UAV's nearest point
+  /// (nᵀ(θ*_i − p_i) + l < 0, n the clearance gradient, l the clearance): a target on the
+  /// UAV's side of the wall is reached, or approached as near as d_O allows, by the projected
+  /// step, and a nominal step that an estimation error turns into the box is projected, not
+  /// taken as a deadlock (wall following there carries the UAV around the box, away from its
+  /// target). Without targets every head-on block may start the escape. Copied; allocates
+  /// nothing once the size is set.
+  void set_targets(const Points* targets);
+
  private:
   ControllerOptions options_;
   std::vector<char> sliding_;
+  Points targets_;       ///< set_targets(), D × N; empty: none
   struct Workspace;  ///< the constraints and projections of one call, kept between calls
   std::unique_ptr<Workspace> work_;
 };

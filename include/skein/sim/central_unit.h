@@ -71,6 +71,7 @@ class CentralUnit {
   std::unique_ptr<Controller> controller_;
   Points estimate_;
   Points nominal_, nominal_world_, u_;  ///< workspaces: nominal steps (relative, world), safe steps
+  Points target_world_;    ///< workspace: the targets in the world (Controller::set_targets)
   Points commands_;        ///< R u of the last command()
   bool commanded_ = false;
 };
