@@ -20,7 +20,7 @@ set(SKEIN_STATISTICAL_TESTS
     Measurement.NoiseLawsHaveTheirMoments:Measurement.BearingsLosGaussianNlosUniform
     Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*
     ClosedLoop.FliesWithAnEstimatorOfTheCaller:Trajectory.WorldCovarianceOfThePaperModelWhitensItsErrors
-    Smoother.Rmse*:Residuals.FisherIsTheExpectedHessian*)
+    Smoother.Rmse*:Residuals.FisherIsTheExpectedHessian*:NearObstacles.*EstimatorsConverge*)
 list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)
