@@ -19,7 +19,7 @@ namespace skein {
 namespace {
 
 /// The estimators held to the paper's model (add a kind here to hold it too).
-constexpr std::array kEstimators{EstimatorKind::ekf};
+constexpr std::array kEstimators{EstimatorKind::ekf, EstimatorKind::smoother};
 
 struct Tally {
   int converged = 0;  ///< trials with every UAV within the convergence radius
