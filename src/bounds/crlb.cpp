@@ -230,11 +230,12 @@ CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, cons
     } else {
       cov.topLeftCorner(f, f).diagonal().setConstant(max_variance);
     }
+    const bool observable =
+        ok && !unobservable(floored ? floored->unfloored_block(cov.topLeftCorner(f, f), o, f)
+                                    : Eigen::MatrixXd(cov.topLeftCorner(f, f)),
+                            options.sigma_max_m);
     UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
-    const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
-    bool floored_here = false;
-    for (int c = 0; floored && c < f; ++c) floored_here = floored_here || floored->ridged(o + c);
-    b.observable = ok && !floored_here && widest * widest <= (1.0 + 1e-9) * max_variance;
+    b.observable = observable;
     if (!b.observable) result.unobservable.push_back(n);
     trace += b.covariance.trace();
     result.uavs.push_back(std::move(b));
@@ -367,6 +368,7 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
   d_ = ldlt.vectorD();
   perm_ = ldlt.permutationP().indices();
   if (!selected_inverse) return;
+  if (!ridged_.empty()) prepare_woodbury(fisher, ridged);
   // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
   //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
   // S_j the rows of column j below the diagonal; columns from the last to the first. Every
@@ -414,6 +416,45 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
     }
     zdiag_[j] = diag;
   }
+}
+
+Eigen::VectorXd SparseCovariance::solve(const Eigen::VectorXd& b) const {
+  Eigen::VectorXd y(b.size());
+  for (Eigen::Index k = 0; k < b.size(); ++k) y[perm_[k]] = b[k];
+  l_.triangularView<Eigen::UnitLower>().solveInPlace(y);
+  y = y.cwiseQuotient(d_);
+  l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
+  Eigen::VectorXd x(b.size());
+  for (Eigen::Index k = 0; k < b.size(); ++k) x[k] = y[perm_[k]];
+  return x;
+}
+
+// J = (J + R) − E_K diag(ρ) E_Kᵀ, so J⁻¹ = κ + X M⁻¹ Xᵀ with X = κ E_K and M = diag(1/ρ) − X_K
+// (Woodbury). M = U diag(μ) Uᵀ; μ held above 1e-10 max(1/ρ): a direction J leaves free
+// (μ = 0 in exact arithmetic) gets a variance of order 1e10 σ_max².
+void SparseCovariance::prepare_woodbury(const Eigen::SparseMatrix<double>& fisher,
+                                        const Eigen::SparseMatrix<double>& ridged) {
+  const Eigen::Index m = static_cast<Eigen::Index>(ridged_.size());
+  Eigen::MatrixXd x(fisher.rows(), m);
+  Eigen::VectorXd inverse_rho(m);
+  for (Eigen::Index c = 0; c < m; ++c) {
+    const int k = ridged_[static_cast<std::size_t>(c)];
+    inverse_rho[c] = 1.0 / (ridged.coeff(k, k) - fisher.coeff(k, k));
+    x.col(c) = solve(Eigen::VectorXd::Unit(fisher.rows(), k));
+  }
+  Eigen::MatrixXd mm = -Eigen::MatrixXd(x(ridged_, Eigen::all));
+  mm = 0.5 * (mm + mm.transpose()).eval();
+  mm.diagonal() += inverse_rho;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(mm);
+  const double tiny = 1e-10 * inverse_rho.maxCoeff();
+  woodbury_x_ = x * eig.eigenvectors();
+  woodbury_inverse_mu_ = eig.eigenvalues().unaryExpr([tiny](double mu) { return 1.0 / (mu >= tiny ? mu : tiny); });
+}
+
+Eigen::MatrixXd SparseCovariance::unfloored_block(const Eigen::MatrixXd& floored_block, int first, int size) const {
+  if (woodbury_x_.cols() == 0) return floored_block;
+  const auto xs = woodbury_x_.middleRows(first, size);
+  return floored_block + xs * woodbury_inverse_mu_.asDiagonal() * xs.transpose();
 }
 
 double SparseCovariance::permuted(int r, int c) const {
@@ -466,23 +507,24 @@ struct FisherFactor::EigenWorkspace {
 
 namespace {
 
-/// J (full, in `storage`) → R = Λ^{-1/2} Vᵀ with J's eigenvalues Λ raised to `floor`; adds the
-/// floored eigenvectors' squared entries to `weak`. Returns how many were floored.
+/// J (full, in `storage`) → R = Λ^{-1/2} Vᵀ with J's eigenvalues Λ raised to `floor`; the
+/// floored eigenpairs into `floored` (λ held above min(1e-13 `scale`, 1e-10 `floor`): a
+/// direction J leaves free gets a variance of at least 1e10 σ_max²). Returns how many were floored.
 template <class Solver>
-int floor_eigenvalues(Solver& eig, double floor, Eigen::MatrixXd& storage, Eigen::VectorXd& weak) {
+int floor_eigenvalues(Solver& eig, double floor, double scale, Eigen::MatrixXd& storage, FlooredDirections& floored) {
   eig.compute(storage);
   typename Solver::RealVectorType lambda = eig.eigenvalues();
-  int floored = 0;
+  const double tiny = std::min(1e-13 * scale, 1e-10 * floor);
   for (Eigen::Index k = 0; k < lambda.size(); ++k) {
     if (!(lambda[k] >= floor)) {  // also catches a NaN eigenvalue
+      floored.rows.push_back(static_cast<int>(k));
+      floored.excess.push_back(1.0 / (lambda[k] >= tiny ? lambda[k] : tiny) - 1.0 / floor);
       lambda[k] = floor;
-      ++floored;
-      weak += eig.eigenvectors().col(k).cwiseAbs2();
     }
   }
   // R = Λ^{-1/2} Vᵀ, κ = Rᵀ R = V Λ⁻¹ Vᵀ.
   storage = lambda.cwiseSqrt().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
-  return floored;
+  return static_cast<int>(floored.rows.size());
 }
 
 }  // namespace
@@ -502,10 +544,12 @@ FisherFactor::FisherFactor(const FisherFactor& other)
       floored_count_(other.floored_count_),
       storage_(other.storage_),
       diagonal_(other.diagonal_),
-      weak_(other.weak_) {}
+      directions_(other.directions_) {}
 
 void FisherFactor::factorize(double sigma_max_m, bool force_floor) {
   if (!eigen_ && storage_.rows() <= EigenWorkspace::kInlineSize) eigen_ = std::make_unique<EigenWorkspace>();
+  directions_.rows.reserve(static_cast<std::size_t>(storage_.rows()));  // a floored step later allocates nothing
+  directions_.excess.reserve(static_cast<std::size_t>(storage_.rows()));
   factor(sigma_max_m, force_floor);
 }
 
@@ -514,7 +558,9 @@ void FisherFactor::factor(double sigma_max_m, bool force_floor) {
   floored_ = false;
   floored_count_ = 0;
   diagonal_ = storage_.diagonal();
-  weak_.setZero(storage_.rows());
+  directions_.rows.clear();  // capacity kept: no allocation step after step
+  directions_.excess.clear();
+  directions_.sigma_max_m = sigma_max_m;
   if (storage_.rows() == 0) return;
   if (!force_floor) {
     // In place: only the lower triangle is read and overwritten with L. Eigen's own kernel of
@@ -528,12 +574,36 @@ void FisherFactor::factor(double sigma_max_m, bool force_floor) {
     restore_fisher();
   }
   floored_ = true;
+  const double scale = diagonal_.cwiseAbs().maxCoeff();
   if (eigen_ && storage_.rows() <= EigenWorkspace::kInlineSize) {
-    floored_count_ = floor_eigenvalues(eigen_->solver, floor_, storage_, weak_);
+    floored_count_ = floor_eigenvalues(eigen_->solver, floor_, scale, storage_, directions_);
   } else {
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver;
-    floored_count_ = floor_eigenvalues(solver, floor_, storage_, weak_);
+    floored_count_ = floor_eigenvalues(solver, floor_, scale, storage_, directions_);
   }
+}
+
+Eigen::VectorXd FisherFactor::unobservable_weight() const {
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(size());
+  const double v = 1.0 / directions_.sigma_max_m;  // row k of R is σ_max v_kᵀ
+  for (int k : directions_.rows) w += (v * storage_.row(k).transpose()).cwiseAbs2();
+  return w;
+}
+
+Eigen::MatrixXd FlooredDirections::unfloored_block(const Eigen::MatrixXd& r, int first, int size) const {
+  Eigen::MatrixXd block = r.middleCols(first, size).transpose() * r.middleCols(first, size);
+  for (std::size_t c = 0; c < rows.size(); ++c) {
+    const Eigen::VectorXd v = r.row(rows[c]).segment(first, size).transpose() / sigma_max_m;
+    block.noalias() += excess[c] * v * v.transpose();
+  }
+  return block;
+}
+
+bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma_max_m) {
+  if (kappa_n.size() == 0) return false;
+  if (!kappa_n.allFinite()) return true;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(kappa_n, Eigen::EigenvaluesOnly);
+  return !(eig.eigenvalues().maxCoeff() <= (1.0 + 1e-9) * sigma_max_m * sigma_max_m);
 }
 
 void FisherFactor::restore_fisher() {
@@ -590,7 +660,7 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
   auto evaluate = [&](FisherFactor&& factor) {
     const bool pd = factor.positive_definite();
     const int floored = factor.floored_eigenvalues();
-    const Eigen::VectorXd weak_weight = factor.unobservable_weight();
+    const FlooredDirections directions = factor.floored_directions();
     const Eigen::MatrixXd r = std::move(factor).covariance_factor();
     result.uavs.clear();
     result.unobservable.clear();
@@ -601,10 +671,9 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
       Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
       cov.topLeftCorner(f, f).noalias() = cols.transpose() * cols;
       UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
-      const double weak = weak_weight.segment(o, f).sum();
       const double widest = b.ellipse.semi_axes_m[0] / options.confidence_scale;
       too_wide = too_wide || widest * widest > max_variance;
-      b.observable = weak < 1e-3 && widest * widest <= max_variance * (1.0 + 1e-9);
+      b.observable = !unobservable(directions.unfloored_block(r, o, f), options.sigma_max_m);
       if (!b.observable) result.unobservable.push_back(n);
       result.uavs.push_back(std::move(b));
     }

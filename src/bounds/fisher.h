@@ -13,6 +13,13 @@
 
 namespace skein {
 
+/// The one rule for "unobservable" (docs/model.md, "Unobservable UAVs"): a UAV is
+/// unobservable when the links do not fix it to within σ_max — its bound κ_n = [J⁻¹]_nn,
+/// the UAV's own block of the inverse of the unfloored J (every other unknown estimated too),
+/// has a variance above σ_max² in some direction; +∞ (any non-finite entry) along a direction
+/// J leaves free. `kappa_n`: that block over the UAV's free coordinates.
+bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma_max_m);
+
 /// Whether `links` over `node_count` nodes are sparse enough for the sparse paths: at most a
 /// quarter of the pairs measure.
 bool sparse_links(std::size_t links, int node_count);
@@ -62,9 +69,18 @@ class SparseCovariance {
   bool ridged(int k) const;
   /// κ_rc, r and c in θ's order; 0 off the factor's pattern (then κ_rc is not computed).
   double operator()(int r, int c) const;
+  /// [J⁻¹] on θ's entries [first, first + size) without the pivot floor, from `floored_block`
+  /// (the same block of this factor's κ = (J + R)⁻¹, R the floor added on the ridged
+  /// diagonal): by Woodbury, J⁻¹ = κ + X (R⁻¹ − X_K)⁻¹ Xᵀ with X = κ E_K the ridged
+  /// coordinates' columns (one solve each); a direction J leaves free gets a variance of
+  /// 1e10 σ_max², far above σ_max². Needs the selected inverse.
+  Eigen::MatrixXd unfloored_block(const Eigen::MatrixXd& floored_block, int first, int size) const;
 
  private:
   double permuted(int r, int c) const;
+  /// (J + R)⁻¹ b with the factor.
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
+  void prepare_woodbury(const Eigen::SparseMatrix<double>& fisher, const Eigen::SparseMatrix<double>& ridged);
 
   bool ok_ = true;
   int bad_pivots_ = 0;
@@ -75,6 +91,21 @@ class SparseCovariance {
   std::vector<double> z_;
   Eigen::VectorXd zdiag_;
   Eigen::VectorXi perm_;
+  /// The Woodbury term of unfloored_block(): X U with M = R⁻¹ − X_K = U diag(μ) Uᵀ, and 1/μ.
+  Eigen::MatrixXd woodbury_x_;
+  Eigen::VectorXd woodbury_inverse_mu_;
+};
+
+/// J's floored eigenpairs, kept to recover J⁻¹'s blocks without the floor from the floored
+/// factor R (κ = Rᵀ R; row k of R is σ_max v_kᵀ for a floored eigenvector v_k):
+/// [J⁻¹] = κ + Σ_k (1/λ_k − σ_max²) v_k v_kᵀ, λ_k held above min(1e-13 max J_kk, 1e-10/σ_max²)
+/// (a direction J leaves free gets a variance of at least 1e10 σ_max²).
+struct FlooredDirections {
+  std::vector<int> rows;       ///< the rows of R that hold floored eigenvectors
+  std::vector<double> excess;  ///< 1/λ_k − σ_max² for each
+  double sigma_max_m = 0.0;
+  /// [J⁻¹] on θ's entries [first, first + size), from R (FisherFactor::covariance_factor()).
+  Eigen::MatrixXd unfloored_block(const Eigen::MatrixXd& r, int first, int size) const;
 };
 
 /// A factorization of J that serves both the bound (κ blocks, trace) and sampling
@@ -103,7 +134,9 @@ class FisherFactor {
   /// Number of eigenvalues raised to the floor.
   int floored_eigenvalues() const { return floored_count_; }
   /// Per parameter: weight in the floored directions (0 when J is positive definite).
-  const Eigen::VectorXd& unobservable_weight() const { return weak_; }
+  Eigen::VectorXd unobservable_weight() const;
+  /// The floored directions (none when J is positive definite above the floor).
+  const FlooredDirections& floored_directions() const { return directions_; }
   /// ω = Rᵀ n with κ = Rᵀ R (a triangular solve Lᵀ ω = n on the Cholesky path).
   /// n: standard normal, length size().
   Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
@@ -115,7 +148,7 @@ class FisherFactor {
   Eigen::MatrixXd covariance_factor() const&;
   /// The same, consuming the factor (inverts in place: no n × n copy).
   Eigen::MatrixXd covariance_factor() &&;
-  int size() const { return static_cast<int>(weak_.size()); }
+  int size() const { return static_cast<int>(diagonal_.size()); }
 
  private:
   struct EigenWorkspace;
@@ -129,7 +162,7 @@ class FisherFactor {
   /// factorization), so J can be rebuilt with diagonal_. Floored path: Λ^{-1/2} Vᵀ.
   Eigen::MatrixXd storage_;
   Eigen::VectorXd diagonal_;  ///< diag(J)
-  Eigen::VectorXd weak_;
+  FlooredDirections directions_;
   std::unique_ptr<EigenWorkspace> eigen_;  ///< set by factorize()
 };
 

@@ -132,14 +132,20 @@ void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes) {
     for (int c = 0; c < g.free[n]; ++c) nodes(c, n) = t[g.offset[n] + c];
 }
 
-/// Whether some node's own information block (`own`, from the normal equations) has an
-/// eigenvalue below `floor`: the step's links do not fix it.
-bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double floor) {
+/// Whether some node is unobservable by the rule of bounds/fisher.h (unobservable()), taken on
+/// the inverse of its own block of this step's information (`own`, from the normal
+/// equations): the bound with the other nodes held known, which κ_n of the step's whole
+/// information exceeds — a node flagged here is flagged by the rule on the whole J too, at the
+/// cost of D × D eigenproblems instead of a factorization of J.
+bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double sigma_max_m) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
   for (int n = 0; n < gauge.node_count(); ++n) {
     const int f = gauge.free[n];
     if (f == 0) continue;
     Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(own[n].topLeftCorner(f, f));
-    if (e.eigenvalues().minCoeff() < floor) return true;
+    const Eigen::VectorXd inverse = e.eigenvalues().unaryExpr([&](double l) { return l > 0.0 ? 1.0 / l : inf; });
+    if (!inverse.allFinite()) return true;
+    if (unobservable(e.eigenvectors() * inverse.asDiagonal() * e.eigenvectors().transpose(), sigma_max_m)) return true;
   }
   return false;
 }
@@ -402,7 +408,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   if (!factored) factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
   information_->posterior(factored);
   state_ = nodes;
-  if (info) info->unobservable = any_weak(own, gauge_, 1.0 / (options_.sigma_max_m * options_.sigma_max_m));
+  if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);
   return state_;
 }
 

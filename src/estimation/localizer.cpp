@@ -1393,7 +1393,8 @@ int reflection(const Problem& p, const Points& estimate, const Points* ref) {
 
 /// Stage "covariance": the Fisher information of the usable measurements at θ̂ (κ = J⁻¹, the
 /// anchor-free CRLB at the estimate) into result.covariance (when asked), and the UAVs it
-/// does not fix (or whose variance exceeds σ_max²) into result.unobservable.
+/// does not fix to within σ_max (the rule of bounds/fisher.h, unobservable()) into
+/// result.unobservable.
 void covariance_stage(const Problem& p, const Points& estimate, LocalizerResult& result) {
   const LocalizerOptions& o = p.options;
   std::vector<Link> range_links, bearing_links;
@@ -1413,22 +1414,14 @@ void covariance_stage(const Problem& p, const Points& estimate, LocalizerResult&
     fisher += fisher_information(estimate, bearing_links, m, p.gauge);
   }
   FisherFactor factor(std::move(fisher), o.sigma_max_m);
-  const Eigen::VectorXd weak = factor.unobservable_weight();
-  Eigen::MatrixXd kappa;
-  if (o.compute_covariance) {
-    const Eigen::MatrixXd r = std::move(factor).covariance_factor();
-    kappa = r.transpose() * r;
-  }
-  const double max_variance = o.sigma_max_m * o.sigma_max_m;
+  const FlooredDirections directions = factor.floored_directions();
+  const Eigen::MatrixXd r = std::move(factor).covariance_factor();
   for (int n = 2; n < p.gauge.node_count(); ++n) {
     const int off = p.gauge.offset[n], f = p.gauge.free[n];
-    bool observable = weak.segment(off, f).sum() < 1e-3;
-    if (observable && o.compute_covariance) {
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(kappa.block(off, off, f, f), Eigen::EigenvaluesOnly);
-      observable = eig.eigenvalues().maxCoeff() <= max_variance * (1.0 + 1e-9);
-    }
-    if (!observable) result.unobservable.push_back(n);
+    if (unobservable(directions.unfloored_block(r, off, f), o.sigma_max_m)) result.unobservable.push_back(n);
   }
+  Eigen::MatrixXd kappa;
+  if (o.compute_covariance) kappa = r.transpose() * r;
   result.covariance = std::move(kappa);
 }
 }  // namespace

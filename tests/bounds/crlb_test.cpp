@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -538,6 +539,74 @@ TEST(CrlbSparse, CutOffUavIsUnobservable) {
       EXPECT_LT((b.covariance - want.covariance).norm(), 1e-8 * want.covariance.norm()) << b.id;
     }
   }
+}
+
+// The one rule for "unobservable" (fisher.h, unobservable()): κ_n = [J⁻¹]_nn of the unfloored
+// J above σ_max². A short-baseline frame's weak heading makes the far UAVs' bounds wide; σ_max
+// is set between two of them, so the heading alone makes some UAVs unobservable and leaves
+// the others, and one UAV is cut off (a direction J leaves free). The dense path (eigenvalues
+// floored, many of them at this σ_max) and the sparse one (pivots ridged) flag exactly the
+// UAVs the exact marginals say — the same on both.
+TEST(CrlbUnobservable, DenseAndSparseFlagTheSameUavs) {
+  std::mt19937_64 g(47);
+  Points nodes = grid_swarm(2, 150, 4.0, g);
+  nodes.col(77) << 500.0, 500.0;
+  const auto links = links_within(nodes, {}, 10.0);
+  for (SensingModel m : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
+    // The exact marginals: σ_max so large that only UAV 77's null directions are floored,
+    // which share no entry with the other UAVs.
+    CrlbOptions loose;
+    loose.solver = CrlbSolver::dense;
+    loose.sigma_max_m = 1e6;
+    const CrlbResult exact = anchor_free_crlb(nodes, links, model_of(m), loose);
+    ASSERT_EQ(exact.unobservable, std::vector<int>{77}) << to_string(m);
+    std::vector<double> widest;
+    for (const UavBound& b : exact.uavs)
+      if (b.id != 77) widest.push_back(b.ellipse.semi_major_m);
+    std::sort(widest.begin(), widest.end());
+    // σ_max in the widest gap among the top third of the bounds.
+    std::size_t at = widest.size() * 2 / 3;
+    for (std::size_t k = at; k + 1 < widest.size(); ++k)
+      if (widest[k + 1] / widest[k] > widest[at + 1] / widest[at]) at = k;
+    ASSERT_GT(widest[at + 1] / widest[at], 1.0 + 1e-6);
+    CrlbOptions dense, sparse;
+    dense.solver = CrlbSolver::dense;
+    sparse.solver = CrlbSolver::sparse;
+    dense.sigma_max_m = sparse.sigma_max_m = std::sqrt(widest[at] * widest[at + 1]);
+    std::vector<int> want;
+    for (const UavBound& b : exact.uavs)
+      if (b.id == 77 || b.ellipse.semi_major_m > dense.sigma_max_m) want.push_back(b.id);
+    ASSERT_GT(want.size(), 1u);
+    ASSERT_LT(want.size(), exact.uavs.size() / 2);
+    const CrlbResult d = anchor_free_crlb(nodes, links, model_of(m), dense);
+    const CrlbResult s = anchor_free_crlb(nodes, links, model_of(m), sparse);
+    EXPECT_GT(d.floored_eigenvalues, 2) << to_string(m);  // the cut UAV's two and the heading's
+    EXPECT_GT(s.floored_eigenvalues, 0) << to_string(m);
+    EXPECT_EQ(d.unobservable, want) << to_string(m);
+    EXPECT_EQ(s.unobservable, want) << to_string(m);
+  }
+}
+
+// The unfloored block of a floored FisherFactor is that of J⁻¹ itself.
+TEST(CrlbUnobservable, UnflooredBlockIsTheInverseOfJ) {
+  std::srand(7);
+  const Eigen::MatrixXd q = Eigen::MatrixXd::Random(6, 6).householderQr().householderQ();
+  Eigen::VectorXd lambda(6);
+  lambda << 4.0, 2.0, 1e-3, 3.0, 2e-4, 0.5;
+  const Eigen::MatrixXd fisher = q * lambda.asDiagonal() * q.transpose();
+  const FisherFactor f(fisher, 10.0);  // floor 0.01: two eigenvalues floored
+  ASSERT_EQ(f.floored_eigenvalues(), 2);
+  const Eigen::MatrixXd r = f.covariance_factor();
+  const Eigen::MatrixXd inverse = fisher.inverse();
+  EXPECT_LT(test::relative_error(f.floored_directions().unfloored_block(r, 0, 6), inverse), 1e-8);
+  EXPECT_LT(test::relative_error(f.floored_directions().unfloored_block(r, 2, 2), inverse.block(2, 2, 2, 2)), 1e-8);
+  // The rule on a block: a variance above σ_max² in some direction.
+  Eigen::Matrix2d k;
+  k << 60.0, 45.0, 45.0, 60.0;  // eigenvalues 15 and 105
+  EXPECT_TRUE(unobservable(k, 10.0));
+  EXPECT_FALSE(unobservable(k, 10.5));
+  k(0, 0) = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(unobservable(k, 1e9));
 }
 
 // Samples through the sparse factor have covariance κ (Monte Carlo against the selected

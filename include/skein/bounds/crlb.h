@@ -19,9 +19,10 @@
 // and κ_i are dot products of columns of L⁻¹, obtained by a recursive blocked triangular
 // inverse (n³/3 flops); samples ω ~ N(0, κ) are ω = L⁻ᵀ n (one triangular solve).
 // When J is not positive definite (a pivot below max(1/σ_max², ε·max J_kk)) or a UAV's
-// bound exceeds σ_max, J is eigen-decomposed, its eigenvalues floored at 1/σ_max² and the
-// UAVs touched by the floored directions reported unobservable: a normal outcome, never a
-// crash or a NaN.
+// bound exceeds σ_max, J is eigen-decomposed and its eigenvalues floored at 1/σ_max²: a
+// normal outcome, never a crash or a NaN. A UAV is unobservable when the unfloored bound
+// [J⁻¹]_nn has a variance above σ_max² in some direction (docs/model.md, "Unobservable UAVs";
+// the same rule on the dense and the sparse path).
 #include <Eigen/Core>
 #include <vector>
 
@@ -83,7 +84,7 @@ struct UavBound {
 struct CrlbResult {
   double rmse_m = 0.0;               ///< √(tr κ / N_u)
   std::vector<UavBound> uavs;        ///< the unknown UAVs, id order
-  std::vector<int> unobservable;     ///< ids of UAVs that the links cannot fix
+  std::vector<int> unobservable;     ///< ids of UAVs the links do not fix to within σ_max
   bool positive_definite = true;     ///< J positive definite (no flooring)
   int floored_eigenvalues = 0;
   int skipped_links = 0;             ///< links with coincident nodes
