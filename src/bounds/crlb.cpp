@@ -602,8 +602,14 @@ Eigen::MatrixXd FlooredDirections::unfloored_block(const Eigen::MatrixXd& r, int
 bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma_max_m) {
   if (kappa_n.size() == 0) return false;
   if (!kappa_n.allFinite()) return true;
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(kappa_n, Eigen::EigenvaluesOnly);
-  return !(eig.eigenvalues().maxCoeff() <= (1.0 + 1e-9) * sigma_max_m * sigma_max_m);
+  const double widest = [&] {
+    if (kappa_n.rows() > 3) {
+      return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(kappa_n, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+    }
+    using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // a UAV's: no allocation
+    return Eigen::SelfAdjointEigenSolver<Block>(Block(kappa_n), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+  }();
+  return !(widest <= (1.0 + 1e-9) * sigma_max_m * sigma_max_m);
 }
 
 void FisherFactor::restore_fisher() {

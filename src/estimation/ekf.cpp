@@ -142,10 +142,13 @@ bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, doubl
   for (int n = 0; n < gauge.node_count(); ++n) {
     const int f = gauge.free[n];
     if (f == 0) continue;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(own[n].topLeftCorner(f, f));
-    const Eigen::VectorXd inverse = e.eigenvalues().unaryExpr([&](double l) { return l > 0.0 ? 1.0 / l : inf; });
+    using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // no allocation
+    const Eigen::SelfAdjointEigenSolver<Block> e(Block(own[n].topLeftCorner(f, f)));
+    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3, 1> inverse =
+        e.eigenvalues().unaryExpr([&](double l) { return l > 0.0 ? 1.0 / l : inf; });
     if (!inverse.allFinite()) return true;
-    if (unobservable(e.eigenvectors() * inverse.asDiagonal() * e.eigenvectors().transpose(), sigma_max_m)) return true;
+    const Block kappa = e.eigenvectors() * inverse.asDiagonal() * e.eigenvectors().transpose();
+    if (unobservable(kappa, sigma_max_m)) return true;
   }
   return false;
 }
