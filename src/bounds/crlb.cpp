@@ -602,12 +602,18 @@ Eigen::MatrixXd FlooredDirections::unfloored_block(const Eigen::MatrixXd& r, int
 bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma_max_m) {
   if (kappa_n.size() == 0) return false;
   if (!kappa_n.allFinite()) return true;
-  const double widest = [&] {
-    if (kappa_n.rows() > 3) {
-      return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(kappa_n, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+  const double widest = [&] {  // a UAV's block in closed form: this runs per UAV and step
+    if (kappa_n.rows() == 1) return kappa_n(0, 0);
+    if (kappa_n.rows() == 2) {
+      const double half_gap = 0.5 * (kappa_n(0, 0) - kappa_n(1, 1));
+      return 0.5 * (kappa_n(0, 0) + kappa_n(1, 1)) + std::hypot(half_gap, kappa_n(0, 1));
     }
-    using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // a UAV's: no allocation
-    return Eigen::SelfAdjointEigenSolver<Block>(Block(kappa_n), Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+    if (kappa_n.rows() == 3) {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+      eig.computeDirect(Eigen::Matrix3d(kappa_n), Eigen::EigenvaluesOnly);
+      return eig.eigenvalues().maxCoeff();
+    }
+    return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(kappa_n, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
   }();
   return !(widest <= (1.0 + 1e-9) * sigma_max_m * sigma_max_m);
 }

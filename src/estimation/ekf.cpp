@@ -136,19 +136,17 @@ void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes) {
 /// the inverse of its own block of this step's information (`own`, from the normal
 /// equations): the bound with the other nodes held known, which κ_n of the step's whole
 /// information exceeds — a node flagged here is flagged by the rule on the whole J too, at the
-/// cost of D × D eigenproblems instead of a factorization of J.
+/// cost of a D × D inverse per node instead of a factorization of J. A singular block has a
+/// non-finite inverse: unobservable.
 bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double sigma_max_m) {
-  constexpr double inf = std::numeric_limits<double>::infinity();
   for (int n = 0; n < gauge.node_count(); ++n) {
     const int f = gauge.free[n];
     if (f == 0) continue;
-    using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;  // no allocation
-    const Eigen::SelfAdjointEigenSolver<Block> e(Block(own[n].topLeftCorner(f, f)));
-    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3, 1> inverse =
-        e.eigenvalues().unaryExpr([&](double l) { return l > 0.0 ? 1.0 / l : inf; });
-    if (!inverse.allFinite()) return true;
-    const Block kappa = e.eigenvectors() * inverse.asDiagonal() * e.eigenvectors().transpose();
-    if (unobservable(kappa, sigma_max_m)) return true;
+    const Eigen::MatrixXd& block = own[n];
+    const bool weak = f == 1   ? unobservable(Eigen::Matrix<double, 1, 1>(1.0 / block(0, 0)), sigma_max_m)
+                      : f == 2 ? unobservable(Eigen::Matrix2d(block.topLeftCorner<2, 2>().inverse()), sigma_max_m)
+                               : unobservable(Eigen::Matrix3d(block.topLeftCorner<3, 3>().inverse()), sigma_max_m);
+    if (weak) return true;
   }
   return false;
 }
