@@ -276,7 +276,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   if (!factored) factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
   information_->posterior(factored);
   state_ = nodes;
-  if (info) info->unobservable = any_weak(own, gauge_, 1.0 / (options_.sigma_max_m * options_.sigma_max_m));
+  if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);
   return state_;
 }
 

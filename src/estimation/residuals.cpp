@@ -1,8 +1,10 @@
 // The residuals shared by the estimators (residuals.h).
 #include "estimation/residuals.h"
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <type_traits>
+
+#include "bounds/fisher.h"
 
 namespace skein {
 
@@ -50,12 +52,15 @@ void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes) {
     for (int c = 0; c < g.free[n]; ++c) nodes(c, n) = t[g.offset[n] + c];
 }
 
-bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double floor) {
+bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double sigma_max_m) {
   for (int n = 0; n < gauge.node_count(); ++n) {
     const int f = gauge.free[n];
     if (f == 0) continue;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> e(own[n].topLeftCorner(f, f));
-    if (e.eigenvalues().minCoeff() < floor) return true;
+    const Eigen::MatrixXd& block = own[n];
+    const bool weak = f == 1   ? unobservable(Eigen::Matrix<double, 1, 1>(1.0 / block(0, 0)), sigma_max_m)
+                      : f == 2 ? unobservable(Eigen::Matrix2d(block.topLeftCorner<2, 2>().inverse()), sigma_max_m)
+                               : unobservable(Eigen::Matrix3d(block.topLeftCorner<3, 3>().inverse()), sigma_max_m);
+    if (weak) return true;
   }
   return false;
 }

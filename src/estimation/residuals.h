@@ -138,8 +138,12 @@ int normal_equations(const Points& nodes, const Points& reference, const Measure
 Eigen::VectorXd pack(const Points& nodes, const Gauge& g);
 void unpack(const Eigen::VectorXd& t, const Gauge& g, Points& nodes);
 
-/// Whether some node's own information block (`own`, from the normal equations) has an
-/// eigenvalue below `floor`: the step's links do not fix it.
-bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double floor);
+/// Whether some node is unobservable by the rule of bounds/fisher.h (unobservable()), taken on
+/// the inverse of its own block of this step's information (`own`, from the normal
+/// equations): the bound with the other nodes held known, which κ_n of the step's whole
+/// information exceeds — a node flagged here is flagged by the rule on the whole J too, at the
+/// cost of a D × D inverse per node instead of a factorization of J. A singular block has a
+/// non-finite inverse: unobservable.
+bool any_weak(const std::vector<Eigen::MatrixXd>& own, const Gauge& gauge, double sigma_max_m);
 
 }  // namespace skein

@@ -325,7 +325,7 @@ Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info)
   const double cost = w.optimize(w.options.iterations);
   if (w.launch_in_window) w.restart_from_reckoning(cost);
   if (info)
-    info->unobservable = any_weak(w.newest_own, w.gauge, 1.0 / (w.options.sigma_max_m * w.options.sigma_max_m));
+    info->unobservable = any_weak(w.newest_own, w.gauge, w.options.sigma_max_m);
   return w.epochs.back().nodes;
 }
 
