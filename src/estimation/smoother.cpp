@@ -41,7 +41,17 @@ Eigen::VectorXd apply_motion(const Epoch& e, const Gauge& g, const Eigen::Vector
   return y;
 }
 
-/// M Aᵀ (right) for a dense M: each node's columns times Rᵀ.
+/// M A for a dense M: each node's columns times R.
+Eigen::MatrixXd times_motion(const Eigen::MatrixXd& m, const Epoch& e, const Gauge& g) {
+  Eigen::MatrixXd out(m.rows(), m.cols());
+  for (int n = 0; n < g.node_count(); ++n) {
+    const int f = g.free[n], o = g.offset[n];
+    if (f > 0) out.middleCols(o, f) = m.middleCols(o, f) * e.rotation.topLeftCorner(f, f);
+  }
+  return out;
+}
+
+/// M Aᵀ for a dense M: each node's columns times Rᵀ.
 Eigen::MatrixXd times_motion_transpose(const Eigen::MatrixXd& m, const Epoch& e, const Gauge& g) {
   Eigen::MatrixXd out(m.rows(), m.cols());
   for (int n = 0; n < g.node_count(); ++n) {
@@ -192,11 +202,11 @@ void SmootherEstimator::Window::linearize(Linearization& lin) const {
   for (std::size_t j = 1; j < w; ++j) {
     const Epoch& e = epochs[j];
     const Eigen::MatrixXd qi = process_information(e, sigma());
-    const Eigen::MatrixXd qi_a = times_motion_transpose(qi, e, gauge);  // Q⁻¹ A (Q⁻¹ symmetric, A = blocks)
+    const Eigen::MatrixXd qi_a = times_motion(qi, e, gauge);  // Q⁻¹ A
     const Eigen::VectorXd misfit = lin.theta[j] - apply_motion(e, gauge, lin.theta[j - 1]) - e.offset;
     const Eigen::VectorXd weighted = qi * misfit;
     lin.diag[j] += qi;
-    lin.diag[j - 1] += times_motion_transpose(Eigen::MatrixXd(qi_a.transpose()), e, gauge);  // Aᵀ Q⁻¹ A
+    lin.diag[j - 1] += times_motion(Eigen::MatrixXd(qi_a.transpose()), e, gauge);  // Aᵀ Q⁻¹ A
     lin.off[j] = -qi_a;
     lin.rhs[j] -= weighted;
     lin.rhs[j - 1] += qi_a.transpose() * misfit;
