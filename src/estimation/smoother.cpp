@@ -1,15 +1,14 @@
-// The `smoother` estimator of the closed loop (smoother.h).
+// The `smoother` estimator of the closed loop (smoother.h) and its window (smoother_window.h).
 #include "skein/estimation/smoother.h"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <limits>
 #include <stdexcept>
 
 #include "bounds/information_chain.h"
 #include "estimation/residuals.h"
+#include "estimation/smoother_window.h"
 #include "skein/estimation/localizer.h"
 
 namespace skein {
@@ -17,22 +16,10 @@ namespace {
 
 constexpr double kNoGate = std::numeric_limits<double>::infinity();
 constexpr int kRestartIterations = 10;  ///< Gauss–Newton steps of the window from dead reckoning
-
-/// One epoch of the window: its estimate, its measurements (gated residuals NaN), and the
-/// motion that leads to it from the epoch before: θ_j = A θ_{j−1} + c + w, A = R on each UAV,
-/// w ~ N(0, σ² (I + v vᵀ / d1²)).
-struct Epoch {
-  Points nodes;              ///< θ̄_j, D × (N+1)
-  Points reckoned;           ///< the launch formation moved by the commands alone (dead reckoning)
-  Measurements z;
-  Eigen::MatrixXd rotation;  ///< R (D × D)
-  Eigen::VectorXd offset;    ///< c
-  Eigen::VectorXd v;         ///< the frame's rotation direction (information_chain.h)
-  double d1 = 1.0;
-};
+constexpr int kHalvings = 4;            ///< step halvings before a Gauss–Newton step is refused
 
 /// A x: R on each node's free coordinates.
-Eigen::VectorXd apply_motion(const Epoch& e, const Gauge& g, const Eigen::VectorXd& x) {
+Eigen::VectorXd apply_motion(const SmootherEpoch& e, const Gauge& g, const Eigen::VectorXd& x) {
   Eigen::VectorXd y(x.size());
   for (int n = 0; n < g.node_count(); ++n) {
     const int f = g.free[n], o = g.offset[n];
@@ -42,7 +29,7 @@ Eigen::VectorXd apply_motion(const Epoch& e, const Gauge& g, const Eigen::Vector
 }
 
 /// M A for a dense M: each node's columns times R.
-Eigen::MatrixXd times_motion(const Eigen::MatrixXd& m, const Epoch& e, const Gauge& g) {
+Eigen::MatrixXd times_motion(const Eigen::MatrixXd& m, const SmootherEpoch& e, const Gauge& g) {
   Eigen::MatrixXd out(m.rows(), m.cols());
   for (int n = 0; n < g.node_count(); ++n) {
     const int f = g.free[n], o = g.offset[n];
@@ -52,7 +39,7 @@ Eigen::MatrixXd times_motion(const Eigen::MatrixXd& m, const Epoch& e, const Gau
 }
 
 /// M Aᵀ for a dense M: each node's columns times Rᵀ.
-Eigen::MatrixXd times_motion_transpose(const Eigen::MatrixXd& m, const Epoch& e, const Gauge& g) {
+Eigen::MatrixXd times_motion_transpose(const Eigen::MatrixXd& m, const SmootherEpoch& e, const Gauge& g) {
   Eigen::MatrixXd out(m.rows(), m.cols());
   for (int n = 0; n < g.node_count(); ++n) {
     const int f = g.free[n], o = g.offset[n];
@@ -62,221 +49,263 @@ Eigen::MatrixXd times_motion_transpose(const Eigen::MatrixXd& m, const Epoch& e,
 }
 
 /// Q = σ² (I + v vᵀ / d1²).
-Eigen::MatrixXd process_covariance(const Epoch& e, double sigma) {
+Eigen::MatrixXd process_covariance(const SmootherEpoch& e, double sigma) {
   Eigen::MatrixXd q = Eigen::MatrixXd::Identity(e.v.size(), e.v.size());
   q.noalias() += e.v * e.v.transpose() / (e.d1 * e.d1);
   return q * (sigma * sigma);
 }
 
 /// Q⁻¹ = (I − v vᵀ / (d1² + vᵀv)) / σ² (Sherman–Morrison).
-Eigen::MatrixXd process_information(const Epoch& e, double sigma) {
+Eigen::MatrixXd process_information(const SmootherEpoch& e, double sigma) {
   Eigen::MatrixXd qi = Eigen::MatrixXd::Identity(e.v.size(), e.v.size());
   qi.noalias() -= e.v * e.v.transpose() / (e.d1 * e.d1 + e.v.squaredNorm());
   return qi / (sigma * sigma);
 }
 
 /// A P Aᵀ.
-Eigen::MatrixXd transported(const Eigen::MatrixXd& p, const Epoch& e, const Gauge& g) {
+Eigen::MatrixXd transported(const Eigen::MatrixXd& p, const SmootherEpoch& e, const Gauge& g) {
   const Eigen::MatrixXd pa = times_motion_transpose(p, e, g);                     // P Aᵀ
   return times_motion_transpose(Eigen::MatrixXd(pa.transpose()), e, g).transpose();  // A (P Aᵀ)
 }
 
-}  // namespace
-
-struct SmootherEstimator::Window {
-  SensorModel model;
-  std::vector<Box> obstacles;
-  SmootherOptions options;
-  Gauge gauge;
-  Points launch;                    ///< θ⁽⁰⁾
-  std::deque<Epoch> epochs;
-  Eigen::VectorXd prior_mean;       ///< μ on the oldest epoch
-  Eigen::MatrixXd prior_information;  ///< Y
-  Eigen::MatrixXd covariance;       ///< the newest epoch's marginal covariance
-  std::vector<Eigen::MatrixXd> newest_own;  ///< each node's block of the newest epoch's HᵀH
-
-  double sigma() const { return std::max(options.actuation_noise_m, options.process_noise_floor_m); }
-  void start(const EstimatorInput& in);
-  void arrive(const EstimatorInput& in);
-  void marginalize_oldest();
-  struct Linearization {
-    std::vector<Eigen::MatrixXd> diag, off;  ///< the blocks (j, j) and (j, j−1)
-    std::vector<Eigen::VectorXd> rhs, theta;
-    std::vector<Eigen::MatrixXd> newest_own;
-    double cost = 0.0;
-  };
-  void linearize(Linearization& lin) const;
-  bool solve(const Linearization& lin, std::vector<Eigen::VectorXd>& delta, Eigen::MatrixXd& newest_covariance) const;
-  double optimize(int iterations);
-  void restart_from_reckoning(double cost);
-  bool launch_in_window = true;  ///< no epoch marginalized yet
-  double oldest_step = kNoGate;  ///< the oldest epoch's largest move in the last Gauss–Newton step [m]
-};
-
-void SmootherEstimator::Window::start(const EstimatorInput& in) {
-  Points guess = launch;
-  guess.col(1) = in.known.col(1);
-  const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles);
-  LocalizerOptions opt;
-  opt.compute_covariance = false;
-  const LocalizerResult r = localize_ml(z, model, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
-                                        in.known.col(1), &guess, &guess, opt);
-  Epoch e;
-  e.nodes = r.positions;
-  e.reckoned = guess;
-  e.z = z;
-  epochs.assign(1, std::move(e));
-  launch_in_window = true;
-  prior_mean = pack(epochs.front().nodes, gauge);
-  prior_information = Eigen::MatrixXd::Identity(gauge.size, gauge.size) / (options.sigma_max_m * options.sigma_max_m);
-  covariance = Eigen::MatrixXd::Identity(gauge.size, gauge.size) * (options.sigma_max_m * options.sigma_max_m);
+/// θ_j − A θ_{j−1} − c: the motion's misfit into epoch j.
+Eigen::VectorXd misfit(const SmootherEpoch& e, const Gauge& g, const Eigen::VectorXd& theta,
+                       const Eigen::VectorXd& before) {
+  return theta - apply_motion(e, g, before) - e.offset;
 }
 
-/// The new epoch: the prediction from the newest, its LOS flags, its gate verdicts against
-/// the predicted spread (P⁻ = A P Aᵀ + Q).
-void SmootherEstimator::Window::arrive(const EstimatorInput& in) {
-  const Epoch& last = epochs.back();
-  const Points hold = Points::Zero(last.nodes.rows(), last.nodes.cols() - 1);
-  Epoch e;
-  e.nodes = predict_positions(last.nodes, in.commands ? *in.commands : hold, in.known, in.user_motion, &e.rotation);
-  e.reckoned = predict_positions(last.reckoned, in.commands ? *in.commands : hold, in.known, in.user_motion);
-  e.v = rotation_direction(e.nodes, gauge);
-  e.d1 = std::max(1e-3, e.nodes.col(1).norm());
-  e.offset = pack(e.nodes, gauge) - apply_motion(e, gauge, pack(last.nodes, gauge));
-  const Eigen::MatrixXd p_pred = transported(covariance, e, gauge) + process_covariance(e, sigma());
-  const Measurements z = with_predicted_los(in.z, e.nodes, in.frame, obstacles);
+}  // namespace
+
+SmootherWindow::SmootherWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options)
+    : model_(model), obstacles_(std::move(obstacles)), options_(options), oldest_step_(kNoGate) {}
+
+void SmootherWindow::reset(const Points& launch) {
+  launch_ = launch;
+  gauge_ = Gauge::anchor_free(static_cast<int>(launch.rows()), static_cast<int>(launch.cols()));
+  epochs_.clear();
+  covariance_.resize(0, 0);
+}
+
+void SmootherWindow::start(const EstimatorInput& in) {
+  Points guess = launch_;
+  guess.col(1) = in.known.col(1);
+  const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
+  LocalizerOptions opt;
+  opt.compute_covariance = false;
+  const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
+                                        in.known.col(1), &guess, &guess, opt);
+  SmootherEpoch e;
+  e.nodes = r.positions;
+  e.theta = pack(e.nodes, gauge_);
+  e.reckoned = guess;
   e.z = z;
+  epochs_.assign(1, std::move(e));
+  launch_in_window_ = true;
+  const double s2 = options_.sigma_max_m * options_.sigma_max_m;
+  prior_information_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) / s2;
+  prior_linear_ = prior_information_ * epochs_.front().theta;
+  covariance_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) * s2;
+  dirty_ = 0;
+  relinearize(0);
+}
+
+/// The new epoch: the prediction from the newest, its motion blocks, its LOS flags, its gate
+/// verdicts against the predicted spread (P⁻ = A P Aᵀ + Q), its linearization there.
+void SmootherWindow::arrive(const EstimatorInput& in) {
+  const SmootherEpoch& last = epochs_.back();
+  const Points hold = Points::Zero(last.nodes.rows(), last.nodes.cols() - 1);
+  const Points& commands = in.commands ? *in.commands : hold;
+  SmootherEpoch e;
+  e.nodes = predict_positions(last.nodes, commands, in.known, in.user_motion, &e.rotation);
+  e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
+  e.v = rotation_direction(e.nodes, gauge_);
+  e.d1 = std::max(1e-3, e.nodes.col(1).norm());
+  e.theta = pack(e.nodes, gauge_);
+  e.offset = e.theta - apply_motion(e, gauge_, last.theta);
+  const double sigma = std::max(options_.actuation_noise_m, options_.process_noise_floor_m);
+  e.qi = process_information(e, sigma);
+  e.qi_a = times_motion(e.qi, e, gauge_);
+  e.a_qi_a = times_motion(Eigen::MatrixXd(e.qi_a.transpose()), e, gauge_);
+  const Eigen::MatrixXd p_pred = transported(covariance_, e, gauge_) + process_covariance(e, sigma);
+  e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
   Eigen::MatrixXd a;
   Eigen::VectorXd b;
   ResidualForm form;
   form.strike = &e.z;
-  normal_equations(e.nodes, e.nodes, z, model, gauge, options.gate_sigma, &p_pred, a, b, newest_own, form);
-  epochs.push_back(std::move(e));
+  const Measurements z = e.z;
+  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, e.own, form);
+  epochs_.push_back(std::move(e));
+  dirty_ = std::min(dirty_, epochs_.size() - 2);  // the epoch before gains Aᵀ Q⁻¹ A
+  relinearize(epochs_.size() - 1);
 }
 
-void SmootherEstimator::Window::marginalize_oldest() {
-  const Epoch& old = epochs[0];
-  const Epoch& next = epochs[1];
-  Eigen::MatrixXd h;
-  Eigen::VectorXd b;
-  std::vector<Eigen::MatrixXd> own;
+void SmootherWindow::set(std::size_t j, const Eigen::VectorXd& theta) {
+  epochs_[j].theta = theta;
+  unpack(theta, gauge_, epochs_[j].nodes);
+}
+
+void SmootherWindow::relinearize(std::size_t j) {
+  SmootherEpoch& e = epochs_[j];
   ResidualForm form;
   form.likelihood = true;
-  normal_equations(old.nodes, old.nodes, old.z, model, gauge, kNoGate, nullptr, h, b, own, form);
-  const Eigen::VectorXd theta = pack(old.nodes, gauge);
-  h += prior_information;
-  b -= prior_information * (theta - prior_mean);
-  const Eigen::MatrixXd p = spd_inverse(h, 1.0 / (options.sigma_max_m * options.sigma_max_m));
-  const Eigen::VectorXd m = theta + p * b;
-  prior_mean = apply_motion(next, gauge, m) + next.offset;
-  prior_information = spd_inverse(transported(p, next, gauge) + process_covariance(next, sigma()), 0.0);
-  epochs.pop_front();
-  launch_in_window = false;
+  form.cost = &e.cost;
+  normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own, form);
+  e.at = e.theta;
+  dirty_ = std::min(dirty_, j);
 }
 
-/// The window's normal equations at its current estimates: measurement blocks (the exact
-/// likelihood), prior, motion; and the cost they linearize.
-void SmootherEstimator::Window::linearize(Linearization& lin) const {
-  const auto w = epochs.size();
-  lin.diag.resize(w);
-  lin.off.resize(w);
-  lin.rhs.resize(w);
-  lin.theta.resize(w);
-  lin.cost = 0.0;
-  std::vector<Eigen::MatrixXd> own;
-  ResidualForm form;
-  form.likelihood = true;
-  for (std::size_t j = 0; j < w; ++j) {
-    const Epoch& e = epochs[j];
-    double cost = 0.0;
-    form.cost = &cost;
-    lin.theta[j] = pack(e.nodes, gauge);
-    normal_equations(e.nodes, e.nodes, e.z, model, gauge, kNoGate, nullptr, lin.diag[j], lin.rhs[j], own, form);
-    lin.cost += cost;
-    if (j + 1 == w) lin.newest_own = own;
-  }
-  const Eigen::VectorXd from_prior = lin.theta[0] - prior_mean;
-  lin.diag[0] += prior_information;
-  lin.rhs[0] -= prior_information * from_prior;
-  lin.cost += 0.5 * from_prior.dot(prior_information * from_prior);
-  for (std::size_t j = 1; j < w; ++j) {
-    const Epoch& e = epochs[j];
-    const Eigen::MatrixXd qi = process_information(e, sigma());
-    const Eigen::MatrixXd qi_a = times_motion(qi, e, gauge);  // Q⁻¹ A
-    const Eigen::VectorXd misfit = lin.theta[j] - apply_motion(e, gauge, lin.theta[j - 1]) - e.offset;
-    const Eigen::VectorXd weighted = qi * misfit;
-    lin.diag[j] += qi;
-    lin.diag[j - 1] += times_motion(Eigen::MatrixXd(qi_a.transpose()), e, gauge);  // Aᵀ Q⁻¹ A
-    lin.off[j] = -qi_a;
-    lin.rhs[j] -= weighted;
-    lin.rhs[j - 1] += qi_a.transpose() * misfit;
-    lin.cost += 0.5 * misfit.dot(weighted);
-  }
+void SmootherWindow::relinearize_all() {
+  for (std::size_t j = 0; j < epochs_.size(); ++j) relinearize(j);
 }
 
-/// The Gauss–Newton step δ of `lin` (block-tridiagonal normal equations, block Cholesky:
-/// S_j = diag_j − X_jᵀ X_j, X_j = L_{j−1}⁻¹ off_jᵀ; forward y, back δ), and the newest
-/// epoch's marginal covariance S_last⁻¹. False when a block is not definite.
-bool SmootherEstimator::Window::solve(const Linearization& lin, std::vector<Eigen::VectorXd>& delta,
-                                      Eigen::MatrixXd& newest_covariance) const {
-  const auto w = epochs.size();
-  std::vector<Eigen::LLT<Eigen::MatrixXd>> llt(w);
-  std::vector<Eigen::MatrixXd> x(w);
-  std::vector<Eigen::VectorXd> y(w);
-  for (std::size_t j = 0; j < w; ++j) {
-    Eigen::MatrixXd s = lin.diag[j];
-    Eigen::VectorXd r = lin.rhs[j];
+Eigen::MatrixXd SmootherWindow::diagonal(std::size_t j) const {
+  Eigen::MatrixXd m = epochs_[j].fisher + (j == 0 ? prior_information_ : epochs_[j].qi);
+  if (j + 1 < epochs_.size()) m += epochs_[j + 1].a_qi_a;
+  return m;
+}
+
+/// b_j = H_j θ̄_j + b̄_j + (j = 0 ? η : Q_j⁻¹ c_j) − (Q_{j+1}⁻¹ A_{j+1})ᵀ c_{j+1}: M θ = b is the
+/// model's stationary point.
+Eigen::VectorXd SmootherWindow::rhs(std::size_t j) const {
+  const SmootherEpoch& e = epochs_[j];
+  Eigen::VectorXd b = e.descent;
+  b.noalias() += e.fisher * e.at;
+  if (j == 0) b += prior_linear_;
+  else b.noalias() += e.qi * e.offset;
+  if (j + 1 < epochs_.size()) b.noalias() -= epochs_[j + 1].qi_a.transpose() * epochs_[j + 1].offset;
+  return b;
+}
+
+/// A block that is not definite in floating point (it is in exact arithmetic: Y and Q⁻¹ are)
+/// takes a ridge of 10⁻¹² tr S / n, ten times larger per retry, and the step is reported.
+void SmootherWindow::factor() {
+  for (std::size_t j = dirty_; j < epochs_.size(); ++j) {
+    SmootherEpoch& e = epochs_[j];
+    Eigen::MatrixXd s = diagonal(j);
+    Eigen::VectorXd b = rhs(j);
     if (j > 0) {
-      x[j] = llt[j - 1].matrixL().solve(Eigen::MatrixXd(lin.off[j].transpose()));
-      s.selfadjointView<Eigen::Lower>().rankUpdate(x[j].transpose(), -1.0);  // LLT reads the lower triangle
-      r.noalias() -= x[j].transpose() * y[j - 1];
+      const SmootherEpoch& before = epochs_[j - 1];
+      e.x = before.llt.matrixL().solve(Eigen::MatrixXd(-e.qi_a.transpose()));
+      s.selfadjointView<Eigen::Lower>().rankUpdate(e.x.transpose(), -1.0);  // LLT reads the lower triangle
+      b.noalias() -= e.x.transpose() * before.y;
     }
-    llt[j].compute(s);
-    if (llt[j].info() != Eigen::Success) return false;
-    y[j] = llt[j].matrixL().solve(r);
+    e.llt.compute(s);
+    const double ridge = 1e-12 * std::max(s.trace() / static_cast<double>(std::max<Eigen::Index>(1, s.rows())), 1e-300);
+    for (double r = ridge; e.llt.info() != Eigen::Success && std::isfinite(r); r *= 10.0) {
+      degenerate_ = true;
+      s.diagonal().array() += r;
+      e.llt.compute(s);
+    }
+    e.y = e.llt.matrixL().solve(b);
   }
-  delta.resize(w);
-  for (std::size_t j = w; j-- > 0;) {
-    Eigen::VectorXd t = y[j];
-    if (j + 1 < w) t.noalias() -= x[j + 1] * delta[j + 1];
-    delta[j] = llt[j].matrixU().solve(t);
-    if (!delta[j].allFinite()) return false;
-  }
-  newest_covariance = llt[w - 1].solve(Eigen::MatrixXd::Identity(gauge.size, gauge.size));
-  return true;
+  dirty_ = epochs_.size();
 }
 
-/// Gauss–Newton over the window with step control: a step that raises the cost is halved
-/// (at most `kHalvings` times), else the estimates stay. Returns the final cost.
-double SmootherEstimator::Window::optimize(int iterations) {
-  constexpr int kHalvings = 4;
-  Linearization lin, trial;
-  linearize(lin);
-  std::vector<Eigen::VectorXd> delta;
-  const double unknowns = static_cast<double>(gauge.size) * static_cast<double>(epochs.size());
+std::vector<Eigen::VectorXd> SmootherWindow::solve() const {
+  const std::size_t w = epochs_.size();
+  std::vector<Eigen::VectorXd> theta(w);
+  for (std::size_t j = w; j-- > 0;) {
+    Eigen::VectorXd t = epochs_[j].y;
+    if (j + 1 < w) t.noalias() -= epochs_[j + 1].x * theta[j + 1];
+    theta[j] = epochs_[j].llt.matrixU().solve(t);
+  }
+  return theta;
+}
+
+double SmootherWindow::cost() const {
+  const Eigen::VectorXd& t0 = epochs_[0].theta;
+  double c = 0.5 * t0.dot(prior_information_ * t0) - prior_linear_.dot(t0);
+  for (std::size_t j = 0; j < epochs_.size(); ++j) {
+    c += epochs_[j].cost;
+    if (j == 0) continue;
+    const Eigen::VectorXd m = misfit(epochs_[j], gauge_, epochs_[j].theta, epochs_[j - 1].theta);
+    c += 0.5 * m.dot(epochs_[j].qi * m);
+  }
+  return c;
+}
+
+std::vector<Eigen::VectorXd> SmootherWindow::descent() const {
+  const std::size_t w = epochs_.size();
+  std::vector<Eigen::VectorXd> r(w);
+  for (std::size_t j = 0; j < w; ++j) {
+    r[j] = rhs(j);
+    r[j].noalias() -= diagonal(j) * epochs_[j].theta;
+    if (j > 0) r[j].noalias() += epochs_[j].qi_a * epochs_[j - 1].theta;
+    if (j + 1 < w) r[j].noalias() += epochs_[j + 1].qi_a.transpose() * epochs_[j + 1].theta;
+  }
+  return r;
+}
+
+Eigen::MatrixXd SmootherWindow::hessian() const {
+  const Eigen::Index n = gauge_.size;
+  const auto w = static_cast<Eigen::Index>(epochs_.size());
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(w * n, w * n);
+  for (Eigen::Index j = 0; j < w; ++j) {
+    m.block(j * n, j * n, n, n) = diagonal(static_cast<std::size_t>(j));
+    if (j == 0) continue;
+    m.block(j * n, (j - 1) * n, n, n) = -epochs_[static_cast<std::size_t>(j)].qi_a;
+    m.block((j - 1) * n, j * n, n, n) = -epochs_[static_cast<std::size_t>(j)].qi_a.transpose();
+  }
+  return m;
+}
+
+void SmootherWindow::marginalize_oldest() {
+  if (dirty_ <= 1) factor();
+  const SmootherEpoch& next = epochs_[1];
+  Eigen::MatrixXd y = next.qi;
+  y.noalias() -= next.x.transpose() * next.x;
+  prior_information_ = 0.5 * (y + y.transpose());
+  prior_linear_ = next.qi * next.offset;
+  prior_linear_.noalias() -= next.x.transpose() * epochs_[0].y;
+  epochs_.pop_front();
+  dirty_ -= 1;
+  launch_in_window_ = false;
+}
+
+double SmootherWindow::rms_sigma() const {
+  return gauge_.size > 0 ? std::sqrt(std::max(0.0, covariance_.trace()) / gauge_.size) : 0.0;
+}
+
+/// Gauss–Newton over the whole window, relinearized at every step, with step control: a
+/// step that raises the cost is halved (at most kHalvings times), else the estimates stay.
+/// Returns the final cost; the factor is left at the final linearization.
+double SmootherWindow::optimize(int iterations) {
+  relinearize_all();
+  double current = cost();
+  const double unknowns = static_cast<double>(gauge_.size) * static_cast<double>(epochs_.size());
+  const std::size_t w = epochs_.size();
+  std::vector<Eigen::VectorXd> theta(w), delta(w);
   for (int it = 0; it < iterations; ++it) {
-    Eigen::MatrixXd cov;
-    if (!solve(lin, delta, cov)) break;
-    covariance = std::move(cov);
-    double decrease = 0.0;  // δᵀ b, the step's predicted decrease ×2
-    for (std::size_t j = 0; j < delta.size(); ++j) decrease += delta[j].dot(lin.rhs[j]);
+    factor();
+    const std::vector<Eigen::VectorXd> target = solve();
+    const std::vector<Eigen::VectorXd> r = descent();
+    double decrease = 0.0;  // δᵀ r, the step's predicted decrease × 2
+    for (std::size_t j = 0; j < w; ++j) {
+      theta[j] = epochs_[j].theta;
+      delta[j] = target[j] - theta[j];
+      decrease += delta[j].dot(r[j]);
+    }
     bool accepted = false;
     double scale = 1.0;
     for (int h = 0; h <= kHalvings && !accepted; ++h, scale *= 0.5) {
-      for (std::size_t j = 0; j < delta.size(); ++j) unpack(lin.theta[j] + scale * delta[j], gauge, epochs[j].nodes);
-      linearize(trial);
-      accepted = trial.cost <= lin.cost;
+      for (std::size_t j = 0; j < w; ++j) set(j, theta[j] + scale * delta[j]);
+      relinearize_all();
+      const double trial = cost();
+      if (trial <= current) {
+        accepted = true;
+        current = trial;
+        oldest_step_ = scale * delta.front().lpNorm<Eigen::Infinity>();
+      }
     }
     if (!accepted) {
-      for (std::size_t j = 0; j < delta.size(); ++j) unpack(lin.theta[j], gauge, epochs[j].nodes);
+      for (std::size_t j = 0; j < w; ++j) set(j, theta[j]);
+      relinearize_all();
       break;
     }
-    std::swap(lin, trial);
-    oldest_step = scale * delta.front().lpNorm<Eigen::Infinity>();
-    if (decrease < options.tolerance * unknowns) break;
+    if (decrease < options_.tolerance * unknowns) break;
   }
-  newest_own = std::move(lin.newest_own);
-  return lin.cost;
+  factor();
+  return current;
 }
 
 /// While the window still holds the launch: the window optimized again from the dead-reckoned
@@ -284,72 +313,95 @@ double SmootherEstimator::Window::optimize(int iterations) {
 /// noise at 2 m spacing (a local minimum of one epoch's likelihood); a few epochs later the
 /// window's likelihood prefers the unfolded basin, which Gauss–Newton from the folded start
 /// does not reach.
-void SmootherEstimator::Window::restart_from_reckoning(double cost) {
-  std::vector<Points> kept(epochs.size());
-  for (std::size_t j = 0; j < epochs.size(); ++j) {
-    kept[j] = epochs[j].nodes;
-    epochs[j].nodes = epochs[j].reckoned;
+void SmootherWindow::restart_from_reckoning(double cost) {
+  std::vector<Eigen::VectorXd> kept(epochs_.size());
+  for (std::size_t j = 0; j < epochs_.size(); ++j) {
+    kept[j] = epochs_[j].theta;
+    set(j, pack(epochs_[j].reckoned, gauge_));
   }
-  const Eigen::MatrixXd kept_covariance = covariance;
-  const std::vector<Eigen::MatrixXd> kept_own = newest_own;
+  const double kept_step = oldest_step_;
   if (optimize(kRestartIterations) < cost) return;
-  for (std::size_t j = 0; j < epochs.size(); ++j) epochs[j].nodes = std::move(kept[j]);
-  covariance = kept_covariance;
-  newest_own = kept_own;
+  for (std::size_t j = 0; j < epochs_.size(); ++j) set(j, kept[j]);
+  oldest_step_ = kept_step;
+  relinearize_all();
+  factor();
+}
+
+/// Incremental Gauss–Newton once the launch has left the window: the model's minimizer from
+/// the factor as it stands; then only the epochs whose estimate moved farther from their
+/// linearization point than `relinearize` of the RMS σ are relinearized (iSAM2's fluid
+/// relinearization), and the factor recomputed from the oldest of them. Near linear, a step
+/// costs the two newest blocks.
+void SmootherWindow::refine(int iterations) {
+  const double threshold = options_.relinearize * rms_sigma();
+  const Eigen::VectorXd oldest = epochs_.front().theta;
+  for (int it = 0; it < iterations; ++it) {
+    factor();
+    const std::vector<Eigen::VectorXd> theta = solve();
+    bool moved = false;
+    for (std::size_t j = 0; j < epochs_.size(); ++j) {
+      set(j, theta[j]);
+      if ((theta[j] - epochs_[j].at).lpNorm<Eigen::Infinity>() <= threshold) continue;
+      relinearize(j);
+      moved = true;
+    }
+    if (!moved) break;
+  }
+  factor();
+  oldest_step_ = (epochs_.front().theta - oldest).lpNorm<Eigen::Infinity>();
+}
+
+void SmootherWindow::step(const EstimatorInput& in) {
+  degenerate_ = false;
+  if (epochs_.empty()) start(in);
+  else arrive(in);
+  if (static_cast<int>(epochs_.size()) > options_.lag) marginalize_oldest();
+  // Once the launch has left the window, an oldest epoch that the last step no longer moves
+  // has its final linearization: marginalized at once (the window shrinks where the problem
+  // is near linear).
+  if (!launch_in_window_ && epochs_.size() > 1 && oldest_step_ < options_.settled * rms_sigma())
+    marginalize_oldest();
+  oldest_step_ = kNoGate;
+  if (launch_in_window_) restart_from_reckoning(optimize(options_.iterations));
+  else refine(options_.iterations);
+  covariance_ = epochs_.back().llt.solve(Eigen::MatrixXd::Identity(gauge_.size, gauge_.size));
 }
 
 SmootherEstimator::SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles,
-                                     const SmootherOptions& options)
-    : w_(std::make_unique<Window>()) {
+                                     const SmootherOptions& options) {
   if (options.lag < 1) throw std::invalid_argument("smoother: lag must be ≥ 1");
   if (options.iterations < 1) throw std::invalid_argument("smoother: iterations must be ≥ 1");
   if (!(options.actuation_noise_m >= 0.0) || !(options.process_noise_floor_m > 0.0))
     throw std::invalid_argument("smoother: actuation noise must be ≥ 0 and its floor > 0");
-  w_->model = model;
-  w_->obstacles = std::move(obstacles);
-  w_->options = options;
+  if (!(options.settled >= 0.0) || !(options.relinearize >= 0.0))
+    throw std::invalid_argument("smoother: settled and relinearize must be ≥ 0");
+  w_ = std::make_unique<SmootherWindow>(model, std::move(obstacles), options);
 }
 SmootherEstimator::~SmootherEstimator() = default;
 SmootherEstimator::SmootherEstimator(SmootherEstimator&&) noexcept = default;
 SmootherEstimator& SmootherEstimator::operator=(SmootherEstimator&&) noexcept = default;
 
-void SmootherEstimator::reset(const Points& initial) {
-  w_->launch = initial;
-  w_->gauge = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
-  w_->epochs.clear();
-  w_->covariance.resize(0, 0);
-}
+void SmootherEstimator::reset(const Points& initial) { w_->reset(initial); }
 
 Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
-  Window& w = *w_;
-  if (w.epochs.empty()) w.start(in);
-  else w.arrive(in);
-  if (static_cast<int>(w.epochs.size()) > w.options.lag) w.marginalize_oldest();
-  // Once the launch has left the window, an oldest epoch that the last relinearization no
-  // longer moves has its final linearization: marginalized at once (the window shrinks where
-  // the problem is near linear).
-  if (!w.launch_in_window && w.epochs.size() > 1 && w.gauge.size > 0 &&
-      w.oldest_step < w.options.settled * std::sqrt(w.covariance.trace() / w.gauge.size))
-    w.marginalize_oldest();
-  w.oldest_step = kNoGate;
-  const double cost = w.optimize(w.options.iterations);
-  if (w.launch_in_window) w.restart_from_reckoning(cost);
+  w_->step(in);
   if (info)
-    info->unobservable = any_weak(w.newest_own, w.gauge, w.options.sigma_max_m);
-  return w.epochs.back().nodes;
+    info->unobservable = w_->degenerate() || any_weak(w_->epochs().back().own, w_->gauge(), w_->options().sigma_max_m);
+  return w_->epochs().back().nodes;
 }
 
-const Eigen::MatrixXd& SmootherEstimator::covariance() const { return w_->covariance; }
+const Eigen::MatrixXd& SmootherEstimator::covariance() const { return w_->covariance(); }
 
 Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const {
-  const int dim = w_->launch.rows() > 0 ? static_cast<int>(w_->launch.rows()) : 2;
+  const Gauge& g = w_->gauge();
+  const int dim = g.dimension;
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
-  const Gauge& g = w_->gauge;
-  if (w_->covariance.size() == 0 || n < 0 || n >= g.node_count() || g.free[n] == 0) return c;
-  c.topLeftCorner(g.free[n], g.free[n]) = w_->covariance.block(g.offset[n], g.offset[n], g.free[n], g.free[n]);
+  const Eigen::MatrixXd& p = w_->covariance();
+  if (p.size() == 0 || n < 0 || n >= g.node_count() || g.free[n] == 0) return c;
+  c.topLeftCorner(g.free[n], g.free[n]) = p.block(g.offset[n], g.offset[n], g.free[n], g.free[n]);
   return c;
 }
 
-int SmootherEstimator::window() const { return static_cast<int>(w_->epochs.size()); }
+int SmootherEstimator::window() const { return static_cast<int>(w_->epochs().size()); }
 
 }  // namespace skein

@@ -1,29 +1,34 @@
 #pragma once
 // `estimator: smoother` — a fixed-lag smoother: the maximum a posteriori trajectory of the
-// last L epochs, relinearized at every epoch, the older ones marginalized into a prior (the
-// sliding-window idea of iSAM2 and visual–inertial odometry, on the closed loop's model of
-// ekf.h and bounds/posterior_crlb.h). Over the window's epochs j = k−L+1 … k it minimizes
+// last L epochs, the older ones marginalized into a prior (the sliding-window idea of iSAM2
+// and visual–inertial odometry, on the closed loop's model of ekf.h and
+// bounds/posterior_crlb.h). Over the window's epochs j = k−L+1 … k it minimizes
 //   ½‖θ_{k−L+1} − μ‖²_Y                                    (the prior of the older epochs)
 //   + Σ_j ½‖θ_j − A_j θ_{j−1} − c_j‖²_{Q_j⁻¹}               (motion: the commands sent)
-//   + Σ_j ½ Σ_l r_l(θ_j)²                                  (the measurements, eq. (8)–(11))
+//   + Σ_j Σ_l −ln f(z_l | θ_j)                             (the measurements, eq. (8)–(11))
 // where θ_j⁻ = A_j θ_{j−1} + c_j is the prediction of estimator.h (the commands, then the turn
 // into the frame of UAV 1's commanded position: A_j the frame's rotation on each UAV), Q_j the
-// random walk's process noise σ_a² I + (σ_a/d1)² v vᵀ (bounds/posterior_crlb.h), and r_l the
-// whitened residuals of the EKF (σ of the gaussian law at the current estimate).
+// random walk's process noise σ_a² I + (σ_a/d1)² v vᵀ (bounds/posterior_crlb.h), and f the
+// sensing law's exact likelihood (Fisher scoring, estimation/residuals.h).
 //   Gauss–Newton on the window: the normal equations are block tridiagonal (one block per
-//   epoch), solved by a block Cholesky in L·n³; the last block's Schur complement is the
-//   newest epoch's marginal information, whose inverse is the reported covariance.
+//   epoch), factored by a block Cholesky oldest first; the newest block's Schur complement is
+//   the newest epoch's marginal information, whose inverse is the reported covariance. Each
+//   epoch keeps its linearization and its block of the factor (estimation/smoother_window.h).
+//   While the launch is in the window (its first L epochs) every step relinearizes the whole
+//   window, with step control on the exact cost and a restart from dead reckoning — the
+//   launch's 2 m spacing is where a filter's linearization fails. After it, a step is
+//   incremental: the new epoch's blocks, then only the epochs whose estimate moved more than
+//   `relinearize` σ from their linearization point (iSAM2's fluid relinearization).
 //   Each epoch's residuals are gated once, when it arrives (innovations beyond `gate_sigma`
 //   σ of their predicted spread, as the EKF's), and keep that verdict in the window.
-//   Marginalization of the oldest epoch j0 (linearized at its current estimate θ̄):
-//     Λ = Y + HᵀH,  m = θ̄ + Λ⁻¹ (−Hᵀr − Y (θ̄ − μ)),
-//     prior of epoch j0+1:  μ ← A m + c,  Y ← (A Λ⁻¹ Aᵀ + Q)⁻¹.
+//   Marginalizing the oldest epoch uses its block of the factor: the prior of the next epoch
+//   is its Schur complement, (A Λ⁻¹ Aᵀ + Q)⁻¹ with Λ the oldest epoch's information, and the
+//   other blocks stay valid.
 //   With σ_a = 0 the motion is exact and Q⁻¹ infinite: Q takes `process_noise_floor_m`
 //   instead (a random walk of that size, far below the bound), so the window stays definite.
 //   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾, as the
 //   EKF's, with a 1/σ_max² prior.
-// Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h). A lag of 1
-// is the iterated EKF with its linearization frozen on arrival.
+// Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h).
 #include <memory>
 #include <vector>
 
@@ -35,12 +40,17 @@
 
 namespace skein {
 
+class SmootherWindow;  // internal (src/estimation/smoother_window.h)
+
 struct SmootherOptions {
   int lag = 20;  ///< L: at most this many epochs relinearized together (≥ 1)
   /// An oldest epoch whose coordinates the last Gauss–Newton step moved by less than this
   /// fraction of the newest epoch's RMS σ (√(tr P / n)) is marginalized before the window is
   /// full: its linearization is final to well within the estimate's own error.
   double settled = 0.1;
+  /// Once the launch has left the window, an epoch is relinearized only when its estimate has
+  /// moved farther than this fraction of the RMS σ from where it was last linearized.
+  double relinearize = 2.0;
   double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a [m per step]
   /// σ of Q where σ_a is below it [m per step] (see the header).
   double process_noise_floor_m = 1e-4;
@@ -67,8 +77,7 @@ class SmootherEstimator final : public Estimator {
   int window() const;
 
  private:
-  struct Window;
-  std::unique_ptr<Window> w_;
+  std::unique_ptr<SmootherWindow> w_;
 };
 
 }  // namespace skein
