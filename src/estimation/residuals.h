@@ -43,6 +43,13 @@ struct ResidualForm {
   double* cost = nullptr;
   /// Each gated residual's entry is set NaN here (the same links as `z`): the verdict kept.
   Measurements* strike = nullptr;
+  /// With `likelihood`: the links (by index, entries ≠ 0) kept in the reference form. The
+  /// exact likelihood reads d through its σ0 d variance, so a wrong σ0 biases it: a NLOS range
+  /// taken as LOS (σ0 = 0.37 for 0.64) is fitted 21 % long, a LOS one taken as NLOS 15 % short
+  /// (its stationary point x = d/d_true solves s² x² + x − 1 − σ² = 0, s the σ0 assumed). The
+  /// reference form's weighted least squares is unbiased whatever σ0, and so is its fixed
+  /// point when the reference is each iterate in turn (Σ (z − d) / d̄² = 0 at d = d̄: the mean).
+  const std::vector<char>* reference_links = nullptr;
 };
 
 template <int D, class Spread, class Sink>
@@ -89,7 +96,8 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
       if (std::isfinite(zr) && zr > 0.0) {
         const double s0 = model.sigma0(link.los);
         double r, dr_dd, c = -1.0;  // the residual, its derivative along d, its cost (−1: ½ r²)
-        if (model.noise == RangingNoise::gaussian && form.likelihood) {
+        const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
+        if (model.noise == RangingNoise::gaussian && exact) {
           const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
           r = (-(zr - d) * zr / (s0 * s0 * d * d * d) + 1.0 / d) / root;   // ∂(−ln f)/∂d / √F
           dr_dd = root;

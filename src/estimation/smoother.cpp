@@ -68,6 +68,36 @@ Eigen::MatrixXd transported(const Eigen::MatrixXd& p, const SmootherEpoch& e, co
   return times_motion_transpose(Eigen::MatrixXd(pa.transpose()), e, g).transpose();  // A (P Aᵀ)
 }
 
+/// The links whose LOS state the prediction cannot tell: each node n is within
+/// m_n = kLosMargin √(tr P_nn) of its predicted position (P its predicted covariance), and a
+/// segment whose ends move by at most m keeps its state when it misses every box grown by m
+/// (LOS) or meets one shrunk by m (NLOS: each of its points stays inside). Otherwise the state
+/// is uncertain, and with it the link's σ0.
+std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, const Eigen::MatrixXd& p,
+                                const Gauge& g, const RelativeFrame& frame, const std::vector<Box>& boxes) {
+  constexpr double kLosMargin = 2.0;
+  std::vector<char> out(z.links.size(), 0);
+  if (boxes.empty()) return out;
+  const Points world = frame.to_world(predicted);
+  std::vector<double> margin(static_cast<std::size_t>(g.node_count()), 0.0);
+  for (int n = 0; n < g.node_count(); ++n)
+    if (g.free[n] > 0) margin[n] = kLosMargin * std::sqrt(p.block(g.offset[n], g.offset[n], g.free[n], g.free[n]).trace());
+  auto grown = [](const Box& b, double m) { return Box{b.min.array() - m, b.max.array() + m}; };
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
+    const double m = std::max(margin[link.i], margin[link.j]);
+    bool meets_grown = false, meets_shrunk = false;
+    for (const Box& b : boxes) {
+      meets_grown = meets_grown || segment_intersects_box(world.col(link.i), world.col(link.j), grown(b, m));
+      const Box inner = grown(b, -m);
+      meets_shrunk = meets_shrunk || ((inner.min.array() <= inner.max.array()).all() &&
+                                      segment_intersects_box(world.col(link.i), world.col(link.j), inner));
+    }
+    out[l] = meets_grown && !meets_shrunk;
+  }
+  return out;
+}
+
 /// θ_j − A θ_{j−1} − c: the motion's misfit into epoch j.
 Eigen::VectorXd misfit(const SmootherEpoch& e, const Gauge& g, const Eigen::VectorXd& theta,
                        const Eigen::VectorXd& before) {
@@ -90,8 +120,7 @@ void SmootherWindow::start(const EstimatorInput& in) {
   Points guess = launch_;
   guess.col(1) = in.known.col(1);
   const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
-  LocalizerOptions opt;
-  opt.compute_covariance = false;
+  LocalizerOptions opt;  // its covariance (the CRLB at the snapshot) sets the LOS margins
   const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
                                         in.known.col(1), &guess, &guess, opt);
   SmootherEpoch e;
@@ -99,12 +128,14 @@ void SmootherWindow::start(const EstimatorInput& in) {
   e.theta = pack(e.nodes, gauge_);
   e.reckoned = guess;
   e.z = z;
+  const double s2 = options_.sigma_max_m * options_.sigma_max_m;
+  covariance_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) * s2;
+  e.uncertain = uncertain_los(e.z, e.nodes, r.covariance.size() > 0 ? r.covariance : covariance_, gauge_, in.frame,
+                              obstacles_);
   epochs_.assign(1, std::move(e));
   launch_in_window_ = true;
-  const double s2 = options_.sigma_max_m * options_.sigma_max_m;
   prior_information_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) / s2;
   prior_linear_ = prior_information_ * epochs_.front().theta;
-  covariance_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) * s2;
   dirty_ = 0;
   relinearize(0);
 }
@@ -128,6 +159,7 @@ void SmootherWindow::arrive(const EstimatorInput& in) {
   e.a_qi_a = times_motion(Eigen::MatrixXd(e.qi_a.transpose()), e, gauge_);
   const Eigen::MatrixXd p_pred = transported(covariance_, e, gauge_) + process_covariance(e, sigma);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+  e.uncertain = uncertain_los(e.z, e.nodes, p_pred, gauge_, in.frame, obstacles_);
   Eigen::MatrixXd a;
   Eigen::VectorXd b;
   ResidualForm form;
@@ -149,6 +181,7 @@ void SmootherWindow::relinearize(std::size_t j) {
   ResidualForm form;
   form.likelihood = true;
   form.cost = &e.cost;
+  form.reference_links = &e.uncertain;
   normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own, form);
   e.at = e.theta;
   dirty_ = std::min(dirty_, j);

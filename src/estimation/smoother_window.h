@@ -34,6 +34,10 @@ struct SmootherEpoch {
   Eigen::VectorXd theta;     ///< θ_j
   Points reckoned;           ///< the launch formation moved by the commands alone (dead reckoning)
   Measurements z;            ///< its links, LOS predicted, gated entries NaN
+  /// Links whose LOS state the prediction cannot tell (uncertain_los), so neither their σ0:
+  /// fitted in the reference form (residuals.h) at each linearization point, whose fixed point
+  /// is unbiased whatever σ0, instead of the exact likelihood.
+  std::vector<char> uncertain;
   // The motion from the epoch before: θ_j = A θ_{j−1} + c + w, A = R on each UAV,
   // w ~ N(0, Q), Q = σ² (I + v vᵀ / d1²).
   Eigen::MatrixXd rotation;  ///< R (D × D)

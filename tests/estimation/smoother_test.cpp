@@ -129,6 +129,61 @@ TEST(Residuals, FisherIsTheExpectedHessianOfTheLikelihoodForm) {
   EXPECT_LT((mean - fisher).norm(), 0.05 * fisher.norm()) << "mean Hessian\n" << mean << "\nFisher\n" << fisher;
 }
 
+/// Fisher scoring on one range d between the user and UAV 2 on the x axis (its x alone
+/// moved) from M draws z = d_true (1 + σ ε), every link flagged `los`; `reference` keeps all
+/// links in the reference form (at d_true). Returns the fitted d.
+double fit_one_range(const SensorModel& model, double sigma_true, bool los, bool reference) {
+  constexpr int kDraws = 20000;
+  constexpr double kTrue = 20.0;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> eps;
+  Measurements z;
+  z.links.assign(kDraws, Link{0, 2, los});
+  z.range.resize(kDraws);
+  for (int k = 0; k < kDraws; ++k) z.range[k] = kTrue * (1.0 + sigma_true * eps(rng));
+  const std::vector<char> all(kDraws, 1);
+  const Gauge gauge = Gauge::anchor_free(2, 3);
+  Points nodes = Points::Zero(2, 3);
+  nodes(0, 1) = 5.0;  // UAV 1, known
+  Points at = nodes;
+  nodes(0, 2) = 15.0;
+  at(0, 2) = kTrue;
+  ResidualForm form;
+  form.likelihood = true;
+  if (reference) form.reference_links = &all;
+  const int x = gauge.offset[2];
+  for (int it = 0; it < 50; ++it) {
+    Eigen::MatrixXd a;
+    Eigen::VectorXd b;
+    std::vector<Eigen::MatrixXd> own;
+    normal_equations(nodes, at, z, model, gauge, 1e300, nullptr, a, b, own, form);
+    nodes(0, 2) += b[x] / a(x, x);
+  }
+  return nodes(0, 2);
+}
+
+// The exact likelihood is biased by a wrong σ0 (a NLOS range taken as LOS, and the reverse) as
+// residuals.h states: its stationary point x = d/d_true solves s² x² + x − 1 − σ² = 0; the
+// reference form is not. (σ0 = 0.18 / 0.32: few draws z ≤ 0, which every estimator drops —
+// at σ0 = 0.64 they are 6 % and lengthen the mean of the rest by 8 %, in either form.)
+TEST(Residuals, ExactLikelihoodIsBiasedByAWrongSigmaAndTheReferenceFormIsNot) {
+  Sensing sensing;
+  sensing.ranging.sigma_sh_db = 2.0;
+  sensing.ranging.nlos_bias_db = 1.5;
+  sensing.ranging.path_loss_exponent = 2.5;
+  const SensorModel model = SensorModel::from(sensing);
+  for (bool truly_los : {true, false}) {
+    const double sigma = model.sigma0(truly_los), s = model.sigma0(!truly_los);  // flagged the other way
+    const double expected = (-1.0 + std::sqrt(1.0 + 4.0 * s * s * (1.0 + sigma * sigma))) / (2.0 * s * s);
+    SCOPED_TRACE(truly_los ? "LOS taken as NLOS" : "NLOS taken as LOS");
+    const double se = 20.0 * sigma / std::sqrt(20000.0);  // the mean's standard error [m]
+    EXPECT_NEAR(fit_one_range(model, sigma, truly_los, false), 20.0, 4 * se);  // flagged right
+    EXPECT_NEAR(fit_one_range(model, sigma, !truly_los, false), 20.0 * expected, 4 * se);
+    EXPECT_GT(std::abs(expected - 1.0), 0.05);
+    EXPECT_NEAR(fit_one_range(model, sigma, !truly_los, true), 20.0, 4 * se);
+  }
+}
+
 TEST(Smoother, RejectsBadOptions) {
   const SensorModel model = SensorModel::from(Sensing{});
   SmootherOptions o;

@@ -1,8 +1,8 @@
 // Every estimator converges where the paper's model does, near obstacles: on a generated set
-// of held and moving formations with boxes a few metres from the UAVs (near_obstacle_formations.h)
-// and on the shipped scenarios, each estimator of kEstimators flies the same trials as the
-// paper's model; with it every UAV must end within the convergence radius in at least as many
-// trials, and no step may violate d_S or d_O.
+// of held and moving formations with boxes a few metres from the UAVs (near_obstacle_formations.h,
+// one test per tracker) and on the shipped scenarios (each of kEstimators), the estimator flies
+// the same trials as the paper's model; with it every UAV must end within the convergence
+// radius in at least as many trials, and no step may violate d_S or d_O.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -36,13 +36,11 @@ Tally fly(Scenario s, EstimatorKind kind) {
   return {r.trials - r.not_converged_trials, r.separation_violations, r.clearance_violations};
 }
 
-// The acceptance test of the convergence goal near obstacles; `ekf` does not meet it on this
-// set (some launches of these high-noise formations diverge in the first steps, docs/model.md),
-// so it is run on demand: --gtest_also_run_disabled_tests --gtest_filter='NearObstacles.*'.
-TEST(NearObstacles, DISABLED_EstimatorsConvergeWhereThePaperModelDoesOnGeneratedFormations) {
-  constexpr int kPerKind = 25;  // 25 held + 25 moving formations
-  Tally paper;
-  std::array<Tally, kEstimators.size()> others{};
+/// The generated set (25 held + 25 moving formations) flown by the paper's model and by
+/// `kind`: every UAV within the convergence radius in at least as many trials, no violation.
+void converges_where_the_paper_model_does(EstimatorKind kind) {
+  constexpr int kPerKind = 25;
+  Tally paper, other;
   int trials = 0;
   for (bool moving : {false, true}) {
     for (int index = 0; index < kPerKind; ++index) {
@@ -52,22 +50,31 @@ TEST(NearObstacles, DISABLED_EstimatorsConvergeWhereThePaperModelDoesOnGenerated
       paper.converged += p.converged;
       EXPECT_EQ(p.separation_violations, 0) << s.name << " paper";
       EXPECT_EQ(p.clearance_violations, 0) << s.name << " paper";
-      for (std::size_t e = 0; e < kEstimators.size(); ++e) {
-        const Tally t = fly(s, kEstimators[e]);
-        others[e].converged += t.converged;
-        EXPECT_EQ(t.separation_violations, 0) << s.name << " " << to_string(kEstimators[e]);
-        EXPECT_EQ(t.clearance_violations, 0) << s.name << " " << to_string(kEstimators[e]);
-        if (t.converged < p.converged)
-          std::cout << s.name << ": " << to_string(kEstimators[e]) << " converged in " << t.converged << " trials, paper in "
-                    << p.converged << "\n";
-      }
+      const Tally t = fly(s, kind);
+      other.converged += t.converged;
+      EXPECT_EQ(t.separation_violations, 0) << s.name << " " << to_string(kind);
+      EXPECT_EQ(t.clearance_violations, 0) << s.name << " " << to_string(kind);
+      if (t.converged < p.converged)
+        std::cout << s.name << ": " << to_string(kind) << " converged in " << t.converged << " trials, paper in "
+                  << p.converged << "\n";
     }
   }
-  std::cout << "converged trials of " << trials << ": paper " << paper.converged;
-  for (std::size_t e = 0; e < kEstimators.size(); ++e) std::cout << ", " << to_string(kEstimators[e]) << " " << others[e].converged;
-  std::cout << "\n";
-  for (std::size_t e = 0; e < kEstimators.size(); ++e)
-    EXPECT_GE(others[e].converged, paper.converged) << to_string(kEstimators[e]);
+  std::cout << "converged trials of " << trials << ": paper " << paper.converged << ", " << to_string(kind) << " "
+            << other.converged << "\n";
+  testing::Test::RecordProperty("converged_paper", paper.converged);
+  testing::Test::RecordProperty(std::string("converged_") + to_string(kind), other.converged);
+  EXPECT_GE(other.converged, paper.converged) << to_string(kind);
+}
+
+// The acceptance test of the convergence goal near obstacles, for each tracker.
+TEST(NearObstacles, SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+  converges_where_the_paper_model_does(EstimatorKind::smoother);
+}
+// `ekf` does not meet it on this set (some launches of these high-noise formations diverge in
+// the first steps, docs/model.md), so it is run on demand:
+// --gtest_also_run_disabled_tests --gtest_filter='NearObstacles.*'.
+TEST(NearObstacles, DISABLED_EkfConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+  converges_where_the_paper_model_does(EstimatorKind::ekf);
 }
 
 TEST(NearObstacles, GeneratedFormationsAreNearTheBoxesAndFlyable) {
