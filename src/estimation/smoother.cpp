@@ -218,20 +218,27 @@ void SmootherWindow::factor() {
     Eigen::VectorXd b = rhs(j);
     if (j > 0) {
       const SmootherEpoch& before = epochs_[j - 1];
-      e.x = before.llt.matrixL().solve(Eigen::MatrixXd(-e.qi_a.transpose()));
+      e.x = before.lower.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd(-e.qi_a.transpose()));
       s.selfadjointView<Eigen::Lower>().rankUpdate(e.x.transpose(), -1.0);  // LLT reads the lower triangle
       b.noalias() -= e.x.transpose() * before.y;
     }
-    e.llt.compute(s);
+    Eigen::LLT<Eigen::MatrixXd> llt(s);
     const double ridge = 1e-12 * std::max(s.trace() / static_cast<double>(std::max<Eigen::Index>(1, s.rows())), 1e-300);
-    for (double r = ridge; e.llt.info() != Eigen::Success && std::isfinite(r); r *= 10.0) {
+    for (double r = ridge; llt.info() != Eigen::Success && std::isfinite(r); r *= 10.0) {
       degenerate_ = true;
       s.diagonal().array() += r;
-      e.llt.compute(s);
+      llt.compute(s);
     }
-    e.y = e.llt.matrixL().solve(b);
+    e.lower = llt.matrixL();
+    e.y = e.lower.triangularView<Eigen::Lower>().solve(b);
   }
   dirty_ = epochs_.size();
+}
+
+Eigen::MatrixXd SmootherWindow::block_inverse(std::size_t j) const {
+  const Eigen::MatrixXd x =
+      epochs_[j].lower.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(gauge_.size, gauge_.size));
+  return x.transpose() * x;  // S⁻¹ = L⁻ᵀ L⁻¹
 }
 
 std::vector<Eigen::VectorXd> SmootherWindow::solve() const {
@@ -240,7 +247,7 @@ std::vector<Eigen::VectorXd> SmootherWindow::solve() const {
   for (std::size_t j = w; j-- > 0;) {
     Eigen::VectorXd t = epochs_[j].y;
     if (j + 1 < w) t.noalias() -= epochs_[j + 1].x * theta[j + 1];
-    theta[j] = epochs_[j].llt.matrixU().solve(t);
+    theta[j] = epochs_[j].lower.triangularView<Eigen::Lower>().transpose().solve(t);
   }
   return theta;
 }
@@ -397,7 +404,7 @@ void SmootherWindow::step(const EstimatorInput& in) {
   oldest_step_ = kNoGate;
   if (launch_in_window_) restart_from_reckoning(optimize(options_.iterations));
   else refine(options_.iterations);
-  covariance_ = epochs_.back().llt.solve(Eigen::MatrixXd::Identity(gauge_.size, gauge_.size));
+  covariance_ = block_inverse(epochs_.size() - 1);
 }
 
 SmootherEstimator::SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles,

@@ -52,7 +52,7 @@ struct SmootherEpoch {
   double cost = 0.0;         ///< their −ln f at θ̄_j (up to a constant)
   std::vector<Eigen::MatrixXd> own;  ///< each node's block of H_j
   // Its block of the factor.
-  Eigen::LLT<Eigen::MatrixXd> llt;  ///< S_j = L_j L_jᵀ
+  Eigen::MatrixXd lower;            ///< L_j: S_j = L_j L_jᵀ
   Eigen::MatrixXd x;                ///< X_j (j ≥ 1)
   Eigen::VectorXd y;                ///< y_j = L_j⁻¹ (b_j − X_jᵀ y_{j−1})
 };
@@ -85,6 +85,8 @@ class SmootherWindow {
   std::vector<Eigen::VectorXd> descent() const;
   /// The model's minimizer M⁻¹ b from the factor (factor() first), per epoch.
   std::vector<Eigen::VectorXd> solve() const;
+  /// S_j⁻¹ from the factor: for the newest epoch, its marginal covariance.
+  Eigen::MatrixXd block_inverse(std::size_t j) const;
   /// M assembled dense (the tests' reference).
   Eigen::MatrixXd hessian() const;
   /// θ_j ← `theta` (and its positions).

@@ -195,6 +195,13 @@ TEST(Smoother, RejectsBadOptions) {
   o = {};
   o.actuation_noise_m = -1;
   EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+  o = {};
+  o.relinearize = -1;
+  EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+  o = {};
+  o.settled = std::nan("");
+  EXPECT_THROW(SmootherEstimator(model, {}, o), std::invalid_argument);
+  EXPECT_NO_THROW(SmootherEstimator(model, {}, SmootherOptions{}));
 }
 
 TEST(Smoother, ScenarioNamesIt) {

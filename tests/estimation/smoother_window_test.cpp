@@ -147,7 +147,7 @@ TEST(SmootherWindow, FactorSolvesTheDenseSystem) {
   EXPECT_LT((got - expected).norm(), 1e-9 * expected.norm());
   const Eigen::Index n = f.window.gauge().size;
   const Eigen::MatrixXd inverse = dense.solve(Eigen::MatrixXd::Identity(m.rows(), m.cols()));
-  const Eigen::MatrixXd newest = f.window.epochs().back().llt.solve(Eigen::MatrixXd::Identity(n, n));
+  const Eigen::MatrixXd newest = f.window.block_inverse(f.window.epochs().size() - 1);
   EXPECT_LT((newest - inverse.bottomRightCorner(n, n)).norm(), 1e-9 * newest.norm());
 }
 
@@ -157,8 +157,7 @@ TEST(SmootherWindow, MarginalizationKeepsTheOtherEpochs) {
   Fixture f(5);
   f.window.factor();
   const std::vector<Eigen::VectorXd> before = f.window.solve();
-  const Eigen::Index n = f.window.gauge().size;
-  const Eigen::MatrixXd newest = f.window.epochs().back().llt.solve(Eigen::MatrixXd::Identity(n, n));
+  const Eigen::MatrixXd newest = f.window.block_inverse(f.window.epochs().size() - 1);
   f.window.marginalize_oldest();
   ASSERT_EQ(f.window.epochs().size(), before.size() - 1);
   // Refactor everything from the new prior: the dense system of the smaller window.
@@ -167,7 +166,7 @@ TEST(SmootherWindow, MarginalizationKeepsTheOtherEpochs) {
   const std::vector<Eigen::VectorXd> after = f.window.solve();
   for (std::size_t j = 0; j < after.size(); ++j)
     EXPECT_LT((after[j] - before[j + 1]).norm(), 1e-8 * before[j + 1].norm()) << "epoch " << j;
-  const Eigen::MatrixXd now = f.window.epochs().back().llt.solve(Eigen::MatrixXd::Identity(n, n));
+  const Eigen::MatrixXd now = f.window.block_inverse(f.window.epochs().size() - 1);
   EXPECT_LT((now - newest).norm(), 1e-8 * newest.norm());
 }
 

@@ -44,9 +44,10 @@ class SmootherWindow;  // internal (src/estimation/smoother_window.h)
 
 struct SmootherOptions {
   int lag = 20;  ///< L: at most this many epochs relinearized together (≥ 1)
-  /// An oldest epoch whose coordinates the last Gauss–Newton step moved by less than this
-  /// fraction of the newest epoch's RMS σ (√(tr P / n)) is marginalized before the window is
-  /// full: its linearization is final to well within the estimate's own error.
+  /// Once the launch has left the window, an oldest epoch whose coordinates the last step
+  /// moved by less than this fraction of the newest epoch's RMS σ (√(tr P / n)) is
+  /// marginalized before the window is full: its linearization is final to well within the
+  /// estimate's own error.
   double settled = 0.1;
   /// Once the launch has left the window, an epoch is relinearized only when its estimate has
   /// moved farther than this fraction of the RMS σ from where it was last linearized.
@@ -63,7 +64,8 @@ struct SmootherOptions {
 
 class SmootherEstimator final : public Estimator {
  public:
-  /// Throws std::invalid_argument for lag < 1, iterations < 1, negative noises.
+  /// Throws std::invalid_argument for lag < 1, iterations < 1, negative noises, a negative
+  /// `settled` or `relinearize`.
   SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options = {});
   ~SmootherEstimator() override;
   SmootherEstimator(SmootherEstimator&&) noexcept;
