@@ -415,7 +415,9 @@ void EpochAssembler::finish(Epoch& out, std::vector<ReadingProblem>* incomplete,
   }
   if (!ranging) range01 = s.range01;
   if (s.baseline) s.carried_baseline = *s.baseline;
-  else if (range01) s.carried_baseline = *range01;
+  // The (0, 1) range stands in for the baseline only when positive: the gaussian law's
+  // readings can be ≤ 0, and a frame needs d1 > 0 (else the previous baseline is kept).
+  else if (range01 && *range01 > 0.0) s.carried_baseline = *range01;
   // The pose: complete and orthonormal, or kept from the previous epoch.
   const unsigned need = pose_mask(m.dimension);
   if (s.pose_given != 0) {

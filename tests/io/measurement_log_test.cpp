@@ -120,6 +120,23 @@ TEST(MeasurementLogReader, CommentsBlankLinesCrlfAndAMissingLosField) {
   EXPECT_EQ(e[1].z.links[0].reported_los, std::optional<bool>(true));
 }
 
+// The (0, 1) range stands in for the baseline only when positive: a gaussian-law reading of
+// 0 m or less is kept as a range, and the epoch keeps the previous baseline (the launch's 2 m
+// here), so its frame is defined (found by the log fuzzer).
+TEST(MeasurementLogReader, ANonPositiveRangeToUavOneKeepsThePreviousBaseline) {
+  const std::vector<Epoch> e = read_all(std::string(kHead) +
+                                        "0,0,1,0,range_m,0,\n"
+                                        "0,0,2,1,range_m,2.5,\n"
+                                        "1,0.1,0,1,range_m,-0.5,\n"
+                                        "2,0.2,0,1,range_m,2.25,\n");
+  ASSERT_EQ(e.size(), 3u);
+  EXPECT_EQ(e[0].baseline_m, 2.0);
+  EXPECT_EQ(e[0].z.range[0], 0.0);
+  EXPECT_EQ(e[1].baseline_m, 2.0);
+  EXPECT_EQ(e[1].z.range[0], -0.5);
+  EXPECT_EQ(e[2].baseline_m, 2.25);
+}
+
 TEST(MeasurementLogReader, RefusesAFileThatIsNotALogOfThisVersion) {
   EXPECT_NE(refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 1`"),
             std::string::npos);
