@@ -160,12 +160,14 @@ void SmootherWindow::arrive(const EstimatorInput& in) {
   const Eigen::MatrixXd p_pred = transported(covariance_, e, gauge_) + process_covariance(e, sigma);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
   e.uncertain = uncertain_los(e.z, e.nodes, p_pred, gauge_, in.frame, obstacles_);
+  // The gate's verdicts only: its normal equations (the reference form) are not the window's.
   Eigen::MatrixXd a;
   Eigen::VectorXd b;
+  std::vector<Eigen::MatrixXd> own;
   ResidualForm form;
   form.strike = &e.z;
   const Measurements z = e.z;
-  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, e.own, form);
+  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, own, form);
   epochs_.push_back(std::move(e));
   dirty_ = std::min(dirty_, epochs_.size() - 2);  // the epoch before gains Aᵀ Q⁻¹ A
   relinearize(epochs_.size() - 1);

@@ -15,14 +15,17 @@ namespace {
 
 /// A window of `epochs` epochs on a 6-node swarm that moves (so the frame turns: A ≠ I),
 /// every epoch then moved off its optimum and relinearized there.
+SmootherOptions moving_options() {
+  SmootherOptions o;
+  o.actuation_noise_m = 0.05;
+  return o;
+}
+
 struct Fixture {
   SensorModel model = SensorModel::from(Sensing{});
-  SmootherOptions options;
-  SmootherWindow window{model, {}, options};
+  SmootherWindow window{model, {}, moving_options()};
 
   explicit Fixture(int epochs, std::uint64_t seed = 5) {
-    options.actuation_noise_m = 0.05;
-    window = SmootherWindow(model, {}, options);
     Points nodes(2, 6);
     nodes << 0, 4, 1, 6, -3, 2,  //
         0, 0, 5, 4, 2, -4;
@@ -105,6 +108,9 @@ TEST(SmootherWindow, HessianIsTheMotionPriorAndFisher) {
   Fixture f(4);
   const Eigen::MatrixXd m = f.window.hessian();
   const Eigen::Index n = f.window.gauge().size;
+  // The frame turns between epochs, so A ≠ I and A against Aᵀ is told apart.
+  const Eigen::MatrixXd& turn = f.window.epochs()[1].rotation;
+  ASSERT_GT((turn - Eigen::MatrixXd::Identity(turn.rows(), turn.cols())).norm(), 1e-3);
   Eigen::MatrixXd quadratic = m;
   for (std::size_t j = 0; j < f.window.epochs().size(); ++j) {
     const SmootherEpoch& e = f.window.epochs()[j];
