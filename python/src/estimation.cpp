@@ -206,11 +206,12 @@ void bind_estimators(py::module_& m) {
   py::class_<EkfEstimator, Estimator>(m, "EkfEstimator",
                                       "`estimator: ekf`, the iterated EKF in information form (estimation/ekf.h).")
       .def(py::init([](const SensorModel& model, const py::object& obstacles, double actuation_noise_m, int iterations,
-                       double gate_sigma, const std::string& solver) {
+                       double gate_sigma, const std::string& solver, int launch_epochs) {
              EkfOptions o;
              o.actuation_noise_m = actuation_noise_m;
              o.iterations = iterations;
              o.gate_sigma = gate_sigma;
+             o.launch_epochs = launch_epochs;
              if (solver == "automatic") o.solver = EkfSolver::automatic;
              else if (solver == "dense") o.solver = EkfSolver::dense;
              else if (solver == "sparse") o.solver = EkfSolver::sparse;
@@ -220,7 +221,10 @@ void bind_estimators(py::module_& m) {
            py::arg("model"), py::arg("obstacles") = py::none(), py::kw_only(),
            py::arg("actuation_noise_m") = EkfOptions{}.actuation_noise_m, py::arg("iterations") = EkfOptions{}.iterations,
            py::arg("gate_sigma") = EkfOptions{}.gate_sigma, py::arg("solver") = "automatic",
-           "An EKF for a SensorModel and the obstacle boxes (world frame). Defaults: EkfOptions.")
+           py::arg("launch_epochs") = EkfOptions{}.launch_epochs,
+           "An EKF for a SensorModel and the obstacle boxes (world frame); launch_epochs: the first epochs by the "
+           "smoother's window (dense path; 0: the filter from the snapshot). Defaults: EkfOptions. Raises "
+           "ValueError for bad options.")
       .def_property_readonly("covariance", &EkfEstimator::covariance,
                              "Covariance of the current estimate (gauge size²; empty on the sparse path).")
       .def_property_readonly("sparse", &EkfEstimator::sparse, "Runs on the sparse path (decided at its first step).")

@@ -76,6 +76,24 @@ def test_the_smoother_step_by_step_is_the_loops():
     assert 1 <= smoother.window <= 20 and smoother.covariance.shape == (16, 16)
 
 
+def test_the_ekfs_launch_is_the_smoothers_window():
+    s = ekf_scenario(steps=12)
+    sigma_a = s.control["actuation_noise_m"]
+    ekf = skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, launch_epochs=8)
+    plain = skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, launch_epochs=0)
+    smoother = skein.SmootherEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, lag=8)
+    loop = skein.ClosedLoop(s, 0, ekf)
+    for e in (plain, smoother):
+        e.reset(loop.truth)
+    for k in range(8):
+        epoch = loop.epoch
+        np.testing.assert_array_equal(smoother.estimate(epoch), loop.estimate)
+        assert not np.array_equal(plain.estimate(epoch), loop.estimate)
+        loop.step()
+    with pytest.raises(ValueError, match="launch_epochs"):
+        skein.EkfEstimator(s.sensor_model, s.obstacles, launch_epochs=-1)
+
+
 def test_track_log_replays_the_loops_ekf(tmp_path):
     s = ekf_scenario(steps=25)
     path = tmp_path / "s.yaml"

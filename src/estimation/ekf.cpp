@@ -15,6 +15,7 @@
 #include "skein/estimation/localizer.h"
 #include "estimation/ekf_information.h"
 #include "estimation/residuals.h"
+#include "estimation/smoother_window.h"
 
 namespace skein {
 namespace {
@@ -196,16 +197,21 @@ std::unique_ptr<EkfInformation> make_chordal_information(const SensorModel& mode
 // The filter, over either storage.
 
 EkfEstimator::EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options)
-    : model_(model), obstacles_(std::move(obstacles)), options_(options) {}
+    : model_(model), obstacles_(std::move(obstacles)), options_(options) {
+  if (options.iterations < 1) throw std::invalid_argument("ekf: iterations must be ≥ 1");
+  if (options.launch_epochs < 0) throw std::invalid_argument("ekf: launch_epochs must be ≥ 0");
+  if (!(options.actuation_noise_m >= 0.0)) throw std::invalid_argument("ekf: actuation noise must be ≥ 0");
+}
 EkfEstimator::~EkfEstimator() = default;
 EkfEstimator::EkfEstimator(EkfEstimator&&) noexcept = default;
 EkfEstimator& EkfEstimator::operator=(EkfEstimator&&) noexcept = default;
 
-bool EkfEstimator::sparse() const { return information_ && !information_->covariance(); }
+bool EkfEstimator::sparse() const { return !launch_ && information_ && !information_->covariance(); }
 int EkfEstimator::pattern_choices() const { return information_ ? information_->pattern_choices() : 0; }
 
 const Eigen::MatrixXd& EkfEstimator::covariance() const {
   static const Eigen::MatrixXd empty;
+  if (launch_) return launch_->covariance();
   const Eigen::MatrixXd* c = information_ ? information_->covariance() : nullptr;
   return c ? *c : empty;
 }
@@ -214,8 +220,12 @@ Eigen::MatrixXd EkfEstimator::node_covariance(int n) const {
   const int dim = static_cast<int>(state_.rows());
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
   const int o = gauge_.offset[n], f = gauge_.free[n];
-  if (f == 0 || !information_) return c;
-  c.topLeftCorner(f, f) = information_->covariance_block(o, f);
+  if (f == 0) return c;
+  if (launch_) {
+    if (launch_->covariance().size() > 0) c.topLeftCorner(f, f) = launch_->covariance().block(o, o, f, f);
+  } else if (information_) {
+    c.topLeftCorner(f, f) = information_->covariance_block(o, f);
+  }
   return c;
 }
 
@@ -223,6 +233,8 @@ void EkfEstimator::reset(const Points& initial) {
   prior_ = initial;
   gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
   information_.reset();
+  launch_.reset();
+  launched_ = 0;
 }
 
 Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
@@ -235,6 +247,16 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
       options_.solver == EkfSolver::sparse ||
       (options_.solver == EkfSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
        sparse_links(z.links.size(), static_cast<int>(guess.cols())));
+  if (!chordal && options_.launch_epochs > 0) {
+    SmootherOptions launch;
+    launch.lag = options_.launch_epochs;
+    launch.actuation_noise_m = options_.actuation_noise_m;
+    launch.gate_sigma = options_.gate_sigma;
+    launch.sigma_max_m = options_.sigma_max_m;
+    launch_ = std::make_unique<SmootherWindow>(model_, obstacles_, launch);
+    launch_->reset(prior_);
+    return this->launch(in, info);
+  }
   std::unique_ptr<EkfInformation> information = chordal ? make_chordal_information(model_, gauge_, options_)
                                                          : make_dense_information(model_, gauge_, options_);
   LocalizerOptions opt;
@@ -248,7 +270,23 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
   return state_;
 }
 
+/// One epoch of the launch window; after the last, the dense filter starts from the newest
+/// epoch's estimate and marginal covariance.
+Points EkfEstimator::launch(const EstimatorInput& in, EstimateInfo* info) {
+  launch_->step(in);
+  const SmootherEpoch& newest = launch_->epochs().back();
+  state_ = newest.nodes;
+  if (info) info->unobservable = launch_->degenerate() || any_weak(newest.own, gauge_, options_.sigma_max_m);
+  if (++launched_ == options_.launch_epochs) {
+    information_ = make_dense_information(model_, gauge_, options_);
+    information_->start(state_, newest.z, launch_->covariance());
+    launch_.reset();
+  }
+  return state_;
+}
+
 Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
+  if (launch_) return launch(in, info);
   if (!information_) return start(in, info);
   // Predict (no commands: the UAVs were told to hold).
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);

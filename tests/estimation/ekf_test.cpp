@@ -66,6 +66,7 @@ TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
   EkfOptions opt;
   opt.actuation_noise_m = 0.5;  // Q large enough to see the growth within a few steps
   opt.solver = solver;
+  opt.launch_epochs = 0;  // the filter's own prediction, from the second epoch on
   EkfEstimator ekf(model, {}, opt);
   ekf.reset(nodes);
   std::mt19937_64 rng(3);
@@ -145,6 +146,7 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
     const RelativeFrame frame = *relative_frame(truth);
     EkfOptions o;
     o.solver = solver;
+    o.launch_epochs = 0;  // the two filters' recursions, side by side from the snapshot
     EkfEstimator ekf(model, {}, o);
     ekf.reset(truth);
     // The bound beside it, on the same storage (the sparse one is the projected recursion).

@@ -7,6 +7,7 @@
 
 #include "estimation/residuals.h"
 #include "skein/bounds/crlb.h"
+#include "skein/estimation/ekf.h"
 #include "skein/estimation/smoother.h"
 #include "skein/sim/simulator.h"
 
@@ -231,6 +232,53 @@ TEST(Smoother, WindowAndCovariance) {
   EXPECT_GT(p.diagonal().minCoeff(), 0.0);
   EXPECT_TRUE(raw->node_covariance(1).isZero());  // UAV 1 is known
   EXPECT_GT(raw->node_covariance(3).trace(), 0.0);
+}
+
+// The EKF's launch is the smoother's window: over the first `launch_epochs` epochs the two
+// estimators give the same estimates and covariance on the same trial; then the filter runs
+// on from the window's newest epoch (and the smoother, its window full, goes its own way).
+TEST(EkfLaunch, IsTheSmoothersWindowThenTheFilterTakesOver) {
+  for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
+    SCOPED_TRACE(to_string(m));
+    Scenario s = paper("paper-formation-los");
+    s.sensing.model = m;
+    const SensorModel model = SensorModel::from(s.sensing);
+    constexpr int kLaunch = 6;
+    EkfOptions eo;
+    eo.launch_epochs = kLaunch;
+    eo.actuation_noise_m = s.control.actuation_noise_m;
+    SmootherOptions so;
+    so.lag = kLaunch;
+    so.actuation_noise_m = s.control.actuation_noise_m;
+    auto ekf = std::make_unique<EkfEstimator>(model, s.obstacles, eo);
+    auto smoother = std::make_unique<SmootherEstimator>(model, s.obstacles, so);
+    EkfEstimator* e = ekf.get();
+    SmootherEstimator* w = smoother.get();
+    ClosedLoop a(s, 0, std::move(ekf)), b(s, 0, std::move(smoother));
+    for (int k = 1; k < kLaunch; ++k) {  // the loop estimated epoch 0 on construction
+      a.step();
+      b.step();
+    }
+    EXPECT_EQ((a.estimate() - b.estimate()).cwiseAbs().maxCoeff(), 0.0);
+    ASSERT_EQ(e->covariance().rows(), w->covariance().rows());
+    EXPECT_EQ((e->covariance() - w->covariance()).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_FALSE(e->sparse());
+    a.step();
+    b.step();
+    EXPECT_GT((a.estimate() - b.estimate()).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_TRUE(a.estimate().allFinite());
+    EXPECT_TRUE(e->covariance().allFinite());
+    EXPECT_GT(e->node_covariance(3).trace(), 0.0);
+  }
+}
+
+TEST(EkfLaunch, RejectsANegativeLength) {
+  EkfOptions o;
+  o.launch_epochs = -1;
+  EXPECT_THROW(EkfEstimator(SensorModel::from(Sensing{}), {}, o), std::invalid_argument);
+  o = {};
+  o.iterations = 0;
+  EXPECT_THROW(EkfEstimator(SensorModel::from(Sensing{}), {}, o), std::invalid_argument);
 }
 
 // The smoother's Monte Carlo RMSE between its posterior CRLB (less 3 standard errors) and

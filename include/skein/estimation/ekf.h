@@ -17,6 +17,12 @@
 //   by Q, and the step is counted unobservable — never dropped.
 //   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾ (the
 //   paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾; also the prior of the reflection), P = κ(θ̂).
+//   The launch (dense path): a filter never relinearizes the past, and the launch — UAVs a
+//   couple of metres apart under ±40 % range noise, the prior from one snapshot — is where
+//   its linearization fails and the error it makes stays. So the first `launch_epochs`
+//   epochs are estimated by the fixed-lag smoother's window over all of them
+//   (estimation/smoother.h, each step relinearizing every epoch), and the filter starts from
+//   the newest epoch's estimate and marginal covariance. 0: the filter from the snapshot.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h), which the
 // simulator runs beside it on the truth.
 // Range-limited swarms (EkfSolver::sparse; automatic from `sparse_min_parameters` unknowns):
@@ -41,6 +47,7 @@
 namespace skein {
 
 class EkfInformation;
+class SmootherWindow;  // internal (src/estimation/smoother_window.h)
 
 /// How the EKF stores its information: `dense` (the exact filter, P as a dense matrix, n³
 /// per step), `sparse` (range-limited swarms: the information on a chordal pattern, see the
@@ -62,10 +69,13 @@ struct EkfOptions {
   /// (a sparse factor with its selected inverse against a dense n³ inverse).
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
   ChordalPatternOptions pattern;    ///< the sparse filter's pattern
+  /// Dense path: the first this many epochs by the smoother's window (see the header; ≥ 0).
+  int launch_epochs = 20;
 };
 
 class EkfEstimator final : public Estimator {
  public:
+  /// Throws std::invalid_argument for iterations < 1, launch_epochs < 0 or a negative noise.
   EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options = {});
   ~EkfEstimator() override;
   EkfEstimator(EkfEstimator&&) noexcept;
@@ -84,7 +94,10 @@ class EkfEstimator final : public Estimator {
 
  private:
   Points start(const EstimatorInput& in, EstimateInfo* info);
+  Points launch(const EstimatorInput& in, EstimateInfo* info);
   std::unique_ptr<EkfInformation> information_;  ///< dense or chordal (src/estimation/ekf_information.h)
+  std::unique_ptr<SmootherWindow> launch_;       ///< the smoother's window while the launch lasts
+  int launched_ = 0;                             ///< epochs the launch window has estimated
   SensorModel model_;
   std::vector<Box> obstacles_;
   EkfOptions options_;
