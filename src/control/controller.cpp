@@ -153,10 +153,22 @@ Step right_of(const Step& s) {
   return r;
 }
 
-/// The guarded law for one UAV. `sliding` is the UAV's deadlock memory (in/out); `active`
-/// and `bad` are workspace.
+/// The side a slide along the blocking constraint `n` takes: +1 the tangent on the right of
+/// s, −1 the one on its left — the right (the rule two UAVs head-on both keep) unless s
+/// itself runs along the wall to the left by more than a quarter of its length, where the
+/// right would turn the UAV away from its target.
+int slide_side(const Step& s, const Step& n) {
+  const Step r = right_of(s);
+  const Step along = s - s.dot(n) * n;
+  const double quarter = 0.25 * s.norm();
+  return along.norm() > quarter && along.dot(r - r.dot(n) * n) < 0.0 ? -1 : +1;
+}
+
+/// The guarded law for one UAV. `side` is the UAV's deadlock memory (in/out: 0 not sliding,
+/// ±1 sliding on the side slide_side() chose when the slide started); `active` and `bad` are
+/// workspace.
 template <int Max>
-Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol, bool& sliding,
+Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol, signed char& side,
                   std::vector<int>& active, std::vector<int>& bad, ControlStats& stats) {
   // A violated constraint (g < 0: actuation error pushed the UAV in) has b > 0: the
   // projection then moves out while keeping the nominal step's tangential part, so a UAV
@@ -172,7 +184,7 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   }
   const double sn = s.norm();
   if (sn <= tol) {
-    sliding = false;
+    side = 0;
     stats.projected += projected;
     return u;
   }
@@ -180,22 +192,24 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   // of an obstacle face with the target behind it, or two UAVs head-on, the tangential part
   // of s points back to the axis from either side and the UAV chatters in place. A UAV
   // starts sliding when a constraint at its boundary meets s more than 60° head-on, and
-  // keeps sliding — along the tangent on the right of s, consistently — while an activated
-  // constraint still opposes s (sᵀn < 0); then it leaves the wall, like the Bug algorithms.
+  // keeps sliding — along a tangent on one side of s (slide_side), the same side while the
+  // slide lasts — while an activated constraint still opposes s (sᵀn < 0); then it leaves the
+  // wall, like the Bug algorithms.
   const Constraint* block = nullptr;
   double most = 0.0;
   for (const Constraint& c : cs) {
     const double opposed = -c.n.dot(s);
     if (opposed <= most || !c.escape) continue;
-    const bool blocks = sliding || (c.b > -1e-6 && c.n.dot(u) <= c.b + 1e-9 && opposed > 0.5 * sn);
+    const bool blocks = side != 0 || (c.b > -1e-6 && c.n.dot(u) <= c.b + 1e-9 && opposed > 0.5 * sn);
     if (blocks) {
       most = opposed;
       block = &c;
     }
   }
-  sliding = block != nullptr;
+  if (!block) side = 0;
   if (block) {
-    const Step r = right_of(s);
+    if (side == 0) side = static_cast<signed char>(slide_side(s, block->n));
+    const Step r = right_of(s) * static_cast<double>(side);
     Step t = r - r.dot(block->n) * block->n;
     if (t.norm() > 1e-12 * sn) {
       t *= sn / t.norm();
@@ -347,14 +361,14 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
       continue;
     }
     const Step s = nominal.col(i - 1);
-    bool sliding = sliding_[i - 1] != 0;
+    signed char side = sliding_[i - 1];
     const bool inline_storage = cs.size() <= static_cast<std::size_t>(kInlineConstraints);
     Step u = guarded ? inline_storage
-                           ? guarded_step<kInlineConstraints>(s, cs, gamma, o.tolerance, sliding, w.active, w.bad, stats)
-                           : guarded_step<Eigen::Dynamic>(s, cs, gamma, o.tolerance, sliding, w.active, w.bad, stats)
+                           ? guarded_step<kInlineConstraints>(s, cs, gamma, o.tolerance, side, w.active, w.bad, stats)
+                           : guarded_step<Eigen::Dynamic>(s, cs, gamma, o.tolerance, side, w.active, w.bad, stats)
              : inline_storage ? paper_step<kInlineConstraints>(s, cs, w.active)
                               : paper_step<Eigen::Dynamic>(s, cs, w.active);
-    sliding_[i - 1] = sliding;
+    sliding_[i - 1] = side;
     if (!u.allFinite()) u.setZero();  // cannot happen by construction; never let a NaN through
     steps.col(i - 1) = u;
   }

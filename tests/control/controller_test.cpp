@@ -148,6 +148,28 @@ TEST(Controller, BiasedNominalStepIntoAWallIsProjectedWhenTheTargetIsOnTheUavsSi
   EXPECT_GE(untold.min_clearance, 1.0 - 1e-9);
 }
 
+// A UAV at a wall (the left face of the box, clearance d_O) with its target behind the box
+// slides along the face toward the target's side: up for a target up and to the right, down
+// for one down and to the right; a target straight behind keeps the right (down). Then it
+// goes around and reaches the target.
+TEST(Controller, ASlideAlongAWallTurnsTowardTheTargetsSide) {
+  const Box box{v2(0, 0), v2(2, 2)};
+  const Vec start = v2(-1.0, 1.0);
+  struct Case {
+    Vec target;
+    double sign;  ///< of the first steps' move along the face (+1 up)
+  };
+  for (const Case& c : {Case{v2(3, 4.5), +1.0}, Case{v2(3, -2.5), -1.0}, Case{v2(4, 1.0), -1.0}}) {
+    SCOPED_TRACE(c.target.transpose());
+    const BiasedFlight first = fly_biased(start, c.target, v2(0, 0), box, true, 10);
+    EXPECT_GT(first.slides, 0);
+    EXPECT_GT(c.sign * (first.final_position.y() - start.y()), 0.5);
+    const BiasedFlight f = fly_biased(start, c.target, v2(0, 0), box, true, 2000);
+    EXPECT_LT((f.final_position - c.target).norm(), 1e-9) << f.final_position.transpose();
+    EXPECT_GE(f.min_clearance, 1.0 - 1e-9);
+  }
+}
+
 TEST(Controller, TargetsOfAnotherSwarmAreRefused) {
   Controller controller(options(ControlPolicy::guarded), 2);
   const Points three = Points::Zero(2, 3);

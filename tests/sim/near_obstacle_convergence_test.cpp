@@ -66,16 +66,13 @@ void converges_where_the_paper_model_does(EstimatorKind kind) {
   EXPECT_GE(other.converged, paper.converged) << to_string(kind);
 }
 
-// The acceptance test of the convergence goal near obstacles, for each tracker; run on demand
-// (--gtest_also_run_disabled_tests --gtest_filter='NearObstacles.*'). `smoother` meets it by
-// no margin: 199 of 200 trials against the paper model's 199 in the x86-64-v3 build, but the
-// paper model's 200 in the portable one (the closed loop is chaotic: rounding moves single
-// trials). `ekf` does not meet it (some launches of these high-noise formations diverge in
-// the first steps, docs/model.md).
-TEST(NearObstacles, DISABLED_SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+// The acceptance test of the convergence goal near obstacles, for each tracker. The closed
+// loop is chaotic (rounding moves single trials between builds), so the margin matters: both
+// trackers converge in 200 of 200 trials in the x86-64-v3 build, the paper model in 199.
+TEST(NearObstacles, SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
   converges_where_the_paper_model_does(EstimatorKind::smoother);
 }
-TEST(NearObstacles, DISABLED_EkfConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+TEST(NearObstacles, EkfConvergesWhereThePaperModelDoesOnGeneratedFormations) {
   converges_where_the_paper_model_does(EstimatorKind::ekf);
 }
 

@@ -57,7 +57,9 @@ TEST(Trajectory, TargetsAreWhereEachStepsFramePutsThem) {
 }
 
 // indoor-3d: the frame drifts as the swarm flies, so the start frame's targets are off the
-// converged formation (every UAV by more than 1 m); the final step's frame puts them under it.
+// converged formation (by more than 1 m in the RMS, each UAV's farther than the final frame's;
+// the drift is a turn about the user, so the UAVs near it move least); the final step's frame
+// puts them under it.
 TEST(Trajectory, FinalTargetsLieUnderAConvergedFormation) {
   Scenario s = shipped("indoor-3d");
   s.simulation.trials = 1;
@@ -68,7 +70,8 @@ TEST(Trajectory, FinalTargetsLieUnderAConvergedFormation) {
   const Eigen::VectorXd final_off = (r.trajectory.target.back() - truth).colwise().norm();
   const Eigen::VectorXd start_off = (r.targets_world - truth).colwise().norm();
   EXPECT_LT(final_off.maxCoeff(), convergence);
-  EXPECT_GT(start_off.minCoeff(), convergence);
+  EXPECT_GT(std::sqrt(start_off.squaredNorm() / static_cast<double>(start_off.size())), convergence);
+  EXPECT_TRUE((start_off.array() > final_off.array()).all()) << start_off.transpose() << " / " << final_off.transpose();
   EXPECT_NEAR(final_off.mean(), r.final_rmse_m, 1e-9);
 }
 

@@ -24,11 +24,13 @@
 //                   ≥ d_S. So the true separation never drops below d_S nor the clearance below
 //                   d_O. A violated constraint (g < 0, e.g. after actuation noise) is restored
 //                   first (b = min(γ, −g)). Deadlock escape: a step blocked head-on (> 60°)
-//                   by a constraint at its boundary slides along the tangent on its right, and
-//                   keeps sliding while an activated constraint opposes it (wall following,
-//                   as the Bug algorithms): around an obstacle face; two UAVs meeting head-on
-//                   both keep right. Given the targets (set_targets), only an obstacle with
-//                   the target behind it is followed.
+//                   by a constraint at its boundary slides along the tangent on its right —
+//                   on its left where the step itself runs along the wall to the left by more
+//                   than a quarter of its length (toward the target's side) — and keeps
+//                   sliding on that side while an activated constraint opposes it (wall
+//                   following, as the Bug algorithms): around an obstacle face; two UAVs
+//                   meeting head-on both keep right. Given the targets (set_targets), only an
+//                   obstacle with the target behind it is followed.
 // Every step has length ≤ γ under `guarded`; `paper` follows the print (restoration may add).
 // With actuation error (u executed as u + N(0, σ_a² I)) no deterministic law can promise the
 // distances; `guarded` keeps a 5-σ_a margin on top of d_S and d_O (noise_margin_m).
@@ -132,7 +134,7 @@ class Controller {
 
  private:
   ControllerOptions options_;
-  std::vector<char> sliding_;
+  std::vector<signed char> sliding_;  ///< per UAV: 0, or the side of its slide (±1)
   Points targets_;       ///< set_targets(), D × N; empty: none
   struct Workspace;  ///< the constraints and projections of one call, kept between calls
   std::unique_ptr<Workspace> work_;
