@@ -68,15 +68,15 @@ void tracker_step(benchmark::State& state, skein::SensingModel m) {
 
 /// The launch: a tracker's first kWarmUp / 2 steps from reset on the circle, per iteration
 /// (while the launch is in the smoother's window it optimizes the whole window at every step
-/// and tries the restart from dead reckoning). items_per_second: steps.
-template <class Tracker>
-void tracker_launch(benchmark::State& state, skein::SensingModel m) {
+/// and tries the restart from dead reckoning; so does the EKF's launch). items_per_second: steps.
+template <class Tracker, class... Options>
+void tracker_launch(benchmark::State& state, skein::SensingModel m, const Options&... options) {
   const Circle c(static_cast<int>(state.range(0)), m);
   std::mt19937_64 rng(1);
   std::vector<skein::Received> received(kWarmUp / 2);
   for (auto& r : received) r = c.draw(rng);
   for (auto _ : state) {
-    Tracker tracker(c.model, {});
+    Tracker tracker(c.model, {}, options...);
     tracker.reset(c.nodes);
     for (std::size_t k = 0; k < received.size(); ++k)
       benchmark::DoNotOptimize(
@@ -94,6 +94,12 @@ void BM_EkfLaunch(benchmark::State& state, skein::SensingModel m) { tracker_laun
 void BM_SmootherLaunch(benchmark::State& state, skein::SensingModel m) {
   tracker_launch<skein::SmootherEstimator>(state, m);
 }
+/// The plain filter's launch: from the snapshot, no launch window (launch_epochs = 0).
+void BM_FilterLaunch(benchmark::State& state, skein::SensingModel m) {
+  skein::EkfOptions o;
+  o.launch_epochs = 0;
+  tracker_launch<skein::EkfEstimator>(state, m, o);
+}
 
 BENCHMARK_CAPTURE(BM_EkfStep, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_EkfStep, bearing, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
@@ -101,5 +107,6 @@ BENCHMARK_CAPTURE(BM_SmootherStep, ranging, skein::SensingModel::ranging)->Arg(9
 BENCHMARK_CAPTURE(BM_SmootherStep, bearing, skein::SensingModel::bearing)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_EkfLaunch, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(100)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SmootherLaunch, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(100)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_FilterLaunch, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(100)->Unit(benchmark::kMillisecond);
 
 }  // namespace

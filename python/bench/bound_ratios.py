@@ -3,6 +3,7 @@ cases (ranging/bearing × LOS/NLOS), with and without actuation error: the table
 docs/model.md ("Estimation"). Run from the repository with the bindings built:
 
     PYTHONPATH=build/python python3 python/bench/bound_ratios.py [--estimators ekf,smoother] [--trials 100]
+        [--ekf-launch-epochs N]   (the EKF's launch window; 0: the plain filter from the snapshot)
 
 Per case: the ratio at k = K, the largest ratio over every k, and where it is.
 """
@@ -28,6 +29,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--estimators", default="ekf,smoother")
     p.add_argument("--trials", type=int, default=100)
+    p.add_argument("--ekf-launch-epochs", type=int, default=None)
     a = p.parse_args()
     print("| σ_a [m] | case | estimator | RMSE / PCRLB at k = K [m] | ratio at K | worst ratio (k) |")
     print("|---|---|---|---|---|---|")
@@ -35,8 +37,13 @@ def main():
         for base in ("los", "nlos"):
             for model in ("ranging", "bearing"):
                 for est in a.estimators.split(","):
+                    factory = None
+                    if est == "ekf" and a.ekf_launch_epochs is not None:
+                        def factory(s, n=a.ekf_launch_epochs, sa=sigma_a):
+                            return skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sa,
+                                                      launch_epochs=n)
                     r = skein.simulate(case_scenario(est, model, base, sigma_a), trials=a.trials,
-                                       record_trajectory=False)
+                                       record_trajectory=False, estimator=factory)
                     e, b = np.asarray(r.estimation_rmse_m), np.asarray(r.bound_rmse_m)
                     ratio = e / b
                     k = int(ratio.argmax())
