@@ -68,7 +68,8 @@ void converges_where_the_paper_model_does(EstimatorKind kind) {
 
 // The acceptance test of the convergence goal near obstacles, for each tracker. The closed
 // loop is chaotic (rounding moves single trials between builds), so the margin matters: both
-// trackers converge in 200 of 200 trials in the x86-64-v3 build, the paper model in 199.
+// trackers converge in 200 of 200 trials in the x86-64-v3 build, the paper model in 199; in
+// the portable build all three in 200.
 TEST(NearObstacles, SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
   converges_where_the_paper_model_does(EstimatorKind::smoother);
 }
