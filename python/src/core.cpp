@@ -114,6 +114,7 @@ py::dict simulation_dict(const SimulationParams& s) {
   d["seed"] = s.seed;
   d["estimator"] = to_string(s.estimator);
   d["bound"] = s.bound;
+  d["launch_epochs"] = s.launch_epochs;
   return d;
 }
 

@@ -623,7 +623,7 @@ void Reader::control(const YAML::Node& n, ControlParams& out) const {
 
 void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
   const std::string key = "simulation";
-  check_map(n, key, {"steps", "trials", "seed", "estimator", "bound"}, "the simulation section");
+  check_map(n, key, {"steps", "trials", "seed", "estimator", "bound", "launch_epochs"}, "the simulation section");
   constexpr long long int_max = std::numeric_limits<int>::max();
   if (const YAML::Node v = n["steps"]) out.steps = static_cast<int>(integer(v, "simulation.steps", 1, int_max));
   if (const YAML::Node v = n["trials"]) out.trials = static_cast<int>(integer(v, "simulation.trials", 1, int_max));
@@ -637,6 +637,8 @@ void Reader::simulation(const YAML::Node& n, SimulationParams& out) const {
     if (b != "true" && b != "false") fail(v, "simulation.bound", fmt::format("expected true or false, got '{}'", b));
     out.bound = b == "true";
   }
+  if (const YAML::Node v = n["launch_epochs"])
+    out.launch_epochs = static_cast<int>(integer(v, "simulation.launch_epochs", 0, int_max, "an epoch count ≥ 0"));
 }
 
 void Reader::check_coordinates(const Formation& f, const std::string& key, std::string_view what) const {

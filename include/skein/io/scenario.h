@@ -28,6 +28,7 @@
 #include "skein/control/controller.h"
 #include "skein/core/error.h"
 #include "skein/core/geometry.h"
+#include "skein/estimation/ekf.h"
 #include "skein/sensing/measurement.h"
 
 namespace skein {
@@ -59,6 +60,9 @@ struct SimulationParams {
   /// ekf, smoother: run their posterior CRLB recursion beside the filter (the `bound` column); false
   /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
   bool bound = true;
+  /// ekf: its first epochs estimated by the smoother's window before it filters (the dense
+  /// path; estimation/ekf.h); 0: the filter from the first snapshot. ≥ 0.
+  int launch_epochs = EkfOptions{}.launch_epochs;
 };
 
 /// A walking user (`user: {path: [[x, y], …], speed: v}`, the paper's future work): at time t
