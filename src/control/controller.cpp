@@ -206,8 +206,9 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
       block = &c;
     }
   }
-  if (!block) side = 0;
-  if (block) {
+  if (!block) {
+    side = 0;
+  } else {
     if (side == 0) side = static_cast<signed char>(slide_side(s, block->n));
     const Step r = right_of(s) * static_cast<double>(side);
     Step t = r - r.dot(block->n) * block->n;

@@ -217,15 +217,12 @@ const Eigen::MatrixXd& EkfEstimator::covariance() const {
 }
 
 Eigen::MatrixXd EkfEstimator::node_covariance(int n) const {
+  if (launch_) return launch_->node_covariance(n);
   const int dim = static_cast<int>(state_.rows());
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
   const int o = gauge_.offset[n], f = gauge_.free[n];
-  if (f == 0) return c;
-  if (launch_) {
-    if (launch_->covariance().size() > 0) c.topLeftCorner(f, f) = launch_->covariance().block(o, o, f, f);
-  } else if (information_) {
-    c.topLeftCorner(f, f) = information_->covariance_block(o, f);
-  }
+  if (f == 0 || !information_) return c;
+  c.topLeftCorner(f, f) = information_->covariance_block(o, f);
   return c;
 }
 
@@ -234,7 +231,6 @@ void EkfEstimator::reset(const Points& initial) {
   gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
   information_.reset();
   launch_.reset();
-  launched_ = 0;
 }
 
 Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
@@ -276,8 +272,10 @@ Points EkfEstimator::launch(const EstimatorInput& in, EstimateInfo* info) {
   launch_->step(in);
   const SmootherEpoch& newest = launch_->epochs().back();
   state_ = newest.nodes;
-  if (info) info->unobservable = launch_->degenerate() || any_weak(newest.own, gauge_, options_.sigma_max_m);
-  if (++launched_ == options_.launch_epochs) {
+  if (info) info->unobservable = launch_->unobservable();
+  // The window's lag is launch_epochs and nothing is marginalized before it is full: it
+  // holds one epoch per step of the launch.
+  if (static_cast<int>(launch_->epochs().size()) == options_.launch_epochs) {
     information_ = make_dense_information(model_, gauge_, options_);
     information_->start(state_, newest.z, launch_->covariance());
     launch_.reset();

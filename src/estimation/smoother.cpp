@@ -409,6 +409,18 @@ void SmootherWindow::step(const EstimatorInput& in) {
   covariance_ = block_inverse(epochs_.size() - 1);
 }
 
+bool SmootherWindow::unobservable() const {
+  return degenerate_ || any_weak(epochs_.back().own, gauge_, options_.sigma_max_m);
+}
+
+Eigen::MatrixXd SmootherWindow::node_covariance(int n) const {
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(gauge_.dimension, gauge_.dimension);
+  if (covariance_.size() == 0 || n < 0 || n >= gauge_.node_count() || gauge_.free[n] == 0) return c;
+  const int o = gauge_.offset[n], f = gauge_.free[n];
+  c.topLeftCorner(f, f) = covariance_.block(o, o, f, f);
+  return c;
+}
+
 SmootherEstimator::SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles,
                                      const SmootherOptions& options) {
   if (options.lag < 1) throw std::invalid_argument("smoother: lag must be ≥ 1");
@@ -427,22 +439,13 @@ void SmootherEstimator::reset(const Points& initial) { w_->reset(initial); }
 
 Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   w_->step(in);
-  if (info)
-    info->unobservable = w_->degenerate() || any_weak(w_->epochs().back().own, w_->gauge(), w_->options().sigma_max_m);
+  if (info) info->unobservable = w_->unobservable();
   return w_->epochs().back().nodes;
 }
 
 const Eigen::MatrixXd& SmootherEstimator::covariance() const { return w_->covariance(); }
 
-Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const {
-  const Gauge& g = w_->gauge();
-  const int dim = g.dimension;
-  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(dim, dim);
-  const Eigen::MatrixXd& p = w_->covariance();
-  if (p.size() == 0 || n < 0 || n >= g.node_count() || g.free[n] == 0) return c;
-  c.topLeftCorner(g.free[n], g.free[n]) = p.block(g.offset[n], g.offset[n], g.free[n], g.free[n]);
-  return c;
-}
+Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const { return w_->node_covariance(n); }
 
 int SmootherEstimator::window() const { return static_cast<int>(w_->epochs().size()); }
 

@@ -71,6 +71,12 @@ class SmootherWindow {
   const Eigen::MatrixXd& covariance() const { return covariance_; }
   /// Whether a block of the factor needed a ridge to be definite since the last step.
   bool degenerate() const { return degenerate_; }
+  /// The newest epoch counts as unobservable: degenerate(), or a node its links leave weaker
+  /// than 1/σ_max² (the EKF's rule, estimator.h).
+  bool unobservable() const;
+  /// Node n's D × D block of covariance() (zero rows for its known coordinates; zero before
+  /// the first step).
+  Eigen::MatrixXd node_covariance(int n) const;
 
   // The parts of a step, for the tests.
   void start(const EstimatorInput& in);

@@ -97,7 +97,6 @@ class EkfEstimator final : public Estimator {
   Points launch(const EstimatorInput& in, EstimateInfo* info);
   std::unique_ptr<EkfInformation> information_;  ///< dense or chordal (src/estimation/ekf_information.h)
   std::unique_ptr<SmootherWindow> launch_;       ///< the smoother's window while the launch lasts
-  int launched_ = 0;                             ///< epochs the launch window has estimated
   SensorModel model_;
   std::vector<Box> obstacles_;
   EkfOptions options_;
