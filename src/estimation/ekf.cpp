@@ -14,6 +14,7 @@
 #include "bounds/information_chain.h"
 #include "skein/estimation/localizer.h"
 #include "estimation/ekf_information.h"
+#include "estimation/frame_turn.h"
 #include "estimation/residuals.h"
 #include "estimation/smoother_window.h"
 
@@ -36,6 +37,10 @@ class DenseInformation final : public EkfInformation {
   void predict(const Points& predicted, Measurements&) override {
     p_pred_ = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
     y_pred_ = spd_inverse(p_pred_, floor_);
+  }
+  void turn_prior(double psi) override {
+    turn_information(p_pred_, gauge_, psi);
+    turn_information(y_pred_, gauge_, psi);
   }
   bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
                  const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
@@ -106,6 +111,7 @@ class ChordalInformation final : public EkfInformation {
       }
     }
     chain_.add_process_noise(options_.actuation_noise_m, predicted, gauge_);
+    links_ = z.links;
     cross_p_.assign(z.links.size(), Eigen::Matrix3d::Zero());
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
@@ -115,6 +121,21 @@ class ChordalInformation final : public EkfInformation {
         for (int k = 0; k < fj; ++k) c(r, k) = chain_.factor.inverse(gauge_.offset[i] + r, gauge_.offset[j] + k);
     }
     y_pred_ = &chain_.predicted_information(gauge_);
+  }
+  /// Y⁻ by B_ψ on its pattern (which holds whole node blocks), and the gate's blocks of P⁻
+  /// by each node's turn.
+  void turn_prior(double psi) override {
+    if (y_pred_ != &y_turned_) {
+      y_turned_ = *y_pred_;
+      y_pred_ = &y_turned_;
+    }
+    if (!turn_information(y_turned_, gauge_, psi)) fail("the pattern splits a node's block");
+    const Eigen::Matrix3d r = turn_block(psi);
+    auto turn_of = [&](int n) -> Eigen::Matrix3d { return turns(gauge_, n) ? r : Eigen::Matrix3d::Identity(); };
+    for (int n = 0; n < gauge_.node_count(); ++n)
+      chain_.node_cov[n] = turn_of(n) * chain_.node_cov[n] * turn_of(n).transpose();
+    for (std::size_t l = 0; l < links_.size(); ++l)
+      cross_p_[l] = turn_of(links_[l].i) * cross_p_[l] * turn_of(links_[l].j).transpose();
   }
   bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
                  const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
@@ -177,8 +198,10 @@ class ChordalInformation final : public EkfInformation {
   EkfOptions options_;
   double floor_, radius_;
   InformationChain chain_;
+  std::vector<Link> links_;               ///< the step's links (predict)
   std::vector<Eigen::Matrix3d> cross_p_;  ///< each link's cross block of P⁻ (zero-padded)
-  const Eigen::SparseMatrix<double>* y_pred_ = nullptr;  ///< Y⁻ on the pattern (chain_'s)
+  const Eigen::SparseMatrix<double>* y_pred_ = nullptr;  ///< Y⁻ on the pattern (chain_'s, or y_turned_)
+  Eigen::SparseMatrix<double> y_turned_;  ///< Y⁻ turned with the estimate (turn_prior)
   Eigen::SparseMatrix<double> h_;  ///< Hᵀ W H of the last linearization
 };
 
@@ -300,8 +323,19 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   Eigen::VectorXd theta = theta_pred, b;
   std::vector<Eigen::MatrixXd> own;
   bool factored = false;
+  // Each linearization takes the prior carried along the iterate's turn (frame_turn.h).
+  double turn = 0.0;
+  Eigen::VectorXd prior_mean = theta_pred;
+  auto carry_prior = [&] {
+    const double psi = turn_between(predicted, nodes);
+    if (psi == turn) return;
+    information_->turn_prior(psi - turn);
+    turn = psi;
+    prior_mean = turned_mean(predicted, gauge_, psi);
+  };
   for (int it = 0; it < options_.iterations; ++it) {
-    factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
+    carry_prior();
+    factored = information_->linearize(nodes, predicted, z, theta - prior_mean, b, own);
     if (!factored) break;
     const Eigen::VectorXd delta = information_->solve(b);
     if (!delta.allFinite()) break;
@@ -309,7 +343,10 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
     unpack(theta, gauge_, nodes);
     if (delta.dot(b) < options_.tolerance * static_cast<double>(gauge_.size)) break;
   }
-  if (!factored) factored = information_->linearize(nodes, predicted, z, theta - theta_pred, b, own);
+  if (!factored) {
+    carry_prior();
+    factored = information_->linearize(nodes, predicted, z, theta - prior_mean, b, own);
+  }
   information_->posterior(factored);
   state_ = nodes;
   if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);

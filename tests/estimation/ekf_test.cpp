@@ -9,6 +9,7 @@
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
 #include "skein/estimation/ml.h"
+#include "skein/io/scenario.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sim/simulator.h"
@@ -53,6 +54,28 @@ TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
     RecordProperty(std::string("ratio_range_") + to_string(m), fmt_ratio(worst_low, worst_high));
     EXPECT_EQ(r.separation_violations, 0);
   }
+}
+
+// A weak heading: 100 UAVs from a 5 m grid whose UAV 1 is 5 m from the user (swarm-1000's
+// layout, a tenth of it), so that one snapshot fixes the frame's heading to tens of degrees
+// and UAV 1's actuation error turns the frame by 0.6° a step. Past the launch window the
+// filter must follow the heading as its bound does: it carries its prior along the turn of
+// each update (estimation/frame_turn.h); with a Cartesian prior the worst ratio here is 2.85.
+TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
+  Scenario s = paper("swarm-1000");
+  s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
+  s.target = grid_formation(Vec::Zero(2), 6.0, 100, 10);
+  s.simulation.estimator = EstimatorKind::ekf;
+  s.simulation.trials = 10;
+  s.simulation.steps = 120;
+  const SimulationResult r = simulate(s);
+  ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
+  double worst = 0.0;
+  for (std::size_t k = static_cast<std::size_t>(EkfOptions{}.launch_epochs); k < r.bound_rmse_m.size(); ++k) {
+    EXPECT_LT(r.estimation_rmse_m[k], 2.0 * r.bound_rmse_m[k]) << "k = " << k;
+    worst = std::max(worst, r.estimation_rmse_m[k] / r.bound_rmse_m[k]);
+  }
+  RecordProperty("worst_ratio", std::to_string(worst));
 }
 
 TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {

@@ -12,7 +12,12 @@
 //            step δ has δᵀ A δ / n < `tolerance` (A = P⁻⁻¹ + Hᵀ W H, n the unknowns), innovations
 //            beyond `gate_sigma` σ gated out (NLOS outliers the predicted LOS flags missed);
 //            P⁺ = (P⁻⁻¹ + Hᵀ W H)⁻¹ with H at the last linearization. The LOS flags of the links are predicted from θ⁻ and the
-//            obstacle map (estimator.h), never taken from the truth.
+//            obstacle map (estimator.h), never taken from the truth. Each linearization
+//            takes the prior carried along the iterate's turn about the user (the frame's
+//            heading, its weakest direction when UAV 1 is near the user): mean and
+//            information turned with UAVs 2…N, so that the prior's weak direction stays the
+//            turn at the iterate and the sum with the new epoch's information does not
+//            claim a heading neither holds (src/estimation/frame_turn.h).
 //   A UAV that a step's links cannot fix is carried by the prediction, its covariance grows
 //   by Q, and the step is counted unobservable — never dropped.
 //   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾ (the
