@@ -1,0 +1,33 @@
+"""The measurement scripts of python/bench that docs/ quote run as documented (a short run)."""
+import os
+import re
+import subprocess
+import sys
+
+from conftest import SCENARIOS, SOURCE_DIR
+
+
+def run(script, *args):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    return subprocess.run([sys.executable, str(SOURCE_DIR / "python" / "bench" / script), *args], env=env,
+                          capture_output=True, text=True, check=True).stdout
+
+
+def test_heading_splits_the_error_into_the_turn_and_the_rest():
+    out = run("heading.py", str(SCENARIOS / "paper-formation-los.yaml"), "--trials", "1", "--steps", "20",
+              "--every", "10")
+    rows = [line.split("|")[1:-1] for line in out.splitlines() if re.match(r"\| \d+ \|", line)]
+    assert [int(r[0]) for r in rows] == [0, 1, 10, 20]
+    for k, rmse, turned, psi, claimed, bound, ratio in ([float(x) for x in r] for r in rows):
+        assert 0.0 < turned <= rmse + 1e-9  # taking out the best turn never adds error
+        assert bound > 0.0 and claimed > 0.0 and psi >= 0.0
+        assert abs(ratio - rmse / bound) < 0.01 + 0.01 * ratio
+    assert re.search(r"largest RMSE / PCRLB from k = 20 on: [\d.]+ \(k = 20\)", out)
+
+
+def test_heading_names_a_scenario_without_an_estimator_key(tmp_path):
+    bad = tmp_path / "no-key.yaml"
+    bad.write_text((SCENARIOS / "paper-formation-los.yaml").read_text().replace("estimator:", "seed_only:"))
+    r = subprocess.run([sys.executable, str(SOURCE_DIR / "python" / "bench" / "heading.py"), str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "no simulation.estimator key" in r.stderr
