@@ -5,15 +5,16 @@ best turn of UAVs 2…N about the user is taken out, that turn, the RMS σ the t
 
     PYTHONPATH=build/python python3 python/bench/heading.py scenarios/swarm-1000.yaml
         [--estimator ekf|smoother] [--trials 4] [--steps 120] [--every 10] [--launch-epochs N]
+        [--reference-uav K]   (UAV K numbered 1 instead, so that it defines the frame's +x axis)
 
 Each column is the root mean square over the trials; the turn ψ is the least-squares rotation
 about the user's z axis that carries the estimate onto the truth.
 """
 import argparse
 import pathlib
-import re
 
 import numpy as np
+import yaml  # python3-yaml, which python3-distributed (scripts/setup.sh) brings
 
 import skein
 
@@ -30,12 +31,25 @@ def turn_deg(estimate, truth):
     return np.degrees(psi), left
 
 
-def scenario_with(path, estimator):
-    text = pathlib.Path(path).read_text()
-    text, n = re.subn(r"estimator:\s*\w+", f"estimator: {estimator}", text, count=1)
-    if n != 1:
-        raise SystemExit(f"{path}: no simulation.estimator key to set")
-    return skein.parse_scenario(text, str(path))
+def scenario_with(path, estimator, reference_uav=1):
+    """The scenario with `estimator`, and UAV `reference_uav` swapped with UAV 1 (2-D): its
+    start and target become UAV 1's, the targets turned so that its target lies on +x."""
+    data = yaml.safe_load(pathlib.Path(path).read_text())
+    data.setdefault("simulation", {})["estimator"] = estimator
+    s = skein.scenario_from_dict(data, str(path))
+    if reference_uav == 1:
+        return s
+    if s.dimension != 2 or not 1 <= reference_uav <= s.uav_count:
+        raise SystemExit(f"--reference-uav: a UAV 1…{s.uav_count} of a 2-D scenario expected, got {reference_uav}")
+    k = reference_uav - 1
+    start, target = s.start.copy(), s.target.copy()
+    for a in (start, target):
+        a[:, [0, k]] = a[:, [k, 0]]
+    turn = -np.arctan2(target[1, 0], target[0, 0])
+    target = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]]) @ target
+    target[1, 0] = 0.0
+    data["uavs"] = {"start": start.T.tolist(), "target": target.T.tolist()}
+    return skein.scenario_from_dict(data, f"{path} (UAV {reference_uav} as UAV 1)")
 
 
 def main():
@@ -46,8 +60,9 @@ def main():
     p.add_argument("--steps", type=int, default=120)
     p.add_argument("--every", type=int, default=10, help="print every this many steps (and k = 1)")
     p.add_argument("--launch-epochs", type=int, default=None, help="ekf: its launch window (default: the scenario's)")
+    p.add_argument("--reference-uav", type=int, default=1, help="the UAV numbered 1 (the frame's +x axis)")
     a = p.parse_args()
-    s = scenario_with(a.scenario, a.estimator)
+    s = scenario_with(a.scenario, a.estimator, a.reference_uav)
     rows = np.zeros((a.steps + 1, 5))  # Σ over trials of rmse², turned², ψ², claimed², bound²
     for trial in range(a.trials):
         estimator = None
@@ -66,7 +81,8 @@ def main():
             claimed2 = sum(np.trace(loop.node_covariance(i)) for i in range(1, n + 1)) / n
             rows[k] += (rmse2, left ** 2, psi ** 2, claimed2, max(loop.bound_trace, 0.0) / n)
     rms = np.sqrt(rows / a.trials)
-    print(f"{s.name}, {a.estimator}, {a.trials} trials: RMS over the trials [m, °]")
+    print(f"{s.name}, {a.estimator}, {a.trials} trials, UAV 1 starting {np.linalg.norm(s.start[:, 0] - s.user):.0f} m "
+          f"from the user: RMS over the trials [m, °]")
     print("| k | RMSE | RMSE, turn taken out | turn ψ | claimed σ | PCRLB | RMSE / PCRLB |")
     print("|---|---|---|---|---|---|---|")
     for k in range(a.steps + 1):

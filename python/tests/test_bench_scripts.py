@@ -25,9 +25,14 @@ def test_heading_splits_the_error_into_the_turn_and_the_rest():
     assert re.search(r"largest RMSE / PCRLB from k = 20 on: [\d.]+ \(k = 20\)", out)
 
 
-def test_heading_names_a_scenario_without_an_estimator_key(tmp_path):
-    bad = tmp_path / "no-key.yaml"
-    bad.write_text((SCENARIOS / "paper-formation-los.yaml").read_text().replace("estimator:", "seed_only:"))
-    r = subprocess.run([sys.executable, str(SOURCE_DIR / "python" / "bench" / "heading.py"), str(bad)],
-                       capture_output=True, text=True)
-    assert r.returncode != 0 and "no simulation.estimator key" in r.stderr
+def test_heading_names_a_reference_uav_out_of_range():
+    r = subprocess.run([sys.executable, str(SOURCE_DIR / "python" / "bench" / "heading.py"),
+                        str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "10"],
+                       capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    assert r.returncode != 0 and "a UAV 1…9 of a 2-D scenario expected, got 10" in r.stderr
+
+
+def test_heading_renumbers_the_reference_uav():
+    out = run("heading.py", str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "7", "--trials", "1",
+              "--steps", "1")
+    assert "UAV 1 starting 6 m from the user" in out  # UAV 7 starts at (6, 0), UAV 1 at (2, 0)
