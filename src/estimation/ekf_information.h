@@ -34,8 +34,9 @@ class EkfInformation {
   /// Turns the update's prior — Y⁻, and the P⁻ the gate reads — by ψ more: Y⁻ ← B_ψ Y⁻ B_ψᵀ
   /// (estimation/frame_turn.h), so that its weak direction follows the estimate's turn.
   virtual void turn_prior(double psi) = 0;
-  /// The update's normal equations at `nodes`: A = Y⁻ + HᵀWH, b = −HᵀW r − Y⁻ (θ − θ⁻) with
-  /// `from_prediction` = θ − θ⁻, the gated residuals left out; A factored. `own`: each node's
+  /// The update's normal equations at `nodes`: A = Y⁻ + HᵀWH, b = −HᵀW r − Y⁻ (θ − m) with
+  /// `from_prediction` = θ − m (m the prior's mean, θ⁻ carried along the turn), the gated
+  /// residuals left out; A factored. `own`: each node's
   /// D × D block of HᵀWH. False when A is not definite above the 1/σ_max² floor.
   virtual bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
                          const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
