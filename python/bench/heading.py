@@ -89,8 +89,8 @@ def main():
         if k == 1 or k % a.every == 0:
             r = rms[k]
             print(f"| {k} | {r[0]:.2f} | {r[1]:.2f} | {r[2]:.1f} | {r[3]:.2f} | {r[4]:.2f} | {r[0] / r[4]:.2f} |")
-    worst = int(np.argmax(rms[20:, 0] / rms[20:, 4])) + 20 if a.steps >= 20 else 0
     if a.steps >= 20:
+        worst = int(np.argmax(rms[20:, 0] / rms[20:, 4])) + 20
         print(f"largest RMSE / PCRLB from k = 20 on: {rms[worst, 0] / rms[worst, 4]:.2f} (k = {worst})")
 
 

@@ -38,7 +38,7 @@ class DenseInformation final : public EkfInformation {
     p_pred_ = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
     y_pred_ = spd_inverse(p_pred_, floor_);
   }
-  void turn_prior(double psi) override {
+  void turn_prior(double psi, const Measurements&) override {
     turn_information(p_pred_, gauge_, psi);
     turn_information(y_pred_, gauge_, psi);
   }
@@ -111,7 +111,6 @@ class ChordalInformation final : public EkfInformation {
       }
     }
     chain_.add_process_noise(options_.actuation_noise_m, predicted, gauge_);
-    links_ = z.links;
     cross_p_.assign(z.links.size(), Eigen::Matrix3d::Zero());
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
@@ -124,7 +123,7 @@ class ChordalInformation final : public EkfInformation {
   }
   /// Y⁻ by B_ψ on its pattern (which holds whole node blocks), and the gate's blocks of P⁻
   /// by each node's turn.
-  void turn_prior(double psi) override {
+  void turn_prior(double psi, const Measurements& z) override {
     if (y_pred_ != &y_turned_) {
       y_turned_ = *y_pred_;
       y_pred_ = &y_turned_;
@@ -134,8 +133,8 @@ class ChordalInformation final : public EkfInformation {
     auto turn_of = [&](int n) -> Eigen::Matrix3d { return turns(gauge_, n) ? r : Eigen::Matrix3d::Identity(); };
     for (int n = 0; n < gauge_.node_count(); ++n)
       chain_.node_cov[n] = turn_of(n) * chain_.node_cov[n] * turn_of(n).transpose();
-    for (std::size_t l = 0; l < links_.size(); ++l)
-      cross_p_[l] = turn_of(links_[l].i) * cross_p_[l] * turn_of(links_[l].j).transpose();
+    for (std::size_t l = 0; l < z.links.size(); ++l)
+      cross_p_[l] = turn_of(z.links[l].i) * cross_p_[l] * turn_of(z.links[l].j).transpose();
   }
   bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
                  const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
@@ -198,7 +197,6 @@ class ChordalInformation final : public EkfInformation {
   EkfOptions options_;
   double floor_, radius_;
   InformationChain chain_;
-  std::vector<Link> links_;               ///< the step's links (predict)
   std::vector<Eigen::Matrix3d> cross_p_;  ///< each link's cross block of P⁻ (zero-padded)
   const Eigen::SparseMatrix<double>* y_pred_ = nullptr;  ///< Y⁻ on the pattern (chain_'s, or y_turned_)
   Eigen::SparseMatrix<double> y_turned_;  ///< Y⁻ turned with the estimate (turn_prior)
@@ -329,7 +327,7 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   auto carry_prior = [&] {
     const double psi = turn_between(predicted, nodes);
     if (psi == turn) return;
-    information_->turn_prior(psi - turn);
+    information_->turn_prior(psi - turn, z);
     turn = psi;
     prior_mean = turned_mean(predicted, gauge_, psi);
   };

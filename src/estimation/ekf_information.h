@@ -31,9 +31,10 @@ class EkfInformation {
   /// P⁻ = P⁺ + Q at `predicted`. May leave links of `z` out of the update (set them NaN):
   /// the chordal storage's links off its pattern.
   virtual void predict(const Points& predicted, Measurements& z) = 0;
-  /// Turns the update's prior — Y⁻, and the P⁻ the gate reads — by ψ more: Y⁻ ← B_ψ Y⁻ B_ψᵀ
-  /// (estimation/frame_turn.h), so that its weak direction follows the estimate's turn.
-  virtual void turn_prior(double psi) = 0;
+  /// Turns the update's prior — Y⁻, and the P⁻ the gate reads for the links of `z` (those
+  /// predict() was given) — by ψ more: Y⁻ ← B_ψ Y⁻ B_ψᵀ (estimation/frame_turn.h), so that
+  /// its weak direction follows the estimate's turn.
+  virtual void turn_prior(double psi, const Measurements& z) = 0;
   /// The update's normal equations at `nodes`: A = Y⁻ + HᵀWH, b = −HᵀW r − Y⁻ (θ − m) with
   /// `from_prediction` = θ − m (m the prior's mean, θ⁻ carried along the turn), the gated
   /// residuals left out; A factored. `own`: each node's

@@ -60,7 +60,7 @@ TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
 // layout, a tenth of it), so that one snapshot fixes the frame's heading to tens of degrees
 // and UAV 1's actuation error turns the frame by 0.6° a step. Past the launch window the
 // filter must follow the heading as its bound does: it carries its prior along the turn of
-// each update (estimation/frame_turn.h); with a Cartesian prior the worst ratio here is 2.85.
+// each update (estimation/frame_turn.h), without which this test fails.
 TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   Scenario s = paper("swarm-1000");
   s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
