@@ -3,7 +3,9 @@ cases (ranging/bearing × LOS/NLOS), with and without actuation error: the table
 docs/model.md ("Estimation"). Run from the repository with the bindings built:
 
     PYTHONPATH=build/python python3 python/bench/bound_ratios.py [--estimators ekf,smoother] [--trials 100]
-        [--ekf-launch-epochs N]   (the EKF's launch window; 0: the plain filter from the snapshot)
+        [--ekf-launch-epochs N]   (the EKF's launch; 0: the plain filter from the snapshot)
+        [--ekf-solver sparse]     (the EKF's storage: automatic, dense or sparse)
+        [--worst-from K]          (the largest ratio over k ≥ K only)
 
 Per case: the ratio at k = K, the largest ratio over every k, and where it is.
 """
@@ -30,6 +32,8 @@ def main():
     p.add_argument("--estimators", default="ekf,smoother")
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--ekf-launch-epochs", type=int, default=None)
+    p.add_argument("--ekf-solver", choices=("automatic", "dense", "sparse"), default="automatic")
+    p.add_argument("--worst-from", type=int, default=0)
     a = p.parse_args()
     print("| σ_a [m] | case | estimator | RMSE / PCRLB at k = K [m] | ratio at K | worst ratio (k) |")
     print("|---|---|---|---|---|---|")
@@ -38,15 +42,18 @@ def main():
             for model in ("ranging", "bearing"):
                 for est in a.estimators.split(","):
                     factory = None
-                    if est == "ekf" and a.ekf_launch_epochs is not None:
-                        def factory(s, n=a.ekf_launch_epochs, sa=sigma_a):
-                            return skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sa,
-                                                      launch_epochs=n)
+                    if est == "ekf" and (a.ekf_launch_epochs is not None or a.ekf_solver != "automatic"):
+                        options = {"solver": a.ekf_solver}
+                        if a.ekf_launch_epochs is not None:
+                            options["launch_epochs"] = a.ekf_launch_epochs
+
+                        def factory(s, o=options, sa=sigma_a):
+                            return skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sa, **o)
                     r = skein.simulate(case_scenario(est, model, base, sigma_a), trials=a.trials,
                                        record_trajectory=False, estimator=factory)
                     e, b = np.asarray(r.estimation_rmse_m), np.asarray(r.bound_rmse_m)
                     ratio = e / b
-                    k = int(ratio.argmax())
+                    k = a.worst_from + int(ratio[a.worst_from:].argmax())
                     print(f"| {sigma_a:g} | {model}, {base.upper()} | {est} | {e[-1]:.3f} / {b[-1]:.3f} | "
                           f"{ratio[-1]:.2f} | {ratio[k]:.2f} ({k}) |", flush=True)
 

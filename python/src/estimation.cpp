@@ -223,8 +223,8 @@ void bind_estimators(py::module_& m) {
            py::arg("gate_sigma") = EkfOptions{}.gate_sigma, py::arg("solver") = "automatic",
            py::arg("launch_epochs") = EkfOptions{}.launch_epochs,
            "An EKF for a SensorModel and the obstacle boxes (world frame); launch_epochs: the first epochs by the "
-           "smoother's window (dense path; 0: the filter from the snapshot). Defaults: EkfOptions. Raises "
-           "ValueError for bad options.")
+           "smoother's window (dense path) or linearized at the launch formation moved by the commands (sparse "
+           "path); 0: the filter from the snapshot. Defaults: EkfOptions. Raises ValueError for bad options.")
       .def_property_readonly("covariance", &EkfEstimator::covariance,
                              "Covariance of the current estimate (gauge size²; empty on the sparse path).")
       .def_property_readonly("sparse", &EkfEstimator::sparse, "Runs on the sparse path (decided at its first step).")

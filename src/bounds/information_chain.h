@@ -159,18 +159,21 @@ struct InformationChain {
 
   /// Y = base + extra on the pattern (base with the pattern's structure, or the pattern
   /// itself), factored — the floor added to the diagonal if it is not definite above it —
-  /// and Z = Y⁻¹ on the pattern. False if even the floored Y fails.
-  bool set_information(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra, double floor) {
+  /// and Z = Y⁻¹ on the pattern. `solve` (optional): b ← Y⁻¹ b with that factor. False if
+  /// even the floored Y fails.
+  bool set_information(const Eigen::SparseMatrix<double>& base, const Eigen::SparseMatrix<double>& extra, double floor,
+                       Eigen::VectorXd* solve = nullptr) {
     add_on_pattern(base, extra, information);
     if (!factor.factorize(information, floor)) {
       for (Eigen::Index k = 0; k < information.rows(); ++k) information.coeffRef(k, k) += floor;
       if (!factor.factorize(information)) return false;
     }
+    if (solve) *solve = factor.solve(*solve);
     factor.selected_inverse();
     return true;
   }
-  bool set_information(const Eigen::SparseMatrix<double>& a, double floor) {
-    return set_information(factor.factor_pattern(), a, floor);
+  bool set_information(const Eigen::SparseMatrix<double>& a, double floor, Eigen::VectorXd* solve = nullptr) {
+    return set_information(factor.factor_pattern(), a, floor, solve);
   }
 
   /// Z += Q (process_noise) on the pattern: the predicted covariance; its node blocks are

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -33,6 +34,14 @@ class DenseInformation final : public EkfInformation {
   bool wants_ml_covariance() const override { return true; }
   void start(const Points&, const Measurements&, const Eigen::MatrixXd& ml_covariance) override {
     covariance_ = ml_covariance;
+  }
+  double start_at(const Points& at, const Measurements& z, Eigen::VectorXd& step,
+                  std::vector<Eigen::MatrixXd>& own) override {
+    Eigen::VectorXd b;
+    normal_equations(at, at, z, model_, gauge_, kNoGate, nullptr, a_, b, own);
+    covariance_ = spd_inverse(a_, floor_);
+    step = covariance_ * b;
+    return step.dot(b);
   }
   void predict(const Points& predicted, Measurements&) override {
     p_pred_ = covariance_ + process_noise(predicted, gauge_, options_.actuation_noise_m);
@@ -89,11 +98,18 @@ class ChordalInformation final : public EkfInformation {
   bool wants_ml_covariance() const override { return false; }
   /// Y₀ = Hᵀ H at the snapshot (no gate), with the 1/σ_max² floor where it is not definite.
   void start(const Points& nodes, const Measurements& z, const Eigen::MatrixXd&) override {
-    Eigen::VectorXd b;
+    Eigen::VectorXd step;
     std::vector<Eigen::MatrixXd> own;
-    h_ = normal_equations_sparse(nodes, nodes, z, false, b, own);
-    if (!chain_.choose(nodes, radius_, z.links, gauge_) || !chain_.set_information(h_, floor_))
+    start_at(nodes, z, step, own);
+  }
+  double start_at(const Points& at, const Measurements& z, Eigen::VectorXd& step,
+                  std::vector<Eigen::MatrixXd>& own) override {
+    Eigen::VectorXd b;
+    h_ = normal_equations_sparse(at, at, z, false, b, own);
+    step = b;
+    if (!chain_.choose(at, radius_, z.links, gauge_) || !chain_.set_information(h_, floor_, &step))
       fail("the initial information cannot be factored");
+    return step.dot(b);
   }
   /// Links off the pattern (a pair closed in beyond the margin): a few are left out of this
   /// update; beyond `repattern_fraction` of the links the pattern is chosen again. Then the
@@ -182,7 +198,7 @@ class ChordalInformation final : public EkfInformation {
       return s;
     };
     auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
-    accumulate_residuals<D>(nodes, reference, z, model_, gauge_, gate ? options_.gate_sigma : 1e300, spread, sink, b,
+    accumulate_residuals<D>(nodes, reference, z, model_, gauge_, gate ? options_.gate_sigma : kNoGate, spread, sink, b,
                             own);
     return assemble_link_information<D>(blocks, gauge_);
   }
@@ -216,6 +232,18 @@ std::unique_ptr<EkfInformation> make_chordal_information(const SensorModel& mode
 
 // ---------------------------------------------------------------------------------------
 // The filter, over either storage.
+
+namespace {
+
+/// The sparse launch's refutation of the launch formation: the first epoch's step from it,
+/// δᵀ A δ (χ²_n where it is the truth), beyond n + this many √(2n).
+constexpr double kRefutedSigmas = 5.0;
+
+bool refuted(double step_information, int n) {
+  return step_information > n + kRefutedSigmas * std::sqrt(2.0 * n);
+}
+
+}  // namespace
 
 EkfEstimator::EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options)
     : model_(model), obstacles_(std::move(obstacles)), options_(options) {
@@ -252,6 +280,7 @@ void EkfEstimator::reset(const Points& initial) {
   gauge_ = Gauge::anchor_free(static_cast<int>(initial.rows()), static_cast<int>(initial.cols()));
   information_.reset();
   launch_.reset();
+  reckoned_.reset();
 }
 
 Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
@@ -276,6 +305,7 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
   }
   std::unique_ptr<EkfInformation> information = chordal ? make_chordal_information(model_, gauge_, options_)
                                                          : make_dense_information(model_, gauge_, options_);
+  if (chordal && options_.launch_epochs > 0 && start_at_reckoning(guess, z, information, info)) return state_;
   LocalizerOptions opt;
   opt.compute_covariance = information->wants_ml_covariance();
   const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
@@ -285,6 +315,47 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
   state_ = r.positions;
   if (info) info->unobservable = !r.unobservable.empty();
   return state_;
+}
+
+/// The sparse path's launch from the reckoning (see the header): the first epoch's
+/// measurements alone linearized at θ⁽⁰⁾. False where the step refutes it.
+bool EkfEstimator::start_at_reckoning(const Points& launch, const Measurements& z,
+                                      std::unique_ptr<EkfInformation>& information, EstimateInfo* info) {
+  Eigen::VectorXd step;
+  std::vector<Eigen::MatrixXd> own;
+  const double moved = information->start_at(launch, z, step, own);
+  if (!step.allFinite() || refuted(moved, gauge_.size)) return false;
+  reckoned_ = launch;
+  launch_left_ = options_.launch_epochs - 1;
+  information_ = std::move(information);
+  state_ = launch;
+  unpack(pack(launch, gauge_) + step, gauge_, state_);
+  if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);
+  if (launch_left_ == 0) reckoned_.reset();
+  return true;
+}
+
+/// One epoch of the sparse path's launch: the update linearized at the reckoning moved by
+/// the commands, after predict(). False, the reckoning dropped, where the update cannot be
+/// solved there: the caller's Gauss–Newton update follows.
+bool EkfEstimator::update_at_reckoning(const EstimatorInput& in, const Points& commands, const Points& predicted,
+                                       const Measurements& z, EstimateInfo* info) {
+  *reckoned_ = predict_positions(*reckoned_, commands, in.known, in.user_motion);
+  const Eigen::VectorXd at = pack(*reckoned_, gauge_);
+  Eigen::VectorXd b;
+  std::vector<Eigen::MatrixXd> own;
+  const bool kept = information_->linearize(*reckoned_, *reckoned_, z, at - pack(predicted, gauge_), b, own);
+  const Eigen::VectorXd delta = kept ? information_->solve(b) : Eigen::VectorXd();
+  if (!kept || !delta.allFinite()) {
+    reckoned_.reset();
+    return false;
+  }
+  information_->posterior(true);
+  state_ = *reckoned_;
+  unpack(at + delta, gauge_, state_);
+  if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);
+  if (--launch_left_ == 0) reckoned_.reset();
+  return true;
 }
 
 /// One epoch of the launch window; after the last, the dense filter starts from the newest
@@ -306,12 +377,19 @@ Points EkfEstimator::launch(const EstimatorInput& in, EstimateInfo* info) {
 
 Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   if (launch_) return launch(in, info);
-  if (!information_) return start(in, info);
+  if (!information_) start(in, info);
+  else update(in, info);
+  return state_;
+}
+
+void EkfEstimator::update(const EstimatorInput& in, EstimateInfo* info) {
   // Predict (no commands: the UAVs were told to hold).
   const Points hold = Points::Zero(state_.rows(), state_.cols() - 1);
-  const Points predicted = predict_positions(state_, in.commands ? *in.commands : hold, in.known, in.user_motion);
+  const Points& commands = in.commands ? *in.commands : hold;
+  const Points predicted = predict_positions(state_, commands, in.known, in.user_motion);
   Measurements z = with_predicted_los(in.z, predicted, in.frame, obstacles_);
   information_->predict(predicted, z);
+  if (reckoned_ && update_at_reckoning(in, commands, predicted, z, info)) return;
   // Update: Gauss–Newton on the MAP cost, at most `iterations` steps, stopped once a step
   // moves θ by less than √tolerance σ in the RMS (δᵀ A δ / n < tolerance; A δ = b). The
   // posterior takes the factor of the last linearization (the IEKF's covariance takes the
@@ -348,7 +426,6 @@ Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   information_->posterior(factored);
   state_ = nodes;
   if (info) info->unobservable = any_weak(own, gauge_, options_.sigma_max_m);
-  return state_;
 }
 
 }  // namespace skein

@@ -28,6 +28,11 @@ class EkfInformation {
   /// P⁺ of the first step, at the snapshot ML `nodes` of the measurements `z`
   /// (`ml_covariance`: the localizer's κ, when wants_ml_covariance()).
   virtual void start(const Points& nodes, const Measurements& z, const Eigen::MatrixXd& ml_covariance) = 0;
+  /// P⁺ of the first step from the measurements `z` alone linearized at `at` (no prior, no
+  /// gate): P⁺ = (HᵀWH)⁻¹ there, floored as posterior(false). `step`: the Gauss–Newton step
+  /// δ = P⁺ b from `at` (b = −HᵀW r); `own`: each node's D × D block of HᵀWH; returns δᵀ b.
+  virtual double start_at(const Points& at, const Measurements& z, Eigen::VectorXd& step,
+                          std::vector<Eigen::MatrixXd>& own) = 0;
   /// P⁻ = P⁺ + Q at `predicted`. May leave links of `z` out of the update (set them NaN):
   /// the chordal storage's links off its pattern.
   virtual void predict(const Points& predicted, Measurements& z) = 0;

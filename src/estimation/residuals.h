@@ -20,6 +20,9 @@
 
 namespace skein {
 
+/// A gate no whitened residual reaches: the normal equations of every measured link.
+constexpr double kNoGate = std::numeric_limits<double>::infinity();
+
 /// Gauss–Newton normal equations of the whitened measurement residuals at `nodes`:
 /// Hᵀ H over the unknowns goes to `sink(i, j, g gᵀ)` per residual (g = ∂r/∂p_i, ∂r/∂p_j = −g),
 /// b −= Hᵀ r; `info` (D × D per node) collects each node's own block of Hᵀ H. Residuals beyond

@@ -14,7 +14,7 @@
 namespace skein {
 namespace {
 
-constexpr double kNoGate = std::numeric_limits<double>::infinity();
+constexpr double kUnmeasured = std::numeric_limits<double>::infinity();  ///< no step taken yet
 constexpr int kRestartIterations = 10;  ///< Gauss–Newton steps of the window from dead reckoning
 constexpr int kHalvings = 4;            ///< step halvings before a Gauss–Newton step is refused
 
@@ -107,7 +107,7 @@ Eigen::VectorXd misfit(const SmootherEpoch& e, const Gauge& g, const Eigen::Vect
 }  // namespace
 
 SmootherWindow::SmootherWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options)
-    : model_(model), obstacles_(std::move(obstacles)), options_(options), oldest_step_(kNoGate) {}
+    : model_(model), obstacles_(std::move(obstacles)), options_(options), oldest_step_(kUnmeasured) {}
 
 void SmootherWindow::reset(const Points& launch) {
   launch_ = launch;
@@ -403,7 +403,7 @@ void SmootherWindow::step(const EstimatorInput& in) {
   // is near linear).
   if (!launch_in_window_ && epochs_.size() > 1 && oldest_step_ < options_.settled * rms_sigma())
     marginalize_oldest();
-  oldest_step_ = kNoGate;
+  oldest_step_ = kUnmeasured;
   if (launch_in_window_) restart_from_reckoning(optimize(options_.iterations));
   else refine(options_.iterations);
   covariance_ = block_inverse(epochs_.size() - 1);

@@ -78,6 +78,97 @@ TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   RecordProperty("worst_ratio", std::to_string(worst));
 }
 
+// The sparse path's launch: each update of the first `launch_epochs` linearized at the
+// launch formation moved by the commands. On the paper's ranging LOS formation (σ_a = 0,
+// where the plain filter keeps the launch's error for the whole run) the sparse filter is
+// within 1.5× of its bound at every step; without it (launch_epochs = 0) it is several
+// times the bound from k ≈ 10 on and this test fails.
+TEST(EkfSparse, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.estimator = EstimatorKind::ekf;
+  s.simulation.trials = 30;
+  s.simulation.steps = 300;
+  s.control.actuation_noise_m = 0.0;
+  SimulationOptions so;
+  so.estimator = [](const Scenario& sc) -> std::unique_ptr<Estimator> {
+    EkfOptions o;
+    o.solver = EkfSolver::sparse;
+    o.actuation_noise_m = sc.control.actuation_noise_m;
+    return std::make_unique<EkfEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
+  };
+  const SimulationResult r = simulate(s, so);
+  ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
+  double worst = 0.0;
+  for (std::size_t k = 0; k < r.bound_rmse_m.size(); ++k) {
+    EXPECT_LT(r.estimation_rmse_m[k], 1.5 * r.bound_rmse_m[k]) << "k = " << k;
+    worst = std::max(worst, r.estimation_rmse_m[k] / r.bound_rmse_m[k]);
+  }
+  RecordProperty("worst_ratio", std::to_string(worst));
+}
+
+// Told a launch formation 3 m off in every UAV, the sparse filter's first step refutes it
+// and the filter starts from the snapshot ML instead, ending the launch as near the truth as
+// when it was told the truth (linearized at the wrong reckoning it ends twice as far).
+TEST(EkfSparse, ItsLaunchDoesNotLinearizeAtALaunchFormationTheMeasurementsRefute) {
+  Points truth(2, 10);
+  truth << 0, 8, 4, 12, -4, 16, 0, 8, 20, -6,
+           0, 0, 6, 5, 3, -7, -9, 14, 4, 12;
+  const RelativeFrame frame = *relative_frame(truth);
+  Sensing sensing;
+  sensing.model = SensingModel::hybrid;
+  const SensorModel model = SensorModel::from(sensing);
+  std::mt19937_64 off(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  Points wrong = truth;
+  for (int c = 2; c < wrong.cols(); ++c) {
+    const Eigen::Vector2d d(unit(off), unit(off));
+    wrong.col(c) += 3.0 * d.normalized();
+  }
+  auto launch_error = [&](const Points& told) {
+    EkfOptions opt;
+    opt.solver = EkfSolver::sparse;
+    EkfEstimator ekf(model, {}, opt);
+    ekf.reset(told);
+    std::mt19937_64 rng(11);
+    Received r;
+    Points est;
+    for (int k = 0; k < opt.launch_epochs; ++k) {
+      receive(measure(truth, all_links(truth, {}), model, rng), r);
+      est = ekf.estimate({r, truth.leftCols(2), frame});
+    }
+    return std::sqrt((est - truth).rightCols(truth.cols() - 2).squaredNorm() / static_cast<double>(truth.cols() - 2));
+  };
+  const double told_truth = launch_error(truth), told_wrong = launch_error(wrong);
+  RecordProperty("rmse", std::to_string(told_wrong) + " vs " + std::to_string(told_truth));
+  EXPECT_LT(told_wrong, 1.2 * told_truth + 0.01);
+}
+
+// The launch at the reckoning reports what the first epoch's links leave unfixed, as the
+// Gauss–Newton update does: a UAV no link of the first epoch mentions.
+TEST(EkfSparse, ItsLaunchReportsAUavTheFirstLinksCannotFix) {
+  Points nodes(2, 5);
+  nodes << 0, 20, 10, -10, 5, 0, 0, 15, 12, -14;
+  const RelativeFrame frame = *relative_frame(nodes);
+  const SensorModel model = SensorModel::from(Sensing{});
+  EkfOptions opt;
+  opt.solver = EkfSolver::sparse;
+  EkfEstimator ekf(model, {}, opt);
+  ekf.reset(nodes);
+  std::vector<Link> links;
+  for (const Link& l : all_links(nodes, {}))
+    if (l.i != 4 && l.j != 4) links.push_back(l);
+  std::mt19937_64 rng(3);
+  Received r;
+  receive(measure(nodes, links, model, rng), r);
+  EstimateInfo info;
+  const Points est = ekf.estimate({r, nodes.leftCols(2), frame}, &info);
+  EXPECT_TRUE(info.unobservable);
+  EXPECT_TRUE(est.allFinite());
+  receive(measure(nodes, all_links(nodes, {}), model, rng), r);
+  ekf.estimate({r, nodes.leftCols(2), frame}, &info);
+  EXPECT_FALSE(info.unobservable);
+}
+
 TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
   for (EkfSolver solver : {EkfSolver::dense, EkfSolver::sparse}) {
     SCOPED_TRACE(solver == EkfSolver::dense ? "dense" : "sparse");

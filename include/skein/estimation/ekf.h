@@ -28,6 +28,18 @@
 //   epochs are estimated by the fixed-lag smoother's window over all of them
 //   (estimation/smoother.h, each step relinearizing every epoch), and the filter starts from
 //   the newest epoch's estimate and marginal covariance. 0: the filter from the snapshot.
+//   The launch (sparse path): the window's dense blocks do not scale. Instead, over the
+//   first `launch_epochs` epochs each update is linearized at the reckoning θ̄_j — the launch
+//   formation θ⁽⁰⁾ moved by the commands alone (θ̄_j = R_j θ̄_{j−1} + c_j, the prediction's
+//   map) — and solved once, the first epoch's measurements alone at θ⁽⁰⁾. A Kalman filter
+//   with fixed linearization points ends at the newest epoch of the window's least-squares
+//   solution, so each such epoch's estimate is a Gauss–Newton step of the whole window so
+//   far from one trajectory, at the cost of one filter step. The reckoning drifts from the
+//   truth by √k σ_a per UAV and by the frame's turn, far less than the links' lengths over
+//   a launch, so it is a linearization point, not a claim. Where the first epoch's step
+//   from θ⁽⁰⁾ refutes it (δᵀ A δ beyond n + 5 √(2n), n the unknowns: χ²_n where θ⁽⁰⁾ is the
+//   truth; a launch formation the swarm did not fly), the filter starts from the snapshot
+//   ML and its Gauss–Newton updates instead.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h), which the
 // simulator runs beside it on the truth.
 // Range-limited swarms (EkfSolver::sparse; automatic from `sparse_min_parameters` unknowns):
@@ -40,6 +52,7 @@
 // through the selected inverse of a factor holding both patterns. docs/benchmarks.md compares
 // it with the exact filter.
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "skein/bounds/crlb.h"
@@ -74,7 +87,8 @@ struct EkfOptions {
   /// (a sparse factor with its selected inverse against a dense n³ inverse).
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
   ChordalPatternOptions pattern;    ///< the sparse filter's pattern
-  /// Dense path: the first this many epochs by the smoother's window (see the header; ≥ 0).
+  /// The launch (see the header; ≥ 0): the dense path estimates the first this many epochs
+  /// by the smoother's window, the sparse path linearizes them at the reckoning.
   int launch_epochs = 20;
 };
 
@@ -100,8 +114,15 @@ class EkfEstimator final : public Estimator {
  private:
   Points start(const EstimatorInput& in, EstimateInfo* info);
   Points launch(const EstimatorInput& in, EstimateInfo* info);
+  void update(const EstimatorInput& in, EstimateInfo* info);
+  bool start_at_reckoning(const Points& launch, const Measurements& z, std::unique_ptr<EkfInformation>& information,
+                          EstimateInfo* info);
+  bool update_at_reckoning(const EstimatorInput& in, const Points& commands, const Points& predicted,
+                           const Measurements& z, EstimateInfo* info);
   std::unique_ptr<EkfInformation> information_;  ///< dense or chordal (src/estimation/ekf_information.h)
   std::unique_ptr<SmootherWindow> launch_;       ///< the smoother's window while the launch lasts
+  std::optional<Points> reckoned_;  ///< sparse path: the reckoning while the launch linearizes there
+  int launch_left_ = 0;             ///< its epochs still to come
   SensorModel model_;
   std::vector<Box> obstacles_;
   EkfOptions options_;
