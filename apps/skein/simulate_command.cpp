@@ -9,7 +9,9 @@
 #include "commands.h"
 #include "flight.h"
 #include "output.h"
+#include "skein/core/frame.h"
 #include "skein/estimation/ml.h"
+#include "skein/estimation/smoother.h"
 #include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
 
@@ -102,6 +104,9 @@ Command add_simulate_command(CLI::App& app) {
                        "measurements (simulation.estimator or --estimator: ml, ekf or smoother)");
     if (s.simulation.estimator == EstimatorKind::ml)
       if (const auto caveat = snapshot_ml_caveat(SensorModel::from(s.sensing)))
+        fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
+    if (s.simulation.estimator == EstimatorKind::smoother)
+      if (const auto caveat = smoother_size_caveat(Gauge::anchor_free(s.dimension, s.uav_count() + 1).size))
         fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     SimulationResult r;
     const fs::path out = a->out.empty() ? fs::path("out") / ("simulate-" + s.name) : fs::path(a->out);

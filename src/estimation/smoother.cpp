@@ -1,6 +1,8 @@
 // The `smoother` estimator of the closed loop (smoother.h) and its window (smoother_window.h).
 #include "skein/estimation/smoother.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -105,6 +107,16 @@ Eigen::VectorXd misfit(const SmootherEpoch& e, const Gauge& g, const Eigen::Vect
 }
 
 }  // namespace
+
+std::optional<std::string> smoother_size_caveat(int parameters) {
+  const int sparse_from = CrlbOptions{}.sparse_min_parameters;
+  if (parameters < sparse_from) return std::nullopt;
+  return fmt::format(
+      "the smoother's window is dense: {} unknowns (n³ for each epoch it relinearizes; the EKF takes its "
+      "sparse path from {}), so each launch step of a swarm this large takes seconds; estimator ekf tracks it "
+      "(docs/model.md, \"Large swarms\")",
+      parameters, sparse_from);
+}
 
 SmootherWindow::SmootherWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options)
     : model_(model), obstacles_(std::move(obstacles)), options_(options), oldest_step_(kUnmeasured) {}

@@ -30,6 +30,8 @@
 //   EKF's, with a 1/σ_max² prior.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h).
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "skein/bounds/crlb.h"
@@ -61,6 +63,12 @@ struct SmootherOptions {
   double gate_sigma = 5.0;  ///< innovations beyond this many σ are rejected on arrival
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< prior 1/σ_max² at the start
 };
+
+/// Why the smoother should not fly a swarm whose θ has `parameters` entries: its window is
+/// dense (the block Cholesky above, n³ for each epoch it relinearizes), and from
+/// CrlbOptions::sparse_min_parameters on the EKF runs a sparse path the smoother lacks. A
+/// sentence naming n and the EKF; empty below that size.
+std::optional<std::string> smoother_size_caveat(int parameters);
 
 class SmootherEstimator final : public Estimator {
  public:
