@@ -96,7 +96,7 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
     if (!(d > 1e-9)) continue;
     if (model.ranging() && z.range.size() > 0) {
       const double zr = z.range[e];
-      if (std::isfinite(zr) && zr > 0.0) {
+      if (is_range_reading(zr, model.noise)) {
         const double s0 = model.sigma0(link.los);
         double r, dr_dd, c = -1.0;  // the residual, its derivative along d, its cost (−1: ½ r²)
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);

@@ -212,8 +212,7 @@ std::optional<ReadingProblem> checked_value(const Reading& r, const ReadingsMode
   value = r.value;
   switch (r.kind) {
     case ReadingKind::range_m:
-      // The gaussian law z = d + v has density on the whole line; ln z needs z > 0.
-      if (m.noise == RangingNoise::lognormal && !(r.value > 0.0))
+      if (!is_range_reading(r.value, m.noise))
         return problem(index, "value",
                        fmt::format("expected a range_m greater than 0 (sensing.ranging.noise: lognormal), got {}",
                                    r.value));

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "estimation/residuals.h"
@@ -91,6 +92,41 @@ TEST(Residuals, LikelihoodFormIsTheGradientAndFisherOfTheGaussianLaw) {
         const double d_loglik = log_likelihood(s.z, s.nodes, model) - log_likelihood(s.z, at, model);
         EXPECT_NEAR(d_cost, d_loglik, 1e-9 * std::max(1.0, std::abs(d_loglik)));
       }
+    }
+  }
+}
+
+// The gaussian law draws ranges z ≤ 0 at times, and they are its readings: the normal
+// equations keep them (Hᵀ H is the whole Fisher information). ln z leaves no room for them
+// under the lognormal law, which never draws one: there such a range is left out.
+TEST(Residuals, ReadEveryRangeTheGaussianLawDraws) {
+  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::lognormal}) {
+    SCOPED_TRACE(to_string(noise));
+    Sensing sensing;
+    sensing.model = SensingModel::ranging;
+    sensing.ranging.noise = noise;
+    const SensorModel model = SensorModel::from(sensing);
+    Snapshot s = snapshot(model, 3);
+    // The information with one range at −0.5 m, and with that range missing (NaN).
+    auto information = [&](double range) {
+      s.z.range[4] = range;
+      ResidualForm form;
+      form.likelihood = true;
+      Eigen::MatrixXd a;
+      Eigen::VectorXd b;
+      std::vector<Eigen::MatrixXd> own;
+      normal_equations(s.nodes, s.nodes, s.z, model, s.gauge, kNoGate, nullptr, a, b, own, form);
+      EXPECT_TRUE(b.allFinite());
+      return a;
+    };
+    const Eigen::MatrixXd negative = information(-0.5);
+    const Eigen::MatrixXd missing = information(std::numeric_limits<double>::quiet_NaN());
+    if (noise == RangingNoise::gaussian) {
+      const Eigen::MatrixXd fisher = fisher_information(s.nodes, s.z.links, model, s.gauge);
+      EXPECT_LT((negative - fisher).norm(), 1e-9 * fisher.norm());
+      EXPECT_GT((negative - missing).norm(), 1e-3 * fisher.norm());
+    } else {
+      EXPECT_EQ(negative, missing);
     }
   }
 }

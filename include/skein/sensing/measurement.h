@@ -21,6 +21,7 @@
 // ∇Λ by the chain rule: ∂ln f/∂d · ∂d/∂p_i for a range, wrap(z − φ)/σ0_b² · ∂φ/∂p_i for an
 // angle (and the negatives for p_j).
 #include <Eigen/Core>
+#include <cmath>
 #include <random>
 #include <limits>
 #include <optional>
@@ -33,6 +34,13 @@ namespace skein {
 
 enum class SensingModel { ranging, bearing, hybrid };
 enum class RangingNoise { gaussian, lognormal };
+/// Whether `z` is a range the ranging law draws: finite, and > 0 under the lognormal law
+/// (ln z). The gaussian law z = d (1 + σ0 n) has density on the whole line and draws z ≤ 0
+/// whenever n < −1/σ0; leaving those out would bias the rest long by σ0 d φ(1/σ0)/Φ(1/σ0)
+/// on every link alike (0.6 % of d at σ0 = 0.39), a scale error no averaging removes.
+inline bool is_range_reading(double z, RangingNoise noise) {
+  return noise == RangingNoise::gaussian ? std::isfinite(z) : std::isfinite(z) && z > 0.0;
+}
 const char* to_string(SensingModel m);
 const char* to_string(RangingNoise n);
 
