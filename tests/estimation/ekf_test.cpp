@@ -60,22 +60,28 @@ TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
 // layout, a tenth of it), so that one snapshot fixes the frame's heading to tens of degrees
 // and UAV 1's actuation error turns the frame by 0.6° a step. Past the launch window the
 // filter must follow the heading as its bound does: it carries its prior along the turn of
-// each update (estimation/frame_turn.h), without which this test fails.
+// each update (estimation/frame_turn.h); with a Cartesian prior these trials break both
+// limits. The ratio is that of the trials' RMSE, heavy-tailed over trials (a few turn the
+// frame most), so the test holds every step under 2× and the RMS over the steps under 1.75×.
 TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   Scenario s = paper("swarm-1000");
   s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
   s.target = grid_formation(Vec::Zero(2), 6.0, 100, 10);
   s.simulation.estimator = EstimatorKind::ekf;
-  s.simulation.trials = 10;
-  s.simulation.steps = 120;
+  s.simulation.trials = 20;
+  s.simulation.steps = 80;
   const SimulationResult r = simulate(s);
   ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
-  double worst = 0.0;
+  double worst = 0.0, error2 = 0.0, bound2 = 0.0;
   for (std::size_t k = static_cast<std::size_t>(EkfOptions{}.launch_epochs); k < r.bound_rmse_m.size(); ++k) {
     EXPECT_LT(r.estimation_rmse_m[k], 2.0 * r.bound_rmse_m[k]) << "k = " << k;
     worst = std::max(worst, r.estimation_rmse_m[k] / r.bound_rmse_m[k]);
+    error2 += r.estimation_rmse_m[k] * r.estimation_rmse_m[k];
+    bound2 += r.bound_rmse_m[k] * r.bound_rmse_m[k];
   }
+  EXPECT_LT(std::sqrt(error2 / bound2), 1.75);
   RecordProperty("worst_ratio", std::to_string(worst));
+  RecordProperty("rms_ratio", std::to_string(std::sqrt(error2 / bound2)));
 }
 
 // The sparse path's launch: each update of the first `launch_epochs` linearized at the
