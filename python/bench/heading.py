@@ -32,24 +32,13 @@ def turn_deg(estimate, truth):
 
 
 def scenario_with(path, estimator, reference_uav=1):
-    """The scenario with `estimator`, and UAV `reference_uav` swapped with UAV 1 (2-D): its
-    start and target become UAV 1's, the targets turned so that its target lies on +x."""
+    """The scenario with `estimator`, and UAV `reference_uav` numbered 1 (uavs.reference,
+    docs/scenario-format.md)."""
     data = yaml.safe_load(pathlib.Path(path).read_text())
     data.setdefault("simulation", {})["estimator"] = estimator
-    s = skein.scenario_from_dict(data, str(path))
-    if reference_uav == 1:
-        return s
-    if s.dimension != 2 or not 1 <= reference_uav <= s.uav_count:
-        raise SystemExit(f"--reference-uav: a UAV 1…{s.uav_count} of a 2-D scenario expected, got {reference_uav}")
-    k = reference_uav - 1
-    start, target = s.start.copy(), s.target.copy()
-    for a in (start, target):
-        a[:, [0, k]] = a[:, [k, 0]]
-    turn = -np.arctan2(target[1, 0], target[0, 0])
-    target = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]]) @ target
-    target[1, 0] = 0.0
-    data["uavs"] = {"start": start.T.tolist(), "target": target.T.tolist()}
-    return skein.scenario_from_dict(data, f"{path} (UAV {reference_uav} as UAV 1)")
+    if reference_uav != 1:
+        data["uavs"]["reference"] = reference_uav
+    return skein.scenario_from_dict(data, str(path))
 
 
 def main():
@@ -62,7 +51,10 @@ def main():
     p.add_argument("--launch-epochs", type=int, default=None, help="ekf: its launch window (default: the scenario's)")
     p.add_argument("--reference-uav", type=int, default=1, help="the UAV numbered 1 (the frame's +x axis)")
     a = p.parse_args()
-    s = scenario_with(a.scenario, a.estimator, a.reference_uav)
+    try:
+        s = scenario_with(a.scenario, a.estimator, a.reference_uav)
+    except skein.InputError as e:
+        raise SystemExit(f"heading.py: --reference-uav {a.reference_uav}: {e}")
     rows = np.zeros((a.steps + 1, 5))  # Σ over trials of rmse², turned², ψ², claimed², bound²
     for trial in range(a.trials):
         estimator = None

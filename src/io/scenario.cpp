@@ -315,6 +315,10 @@ class Reader {
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
 
+  /// uavs.reference: UAV k + 1 of the lists numbered 1 (its start and target swap places with
+  /// UAV 1's), the targets turned about the origin into the frame it defines (its target on +x;
+  /// in 3-D UAV 2's in the xy-plane). The formation keeps its shape.
+  void number_first(Formation& start, Formation& target, int k, const YAML::Node& key) const;
   void check_coordinates(const Formation& f, const std::string& key, std::string_view what) const;
   void check_link_memory(const Scenario& s, const Points& start, const YAML::Node& sensing) const;
   void check_distinct(const Formation& f, const std::string& key, std::string_view what) const;
@@ -706,6 +710,24 @@ void Reader::check_outside(const Formation& f, const std::string& key, const std
                    f.origin.empty() ? std::string() : fmt::format(" ({})", f.origin), k + 1, k, format_box(boxes[k])));
 }
 
+void Reader::number_first(Formation& start, Formation& target, int k, const YAML::Node& key) const {
+  if (k == 0) return;
+  for (Formation* f : {&start, &target}) {
+    f->points.col(0).swap(f->points.col(k));
+    std::swap(f->marks[0], f->marks[static_cast<std::size_t>(k)]);
+  }
+  const int dim = static_cast<int>(target.points.rows());
+  Points with_origin(dim, target.points.cols() + 1);
+  with_origin << Vec::Zero(dim), target.points;
+  const auto frame = relative_frame(with_origin);
+  if (!frame)
+    fail(key, "uavs.reference",
+         fmt::format("UAV {}'s target and UAV 2's lie on one line through the origin, which leaves the frame's "
+                     "xy-plane undefined; expected another UAV as UAV 1",
+                     k + 1));
+  target.points = frame->to_relative(with_origin).rightCols(target.points.cols());
+}
+
 Scenario Reader::read(const YAML::Node& root) const {
   if (root.IsNull()) fail(YAML::Mark::null_mark(), "", "empty file: expected a scenario map with at least uavs.start");
   check_map(root, "", {"version", "name", "dimension", "user", "uavs", "obstacles", "sensing", "control", "simulation"},
@@ -746,10 +768,10 @@ Scenario Reader::read(const YAML::Node& root) const {
 
   const YAML::Node uavs = root["uavs"];
   if (!uavs) fail(root, "uavs.start", "required key missing: the UAVs' start positions");
-  check_map(uavs, "uavs", {"start", "target"}, "the uavs section");
+  check_map(uavs, "uavs", {"start", "target", "reference"}, "the uavs section");
   const YAML::Node start_node = uavs["start"];
   if (!start_node) fail(uavs, "uavs.start", "required key missing: the UAVs' start positions");
-  const Formation start = formation(start_node, "uavs.start", dim, s.user, true, 0);
+  Formation start = formation(start_node, "uavs.start", dim, s.user, true, 0);
   const int n = static_cast<int>(start.points.cols());
   Formation target;
   // Targets are a formation in the relative frame (user at the origin, UAV 1 on +x, in 3-D
@@ -770,6 +792,10 @@ Scenario Reader::read(const YAML::Node& root) const {
     target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
   }
   check_coordinates(target, "uavs.target", "target");
+  int reference = 0;  // the list index of the UAV numbered 1
+  if (const YAML::Node r = uavs["reference"])
+    reference = static_cast<int>(integer(r, "uavs.reference", 1, n,
+                                         fmt::format("a UAV of the lists, 1…{} (the one numbered 1)", n))) - 1;
 
   if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
   if (const YAML::Node v = root["control"]) control(v, s.control);
@@ -801,17 +827,20 @@ Scenario Reader::read(const YAML::Node& root) const {
   check_outside(start, "uavs.start", s.obstacles, "start");
   check_distinct(target, "uavs.target", "target");
   check_clear_of_user(target, "uavs.target", origin, "target");
+  number_first(start, target, reference, uavs["reference"]);
   // Obstacles are in the world: the targets go there through the start's relative frame (when
-  // the start defines none, the simulator reports it).
+  // the start defines none, the simulator reports it). The message numbers the UAVs as listed.
   if (const auto frame = relative_frame(s.with_user(start.points))) {
     Formation world_target = target;
     world_target.points = frame->to_world(target.points);
+    world_target.points.col(0).swap(world_target.points.col(reference));
+    std::swap(world_target.marks[0], world_target.marks[static_cast<std::size_t>(reference)]);
     check_outside(world_target, "uavs.target", s.obstacles, "target");
   }
 
   s.start = start.points;
   s.target = target.points;
-  validate_navigation(s, source_);
+  validate_navigation(s, source_, reference + 1);
   return s;
 }
 

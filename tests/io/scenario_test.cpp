@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -303,6 +304,40 @@ TEST(Generators, FromTheFile) {
       "<string>");
   EXPECT_TRUE(t.start.isApprox(sphere_formation(Eigen::Vector3d::Zero(), 10.0, 20)));
   EXPECT_TRUE(t.target.isApprox(grid_formation(Eigen::Vector3d::Zero(), 4.0, 20)));  // already in the frame
+}
+
+// uavs.reference: K numbers UAV K of the lists 1 — its start and target swap places with
+// UAV 1's — and turns the targets about the origin so that its target lies on +x (in 3-D,
+// UAV 2's in the xy-plane). The formation keeps its shape.
+TEST(Generators, TheReferenceUavIsNumberedOne) {
+  for (const char* dimension : {"2", "3"}) {
+    SCOPED_TRACE(dimension);
+    const std::string grid = std::string("dimension: ") + dimension +
+                             "\nuavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n"
+                             "  target: {shape: grid, spacing: 6, columns: 8}\n";
+    const Scenario plain = parse_scenario(grid, "<string>");
+    const Scenario turned = parse_scenario(grid + "  reference: 27\n", "<string>");
+    const int d = std::atoi(dimension);
+    EXPECT_TRUE(turned.start.col(0).isApprox(plain.start.col(26)));
+    EXPECT_TRUE(turned.start.col(26).isApprox(plain.start.col(0)));
+    EXPECT_TRUE(turned.start.middleCols(1, 25).isApprox(plain.start.middleCols(1, 25)));
+    EXPECT_GT(turned.target(0, 0), 0.0);
+    EXPECT_NEAR(turned.target.col(0).tail(d - 1).norm(), 0.0, 1e-9);
+    if (d == 3) {
+      EXPECT_NEAR(turned.target(2, 1), 0.0, 1e-9);
+    }
+    // The same shape: every pair at its distance, UAVs renumbered.
+    std::vector<int> listed(40);
+    for (int i = 0; i < 40; ++i) listed[static_cast<std::size_t>(i)] = i == 0 ? 26 : i == 26 ? 0 : i;
+    double worst = 0.0;
+    for (int i = 0; i < 40; ++i) {
+      worst = std::max(worst, std::abs(turned.target.col(i).norm() - plain.target.col(listed[i]).norm()));
+      for (int j = 0; j < i; ++j)
+        worst = std::max(worst, std::abs((turned.target.col(i) - turned.target.col(j)).norm() -
+                                         (plain.target.col(listed[i]) - plain.target.col(listed[j])).norm()));
+    }
+    EXPECT_LT(worst, 1e-9);
+  }
 }
 
 TEST(ScenarioDefaults, OnlyStartGiven) {
