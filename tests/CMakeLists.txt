@@ -13,7 +13,7 @@ add_dependencies(skein_tests skein_cli)
 # test. `ctest -L unit` is the quick loop while working; CI runs both. A new Monte Carlo test
 # joins the list below.
 set(SKEIN_STATISTICAL_TESTS
-    *ScoreMonteCarlo.*:*LocalizerEfficiency.*:CrlbErrata.PrintedCoefficient*
+    *ScoreMonteCarlo.*:*LocalizerEfficiency.*:CrlbErrata.PrintedCoefficient*:HeadingBound.TheMlTurn*
     PaperModel.ErrorCovarianceIsTheBound:PaperModel.SparseSampling*
     CrlbNumerics.SamplesThroughTheFactor*:CrlbSparse.SamplesHaveCovarianceKappa
     SupernodalCholesky.SamplesHave*:Ekf.Rmse*:EkfSparse.*:MlEstimator.InTheLoop*

@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <numbers>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -70,7 +71,8 @@ Command add_crlb_command(CLI::App& app) {
                      : args->solver == "sparse" ? CrlbSolver::sparse
                                                 : CrlbSolver::automatic;
     const CrlbResult r = anchor_free_crlb(nodes, links, model, options);
-    const nlohmann::json j = crlb_json(r, model);
+    const double heading = heading_bound_rad(nodes, links, model, options);
+    const nlohmann::json j = crlb_json(r, model, heading);
     if (args->json != "-") {
       fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}), {} links ({} NLOS)\n", s.name, s.uav_count(),
                  to_string(model.model), model.xi, to_string(model.noise), links.size(),
@@ -91,6 +93,10 @@ Command add_crlb_command(CLI::App& app) {
                    b.ellipse.semi_minor_m, b.ellipse.angle_deg, b.observable ? "" : "  UNOBSERVABLE");
       }
       fmt::print("RMSE = {:.4f} m\n", r.rmse_m);
+      if (std::isfinite(heading))
+        fmt::print("frame heading = {:.3g}° (1σ: the turn of UAVs 2…N about the user)\n", heading * 180.0 / std::numbers::pi);
+      else
+        fmt::print("frame heading: unbounded (the links leave some UAV free)\n");
       if (!r.unobservable.empty())
         fmt::print("unobservable UAVs: {} (J floored at 1/sigma_max^2 in {} direction(s))\n",
                    fmt::join(r.unobservable, ", "), r.floored_eigenvalues);

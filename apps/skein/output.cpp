@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <numbers>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -60,13 +61,14 @@ void write_all_or_nothing(const fs::path& out, const std::function<void(const fs
   }
 }
 
-nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model) {
+nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad) {
   nlohmann::json j;
   j["model"] = to_string(model.model);
   j["xi"] = model.xi;
   j["noise"] = to_string(model.noise);
   j["frame"] = "relative";
   j["rmse_m"] = result.rmse_m;
+  j["heading_deg"] = std::isfinite(heading_rad) ? nlohmann::json(heading_rad * 180.0 / std::numbers::pi) : nlohmann::json();
   j["unobservable"] = result.unobservable;
   j["positive_definite"] = result.positive_definite;
   j["floored_eigenvalues"] = result.floored_eigenvalues;

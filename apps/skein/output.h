@@ -24,8 +24,9 @@ void write_all_or_nothing(const std::filesystem::path& out,
 /// Writes text to a file (via a temporary and a rename), throwing std::runtime_error on failure.
 void write_text(const std::filesystem::path& file, const std::string& text);
 
-/// JSON of a bound as documented for `skein crlb --json`.
-nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model);
+/// JSON of a bound as documented for `skein crlb --json`; `heading_rad` the frame heading's bound
+/// (heading_bound_rad), null in the JSON when infinite.
+nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad);
 
 /// Runs the plotting script `skein_plot.py FIGURE ARGS…` with Debian's python3 (override with
 /// SKEIN_PYTHON); throws std::runtime_error when it fails. The script is the installed

@@ -7,10 +7,12 @@
 #include <Eigen/MetisSupport>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <stdexcept>
 
+#include "bounds/information_chain.h"
 #include "linalg/sparse.h"
 #include "skein/sensing/observation.h"
 
@@ -705,6 +707,31 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
                           options.sigma_max_m, true));
   }
   return result;
+}
+
+double heading_bound_rad(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                         const CrlbOptions& options) {
+  const int count = static_cast<int>(nodes.cols());
+  const Gauge gauge = Gauge::anchor_free(static_cast<int>(nodes.rows()), count);
+  const Eigen::VectorXd v = rotation_direction(nodes, gauge);
+  const double vv = v.squaredNorm();
+  if (!(vv > 0.0)) return std::numeric_limits<double>::infinity();
+  const bool sparse = options.solver == CrlbSolver::sparse ||
+                      (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
+                       sparse_links(links.size(), count));
+  Eigen::VectorXd x;
+  if (sparse) {
+    SupernodalCholesky factor;
+    if (!factor.factorize(sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m)))
+      return std::numeric_limits<double>::infinity();
+    x = factor.solve(v);
+  } else {
+    Eigen::LLT<Eigen::MatrixXd> llt(fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m));
+    if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    x = llt.solve(v);
+  }
+  const double variance = v.dot(x) / (vv * vv);
+  return variance > 0.0 && std::isfinite(variance) ? std::sqrt(variance) : std::numeric_limits<double>::infinity();
 }
 
 }  // namespace skein

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "skein/core/frame.h"
+#include "skein/io/scenario.h"
 #include "test_util.h"
 
 namespace skein {
@@ -323,6 +324,29 @@ void expect_finite(const CrlbResult& r) {
     EXPECT_TRUE(u.covariance.allFinite());
     EXPECT_TRUE(std::isfinite(u.ellipse.semi_major_m) && std::isfinite(u.ellipse.angle_deg));
   }
+}
+
+// The heading bound is √(vᵀ J⁻¹ v) / vᵀv with v the turn's direction: against the direct
+// inverse of J, on the dense and the sparse path alike; +∞ when a UAV has no link.
+TEST(HeadingBound, IsTheTurnsVarianceUnderTheInverseFisher) {
+  Points nodes = Points::Zero(2, 31);
+  nodes.rightCols(30) = grid_formation(Eigen::Vector2d::Zero(), 4.0, 30, 6);
+  const auto links = links_within(nodes, {}, 9.0);
+  const SensorModel m = model_of(SensingModel::ranging);
+  const Gauge g = Gauge::anchor_free(2, 31);
+  const Eigen::MatrixXd kappa = fisher_information(nodes, links, m, g).inverse();
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
+  for (int n = 2; n < 31; ++n) v.segment(g.offset[n], 2) << -nodes(1, n), nodes(0, n);
+  const double expected = std::sqrt(v.dot(kappa * v)) / v.squaredNorm();
+  for (CrlbSolver solver : {CrlbSolver::dense, CrlbSolver::sparse}) {
+    CrlbOptions o;
+    o.solver = solver;
+    EXPECT_NEAR(heading_bound_rad(nodes, links, m, o), expected, 1e-9 * expected);
+  }
+  std::vector<Link> cut;
+  for (const Link& l : links)
+    if (l.i != 30 && l.j != 30) cut.push_back(l);
+  EXPECT_TRUE(std::isinf(heading_bound_rad(nodes, cut, m)));
 }
 
 TEST(CrlbDegenerate, CollinearBearingsAreUnobservable) {

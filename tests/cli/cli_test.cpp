@@ -74,6 +74,7 @@ TEST(Cli, CrlbJson) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_GT(j["rmse_m"].get<double>(), 0.0);
   EXPECT_TRUE(j["unobservable"].empty());
+  EXPECT_GT(j["heading_deg"].get<double>(), 0.0);  // the frame heading's bound (heading_bound_rad)
   ASSERT_EQ(j["uavs"].size(), 8u);
   int id = 2;
   for (const auto& u : j["uavs"]) {
@@ -105,8 +106,10 @@ TEST(Cli, CrlbReportsConnectivityOfARangeLimitedSwarm) {
   EXPECT_EQ(j["max_range_m"].get<double>(), 15.0);
   EXPECT_EQ(j["unobservable"], nlohmann::json::array({6}));
   EXPECT_TRUE(std::isfinite(j["rmse_m"].get<double>()));
+  EXPECT_TRUE(j["heading_deg"].is_null());  // the turn moves UAV 6 too, which no link fixes
   const CliRun table = run("crlb " + file);
   EXPECT_NE(table.out.find("in 2 components"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("frame heading: unbounded"), std::string::npos) << table.out;
 }
 
 std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }

@@ -9,6 +9,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "skein/bounds/crlb.h"
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
 #include "jacobian_check.h"
@@ -428,6 +429,34 @@ INSTANTIATE_TEST_SUITE_P(
         EfficiencyCase{"random3_bearing", 3, SensingModel::bearing, RangingNoise::gaussian, 1},
         EfficiencyCase{"random3_hybrid", 3, SensingModel::hybrid, RangingNoise::gaussian, 1}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// The frame's heading: the turn ψ̂ of UAVs 2…N about the user that best carries the ML
+// estimate onto the truth spreads as heading_bound_rad says (the CRLB of a linear function of
+// θ), on a compact grid whose UAV 1 is next to the user, at a third of the paper's noise
+// (where the ML attains the CRLB above). 1000 draws: the spread's standard error is 2.2 %.
+TEST(HeadingBound, TheMlTurnSpreadsAsTheBound) {
+  Points nodes = Points::Zero(2, 17);
+  nodes.rightCols(16) = grid_formation(Eigen::Vector2d::Zero(), 3.0, 16, 4);
+  const auto links = all_links(nodes, {});
+  const SensorModel m = model_of(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
+  const double bound = heading_bound_rad(nodes, links, m);
+  ASSERT_TRUE(std::isfinite(bound));
+  std::mt19937_64 rng(77);
+  const int trials = 1000;
+  double sum2 = 0.0;
+  for (int t = 0; t < trials; ++t) {
+    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, 2, 17, nodes.col(1), &nodes, nullptr,
+                                          no_covariance());
+    const Eigen::MatrixXd a = r.positions.rightCols(15), b = nodes.rightCols(15);
+    const double cross = (a.row(0).cwiseProduct(b.row(1)) - a.row(1).cwiseProduct(b.row(0))).sum();
+    const double psi = std::atan2(cross, a.cwiseProduct(b).sum());
+    sum2 += psi * psi;
+  }
+  const double spread = std::sqrt(sum2 / trials);
+  EXPECT_GT(spread / bound, 0.9);
+  EXPECT_LT(spread / bound, 1.1);
+  RecordProperty("spread_over_bound", std::to_string(spread / bound));
+}
 
 // ---------------------------------------------------------------------------------------
 // 5. The reflection of range-only data: a geometry and its mirror image (y → −y) give the

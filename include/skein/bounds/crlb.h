@@ -97,4 +97,14 @@ struct CrlbResult {
 CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                             const CrlbOptions& options = {});
 
+/// The bound on the frame's heading from the links at `nodes` (one snapshot): the turn of
+/// UAVs 2…N about the user (about its vertical axis in 3-D) that best carries an estimate θ̂
+/// onto θ is, to first order, ψ = vᵀ(θ̂ − θ) / vᵀv with v = (−y_i, x_i)_i the turn's
+/// direction, a linear function of θ̂; any unbiased θ̂ has var ψ ≥ vᵀ J⁻¹ v / (vᵀv)² (the
+/// CRLB of a linear function). Returns √ of it [rad]; +∞ where J is not positive definite.
+/// When UAV 1 is near the user against the swarm's span this is the estimate's weakest
+/// direction (docs/model.md, "Large swarms"; docs/scenario-format.md, uavs.reference).
+double heading_bound_rad(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                         const CrlbOptions& options = {});
+
 }  // namespace skein
