@@ -722,9 +722,9 @@ void Reader::number_first(Formation& start, Formation& target, int k, const YAML
   const auto frame = relative_frame(with_origin);
   if (!frame)
     fail(key, "uavs.reference",
-         fmt::format("UAV {}'s target and UAV 2's lie on one line through the origin, which leaves the frame's "
+         fmt::format("UAV {}'s target and UAV {}'s lie on one line through the origin, which leaves the frame's "
                      "xy-plane undefined; expected another UAV as UAV 1",
-                     k + 1));
+                     k + 1, k == 1 ? 1 : 2));  // the UAV numbered 2, as listed
   target.points = frame->to_relative(with_origin).rightCols(target.points.cols());
 }
 
