@@ -158,6 +158,17 @@ void bind_bounds(py::module_& m) {
       "1) for the (L, 2) node pairs `links` (i < j) with their LOS flags `los` (all LOS when None) and a "
       "SensorModel. solver: 'automatic', 'dense' or 'sparse'.");
   m.def(
+      "heading_bound",
+      [](const Points& nodes, const py::object& links, const SensorModel& model, const py::object& los,
+         const std::string& solver) {
+        return heading_bound_rad(nodes, links_from_arrays(links, los), model,
+                                 crlb_options(solver, CrlbOptions{}.sigma_max_m, 1.0));
+      },
+      py::arg("nodes"), py::arg("links"), py::arg("model"), py::kw_only(), py::arg("los") = py::none(),
+      py::arg("solver") = "automatic",
+      "The bound on the frame's heading (heading_bound_rad) [rad]: √(vᵀ J⁻¹ v) / vᵀv, v the turn of UAVs 2..N "
+      "about the user; inf where J is not positive definite. Arguments as crlb().");
+  m.def(
       "scenario_crlb",
       [](const Scenario& s, const py::object& positions, const std::string& solver, double sigma_max_m,
          double confidence_scale) {

@@ -36,6 +36,17 @@ def test_the_bound_is_the_clis(name):
         assert r.angle_deg[n] == u["ellipse"]["angle_deg"]
 
 
+@pytest.mark.parametrize("name", ["paper-localization.yaml", "swarm-1000.yaml"])
+def test_the_heading_bound_is_the_clis(name):
+    s = skein.load_scenario(SCENARIOS / name)
+    nodes, world = relative_nodes(s)
+    links, los = skein.links_within(world, s.obstacles, s.sensing["max_range_m"] or np.inf)
+    cli = json.loads(subprocess.run([str(CLI), "crlb", str(SCENARIOS / name), "--json", "-"],
+                                    capture_output=True, text=True, check=True).stdout)
+    assert np.degrees(skein.heading_bound(nodes, links, s.sensor_model, los=los)) == pytest.approx(cli["heading_deg"],
+                                                                                                   rel=1e-12)
+
+
 def test_the_result_arrays_are_consistent(paper):
     nodes, world = relative_nodes(paper)
     links, los = skein.all_links(world, paper.obstacles)
