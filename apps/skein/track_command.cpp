@@ -89,6 +89,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
   }
   return [a, ml, name]() -> int {
     const Scenario s = load_scenario(a->scenario);
+    if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;
     MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);

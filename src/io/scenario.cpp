@@ -840,7 +840,8 @@ Scenario Reader::read(const YAML::Node& root) const {
 
   s.start = start.points;
   s.target = target.points;
-  validate_navigation(s, source_, reference + 1);
+  s.reference = reference + 1;
+  validate_navigation(s, source_, s.reference);
   return s;
 }
 
@@ -857,6 +858,13 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
     // Never reached by a well-formed reader; kept so that no yaml-cpp exception escapes.
     throw InputError(source, "", fmt::format("unexpected YAML error: {}", e.what()));
   }
+}
+
+std::optional<std::string> renumbering_caveat(const Scenario& s) {
+  if (s.reference == 1) return std::nullopt;
+  return fmt::format("uavs.reference: {0} numbers the UAV at position {0} of the lists 1 and the first listed {0}; "
+                     "the ids 1 and {0} read here follow this numbering, not the lists' order",
+                     s.reference);
 }
 
 Scenario load_scenario(const std::filesystem::path& file) {

@@ -86,6 +86,30 @@ TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   fs::remove_all(out);
 }
 
+// A scenario with uavs.reference logs and reads its UAVs in its own numbering, and `track`
+// says which ids that swaps against the lists.
+TEST(CliLogs, ARenumberedScenarioTracksItsOwnLogsAndSaysSo) {
+  const fs::path d = fresh_dir("renumbered");
+  fs::create_directories(d);
+  std::string text = read(kScenario);
+  const std::size_t at = text.find("uavs:\n");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + 6, "  reference: 7\n");
+  write(d / "renumbered.yaml", text);
+  const std::string scenario = (d / "renumbered.yaml").string();
+  const CliRun sim = run("simulate " + scenario + " --estimator ekf --trials 1 --steps 30 --threads 1 --no-plots --out " +
+                         (d / "out").string() + " --log " + (d / "logs").string());
+  ASSERT_EQ(sim.code, 0) << sim.out;
+  const CliRun r = run("track " + (d / "logs" / "trial-0000" / "measurements.csv").string() + " --commands " +
+                       (d / "logs" / "trial-0000" / "commands.csv").string() + " --scenario " + scenario +
+                       " --no-plots --out " + (d / "track").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("warning: uavs.reference: 7 numbers the UAV at position 7 of the lists 1"), std::string::npos)
+      << r.out;
+  for (const std::string& row : rows(d / "track" / "estimates.csv")) EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+  fs::remove_all(d);
+}
+
 TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
   const fs::path& logs = simulated_logs();
   const fs::path out = fresh_dir("localize");

@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <limits>
 #include <stdexcept>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -88,6 +89,9 @@ struct Scenario {
   Sensing sensing;
   ControlParams control;
   SimulationParams simulation;
+  /// `uavs.reference`: the UAV of the file's lists numbered 1 here (and the first listed is
+  /// numbered `reference`); every id of a log, a message and an output is this numbering.
+  int reference = 1;
 
   int uav_count() const { return static_cast<int>(start.cols()); }
   /// D × (N+1) matrix: column 0 the user, columns 1..N the UAVs at `positions` (D × N).
@@ -97,6 +101,10 @@ struct Scenario {
 /// Largest coordinate of a position, given or generated [m]: beyond it squared distances and
 /// the 1e-9 m coincidence tolerance lose their meaning in double precision.
 inline constexpr double kMaxCoordinate = 1e9;
+/// The sentence a command reading UAV ids from outside (a log, a client) warns with when
+/// `scenario` renumbers its UAVs (uavs.reference ≠ 1); empty otherwise.
+std::optional<std::string> renumbering_caveat(const Scenario& scenario);
+
 /// Memory a scenario may ask for its list of links when every pair measures (no
 /// sensing.max_range_m, or one that spans the whole start): N(N+1)/2 pairs of the N UAVs and
 /// the user, each a Link plus its entry in the neighbour list it is built from. 2 GiB: about
