@@ -57,9 +57,9 @@ void check_safe(const Points& uavs, const Vec& user, const std::vector<Box>& obs
 
 }  // namespace
 
-void validate_navigation(const Scenario& s, const std::string& file, int reference) {
-  // UAV i of the scenario is UAV listed(i) of the file (uavs.reference swaps 1 and `reference`).
-  const Eigen::Index k = std::clamp<Eigen::Index>(reference - 1, 0, std::max<Eigen::Index>(0, s.start.cols() - 1));
+void validate_navigation(const Scenario& s, const std::string& file) {
+  // UAV i of the scenario is UAV listed(i) of the file (uavs.reference swaps 1 and K).
+  const Eigen::Index k = std::clamp<Eigen::Index>(s.reference - 1, 0, std::max<Eigen::Index>(0, s.start.cols() - 1));
   const auto listed = [k](Eigen::Index i) { return i == 0 ? k : i == k ? 0 : i; };
   // The searches below sort positions: they need finite ones (the reader guarantees them; a
   // Scenario built in code may not).

@@ -841,7 +841,7 @@ Scenario Reader::read(const YAML::Node& root) const {
   s.start = start.points;
   s.target = target.points;
   s.reference = reference + 1;
-  validate_navigation(s, source_, s.reference);
+  validate_navigation(s, source_);
   return s;
 }
 

@@ -122,9 +122,8 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
 /// start; UAV 1's target off the frame's +x axis (UAV 1 defines it), in 3-D UAV 2's off the
 /// xy-plane. The reader runs it on every file; a Scenario built in code runs it before the
 /// simulator (whose precondition it is). O(N) expected in the UAVs (first violation only).
-/// `reference`: the file's uavs.reference, so that the errors number the UAVs as the file
-/// lists them (its UAV `reference` is the scenario's UAV 1 and the other way round).
-void validate_navigation(const Scenario& scenario, const std::string& file, int reference = 1);
+/// The errors number the UAVs as the file lists them (scenario.reference).
+void validate_navigation(const Scenario& scenario, const std::string& file);
 
 /// The circle generator of docs/scenario-format.md: N points at angle 2π(i−1)/N from +x, radius R
 /// around `center` (a D-vector; in 3-D the circle lies in the plane z = center.z).
