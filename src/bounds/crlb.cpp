@@ -301,6 +301,12 @@ bool sparse_links(std::size_t links, int node_count) {
   return static_cast<double>(links) <= 0.25 * pairs;
 }
 
+bool takes_sparse_path(CrlbSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
+                       int node_count) {
+  return solver == CrlbSolver::sparse || (solver == CrlbSolver::automatic && parameters >= sparse_min_parameters &&
+                                          sparse_links(links, node_count));
+}
+
 Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const std::vector<Link>& links,
                                                       const SensorModel& model, const Gauge& gauge,
                                                       double coincident_tolerance_m, int* skipped_out) {
@@ -662,9 +668,8 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
     const std::vector<int> component = link_components(count, links);
     result.components = component.empty() ? 0 : 1 + *std::max_element(component.begin(), component.end());
   }
-  const bool sparse = options.solver == CrlbSolver::sparse ||
-                      (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
-                       sparse_links(links.size(), count));
+  const bool sparse =
+      takes_sparse_path(options.solver, gauge.size, options.sparse_min_parameters, links.size(), count);
   if (sparse) return sparse_crlb(nodes, links, model, gauge, options, std::move(result));
   Eigen::MatrixXd fisher =
       fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
@@ -716,9 +721,8 @@ double heading_bound_rad(const Points& nodes, const std::vector<Link>& links, co
   const Eigen::VectorXd v = rotation_direction(nodes, gauge);
   const double vv = v.squaredNorm();
   if (!(vv > 0.0)) return std::numeric_limits<double>::infinity();
-  const bool sparse = options.solver == CrlbSolver::sparse ||
-                      (options.solver == CrlbSolver::automatic && gauge.size >= options.sparse_min_parameters &&
-                       sparse_links(links.size(), count));
+  const bool sparse =
+      takes_sparse_path(options.solver, gauge.size, options.sparse_min_parameters, links.size(), count);
   Eigen::VectorXd x;
   if (sparse) {
     SupernodalCholesky factor;

@@ -24,6 +24,11 @@ bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma
 /// quarter of the pairs measure.
 bool sparse_links(std::size_t links, int node_count);
 
+/// Whether a bound over `parameters` unknowns takes the sparse path: `solver` sparse, or
+/// automatic with at least `sparse_min_parameters` unknowns and sparse_links (CrlbSolver).
+bool takes_sparse_path(CrlbSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
+                       int node_count);
+
 /// One link's D × D information M with respect to p_i (p_j enters with −M: the link adds
 /// [M −M; −M M] on the rows and columns of nodes i and j).
 template <int D>

@@ -28,9 +28,8 @@ double PosteriorCrlb::update(const Points& truth, const std::vector<Link>& links
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
   if (!started_) {
     gauge_ = Gauge::anchor_free(static_cast<int>(truth.rows()), static_cast<int>(truth.cols()));
-    const bool go_sparse = options_.solver == CrlbSolver::sparse ||
-                           (options_.solver == CrlbSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
-                            sparse_links(links.size(), static_cast<int>(truth.cols())));
+    const bool go_sparse = takes_sparse_path(options_.solver, gauge_.size, options_.sparse_min_parameters,
+                                             links.size(), static_cast<int>(truth.cols()));
     if (go_sparse) {
       sparse_ = std::make_unique<Sparse>();
       return update_sparse(truth, links);

@@ -277,6 +277,12 @@ struct Formation {
   std::string origin;             ///< "" for an explicit list, else where the circle came from
 };
 
+/// UAV k + 1 and UAV 1 of `f` trade places (uavs.reference), with where each came from.
+void swap_with_first(Formation& f, int k) {
+  f.points.col(0).swap(f.points.col(k));
+  std::swap(f.marks[0], f.marks[static_cast<std::size_t>(k)]);
+}
+
 /// Reads one scenario document. Holds only the source name; every error goes through fail().
 class Reader {
  public:
@@ -712,10 +718,8 @@ void Reader::check_outside(const Formation& f, const std::string& key, const std
 
 void Reader::number_first(Formation& start, Formation& target, int k, const YAML::Node& key) const {
   if (k == 0) return;
-  for (Formation* f : {&start, &target}) {
-    f->points.col(0).swap(f->points.col(k));
-    std::swap(f->marks[0], f->marks[static_cast<std::size_t>(k)]);
-  }
+  swap_with_first(start, k);
+  swap_with_first(target, k);
   const int dim = static_cast<int>(target.points.rows());
   Points with_origin(dim, target.points.cols() + 1);
   with_origin << Vec::Zero(dim), target.points;
@@ -833,8 +837,7 @@ Scenario Reader::read(const YAML::Node& root) const {
   if (const auto frame = relative_frame(s.with_user(start.points))) {
     Formation world_target = target;
     world_target.points = frame->to_world(target.points);
-    world_target.points.col(0).swap(world_target.points.col(reference));
-    std::swap(world_target.marks[0], world_target.marks[static_cast<std::size_t>(reference)]);
+    swap_with_first(world_target, reference);
     check_outside(world_target, "uavs.target", s.obstacles, "target");
   }
 
