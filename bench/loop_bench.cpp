@@ -113,6 +113,9 @@ BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf,
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind::ekf, true)
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
+// The smoother: its dense window at N = 100, its sparse window at N = 1000.
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, smoother, skein::EstimatorKind::smoother, false)
+    ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ClosedLoopStepWithMetrics)->Arg(9)->Unit(benchmark::kMicrosecond);

@@ -21,7 +21,7 @@ set(SKEIN_STATISTICAL_TESTS
     Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*
     ClosedLoop.FliesWithAnEstimatorOfTheCaller:Trajectory.WorldCovarianceOfThePaperModelWhitensItsErrors
     Smoother.Rmse*:Residuals.FisherIsTheExpectedHessian*:Residuals.ExactLikelihoodIsBiased*
-    NearObstacles.*ConvergesWhere*:NearObstacles.*EstimatorsConverge*)
+    NearObstacles.*ConvergesWhere*:NearObstacles.*EstimatorsConverge*:SmootherSparse.*)
 list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)

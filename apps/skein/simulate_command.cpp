@@ -105,9 +105,6 @@ Command add_simulate_command(CLI::App& app) {
     if (s.simulation.estimator == EstimatorKind::ml)
       if (const auto caveat = snapshot_ml_caveat(SensorModel::from(s.sensing)))
         fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
-    if (s.simulation.estimator == EstimatorKind::smoother)
-      if (const auto caveat = smoother_size_caveat(Gauge::anchor_free(s.dimension, s.uav_count() + 1).size))
-        fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     SimulationResult r;
     const fs::path out = a->out.empty() ? fs::path("out") / ("simulate-" + s.name) : fs::path(a->out);
     // With --log both directories are published only when the whole run succeeded.

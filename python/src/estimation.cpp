@@ -94,6 +94,15 @@ class BorrowedEstimator final : public Estimator {
   Estimator* target_;
 };
 
+/// A solver choice by name ('automatic', 'dense', 'sparse') for the EKF's or the smoother's options.
+template <class Solver>
+Solver solver_from(const std::string& name) {
+  if (name == "automatic") return Solver::automatic;
+  if (name == "dense") return Solver::dense;
+  if (name == "sparse") return Solver::sparse;
+  throw py::value_error("solver: 'automatic', 'dense' or 'sparse' expected, got '" + name + "'");
+}
+
 py::array_t<double> covariances(const std::vector<Eigen::MatrixXd>& c, Eigen::Index d) {
   py::array_t<double> out({static_cast<py::ssize_t>(c.size()), static_cast<py::ssize_t>(d), static_cast<py::ssize_t>(d)});
   auto o = out.mutable_unchecked<3>();
@@ -212,10 +221,7 @@ void bind_estimators(py::module_& m) {
              o.iterations = iterations;
              o.gate_sigma = gate_sigma;
              o.launch_epochs = launch_epochs;
-             if (solver == "automatic") o.solver = EkfSolver::automatic;
-             else if (solver == "dense") o.solver = EkfSolver::dense;
-             else if (solver == "sparse") o.solver = EkfSolver::sparse;
-             else throw py::value_error("solver: 'automatic', 'dense' or 'sparse' expected, got '" + solver + "'");
+             o.solver = solver_from<EkfSolver>(solver);
              return std::make_unique<EkfEstimator>(model, boxes_from(obstacles), o);
            }),
            py::arg("model"), py::arg("obstacles") = py::none(), py::kw_only(),
@@ -233,20 +239,29 @@ void bind_estimators(py::module_& m) {
   py::class_<SmootherEstimator, Estimator>(
       m, "SmootherEstimator", "`estimator: smoother`, the fixed-lag smoother (estimation/smoother.h).")
       .def(py::init([](const SensorModel& model, const py::object& obstacles, int lag, double actuation_noise_m,
-                       int iterations, double gate_sigma) {
+                       int iterations, double gate_sigma, const std::string& solver, int sparse_lag, int launch_epochs) {
              SmootherOptions o;
              o.lag = lag;
              o.actuation_noise_m = actuation_noise_m;
              o.iterations = iterations;
              o.gate_sigma = gate_sigma;
+             o.solver = solver_from<CrlbSolver>(solver);
+             o.sparse_lag = sparse_lag;
+             o.launch_epochs = launch_epochs;
              return std::make_unique<SmootherEstimator>(model, boxes_from(obstacles), o);
            }),
            py::arg("model"), py::arg("obstacles") = py::none(), py::kw_only(), py::arg("lag") = SmootherOptions{}.lag,
            py::arg("actuation_noise_m") = SmootherOptions{}.actuation_noise_m,
            py::arg("iterations") = SmootherOptions{}.iterations, py::arg("gate_sigma") = SmootherOptions{}.gate_sigma,
-           "A smoother for a SensorModel and the obstacle boxes (world frame). Defaults: SmootherOptions.")
+           py::arg("solver") = "automatic", py::arg("sparse_lag") = SmootherOptions{}.sparse_lag,
+           py::arg("launch_epochs") = SmootherOptions{}.launch_epochs,
+           "A smoother for a SensorModel and the obstacle boxes (world frame); solver 'sparse' (automatic for large "
+           "range-limited swarms) keeps its window of sparse_lag epochs on the chordal pattern and linearizes its "
+           "first launch_epochs epochs at the launch formation moved by the commands. Defaults: SmootherOptions. "
+           "Raises ValueError for bad options.")
       .def_property_readonly("covariance", &SmootherEstimator::covariance,
-                             "The newest epoch's marginal covariance (gauge size²).")
+                             "The newest epoch's marginal covariance (gauge size²; empty on the sparse path).")
+      .def_property_readonly("sparse", &SmootherEstimator::sparse, "Runs on the sparse path (decided at its first step).")
       .def_property_readonly("window", &SmootherEstimator::window, "Epochs in the window.");
 
   py::class_<MlEstimator, Estimator>(m, "MlEstimator",

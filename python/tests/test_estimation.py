@@ -76,6 +76,19 @@ def test_the_smoother_step_by_step_is_the_loops():
     assert 1 <= smoother.window <= 20 and smoother.covariance.shape == (16, 16)
 
 
+def test_the_smoothers_sparse_path_on_request():
+    s = ekf_scenario(steps=10, estimator="smoother")
+    sparse = skein.SmootherEstimator(s.sensor_model, s.obstacles, actuation_noise_m=s.control["actuation_noise_m"],
+                                     solver="sparse", sparse_lag=3)
+    loop = skein.ClosedLoop(s, 0, sparse)
+    for _ in range(10):
+        loop.step()
+    assert sparse.sparse and sparse.window == 3 and sparse.covariance.size == 0
+    assert np.all(np.isfinite(loop.estimate)) and np.trace(sparse.node_covariance(3)) > 0
+    with pytest.raises(ValueError, match="solver"):
+        skein.SmootherEstimator(s.sensor_model, s.obstacles, solver="banded")
+
+
 def test_the_ekfs_launch_is_the_smoothers_window():
     s = ekf_scenario(steps=12)
     sigma_a = s.control["actuation_noise_m"]

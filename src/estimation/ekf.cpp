@@ -127,11 +127,12 @@ class ChordalInformation final : public EkfInformation {
       }
     }
     chain_.add_process_noise(options_.actuation_noise_m, predicted, gauge_);
-    cross_p_.assign(z.links.size(), Eigen::Matrix3d::Zero());
+    p_pred_.node = chain_.node_cov;
+    p_pred_.cross.assign(z.links.size(), Eigen::Matrix3d::Zero());
     for (std::size_t l = 0; l < z.links.size(); ++l) {
       const int i = z.links[l].i, j = z.links[l].j, fi = gauge_.free[i], fj = gauge_.free[j];
       if (fi == 0 || fj == 0) continue;
-      Eigen::Matrix3d& c = cross_p_[l];
+      Eigen::Matrix3d& c = p_pred_.cross[l];
       for (int r = 0; r < fi; ++r)
         for (int k = 0; k < fj; ++k) c(r, k) = chain_.factor.inverse(gauge_.offset[i] + r, gauge_.offset[j] + k);
     }
@@ -148,9 +149,9 @@ class ChordalInformation final : public EkfInformation {
     const Eigen::Matrix3d r = turn_block(psi);
     auto turn_of = [&](int n) -> Eigen::Matrix3d { return turns(gauge_, n) ? r : Eigen::Matrix3d::Identity(); };
     for (int n = 0; n < gauge_.node_count(); ++n)
-      chain_.node_cov[n] = turn_of(n) * chain_.node_cov[n] * turn_of(n).transpose();
+      p_pred_.node[n] = turn_of(n) * p_pred_.node[n] * turn_of(n).transpose();
     for (std::size_t l = 0; l < z.links.size(); ++l)
-      cross_p_[l] = turn_of(z.links[l].i) * cross_p_[l] * turn_of(z.links[l].j).transpose();
+      p_pred_.cross[l] = turn_of(z.links[l].i) * p_pred_.cross[l] * turn_of(z.links[l].j).transpose();
   }
   bool linearize(const Points& nodes, const Points& predicted, const Measurements& z,
                  const Eigen::VectorXd& from_prediction, Eigen::VectorXd& b,
@@ -178,34 +179,13 @@ class ChordalInformation final : public EkfInformation {
 
   /// Normal equations with a sparse Hᵀ H; gated (`gate`) against the predicted covariance's
   /// node blocks and each link's cross block.
-  template <int D>
-  Eigen::SparseMatrix<double> normal(const Points& nodes, const Points& reference, const Measurements& z, bool gate,
-                                     Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& own) const {
-    using V = Eigen::Matrix<double, D, 1>;
-    using M = Eigen::Matrix<double, D, D>;
-    std::vector<LinkInformation<D>> blocks;
-    blocks.reserve(z.links.size() * (model_.ranging() && model_.bearing() ? 2 : 1));
-    b.setZero(gauge_.size);
-    own.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::MatrixXd::Zero(D, D));
-    const std::vector<Eigen::Matrix3d>& node_p = chain_.node_cov;
-    auto spread = [&](std::size_t l, int i, int j, const V& g) {
-      double s = 1.0;
-      if (!gate) return s;
-      const int fi = gauge_.free[i], fj = gauge_.free[j];
-      if (fi > 0) s += g.head(fi).dot(node_p[i].topLeftCorner(fi, fi) * g.head(fi));
-      if (fj > 0) s += g.head(fj).dot(node_p[j].topLeftCorner(fj, fj) * g.head(fj));
-      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot(cross_p_[l].topLeftCorner(fi, fj) * g.head(fj));
-      return s;
-    };
-    auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
-    accumulate_residuals<D>(nodes, reference, z, model_, gauge_, gate ? options_.gate_sigma : kNoGate, spread, sink, b,
-                            own);
-    return assemble_link_information<D>(blocks, gauge_);
-  }
   Eigen::SparseMatrix<double> normal_equations_sparse(const Points& nodes, const Points& reference,
                                                       const Measurements& z, bool gate, Eigen::VectorXd& b,
                                                       std::vector<Eigen::MatrixXd>& own) const {
-    return nodes.rows() == 2 ? normal<2>(nodes, reference, z, gate, b, own) : normal<3>(nodes, reference, z, gate, b, own);
+    Eigen::SparseMatrix<double> a;
+    sparse_normal_equations(nodes, reference, z, model_, gauge_, gate ? options_.gate_sigma : kNoGate,
+                            gate ? &p_pred_ : nullptr, a, b, own);
+    return a;
   }
 
   SensorModel model_;
@@ -213,7 +193,7 @@ class ChordalInformation final : public EkfInformation {
   EkfOptions options_;
   double floor_, radius_;
   InformationChain chain_;
-  std::vector<Eigen::Matrix3d> cross_p_;  ///< each link's cross block of P⁻ (zero-padded)
+  PredictedBlocks p_pred_;  ///< P⁻'s node blocks and each link's cross block
   const Eigen::SparseMatrix<double>* y_pred_ = nullptr;  ///< Y⁻ on the pattern (chain_'s, or y_turned_)
   Eigen::SparseMatrix<double> y_turned_;  ///< Y⁻ turned with the estimate (turn_prior)
   Eigen::SparseMatrix<double> h_;  ///< Hᵀ W H of the last linearization
@@ -232,18 +212,6 @@ std::unique_ptr<EkfInformation> make_chordal_information(const SensorModel& mode
 
 // ---------------------------------------------------------------------------------------
 // The filter, over either storage.
-
-namespace {
-
-/// The sparse launch's refutation of the launch formation: the first epoch's step from it,
-/// δᵀ A δ (χ²_n where it is the truth), beyond n + this many √(2n).
-constexpr double kRefutedSigmas = 5.0;
-
-bool refuted(double step_information, int n) {
-  return step_information > n + kRefutedSigmas * std::sqrt(2.0 * n);
-}
-
-}  // namespace
 
 EkfEstimator::EkfEstimator(const SensorModel& model, std::vector<Box> obstacles, const EkfOptions& options)
     : model_(model), obstacles_(std::move(obstacles)), options_(options) {
@@ -324,7 +292,7 @@ bool EkfEstimator::start_at_reckoning(const Points& launch, const Measurements& 
   Eigen::VectorXd step;
   std::vector<Eigen::MatrixXd> own;
   const double moved = information->start_at(launch, z, step, own);
-  if (!step.allFinite() || refuted(moved, gauge_.size)) return false;
+  if (!step.allFinite() || launch_refuted(moved, gauge_.size)) return false;
   reckoned_ = launch;
   launch_left_ = options_.launch_epochs - 1;
   information_ = std::move(information);

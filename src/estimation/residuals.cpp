@@ -40,6 +40,34 @@ int normal_equations(const Points& nodes, const Points& reference, const Measure
   return nodes.rows() == 2 ? run(std::integral_constant<int, 2>{}) : run(std::integral_constant<int, 3>{});
 }
 
+int sparse_normal_equations(const Points& nodes, const Points& reference, const Measurements& z,
+                            const SensorModel& model, const Gauge& gauge, double gate, const PredictedBlocks* p_pred,
+                            Eigen::SparseMatrix<double>& a, Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& info,
+                            const ResidualForm& form) {
+  b.setZero(gauge.size);
+  info.assign(static_cast<std::size_t>(gauge.node_count()), Eigen::MatrixXd::Zero(nodes.rows(), nodes.rows()));
+  auto run = [&]<int D>(std::integral_constant<int, D>) {
+    using V = Eigen::Matrix<double, D, 1>;
+    using M = Eigen::Matrix<double, D, D>;
+    std::vector<LinkInformation<D>> blocks;
+    blocks.reserve(z.links.size() * (model.ranging() && model.bearing() ? 2 : 1));
+    auto spread = [&](std::size_t l, int i, int j, const V& g) {
+      double s = 1.0;
+      if (!p_pred) return s;
+      const int fi = gauge.free[i], fj = gauge.free[j];
+      if (fi > 0) s += g.head(fi).dot(p_pred->node[i].topLeftCorner(fi, fi) * g.head(fi));
+      if (fj > 0) s += g.head(fj).dot(p_pred->node[j].topLeftCorner(fj, fj) * g.head(fj));
+      if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot(p_pred->cross[l].topLeftCorner(fi, fj) * g.head(fj));
+      return s;
+    };
+    auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
+    const int gated = accumulate_residuals<D>(nodes, reference, z, model, gauge, gate, spread, sink, b, info, form);
+    a = assemble_link_information<D>(blocks, gauge);
+    return gated;
+  };
+  return nodes.rows() == 2 ? run(std::integral_constant<int, 2>{}) : run(std::integral_constant<int, 3>{});
+}
+
 Eigen::VectorXd pack(const Points& nodes, const Gauge& g) {
   Eigen::VectorXd t(g.size);
   for (int n = 0; n < g.node_count(); ++n)

@@ -8,6 +8,7 @@
 //   bearing             r = wrap(z − φ) / σ0_b  (and the elevation in 3-D), LOS links only
 // with ∂r/∂p_i from the observation Jacobians of observation.h (∂r/∂p_j = −∂r/∂p_i).
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -54,6 +55,17 @@ struct ResidualForm {
   /// point when the reference is each iterate in turn (Σ (z − d) / d̄² = 0 at d = d̄: the mean).
   const std::vector<char>* reference_links = nullptr;
 };
+
+/// The smoothers' form of an epoch's measurements (smoother_window.h, smoother_sparse.h): the
+/// exact likelihood, its cost into `cost`, the links flagged in `uncertain` in the reference
+/// form.
+inline ResidualForm window_form(double* cost, const std::vector<char>* uncertain) {
+  ResidualForm form;
+  form.likelihood = true;
+  form.cost = cost;
+  form.reference_links = uncertain;
+  return form;
+}
 
 template <int D, class Spread, class Sink>
 int accumulate_residuals(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
@@ -144,6 +156,29 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
 int normal_equations(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
                      const Gauge& gauge, double gate, const Eigen::MatrixXd* p_pred, Eigen::MatrixXd& a,
                      Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& info, const ResidualForm& form = {});
+
+/// The predicted covariance as the sparse paths hold it: each node's D × D block and each
+/// link's cross block (zero-padded to 3 × 3; `cross` indexed as the links of `z`), which is
+/// all the gate's spread reads.
+struct PredictedBlocks {
+  std::vector<Eigen::Matrix3d> node;
+  std::vector<Eigen::Matrix3d> cross;
+};
+
+/// The sparse normal equations: a = Hᵀ H (both triangles, compressed), b = −Hᵀ r, gated
+/// against `p_pred` (null: no gate spread); otherwise as normal_equations.
+int sparse_normal_equations(const Points& nodes, const Points& reference, const Measurements& z,
+                            const SensorModel& model, const Gauge& gauge, double gate, const PredictedBlocks* p_pred,
+                            Eigen::SparseMatrix<double>& a, Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& info,
+                            const ResidualForm& form = {});
+
+/// Whether the first epoch refutes the launch formation it was linearized at (the sparse
+/// launches of ekf.h and smoother.h): its step δ from there has δᵀ A δ (χ²_n where the launch
+/// formation is the truth, n the unknowns) beyond n + 5 √(2n).
+inline bool launch_refuted(double step_information, int n) {
+  constexpr double kRefutedSigmas = 5.0;
+  return !(step_information <= n + kRefutedSigmas * std::sqrt(2.0 * n));
+}
 
 /// θ (the gauge's unknowns) of D × (N+1) `nodes`, and back.
 Eigen::VectorXd pack(const Points& nodes, const Gauge& g);

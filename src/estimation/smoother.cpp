@@ -10,6 +10,8 @@
 
 #include "bounds/information_chain.h"
 #include "estimation/residuals.h"
+#include "bounds/fisher.h"
+#include "estimation/smoother_sparse.h"
 #include "estimation/smoother_window.h"
 #include "skein/estimation/localizer.h"
 
@@ -70,33 +72,11 @@ Eigen::MatrixXd transported(const Eigen::MatrixXd& p, const SmootherEpoch& e, co
   return times_motion_transpose(Eigen::MatrixXd(pa.transpose()), e, g).transpose();  // A (P Aᵀ)
 }
 
-/// The links whose LOS state the prediction cannot tell: each node n is within
-/// m_n = kLosMargin √(tr P_nn) of its predicted position (P its predicted covariance), and a
-/// segment whose ends move by at most m keeps its state when it misses every box grown by m
-/// (LOS) or meets one shrunk by m (NLOS: each of its points stays inside). Otherwise the state
-/// is uncertain, and with it the link's σ0.
-std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, const Eigen::MatrixXd& p,
-                                const Gauge& g, const RelativeFrame& frame, const std::vector<Box>& boxes) {
-  constexpr double kLosMargin = 2.0;
-  std::vector<char> out(z.links.size(), 0);
-  if (boxes.empty()) return out;
-  const Points world = frame.to_world(predicted);
-  std::vector<double> margin(static_cast<std::size_t>(g.node_count()), 0.0);
+/// Each node's √tr P_nn of a dense covariance P on θ.
+std::vector<double> node_spread(const Eigen::MatrixXd& p, const Gauge& g) {
+  std::vector<double> out(static_cast<std::size_t>(g.node_count()), 0.0);
   for (int n = 0; n < g.node_count(); ++n)
-    if (g.free[n] > 0) margin[n] = kLosMargin * std::sqrt(p.block(g.offset[n], g.offset[n], g.free[n], g.free[n]).trace());
-  auto grown = [](const Box& b, double m) { return Box{b.min.array() - m, b.max.array() + m}; };
-  for (std::size_t l = 0; l < z.links.size(); ++l) {
-    const Link& link = z.links[l];
-    const double m = std::max(margin[link.i], margin[link.j]);
-    bool meets_grown = false, meets_shrunk = false;
-    for (const Box& b : boxes) {
-      meets_grown = meets_grown || segment_intersects_box(world.col(link.i), world.col(link.j), grown(b, m));
-      const Box inner = grown(b, -m);
-      meets_shrunk = meets_shrunk || ((inner.min.array() <= inner.max.array()).all() &&
-                                      segment_intersects_box(world.col(link.i), world.col(link.j), inner));
-    }
-    out[l] = meets_grown && !meets_shrunk;
-  }
+    if (g.free[n] > 0) out[n] = std::sqrt(p.block(g.offset[n], g.offset[n], g.free[n], g.free[n]).trace());
   return out;
 }
 
@@ -108,14 +88,26 @@ Eigen::VectorXd misfit(const SmootherEpoch& e, const Gauge& g, const Eigen::Vect
 
 }  // namespace
 
-std::optional<std::string> smoother_size_caveat(int parameters) {
-  const int sparse_from = CrlbOptions{}.sparse_min_parameters;
-  if (parameters < sparse_from) return std::nullopt;
-  return fmt::format(
-      "the smoother's window is dense: {} unknowns (n³ for each epoch it relinearizes; the EKF takes its "
-      "sparse path from {}), so each launch step of a swarm this large takes seconds; estimator ekf tracks it "
-      "(docs/model.md, \"Large swarms\")",
-      parameters, sparse_from);
+std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, const std::vector<double>& spread,
+                                const RelativeFrame& frame, const std::vector<Box>& boxes) {
+  constexpr double kLosMargin = 2.0;
+  std::vector<char> out(z.links.size(), 0);
+  if (boxes.empty()) return out;
+  const Points world = frame.to_world(predicted);
+  auto grown = [](const Box& b, double m) { return Box{b.min.array() - m, b.max.array() + m}; };
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& link = z.links[l];
+    const double m = kLosMargin * std::max(spread[link.i], spread[link.j]);
+    bool meets_grown = false, meets_shrunk = false;
+    for (const Box& b : boxes) {
+      meets_grown = meets_grown || segment_intersects_box(world.col(link.i), world.col(link.j), grown(b, m));
+      const Box inner = grown(b, -m);
+      meets_shrunk = meets_shrunk || ((inner.min.array() <= inner.max.array()).all() &&
+                                      segment_intersects_box(world.col(link.i), world.col(link.j), inner));
+    }
+    out[l] = meets_grown && !meets_shrunk;
+  }
+  return out;
 }
 
 SmootherWindow::SmootherWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options)
@@ -142,8 +134,8 @@ void SmootherWindow::start(const EstimatorInput& in) {
   e.z = z;
   const double s2 = options_.sigma_max_m * options_.sigma_max_m;
   covariance_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) * s2;
-  e.uncertain = uncertain_los(e.z, e.nodes, r.covariance.size() > 0 ? r.covariance : covariance_, gauge_, in.frame,
-                              obstacles_);
+  e.uncertain = uncertain_los(e.z, e.nodes, node_spread(r.covariance.size() > 0 ? r.covariance : covariance_, gauge_),
+                              in.frame, obstacles_);
   epochs_.assign(1, std::move(e));
   launch_in_window_ = true;
   prior_information_ = Eigen::MatrixXd::Identity(gauge_.size, gauge_.size) / s2;
@@ -171,7 +163,7 @@ void SmootherWindow::arrive(const EstimatorInput& in) {
   e.a_qi_a = times_motion(Eigen::MatrixXd(e.qi_a.transpose()), e, gauge_);
   const Eigen::MatrixXd p_pred = transported(covariance_, e, gauge_) + process_covariance(e, sigma);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
-  e.uncertain = uncertain_los(e.z, e.nodes, p_pred, gauge_, in.frame, obstacles_);
+  e.uncertain = uncertain_los(e.z, e.nodes, node_spread(p_pred, gauge_), in.frame, obstacles_);
   // The gate's verdicts only: its normal equations (the reference form) are not the window's.
   Eigen::MatrixXd a;
   Eigen::VectorXd b;
@@ -192,11 +184,8 @@ void SmootherWindow::set(std::size_t j, const Eigen::VectorXd& theta) {
 
 void SmootherWindow::relinearize(std::size_t j) {
   SmootherEpoch& e = epochs_[j];
-  ResidualForm form;
-  form.likelihood = true;
-  form.cost = &e.cost;
-  form.reference_links = &e.uncertain;
-  normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own, form);
+  normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own,
+                   window_form(&e.cost, &e.uncertain));
   e.at = e.theta;
   dirty_ = std::min(dirty_, j);
 }
@@ -434,31 +423,65 @@ Eigen::MatrixXd SmootherWindow::node_covariance(int n) const {
 }
 
 SmootherEstimator::SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles,
-                                     const SmootherOptions& options) {
-  if (options.lag < 1) throw std::invalid_argument("smoother: lag must be ≥ 1");
-  if (options.iterations < 1) throw std::invalid_argument("smoother: iterations must be ≥ 1");
+                                     const SmootherOptions& options)
+    : model_(model), obstacles_(std::move(obstacles)), options_(options) {
+  if (options.lag < 1 || options.sparse_lag < 1) throw std::invalid_argument("smoother: lag and sparse_lag must be ≥ 1");
+  if (options.iterations < 1 || options.sparse_iterations < 1)
+    throw std::invalid_argument("smoother: iterations and sparse_iterations must be ≥ 1");
   if (!(options.actuation_noise_m >= 0.0) || !(options.process_noise_floor_m > 0.0))
     throw std::invalid_argument("smoother: actuation noise must be ≥ 0 and its floor > 0");
   if (!(options.settled >= 0.0) || !(options.relinearize >= 0.0))
     throw std::invalid_argument("smoother: settled and relinearize must be ≥ 0");
-  w_ = std::make_unique<SmootherWindow>(model, std::move(obstacles), options);
 }
 SmootherEstimator::~SmootherEstimator() = default;
 SmootherEstimator::SmootherEstimator(SmootherEstimator&&) noexcept = default;
 SmootherEstimator& SmootherEstimator::operator=(SmootherEstimator&&) noexcept = default;
 
-void SmootherEstimator::reset(const Points& initial) { w_->reset(initial); }
+void SmootherEstimator::reset(const Points& initial) {
+  launch_ = initial;
+  w_.reset();
+  sparse_.reset();
+}
 
+/// The path is chosen at the first step, from its links (the EKF's rule).
 Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
+  if (!w_ && !sparse_) {
+    const Gauge g = Gauge::anchor_free(static_cast<int>(launch_.rows()), static_cast<int>(launch_.cols()));
+    if (takes_sparse_path(options_.solver, g.size, options_.sparse_min_parameters, in.z.links.size(),
+                          static_cast<int>(launch_.cols()))) {
+      sparse_ = std::make_unique<SparseSmootherWindow>(model_, obstacles_, options_);
+      sparse_->reset(launch_);
+    } else {
+      w_ = std::make_unique<SmootherWindow>(model_, obstacles_, options_);
+      w_->reset(launch_);
+    }
+  }
+  if (sparse_) {
+    sparse_->step(in);
+    if (info) info->unobservable = sparse_->unobservable();
+    return sparse_->epochs().back().nodes;
+  }
   w_->step(in);
   if (info) info->unobservable = w_->unobservable();
   return w_->epochs().back().nodes;
 }
 
-const Eigen::MatrixXd& SmootherEstimator::covariance() const { return w_->covariance(); }
+const Eigen::MatrixXd& SmootherEstimator::covariance() const {
+  static const Eigen::MatrixXd empty;
+  return w_ ? w_->covariance() : empty;
+}
 
-Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const { return w_->node_covariance(n); }
+Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const {
+  if (sparse_) return sparse_->node_covariance(n);
+  if (w_) return w_->node_covariance(n);
+  return Eigen::MatrixXd::Zero(launch_.rows(), launch_.rows());
+}
 
-int SmootherEstimator::window() const { return static_cast<int>(w_->epochs().size()); }
+int SmootherEstimator::window() const {
+  if (sparse_) return static_cast<int>(sparse_->epochs().size());
+  return w_ ? static_cast<int>(w_->epochs().size()) : 0;
+}
+
+bool SmootherEstimator::sparse() const { return sparse_ != nullptr; }
 
 }  // namespace skein

@@ -255,22 +255,22 @@ TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
   fs::remove_all(out);
 }
 
-// `--estimator smoother` on a swarm past the EKF's sparse crossover says that its window is
-// dense (estimation/smoother.h); one step of 420 UAVs is the snapshot start alone.
-TEST(Cli, SimulateWarnsThatTheSmootherIsDenseOnALargeSwarm) {
-  const fs::path dir = fresh_dir("smoother-caveat");
+// `--estimator smoother` on a swarm past the EKF's sparse crossover takes the sparse window
+// (estimation/smoother.h) and flies it without a warning, as the EKF does.
+TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
+  const fs::path dir = fresh_dir("smoother-large");
   fs::create_directories(dir);
   const fs::path f = dir / "swarm-420.yaml";
   std::ofstream(f) << "uavs:\n  start: {shape: grid, spacing: 5, count: 420, columns: 21}\n"
                       "  target: {shape: grid, spacing: 6, columns: 21}\nsensing: {max_range_m: 20}\n";
-  const std::string base = "simulate " + f.string() + " --trials 1 --steps 1 --no-plots --out " + (dir / "out").string();
-  const CliRun smoother = run(base + " --estimator smoother");
-  ASSERT_EQ(smoother.code, 0) << smoother.out;
-  EXPECT_NE(smoother.out.find("warning: the smoother's window is dense: 838 unknowns"), std::string::npos)
-      << smoother.out;
-  const CliRun ekf = run(base + " --estimator ekf");
-  ASSERT_EQ(ekf.code, 0) << ekf.out;
-  EXPECT_EQ(ekf.out.find("warning"), std::string::npos) << ekf.out;
+  const std::string base = "simulate " + f.string() + " --trials 1 --steps 5 --no-plots --out " + (dir / "out").string();
+  for (const char* estimator : {"smoother", "ekf"}) {
+    SCOPED_TRACE(estimator);
+    const CliRun r = run(base + " --estimator " + estimator);
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_EQ(r.out.find("warning"), std::string::npos) << r.out;
+    EXPECT_TRUE(fs::exists(dir / "out" / "summary.json")) << r.out;
+  }
   fs::remove_all(dir);
 }
 

@@ -221,16 +221,6 @@ TEST(Residuals, ExactLikelihoodIsBiasedByAWrongSigmaAndTheReferenceFormIsNot) {
   }
 }
 
-// From the EKF's sparse crossover on, the smoother (dense only) says so, naming its size.
-TEST(Smoother, SaysWhenASwarmIsTooLargeForItsDenseWindow) {
-  const int from = CrlbOptions{}.sparse_min_parameters;
-  EXPECT_FALSE(smoother_size_caveat(from - 1));
-  const auto caveat = smoother_size_caveat(Gauge::anchor_free(2, 1001).size);
-  ASSERT_TRUE(caveat);
-  EXPECT_NE(caveat->find("1998 unknowns"), std::string::npos) << *caveat;
-  EXPECT_NE(caveat->find("estimator ekf"), std::string::npos) << *caveat;
-}
-
 TEST(Smoother, RejectsBadOptions) {
   const SensorModel model = SensorModel::from(Sensing{});
   SmootherOptions o;

@@ -5,6 +5,7 @@
 
 #include <random>
 
+#include "estimation/moving_swarm.h"
 #include "estimation/residuals.h"
 #include "estimation/smoother_window.h"
 #include "skein/bounds/crlb.h"
@@ -25,33 +26,7 @@ struct Fixture {
   SensorModel model = SensorModel::from(Sensing{});
   SmootherWindow window{model, {}, moving_options()};
 
-  explicit Fixture(int epochs, std::uint64_t seed = 5) {
-    Points nodes(2, 6);
-    nodes << 0, 4, 1, 6, -3, 2,  //
-        0, 0, 5, 4, 2, -4;
-    window.reset(nodes);
-    std::mt19937_64 rng(seed);
-    Points commands(2, 5);
-    commands << 0.3, -0.2, 0.1, 0.2, -0.1,  //
-        0.4, 0.1, -0.3, 0.2, 0.1;
-    for (int k = 0; k < epochs; ++k) {
-      if (k > 0) nodes.rightCols(5) += commands;
-      const RelativeFrame frame = *relative_frame(nodes);
-      const Points rel = frame.to_relative(nodes);
-      Received received;
-      receive(measure(rel, all_links(rel, {}), model, rng), received);
-      const Points known = rel.leftCols(2);
-      const Points sent = k > 0 ? Points(commands) : Points();
-      window.step({received, known, frame, k > 0 ? &sent : nullptr});
-    }
-    std::normal_distribution<double> off(0.0, 0.2);
-    for (std::size_t j = 0; j < window.epochs().size(); ++j) {
-      Eigen::VectorXd t = window.epochs()[j].theta;
-      for (Eigen::Index i = 0; i < t.size(); ++i) t[i] += off(rng);
-      window.set(j, t);
-    }
-    window.relinearize_all();
-  }
+  explicit Fixture(int epochs, std::uint64_t seed = 5) { test::fly_moving_swarm(window, model, epochs, seed); }
 
   /// All epochs' θ stacked.
   Eigen::VectorXd stacked() const {

@@ -28,6 +28,17 @@
 //   instead (a random walk of that size, far below the bound), so the window stays definite.
 //   Initialization: the snapshot ML at k = 0 started from the launch formation θ⁽⁰⁾, as the
 //   EKF's, with a 1/σ_max² prior.
+// Range-limited swarms (`solver`; automatic from `sparse_min_parameters` unknowns, as the
+// EKF): the window's blocks are kept on the chordal pattern F of the EKF's sparse path and the
+// whole window is one sparse factor per Gauss–Newton step (src/estimation/smoother_sparse.h).
+// Marginalizing the oldest epoch is then the sparse EKF's prediction (the maximum-determinant
+// completion on F), the motion's Jacobian is the identity (the frame's per-step turn kept in
+// the offsets, as the EKF's P⁻ = P⁺ + Q), the dense Q⁻¹ enters by Woodbury, and the window
+// holds `sparse_lag` epochs, every one relinearized at each step. It starts at the launch
+// formation θ⁽⁰⁾ with the prior N(θ⁽⁰⁾, σ_max² I); over the first `launch_epochs` epochs
+// every epoch in the window is linearized at the reckoning (θ⁽⁰⁾ moved by the commands) and
+// the window solved once — the sparse EKF's launch, whose reasons ekf.h gives — unless the
+// first epoch's step refutes θ⁽⁰⁾; then it starts from the snapshot ML.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h).
 #include <memory>
 #include <optional>
@@ -42,7 +53,8 @@
 
 namespace skein {
 
-class SmootherWindow;  // internal (src/estimation/smoother_window.h)
+class SmootherWindow;        // internal (src/estimation/smoother_window.h)
+class SparseSmootherWindow;  // internal (src/estimation/smoother_sparse.h)
 
 struct SmootherOptions {
   int lag = 20;  ///< L: at most this many epochs relinearized together (≥ 1)
@@ -62,17 +74,29 @@ struct SmootherOptions {
   double tolerance = 1e-4;
   double gate_sigma = 5.0;  ///< innovations beyond this many σ are rejected on arrival
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< prior 1/σ_max² at the start
+  /// The window on dense blocks (`dense`), or on the EKF's chordal pattern (`sparse`, see the
+  /// header); `automatic`: sparse from `sparse_min_parameters` unknowns when at most a
+  /// quarter of the pairs measure at the first step (the EKF's rule).
+  CrlbSolver solver = CrlbSolver::automatic;
+  int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
+  /// The sparse window's L (≥ 1), in place of `lag`: its joint factor grows faster than
+  /// its length, and this many epochs keep a step of a 1000-UAV swarm within the EKF's
+  /// order of cost (docs/benchmarks.md).
+  int sparse_lag = 2;
+  /// The sparse window's Gauss–Newton steps per epoch (≥ 1), in place of `iterations`: each
+  /// costs a factor of the whole window, and every epoch is relinearized at each of the
+  /// `sparse_lag` steps it stays in it.
+  int sparse_iterations = 1;
+  ChordalPatternOptions pattern;  ///< the sparse window's pattern (the EKF's)
+  /// The sparse window's launch (≥ 0): its first this many epochs are linearized at the
+  /// reckoning, as the sparse EKF's launch (ekf.h), and the window solved once per step;
+  /// 0: Gauss–Newton at the estimates from the first epoch on.
+  int launch_epochs = 20;
 };
-
-/// Why the smoother should not fly a swarm whose θ has `parameters` entries: its window is
-/// dense (the block Cholesky above, n³ for each epoch it relinearizes), and from
-/// CrlbOptions::sparse_min_parameters on the EKF runs a sparse path the smoother lacks. A
-/// sentence naming n and the EKF; empty below that size.
-std::optional<std::string> smoother_size_caveat(int parameters);
 
 class SmootherEstimator final : public Estimator {
  public:
-  /// Throws std::invalid_argument for lag < 1, iterations < 1, negative noises, a negative
+  /// Throws std::invalid_argument for lag < 1, sparse_lag < 1, iterations < 1, sparse_iterations < 1, negative noises, a negative
   /// `settled` or `relinearize`.
   SmootherEstimator(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options = {});
   ~SmootherEstimator() override;
@@ -80,14 +104,22 @@ class SmootherEstimator final : public Estimator {
   SmootherEstimator& operator=(SmootherEstimator&&) noexcept;
   void reset(const Points& initial) override;
   Points estimate(const EstimatorInput& in, EstimateInfo* info = nullptr) override;
-  /// The newest epoch's marginal covariance (gauge.size²); empty before the first estimate.
+  /// The newest epoch's marginal covariance (gauge.size²); empty before the first estimate
+  /// and on the sparse path (use node_covariance()).
   const Eigen::MatrixXd& covariance() const;
   Eigen::MatrixXd node_covariance(int n) const override;
-  /// Epochs in the window (≤ lag).
+  /// Epochs in the window (≤ lag, or ≤ sparse_lag on the sparse path).
   int window() const;
+  /// Whether the window runs on the sparse path (decided at its first step).
+  bool sparse() const;
 
  private:
+  SensorModel model_;
+  std::vector<Box> obstacles_;
+  SmootherOptions options_;
+  Points launch_;
   std::unique_ptr<SmootherWindow> w_;
+  std::unique_ptr<SparseSmootherWindow> sparse_;
 };
 
 }  // namespace skein

@@ -1,0 +1,442 @@
+// The smoother's sparse window (smoother_sparse.h).
+#include "estimation/smoother_sparse.h"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "estimation/smoother_window.h"
+#include "skein/estimation/localizer.h"
+#include "skein/bounds/posterior_crlb.h"
+
+namespace skein {
+namespace {
+
+constexpr int kHalvings = 4;  ///< step halvings before a Gauss–Newton step is refused
+
+[[noreturn]] void fail(const char* what) { throw std::runtime_error(std::string("smoother (sparse): ") + what); }
+
+/// The links of `off` left out of `z` (NaN): links off the pattern, as the sparse EKF's.
+void leave_out(Measurements& z, const std::vector<std::size_t>& off) {
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t l : off) {
+    if (z.range.size() > 0) z.range[static_cast<Eigen::Index>(l)] = nan;
+    if (z.bearing.size() > 0) z.bearing.col(static_cast<Eigen::Index>(l)).setConstant(nan);
+  }
+}
+
+/// √tr of each zero-padded node block.
+std::vector<double> spread_of(const std::vector<Eigen::Matrix3d>& blocks) {
+  std::vector<double> out(blocks.size());
+  for (std::size_t n = 0; n < blocks.size(); ++n) out[n] = std::sqrt(std::max(0.0, blocks[n].trace()));
+  return out;
+}
+
+/// ½ mᵀ Q⁻¹ m with Q⁻¹ = I/σ² − u uᵀ, and Q⁻¹ m.
+double motion_cost(const Eigen::VectorXd& m, const Eigen::VectorXd& u, double sigma, Eigen::VectorXd* qm = nullptr) {
+  const double um = u.dot(m);
+  if (qm) *qm = m / (sigma * sigma) - u * um;
+  return 0.5 * (m.squaredNorm() / (sigma * sigma) - um * um);
+}
+
+}  // namespace
+
+SparseSmootherWindow::SparseSmootherWindow(const SensorModel& model, std::vector<Box> obstacles,
+                                           const SmootherOptions& options)
+    : model_(model),
+      obstacles_(std::move(obstacles)),
+      options_(options),
+      sigma_(std::max(options.actuation_noise_m, options.process_noise_floor_m)),
+      radius_(model.max_range_m + options.pattern.margin_m) {}
+
+void SparseSmootherWindow::reset(const Points& launch) {
+  launch_ = launch;
+  gauge_ = Gauge::anchor_free(static_cast<int>(launch.rows()), static_cast<int>(launch.cols()));
+  epochs_.clear();
+  chain_ = InformationChain{};
+  joint_epochs_ = 0;
+  node_cov_.clear();
+}
+
+/// The first epoch at the launch formation θ⁽⁰⁾ (UAV 1 where the frame puts it), the prior
+/// N(θ⁽⁰⁾, σ_max² I) — the posterior CRLB's J₀ — on the pattern chosen there.
+void SparseSmootherWindow::start(const EstimatorInput& in) {
+  SparseEpoch e;
+  e.nodes = launch_;
+  e.nodes.col(1) = in.known.col(1);
+  e.theta = pack(e.nodes, gauge_);
+  e.predicted = e.nodes;
+  e.reckoned = e.nodes;
+  launch_left_ = options_.launch_epochs;
+  e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+  if (!chain_.choose(e.nodes, radius_, e.z.links, gauge_)) fail("the pattern cannot be chosen");
+  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+  Eigen::SparseMatrix<double> y(gauge_.size, gauge_.size);
+  y.setIdentity();
+  prior_ = add_on_pattern(chain_.factor.factor_pattern(), y * floor);
+  prior_mean_ = e.theta;
+  e.uncertain = uncertain_los(e.z, e.nodes, std::vector<double>(gauge_.node_count(), options_.sigma_max_m),
+                              in.frame, obstacles_);
+  epochs_.assign(1, std::move(e));
+  relinearize(0);
+}
+
+/// The new epoch: the prediction from the newest (the commands, the frame's turn), Q's
+/// rank-one direction there, its links on F (F chosen again when too many are off it), its
+/// LOS flags and gate verdicts against the predicted covariance's blocks.
+void SparseSmootherWindow::arrive(const EstimatorInput& in) {
+  const SparseEpoch& last = epochs_.back();
+  const Points hold = Points::Zero(last.nodes.rows(), last.nodes.cols() - 1);
+  SparseEpoch e;
+  const Points& commands = in.commands ? *in.commands : hold;
+  e.nodes = predict_positions(last.nodes, commands, in.known, in.user_motion);
+  e.predicted = e.nodes;
+  if (launch_left_ > 0) e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
+  e.theta = pack(e.nodes, gauge_);
+  e.offset = e.theta - last.theta;
+  const Eigen::VectorXd v = rotation_direction(e.nodes, gauge_);
+  const double d1 = std::max(1e-3, e.nodes.col(1).norm());
+  e.u = v / (sigma_ * std::sqrt(d1 * d1 + v.squaredNorm()));
+  e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+  const PredictedBlocks p = predicted_blocks(e.z, e.nodes);
+  const std::vector<std::size_t> off = chain_.off_pattern(e.z.links, gauge_);
+  if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(e.z.links.size()))
+    repattern(e.nodes, e.z.links);
+  else
+    leave_out(e.z, off);
+  e.uncertain = uncertain_los(e.z, e.nodes, spread_of(p.node), in.frame, obstacles_);
+  Eigen::SparseMatrix<double> a;
+  Eigen::VectorXd b;
+  std::vector<Eigen::MatrixXd> own;
+  ResidualForm form;  // the gate's verdicts only
+  form.strike = &e.z;
+  const Measurements z = e.z;
+  sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, a, b, own, form);
+  epochs_.push_back(std::move(e));
+  relinearize(epochs_.size() - 1);
+}
+
+/// P⁻ = P + Q of the new epoch on the blocks the gate reads: the newest epoch's covariance
+/// (the selected inverse of M_s plus G S⁻¹ Gᵀ) and Q = σ² I + (σ/d1)² v vᵀ at `predicted`.
+PredictedBlocks SparseSmootherWindow::predicted_blocks(const Measurements& z, const Points& predicted) const {
+  const Eigen::VectorXd v = rotation_direction(predicted, gauge_);
+  const double d1 = std::max(1e-3, predicted.col(1).norm());
+  const double s2 = sigma_ * sigma_, c = s2 / (d1 * d1);
+  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
+  const Eigen::MatrixXd gs = g_.size() > 0 ? Eigen::MatrixXd(g_ * s_inverse_) : Eigen::MatrixXd();
+  auto block = [&](int i, int j) {
+    Eigen::Matrix3d out = Eigen::Matrix3d::Zero();
+    const int fi = gauge_.free[i], fj = gauge_.free[j], oi = gauge_.offset[i], oj = gauge_.offset[j];
+    for (int r = 0; r < fi; ++r)
+      for (int k = 0; k < fj; ++k) {
+        double x = node_cov_.empty() ? 0.0 : joint_.inverse(base + oi + r, base + oj + k);
+        if (gs.size() > 0) x += gs.row(base + oi + r).dot(g_.row(base + oj + k));
+        x += c * v[oi + r] * v[oj + k] + (i == j && r == k ? s2 : 0.0);
+        out(r, k) = x;
+      }
+    return out;
+  };
+  PredictedBlocks p;
+  p.node.resize(static_cast<std::size_t>(gauge_.node_count()));
+  for (int n = 0; n < gauge_.node_count(); ++n) p.node[n] = block(n, n);
+  p.cross.resize(z.links.size());
+  for (std::size_t l = 0; l < z.links.size(); ++l) p.cross[l] = block(z.links[l].i, z.links[l].j);
+  return p;
+}
+
+/// F chosen again at `nodes` for `links`: the prior moved onto it through the selected
+/// inverse of a factor holding both patterns, as the sparse EKF's information; the window's
+/// epochs leave out the links the new F does not hold.
+void SparseSmootherWindow::repattern(const Points& nodes, const std::vector<Link>& links) {
+  chain_.information = prior_;
+  if (!chain_.choose(nodes, radius_, links, gauge_) || !chain_.factor.complete()) fail("the pattern cannot be re-chosen");
+  prior_ = chain_.factor.product();
+  for (std::size_t j = 0; j < epochs_.size(); ++j) {
+    leave_out(epochs_[j].z, chain_.off_pattern(epochs_[j].z.links, gauge_));
+    relinearize(j);
+  }
+}
+
+void SparseSmootherWindow::set(std::size_t j, const Eigen::VectorXd& theta) {
+  epochs_[j].theta = theta;
+  unpack(theta, gauge_, epochs_[j].nodes);
+}
+
+void SparseSmootherWindow::relinearize(std::size_t j) {
+  SparseEpoch& e = epochs_[j];
+  sparse_normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own,
+                          window_form(&e.cost, &e.uncertain));
+  e.at = e.theta;
+}
+
+void SparseSmootherWindow::relinearize_all() {
+  for (std::size_t j = 0; j < epochs_.size(); ++j) relinearize(j);
+}
+
+/// Epoch 0's own factors — the prior and its measurements at θ̄_0 — into the prior of epoch 1
+/// (see the header).
+void SparseSmootherWindow::marginalize_oldest() {
+  const SparseEpoch& oldest = epochs_[0];
+  const SparseEpoch& next = epochs_[1];
+  Eigen::VectorXd shift = oldest.descent - prior_ * (oldest.at - prior_mean_);
+  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+  if (!chain_.set_information(prior_, oldest.fisher, floor, &shift)) fail("the oldest epoch cannot be marginalized");
+  prior_mean_ = oldest.at + shift + next.offset;
+  chain_.add_process_noise(sigma_, next.predicted, gauge_);
+  prior_ = chain_.predicted_information(gauge_);
+  epochs_.pop_front();
+}
+
+double SparseSmootherWindow::cost() const {
+  const Eigen::VectorXd d0 = epochs_[0].theta - prior_mean_;
+  double c = 0.5 * d0.dot(prior_ * d0);
+  for (std::size_t j = 0; j < epochs_.size(); ++j) {
+    c += epochs_[j].cost;
+    if (j > 0) c += motion_cost(epochs_[j].theta - epochs_[j - 1].theta - epochs_[j].offset, epochs_[j].u, sigma_);
+  }
+  return c;
+}
+
+Eigen::VectorXd SparseSmootherWindow::descent() const {
+  const Eigen::Index n = gauge_.size;
+  Eigen::VectorXd r(n * static_cast<Eigen::Index>(epochs_.size()));
+  for (std::size_t j = 0; j < epochs_.size(); ++j) r.segment(static_cast<Eigen::Index>(j) * n, n) = epochs_[j].descent;
+  r.head(n) -= prior_ * (epochs_[0].theta - prior_mean_);
+  for (std::size_t j = 1; j < epochs_.size(); ++j) {
+    Eigen::VectorXd qm;
+    motion_cost(epochs_[j].theta - epochs_[j - 1].theta - epochs_[j].offset, epochs_[j].u, sigma_, &qm);
+    r.segment(static_cast<Eigen::Index>(j) * n, n) -= qm;
+    r.segment(static_cast<Eigen::Index>(j - 1) * n, n) += qm;
+  }
+  return r;
+}
+
+/// M_s: Y + Σ H_j on the diagonal blocks, the motions' I/σ² on both epochs and −I/σ² between,
+/// written straight into the joint pattern's values. Its column j n + c holds, rows ascending,
+/// the coupling to epoch j − 1 (j > 0), F's column c shifted to epoch j, the coupling to epoch
+/// j + 1 (j < w − 1); Y has F's structure and each H_j a part of it.
+const Eigen::SparseMatrix<double>& SparseSmootherWindow::sparse_hessian() {
+  const int n = gauge_.size;
+  const auto w = static_cast<int>(epochs_.size());
+  const double q = 1.0 / (sigma_ * sigma_);
+  const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
+  if (prior_.nonZeros() != f.nonZeros()) fail("the prior is off the pattern");
+  Eigen::SparseMatrix<double>& m = joint_matrix_;
+  if (m.nonZeros() != joint_pattern_.nonZeros() || m.rows() != joint_pattern_.rows()) m = joint_pattern_;
+  double* value = m.valuePtr();
+  const int* outer = m.outerIndexPtr();
+  const int* f_outer = f.outerIndexPtr();
+  const int* f_inner = f.innerIndexPtr();
+  for (int j = 0; j < w; ++j) {
+    const Eigen::SparseMatrix<double>& h = epochs_[static_cast<std::size_t>(j)].fisher;
+    for (int c = 0; c < n; ++c) {
+      int p = outer[j * n + c];
+      if (j > 0) value[p++] = -q;
+      const int first = p, length = f_outer[c + 1] - f_outer[c];
+      std::fill(value + first, value + first + length, 0.0);
+      if (j == 0) std::copy(prior_.valuePtr() + f_outer[c], prior_.valuePtr() + f_outer[c + 1], value + first);
+      int k = 0;
+      for (Eigen::SparseMatrix<double>::InnerIterator it(h, c); it; ++it) {
+        while (k < length && f_inner[f_outer[c] + k] < it.row()) ++k;
+        if (k == length || f_inner[f_outer[c] + k] != it.row()) fail("a link is off the pattern");
+        value[first + k] += it.value();
+      }
+      const int diagonal = static_cast<int>(std::lower_bound(f_inner + f_outer[c], f_inner + f_outer[c + 1], c) -
+                                            (f_inner + f_outer[c]));
+      value[first + diagonal] += q * ((j > 0 ? 1.0 : 0.0) + (j + 1 < w ? 1.0 : 0.0));
+      if (j + 1 < w) value[first + length] = -q;
+    }
+  }
+  return m;
+}
+
+Eigen::VectorXd SparseSmootherWindow::motion_direction(std::size_t j) const {
+  const Eigen::Index n = gauge_.size;
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n * static_cast<Eigen::Index>(epochs_.size()));
+  b.segment(static_cast<Eigen::Index>(j) * n, n) = epochs_[j].u;
+  b.segment(static_cast<Eigen::Index>(j - 1) * n, n) = -epochs_[j].u;
+  return b;
+}
+
+Eigen::MatrixXd SparseSmootherWindow::hessian() const {
+  const Eigen::Index n = gauge_.size;
+  const auto w = static_cast<Eigen::Index>(epochs_.size());
+  const double q = 1.0 / (sigma_ * sigma_);
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n * w, n * w);
+  m.topLeftCorner(n, n) = Eigen::MatrixXd(prior_);
+  for (Eigen::Index j = 0; j < w; ++j) {
+    m.block(j * n, j * n, n, n) += Eigen::MatrixXd(epochs_[static_cast<std::size_t>(j)].fisher);
+    if (j == 0) continue;
+    const Eigen::VectorXd& u = epochs_[static_cast<std::size_t>(j)].u;
+    Eigen::MatrixXd qi = Eigen::MatrixXd::Identity(n, n) * q - u * u.transpose();  // Q_j⁻¹
+    m.block(j * n, j * n, n, n) += qi;
+    m.block((j - 1) * n, (j - 1) * n, n, n) += qi;
+    m.block(j * n, (j - 1) * n, n, n) -= qi;
+    m.block((j - 1) * n, j * n, n, n) -= qi;
+  }
+  return m;
+}
+
+/// M⁻¹ r by Woodbury (see the header). M_s takes a ridge of 1/σ_max² where it is not
+/// definite, and S⁻¹ is left out where S is not: the step is then reported degenerate.
+Eigen::VectorXd SparseSmootherWindow::newton_step() {
+  const std::size_t w = epochs_.size();
+  if (joint_epochs_ != w || joint_choice_ != chain_.choices) {
+      const Eigen::Index n = gauge_.size;
+    std::vector<Eigen::Triplet<double>> t;
+    const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
+    for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(w); ++j) {
+      for (int c = 0; c < f.outerSize(); ++c)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(f, c); it; ++it)
+          t.emplace_back(static_cast<int>(j * n + it.row()), static_cast<int>(j * n + c), 0.0);
+      for (Eigen::Index k = 0; k < n && j > 0; ++k) {
+        t.emplace_back(static_cast<int>(j * n + k), static_cast<int>((j - 1) * n + k), 0.0);
+        t.emplace_back(static_cast<int>((j - 1) * n + k), static_cast<int>(j * n + k), 0.0);
+      }
+    }
+    joint_pattern_.resize(n * static_cast<Eigen::Index>(w), n * static_cast<Eigen::Index>(w));
+    joint_pattern_.setFromTriplets(t.begin(), t.end());
+    joint_matrix_ = joint_pattern_;
+    if (!joint_.analyze(joint_pattern_)) fail("the window's pattern cannot be analysed");
+    joint_epochs_ = w;
+    joint_choice_ = chain_.choices;
+  }
+  const Eigen::SparseMatrix<double>& m = sparse_hessian();
+  if (!joint_.factorize(m)) {
+    degenerate_ = true;
+    const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+    Eigen::SparseMatrix<double> ridged = m;
+    for (Eigen::Index k = 0; k < m.rows(); ++k) ridged.coeffRef(k, k) += floor;
+    if (!joint_.factorize(ridged)) fail("the window's information cannot be factored");
+  }
+  const Eigen::VectorXd r = descent();
+  Eigen::VectorXd delta = joint_.solve(r);
+  g_.resize(r.size(), static_cast<Eigen::Index>(w) - 1);
+  Eigen::MatrixXd b(r.size(), g_.cols());
+  for (std::size_t j = 1; j < w; ++j) {
+    b.col(static_cast<Eigen::Index>(j) - 1) = motion_direction(j);
+    g_.col(static_cast<Eigen::Index>(j) - 1) = joint_.solve(b.col(static_cast<Eigen::Index>(j) - 1));
+  }
+  const Eigen::MatrixXd s = Eigen::MatrixXd::Identity(g_.cols(), g_.cols()) - b.transpose() * g_;
+  Eigen::LLT<Eigen::MatrixXd> llt(s);
+  if (g_.cols() > 0 && llt.info() != Eigen::Success) {
+    degenerate_ = true;
+    g_.resize(r.size(), 0);
+  }
+  s_inverse_ = g_.cols() > 0 ? Eigen::MatrixXd(llt.solve(Eigen::MatrixXd::Identity(s.rows(), s.cols())))
+                             : Eigen::MatrixXd(0, 0);
+  if (g_.cols() > 0) delta += g_ * (s_inverse_ * (g_.transpose() * r));
+  return delta;
+}
+
+/// Gauss–Newton over the window with step control: a step that raises the cost is halved
+/// (at most kHalvings times), else the estimates stay. The covariance is the last factor's
+/// (the linearization before the last step, as the EKF's).
+double SparseSmootherWindow::optimize(int iterations) {
+  relinearize_all();
+  double current = cost();
+  const Eigen::Index n = gauge_.size;
+  const auto w = static_cast<Eigen::Index>(epochs_.size());
+  for (int it = 0; it < iterations; ++it) {
+    const Eigen::VectorXd r = descent();
+    const Eigen::VectorXd delta = newton_step();
+    std::vector<Eigen::VectorXd> theta(epochs_.size());
+    for (std::size_t j = 0; j < epochs_.size(); ++j) theta[j] = epochs_[j].theta;
+    bool accepted = false;
+    double scale = 1.0;
+    for (int h = 0; h <= kHalvings && !accepted; ++h, scale *= 0.5) {
+      for (Eigen::Index j = 0; j < w; ++j) set(static_cast<std::size_t>(j), theta[j] + scale * delta.segment(j * n, n));
+      relinearize_all();
+      const double trial = cost();
+      if (trial <= current) {
+        accepted = true;
+        current = trial;
+      }
+    }
+    if (!accepted) {
+      for (std::size_t j = 0; j < epochs_.size(); ++j) set(j, theta[j]);
+      relinearize_all();
+      break;
+    }
+    if (delta.dot(r) < options_.tolerance * static_cast<double>(n * w)) break;
+  }
+  keep_covariance();
+  return current;
+}
+
+/// One launch step: every epoch linearized at its reckoning, the window's quadratic model
+/// solved once from there. The first epoch's step may refute θ⁽⁰⁾ (launch_refuted): then the
+/// launch is over and the window starts from the snapshot ML.
+void SparseSmootherWindow::solve_at_reckoning(const EstimatorInput& in) {
+  for (std::size_t j = 0; j < epochs_.size(); ++j) {
+    set(j, pack(epochs_[j].reckoned, gauge_));
+    relinearize(j);
+  }
+  const Eigen::VectorXd r = descent();
+  const Eigen::VectorXd delta = newton_step();
+  if (launch_left_ == options_.launch_epochs && (!delta.allFinite() || launch_refuted(delta.dot(r), gauge_.size))) {
+    start_from_snapshot(in);
+    return;
+  }
+  const Eigen::Index n = gauge_.size;
+  for (std::size_t j = 0; j < epochs_.size(); ++j)
+    set(j, epochs_[j].theta + delta.segment(static_cast<Eigen::Index>(j) * n, n));
+  keep_covariance();
+  --launch_left_;
+}
+
+/// The launch formation refuted: the snapshot ML started from it, then Gauss–Newton.
+void SparseSmootherWindow::start_from_snapshot(const EstimatorInput& in) {
+  launch_left_ = 0;
+  SparseEpoch& e = epochs_.front();
+  LocalizerOptions opt;
+  opt.compute_covariance = false;
+  const LocalizerResult ml = localize_ml(e.z, model_, static_cast<int>(in.known.rows()), static_cast<int>(e.nodes.cols()),
+                                         in.known.col(1), &e.reckoned, &e.reckoned, opt);
+  set(0, pack(ml.positions, gauge_));
+  optimize(options_.sparse_iterations);
+}
+
+/// The newest epoch's node blocks of M⁻¹ from the last factor; M_s's selected inverse stays
+/// in joint_ for the next arrival's gate.
+void SparseSmootherWindow::keep_covariance() {
+  joint_.selected_inverse();
+  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
+  const Eigen::MatrixXd gs = g_.cols() > 0 ? Eigen::MatrixXd(g_ * s_inverse_) : Eigen::MatrixXd();
+  node_cov_.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::Matrix3d::Zero());
+  for (int n = 0; n < gauge_.node_count(); ++n) {
+    const int f = gauge_.free[n], o = gauge_.offset[n];
+    for (int r = 0; r < f; ++r)
+      for (int c = 0; c < f; ++c) {
+        double x = joint_.inverse(base + o + r, base + o + c);
+        if (gs.size() > 0) x += gs.row(base + o + r).dot(g_.row(base + o + c));
+        node_cov_[n](r, c) = x;
+      }
+  }
+}
+
+void SparseSmootherWindow::step(const EstimatorInput& in) {
+  degenerate_ = false;
+  if (epochs_.empty()) start(in);
+  else arrive(in);
+  if (static_cast<int>(epochs_.size()) > options_.sparse_lag) marginalize_oldest();
+  if (launch_left_ > 0) solve_at_reckoning(in);
+  else optimize(options_.sparse_iterations);
+}
+
+bool SparseSmootherWindow::unobservable() const {
+  return degenerate_ || any_weak(epochs_.back().own, gauge_, options_.sigma_max_m);
+}
+
+Eigen::MatrixXd SparseSmootherWindow::node_covariance(int n) const {
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(gauge_.dimension, gauge_.dimension);
+  if (node_cov_.empty() || n < 0 || n >= gauge_.node_count() || gauge_.free[n] == 0) return c;
+  const int f = gauge_.free[n];
+  c.topLeftCorner(f, f) = node_cov_[n].topLeftCorner(f, f);
+  return c;
+}
+
+}  // namespace skein
