@@ -74,7 +74,9 @@ void BM_ClosedLoopStepWithMetrics(benchmark::State& state) {
   }
 }
 
-void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind estimator, bool bound) {
+/// One closed-loop step of a jittered 5 m grid of N UAVs measured within 20 m; the loop starts
+/// again every 200 steps. `warm_up` steps after each start are run untimed (past the launch).
+void closed_loop_range_limited(benchmark::State& state, skein::EstimatorKind estimator, bool bound, int warm_up) {
   const int n = static_cast<int>(state.range(0));
   skein::Scenario s;
   s.name = "bench-range-limited";
@@ -92,16 +94,25 @@ void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind
   s.simulation.estimator = estimator;
   s.simulation.bound = bound;
   skein::ClosedLoop loop(s, 0);
-  int k = 0;
+  for (int k = 0; k < warm_up; ++k) loop.step();
+  int k = warm_up;
   for (auto _ : state) {
     loop.step();
     if (++k == 200) {
       state.PauseTiming();
       loop = skein::ClosedLoop(s, 0);
-      k = 0;
+      for (k = 0; k < warm_up; ++k) loop.step();
       state.ResumeTiming();
     }
   }
+}
+
+void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind estimator, bool bound) {
+  closed_loop_range_limited(state, estimator, bound, 0);
+}
+/// Past the launch: its first 20 steps (simulation.launch_epochs) untimed.
+void BM_ClosedLoopStepRangeLimitedPastLaunch(benchmark::State& state, skein::EstimatorKind estimator) {
+  closed_loop_range_limited(state, estimator, false, skein::Scenario{}.simulation.launch_epochs);
 }
 
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, paper, skein::EstimatorKind::paper, false)
@@ -113,8 +124,13 @@ BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf, skein::EstimatorKind::ekf,
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, ekf_bound, skein::EstimatorKind::ekf, true)
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
-// The smoother: its dense window at N = 100, its sparse window at N = 1000.
+// The smoother: its dense window at N = 100, its sparse window at N = 1000; from the start
+// (the launch), and past the launch, with the EKF beside it.
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, smoother, skein::EstimatorKind::smoother, false)
+    ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimitedPastLaunch, smoother, skein::EstimatorKind::smoother)
+    ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimitedPastLaunch, ekf, skein::EstimatorKind::ekf)
     ->Arg(100)->Arg(1000)->MinTime(3.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClosedLoopStep, ranging, false, skein::SensingModel::ranging)
     ->Arg(9)->Arg(100)->Arg(1000)->Unit(benchmark::kMicrosecond);
