@@ -1,16 +1,14 @@
 // The `smoother` estimator of the closed loop (smoother.h) and its window (smoother_window.h).
 #include "skein/estimation/smoother.h"
 
-#include <fmt/format.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
+#include "bounds/fisher.h"
 #include "bounds/information_chain.h"
 #include "estimation/residuals.h"
-#include "bounds/fisher.h"
 #include "estimation/smoother_sparse.h"
 #include "estimation/smoother_window.h"
 #include "skein/estimation/localizer.h"

@@ -120,23 +120,18 @@ void SparseSmootherWindow::arrive(const EstimatorInput& in) {
 }
 
 /// P⁻ = P + Q of the new epoch on the blocks the gate reads: the newest epoch's covariance
-/// (the selected inverse of M_s plus G S⁻¹ Gᵀ) and Q = σ² I + (σ/d1)² v vᵀ at `predicted`.
+/// (newest_covariance) and Q = σ² I + (σ/d1)² v vᵀ at `predicted`.
 PredictedBlocks SparseSmootherWindow::predicted_blocks(const Measurements& z, const Points& predicted) const {
   const Eigen::VectorXd v = rotation_direction(predicted, gauge_);
   const double d1 = std::max(1e-3, predicted.col(1).norm());
   const double s2 = sigma_ * sigma_, c = s2 / (d1 * d1);
-  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
-  const Eigen::MatrixXd gs = g_.size() > 0 ? Eigen::MatrixXd(g_ * s_inverse_) : Eigen::MatrixXd();
   auto block = [&](int i, int j) {
     Eigen::Matrix3d out = Eigen::Matrix3d::Zero();
     const int fi = gauge_.free[i], fj = gauge_.free[j], oi = gauge_.offset[i], oj = gauge_.offset[j];
     for (int r = 0; r < fi; ++r)
-      for (int k = 0; k < fj; ++k) {
-        double x = node_cov_.empty() ? 0.0 : joint_.inverse(base + oi + r, base + oj + k);
-        if (gs.size() > 0) x += gs.row(base + oi + r).dot(g_.row(base + oj + k));
-        x += c * v[oi + r] * v[oj + k] + (i == j && r == k ? s2 : 0.0);
-        out(r, k) = x;
-      }
+      for (int k = 0; k < fj; ++k)
+        out(r, k) = (i == j ? node_cov_[i](r, k) : newest_covariance(oi + r, oj + k)) + c * v[oi + r] * v[oj + k] +
+                    (i == j && r == k ? s2 : 0.0);
     return out;
   };
   PredictedBlocks p;
@@ -145,6 +140,15 @@ PredictedBlocks SparseSmootherWindow::predicted_blocks(const Measurements& z, co
   p.cross.resize(z.links.size());
   for (std::size_t l = 0; l < z.links.size(); ++l) p.cross[l] = block(z.links[l].i, z.links[l].j);
   return p;
+}
+
+/// Entry (r, c) of θ of the newest epoch's marginal covariance M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ, after
+/// keep_covariance(): M_s⁻¹ from its selected inverse (0 off its pattern).
+double SparseSmootherWindow::newest_covariance(Eigen::Index r, Eigen::Index c) const {
+  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
+  double x = joint_.inverse(base + r, base + c);
+  if (g_.cols() > 0) x += gs_.row(base + r).dot(g_.row(base + c));
+  return x;
 }
 
 /// F chosen again at `nodes` for `links`: the prior moved onto it through the selected
@@ -280,30 +284,36 @@ Eigen::MatrixXd SparseSmootherWindow::hessian() const {
   return m;
 }
 
+/// The joint pattern for the window's length and F (F on each diagonal block, the couplings'
+/// diagonals), analysed again when either changed.
+void SparseSmootherWindow::analyze_window() {
+  const std::size_t w = epochs_.size();
+  if (joint_epochs_ == w && joint_choice_ == chain_.choices) return;
+  const Eigen::Index n = gauge_.size;
+  std::vector<Eigen::Triplet<double>> t;
+  const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
+  for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(w); ++j) {
+    for (int c = 0; c < f.outerSize(); ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(f, c); it; ++it)
+        t.emplace_back(static_cast<int>(j * n + it.row()), static_cast<int>(j * n + c), 0.0);
+    for (Eigen::Index k = 0; k < n && j > 0; ++k) {
+      t.emplace_back(static_cast<int>(j * n + k), static_cast<int>((j - 1) * n + k), 0.0);
+      t.emplace_back(static_cast<int>((j - 1) * n + k), static_cast<int>(j * n + k), 0.0);
+    }
+  }
+  joint_pattern_.resize(n * static_cast<Eigen::Index>(w), n * static_cast<Eigen::Index>(w));
+  joint_pattern_.setFromTriplets(t.begin(), t.end());
+  joint_matrix_ = joint_pattern_;
+  if (!joint_.analyze(joint_pattern_)) fail("the window's pattern cannot be analysed");
+  joint_epochs_ = w;
+  joint_choice_ = chain_.choices;
+}
+
 /// M⁻¹ r by Woodbury (see the header). M_s takes a ridge of 1/σ_max² where it is not
 /// definite, and S⁻¹ is left out where S is not: the step is then reported degenerate.
-Eigen::VectorXd SparseSmootherWindow::newton_step() {
+Eigen::VectorXd SparseSmootherWindow::newton_step(const Eigen::VectorXd& r) {
   const std::size_t w = epochs_.size();
-  if (joint_epochs_ != w || joint_choice_ != chain_.choices) {
-      const Eigen::Index n = gauge_.size;
-    std::vector<Eigen::Triplet<double>> t;
-    const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
-    for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(w); ++j) {
-      for (int c = 0; c < f.outerSize(); ++c)
-        for (Eigen::SparseMatrix<double>::InnerIterator it(f, c); it; ++it)
-          t.emplace_back(static_cast<int>(j * n + it.row()), static_cast<int>(j * n + c), 0.0);
-      for (Eigen::Index k = 0; k < n && j > 0; ++k) {
-        t.emplace_back(static_cast<int>(j * n + k), static_cast<int>((j - 1) * n + k), 0.0);
-        t.emplace_back(static_cast<int>((j - 1) * n + k), static_cast<int>(j * n + k), 0.0);
-      }
-    }
-    joint_pattern_.resize(n * static_cast<Eigen::Index>(w), n * static_cast<Eigen::Index>(w));
-    joint_pattern_.setFromTriplets(t.begin(), t.end());
-    joint_matrix_ = joint_pattern_;
-    if (!joint_.analyze(joint_pattern_)) fail("the window's pattern cannot be analysed");
-    joint_epochs_ = w;
-    joint_choice_ = chain_.choices;
-  }
+  analyze_window();
   const Eigen::SparseMatrix<double>& m = sparse_hessian();
   if (!joint_.factorize(m)) {
     degenerate_ = true;
@@ -312,7 +322,6 @@ Eigen::VectorXd SparseSmootherWindow::newton_step() {
     for (Eigen::Index k = 0; k < m.rows(); ++k) ridged.coeffRef(k, k) += floor;
     if (!joint_.factorize(ridged)) fail("the window's information cannot be factored");
   }
-  const Eigen::VectorXd r = descent();
   Eigen::VectorXd delta = joint_.solve(r);
   g_.resize(r.size(), static_cast<Eigen::Index>(w) - 1);
   Eigen::MatrixXd b(r.size(), g_.cols());
@@ -326,9 +335,9 @@ Eigen::VectorXd SparseSmootherWindow::newton_step() {
     degenerate_ = true;
     g_.resize(r.size(), 0);
   }
-  s_inverse_ = g_.cols() > 0 ? Eigen::MatrixXd(llt.solve(Eigen::MatrixXd::Identity(s.rows(), s.cols())))
-                             : Eigen::MatrixXd(0, 0);
-  if (g_.cols() > 0) delta += g_ * (s_inverse_ * (g_.transpose() * r));
+  gs_ = g_.cols() > 0 ? Eigen::MatrixXd(g_ * llt.solve(Eigen::MatrixXd::Identity(s.rows(), s.cols())))
+                      : Eigen::MatrixXd(0, 0);
+  if (g_.cols() > 0) delta += gs_ * (g_.transpose() * r);
   return delta;
 }
 
@@ -342,7 +351,7 @@ double SparseSmootherWindow::optimize(int iterations) {
   const auto w = static_cast<Eigen::Index>(epochs_.size());
   for (int it = 0; it < iterations; ++it) {
     const Eigen::VectorXd r = descent();
-    const Eigen::VectorXd delta = newton_step();
+    const Eigen::VectorXd delta = newton_step(r);
     std::vector<Eigen::VectorXd> theta(epochs_.size());
     for (std::size_t j = 0; j < epochs_.size(); ++j) theta[j] = epochs_[j].theta;
     bool accepted = false;
@@ -376,7 +385,7 @@ void SparseSmootherWindow::solve_at_reckoning(const EstimatorInput& in) {
     relinearize(j);
   }
   const Eigen::VectorXd r = descent();
-  const Eigen::VectorXd delta = newton_step();
+  const Eigen::VectorXd delta = newton_step(r);
   if (launch_left_ == options_.launch_epochs && (!delta.allFinite() || launch_refuted(delta.dot(r), gauge_.size))) {
     start_from_snapshot(in);
     return;
@@ -404,17 +413,11 @@ void SparseSmootherWindow::start_from_snapshot(const EstimatorInput& in) {
 /// in joint_ for the next arrival's gate.
 void SparseSmootherWindow::keep_covariance() {
   joint_.selected_inverse();
-  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
-  const Eigen::MatrixXd gs = g_.cols() > 0 ? Eigen::MatrixXd(g_ * s_inverse_) : Eigen::MatrixXd();
   node_cov_.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::Matrix3d::Zero());
   for (int n = 0; n < gauge_.node_count(); ++n) {
     const int f = gauge_.free[n], o = gauge_.offset[n];
     for (int r = 0; r < f; ++r)
-      for (int c = 0; c < f; ++c) {
-        double x = joint_.inverse(base + o + r, base + o + c);
-        if (gs.size() > 0) x += gs.row(base + o + r).dot(g_.row(base + o + c));
-        node_cov_[n](r, c) = x;
-      }
+      for (int c = 0; c < f; ++c) node_cov_[n](r, c) = newest_covariance(o + r, o + c);
   }
 }
 

@@ -87,8 +87,8 @@ class SparseSmootherWindow {
   double cost() const;
   /// −∇ of the cost at the current estimates, the epochs stacked oldest first.
   Eigen::VectorXd descent() const;
-  /// The Gauss–Newton step M⁻¹ descent() at the current linearization (factors M_s).
-  Eigen::VectorXd newton_step();
+  /// The Gauss–Newton step M⁻¹ r at the current linearization, r = descent() (factors M_s).
+  Eigen::VectorXd newton_step(const Eigen::VectorXd& r);
   /// M = M_s − B Bᵀ assembled dense (the tests' reference).
   Eigen::MatrixXd hessian() const;
   /// θ_j ← `theta` (and its positions).
@@ -103,6 +103,8 @@ class SparseSmootherWindow {
   const Eigen::SparseMatrix<double>& sparse_hessian();  ///< M_s on the joint pattern (joint_matrix_)
   Eigen::VectorXd motion_direction(std::size_t j) const;  ///< B's column of motion j (j ≥ 1)
   PredictedBlocks predicted_blocks(const Measurements& z, const Points& predicted) const;
+  double newest_covariance(Eigen::Index r, Eigen::Index c) const;
+  void analyze_window();
   void keep_covariance();
   double optimize(int iterations);
   void solve_at_reckoning(const EstimatorInput& in);
@@ -125,7 +127,7 @@ class SparseSmootherWindow {
   std::size_t joint_epochs_ = 0;        ///< the window length joint_pattern_ was built for
   int joint_choice_ = 0;                ///< and F's choice
   Eigen::MatrixXd g_;                   ///< G = M_s⁻¹ B of the last factor
-  Eigen::MatrixXd s_inverse_;           ///< S⁻¹
+  Eigen::MatrixXd gs_;                  ///< G S⁻¹
   std::vector<Eigen::Matrix3d> node_cov_;  ///< the newest epoch's node blocks of M⁻¹
   int launch_left_ = 0;                 ///< launch epochs still to come (linearized at the reckoning)
   bool degenerate_ = false;

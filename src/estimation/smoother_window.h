@@ -30,9 +30,9 @@ namespace skein {
 
 /// The links whose LOS state the prediction cannot tell: each node n is within
 /// m_n = 2 `spread`_n of its predicted position (`spread`_n = √(tr P_nn), P its predicted
-/// covariance), and a segment whose ends move by at most m keeps its state when it misses every box grown by m
-/// (LOS) or meets one shrunk by m (NLOS: each of its points stays inside). Otherwise the state
-/// is uncertain, and with it the link's σ0.
+/// covariance), and a segment whose ends move by at most m keeps its state when it misses
+/// every box grown by m (LOS) or meets one shrunk by m (NLOS: each of its points stays
+/// inside). Otherwise the state is uncertain, and with it the link's σ0.
 std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, const std::vector<double>& spread,
                                 const RelativeFrame& frame, const std::vector<Box>& boxes);
 

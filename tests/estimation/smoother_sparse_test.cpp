@@ -74,7 +74,7 @@ TEST(SparseSmootherWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
   const Eigen::MatrixXd m = f.window.hessian();
   const Eigen::VectorXd r = f.window.descent();
   const Eigen::VectorXd expected = m.ldlt().solve(r);
-  const Eigen::VectorXd step = f.window.newton_step();
+  const Eigen::VectorXd step = f.window.newton_step(r);
   EXPECT_LT((step - expected).norm(), 1e-8 * expected.norm());
   EXPECT_FALSE(f.window.degenerate());
 }

@@ -41,8 +41,6 @@
 // first epoch's step refutes θ⁽⁰⁾; then it starts from the snapshot ML.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h).
 #include <memory>
-#include <optional>
-#include <string>
 #include <vector>
 
 #include "skein/bounds/crlb.h"
