@@ -1,7 +1,7 @@
 # libFuzzer targets of the scenario reader (skein_fuzz_scenario) and of skein serve's message
 # parser with the epoch conversion (skein_fuzz_protocol). The scenario reader: any byte string must give a Scenario or an
 # InputError, with no crash, sanitizer report, other exception or hang. Clang only; built by
-# scripts/fuzz.sh in its own build directory (build-fuzz/). Only the reader and what it links
+# scripts/fuzz.sh (in build-fuzz/, or in scripts/test.sh's sanitizer build). Only the reader and what it links
 # are compiled, instrumented for coverage (fuzzer-no-link) and checked by ASan + UBSan.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "SKEIN_BUILD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")

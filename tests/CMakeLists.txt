@@ -8,21 +8,12 @@ target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtes
 target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")
 add_dependencies(skein_tests skein_cli)
-# Two labels: `statistical` — the Monte Carlo tests (an estimator or a bound against thousands of
-# draws, closed-loop runs over many trials, the whole reproduction) — and `unit`, every other
-# test. `ctest -L unit` is the quick loop while working; CI runs both. A new Monte Carlo test
-# joins the list below.
-set(SKEIN_STATISTICAL_TESTS
-    *ScoreMonteCarlo.*:*LocalizerEfficiency.*:CrlbErrata.PrintedCoefficient*:HeadingBound.TheMlTurn*
-    PaperModel.ErrorCovarianceIsTheBound:PaperModel.SparseSampling*
-    CrlbNumerics.SamplesThroughTheFactor*:CrlbSparse.SamplesHaveCovarianceKappa
-    SupernodalCholesky.SamplesHave*:Ekf.Rmse*:EkfSparse.*:MlEstimator.InTheLoop*
-    Measurement.NoiseLawsHaveTheirMoments:Measurement.BearingsLosGaussianNlosUniform
-    Simulator.GuardedPolicyNeverViolates*:Simulator.FormationFollowsAWalkingUser:Cli.Reproduce*
-    ClosedLoop.FliesWithAnEstimatorOfTheCaller:Trajectory.WorldCovarianceOfThePaperModelWhitensItsErrors
-    Smoother.Rmse*:Residuals.FisherIsTheExpectedHessian*:Residuals.ExactLikelihoodIsBiased*
-    NearObstacles.*ConvergesWhere*:NearObstacles.*EstimatorsConverge*:SmootherSparse.*)
-list(JOIN SKEIN_STATISTICAL_TESTS ":" SKEIN_STATISTICAL_FILTER)
+# Two labels: `statistical`, the Monte Carlo tests (an estimator or a bound against thousands of
+# draws, closed-loop runs over many trials, the whole reproduction), and `unit`, every other
+# test. The label comes from a naming convention, not a list: a Monte Carlo test's suite name
+# ends in `MonteCarlo` (`TEST(EkfMonteCarlo, …)`, `TEST_P(ScoreMonteCarlo, …)`). `ctest -L unit`
+# is the quick loop while working; scripts/test.sh runs both.
+set(SKEIN_STATISTICAL_FILTER "*MonteCarlo.*")
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SKEIN_STATISTICAL_FILTER}"

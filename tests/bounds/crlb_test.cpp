@@ -116,7 +116,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 // The wrong bounds must fail the same Monte Carlo: ξ = 0 for the gaussian law, and the
 // printed eq. (16) coefficient (1 + 2ξσ0)/σ² (erratum 1).
-TEST(CrlbErrata, PrintedCoefficientAndMismatchedXiFailTheScoreTest) {
+TEST(CrlbErrataMonteCarlo, PrintedCoefficientAndMismatchedXiFailTheScoreTest) {
   std::mt19937_64 g(3);
   const Points nodes = paper_nodes(5);
   const auto links = all_links(nodes, {});
@@ -418,7 +418,7 @@ TEST(CrlbNumerics, RecursiveTriangularInverse) {
   }
 }
 
-TEST(CrlbNumerics, SamplesThroughTheFactorHaveCovarianceKappa) {
+TEST(CrlbNumericsMonteCarlo, SamplesThroughTheFactorHaveCovarianceKappa) {
   const Points nodes = paper_nodes(4);
   const auto links = all_links(nodes, {});
   const Gauge gauge = Gauge::anchor_free(2, 5);
@@ -635,7 +635,7 @@ TEST(CrlbUnobservable, UnflooredBlockIsTheInverseOfJ) {
 
 // Samples through the sparse factor have covariance κ (Monte Carlo against the selected
 // inverse: every κ_i block within 4 %, 40 000 draws), also with a floored (cut-off) UAV.
-TEST(CrlbSparse, SamplesHaveCovarianceKappa) {
+TEST(CrlbSparseMonteCarlo, SamplesHaveCovarianceKappa) {
   std::mt19937_64 g(53);
   Points nodes = grid_swarm(2, 40, 4.0, g);
   nodes.col(17) << 300.0, 300.0;

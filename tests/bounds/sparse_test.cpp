@@ -75,7 +75,7 @@ TEST(SupernodalCholesky, SelectedInverseEqualsTheDenseInverseOnThePattern) {
   }
 }
 
-TEST(SupernodalCholesky, SamplesHaveTheInverseAsCovariance) {
+TEST(SupernodalCholeskyMonteCarlo, SamplesHaveTheInverseAsCovariance) {
   // ω = Pᵀ L⁻ᵀ n: E[ω ωᵀ] = A⁻¹. Check the variances and one covariance by Monte Carlo.
   const Eigen::SparseMatrix<double> a = geometric_spd(40, 2, 50.0, 15.0, 3u);
   const Eigen::MatrixXd inv = Eigen::MatrixXd(a).llt().solve(Eigen::MatrixXd::Identity(a.rows(), a.cols()));

@@ -114,7 +114,7 @@ TEST(Cli, CrlbReportsConnectivityOfARangeLimitedSwarm) {
 
 std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
 
-TEST(Cli, ReproduceWritesEveryOutput) {
+TEST(CliMonteCarlo, ReproduceWritesEveryOutput) {
   // Every output with a few trials (the full N_MC = 100 study is `scripts/reproduce.sh`).
   const fs::path out = fresh_dir("reproduce");
   const CliRun r = run("reproduce --trials 3 --out " + out.string());
@@ -151,7 +151,7 @@ TEST(Cli, ReproduceWritesEveryOutput) {
   fs::remove_all(out);
 }
 
-TEST(Cli, ReproduceIsAllOrNothing) {
+TEST(CliMonteCarlo, ReproduceIsAllOrNothing) {
   const fs::path out = fresh_dir("atomic");
   // A failing plotter: the run fails with exit 1 and leaves no output directory at all.
   CliRun r = run("reproduce --out " + out.string(), "SKEIN_PYTHON=/bin/false");

@@ -34,7 +34,7 @@ double mean(const std::vector<double>& v, std::size_t from, std::size_t to) {
 // standard errors, measured from the spread over trials) and within 1.5× of it in LOS, once
 // the initial transient (the snapshot ML start, flip ambiguities of the 2 m launch grid) is
 // over: every 10th step from k = 300 on, the swarm spreading out to the 45 m circle.
-TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
+TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
   for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
     Scenario s = paper("paper-formation-los");  // guarded, σ_a = 0.05 m by default
     s.sensing.model = m;
@@ -63,7 +63,7 @@ TEST(Ekf, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
 // each update (estimation/frame_turn.h); with a Cartesian prior these trials break both
 // limits. The ratio is that of the trials' RMSE, heavy-tailed over trials (a few turn the
 // frame most), so the test holds every step under 2× and the RMS over the steps under 1.75×.
-TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
+TEST(EkfMonteCarlo, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   Scenario s = paper("swarm-1000");
   s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
   s.target = grid_formation(Vec::Zero(2), 6.0, 100, 10);
@@ -89,7 +89,7 @@ TEST(Ekf, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
 // where the plain filter keeps the launch's error for the whole run) the sparse filter is
 // within 1.5× of its bound at every step; without it (launch_epochs = 0) it is several
 // times the bound from k ≈ 10 on and this test fails.
-TEST(EkfSparse, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
+TEST(EkfSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
   Scenario s = paper("paper-formation-los");
   s.simulation.estimator = EstimatorKind::ekf;
   s.simulation.trials = 30;
@@ -115,7 +115,7 @@ TEST(EkfSparse, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
 // Told a launch formation 3 m off in every UAV, the sparse filter's first step refutes it
 // and the filter starts from the snapshot ML instead, ending the launch as near the truth as
 // when it was told the truth (linearized at the wrong reckoning it ends twice as far).
-TEST(EkfSparse, ItsLaunchDoesNotLinearizeAtALaunchFormationTheMeasurementsRefute) {
+TEST(EkfSparseMonteCarlo, ItsLaunchDoesNotLinearizeAtALaunchFormationTheMeasurementsRefute) {
   Points truth(2, 10);
   truth << 0, 8, 4, 12, -4, 16, 0, 8, 20, -6,
            0, 0, 6, 5, 3, -7, -9, 14, 4, 12;
@@ -311,7 +311,7 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
 // the conditional dependence off it; measured against the exact filter on the same draws:
 // the error and the bound agree to a few per cent (this set-up, 90 UAVs at 15 m, measured:
 // ranging RMSE 4.21 vs 4.04 m, hybrid 0.279 vs 0.274 m).
-TEST(EkfSparse, TracksAsTheExactFilterDoes) {
+TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoes) {
   for (SensingModel m : {SensingModel::hybrid, SensingModel::ranging}) {
     SCOPED_TRACE(to_string(m));
     const Tracked dense = track(EkfSolver::dense, m, 90, 15.0, 40, 3);
@@ -325,7 +325,7 @@ TEST(EkfSparse, TracksAsTheExactFilterDoes) {
 
 // 3-D (azimuth and elevation with the ranges; UAV 2 in the xy-plane, the gauge's partly free
 // node): the same agreement.
-TEST(EkfSparse, TracksAsTheExactFilterDoesIn3d) {
+TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoesIn3d) {
   const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
   const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
   EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
@@ -336,7 +336,7 @@ TEST(EkfSparse, TracksAsTheExactFilterDoesIn3d) {
 
 // Hybrid sensing (the well-conditioned case): the covariance the sparse filter claims for its
 // UAVs matches its actual error (consistency), and the error is near the bound.
-TEST(EkfSparse, ClaimsTheCovarianceItHas) {
+TEST(EkfSparseMonteCarlo, ClaimsTheCovarianceItHas) {
   const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 3);
   EXPECT_NEAR(sparse.rmse / sparse.claimed, 1.0, 0.15);
   EXPECT_LT(sparse.rmse, 1.3 * sparse.bound);
@@ -346,7 +346,7 @@ TEST(EkfSparse, ClaimsTheCovarianceItHas) {
 // A contracting swarm: pairs come within range that were beyond it plus the margin, the
 // pattern is chosen again (the information moved onto it through a factor holding both), and
 // the filter tracks as the exact one does.
-TEST(EkfSparse, ChoosesItsPatternAgainWhenPairsCloseIn) {
+TEST(EkfSparseMonteCarlo, ChoosesItsPatternAgainWhenPairsCloseIn) {
   const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
   const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
   EXPECT_GT(sparse.choices, 1);
@@ -359,7 +359,7 @@ TEST(EkfSparse, ChoosesItsPatternAgainWhenPairsCloseIn) {
 // Bearings at the paper's noise: the snapshot ML in the loop has the error of the CRLB draw
 // (the paper model). (Ranging at the paper's σ0 = 0.39 is another story: the snapshot ML is
 // 1.7–2× the bound there and biased short — see the localizer's efficiency test and the notes.)
-TEST(MlEstimator, InTheLoopTheEstimationErrorIsNearTheSnapshotBound) {
+TEST(MlEstimatorMonteCarlo, InTheLoopTheEstimationErrorIsNearTheSnapshotBound) {
   Scenario s = paper("paper-formation-los");
   s.sensing.model = SensingModel::bearing;
   s.simulation.estimator = EstimatorKind::ml;

@@ -17,7 +17,7 @@ namespace {
 
 // The paper's estimation model draws ω ~ N(0, κ(θ̂⁽ᵏ⁻¹⁾)) through the Cholesky factor: the
 // sample covariance of θ̂ − θ must be κ (the CRLB at the previous estimate), 2 % Frobenius.
-TEST(PaperModel, ErrorCovarianceIsTheBound) {
+TEST(PaperModelMonteCarlo, ErrorCovarianceIsTheBound) {
   Points nodes = Points::Zero(2, 6);
   for (int i = 1; i <= 5; ++i) {
     const double a = 2.0 * std::numbers::pi * (i - 1) / 5;
@@ -58,7 +58,7 @@ TEST(PaperModel, ErrorCovarianceIsTheBound) {
 // supernodal factor: the error's RMSE is the sparse bound's (1500 draws, 5 %) and every UAV's
 // mean squared error its tr κ_i (within 15 %, ≈ 4 standard errors; a permutation mix-up would
 // move most of them by far more); a UAV cut off from the rest takes the floored path.
-TEST(PaperModel, SparseSamplingOfARangeLimitedSwarm) {
+TEST(PaperModelMonteCarlo, SparseSamplingOfARangeLimitedSwarm) {
   std::mt19937_64 g(71);
   std::uniform_real_distribution<double> jitter(-1.2, 1.2);
   const int uavs = 220, side = 15;

@@ -361,7 +361,7 @@ struct EfficiencyCase {
 };
 void PrintTo(const EfficiencyCase& c, std::ostream* os) { *os << c.name; }
 
-class LocalizerEfficiency : public ::testing::TestWithParam<EfficiencyCase> {
+class LocalizerMonteCarlo : public ::testing::TestWithParam<EfficiencyCase> {
  protected:
   /// RMSE ratio over `trials` draws at the paper's noise divided by `divisor`.
   static double ratio(const EfficiencyCase& c, double divisor, int trials, int* unconverged) {
@@ -392,7 +392,7 @@ constexpr int kFullNoiseTrials = 200;
 constexpr int kFullNoiseTrials = 500;
 #endif
 
-TEST_P(LocalizerEfficiency, MlAttainsTheCrlb) {
+TEST_P(LocalizerMonteCarlo, MlAttainsTheCrlb) {
   const EfficiencyCase c = GetParam();
   int unconverged = 0;
   const double third = ratio(c, 3.0, 2000, &unconverged);
@@ -410,7 +410,7 @@ TEST_P(LocalizerEfficiency, MlAttainsTheCrlb) {
 }
 
 INSTANTIATE_TEST_SUITE_P(
-    Localizer, LocalizerEfficiency,
+    Localizer, LocalizerMonteCarlo,
     ::testing::Values(
         EfficiencyCase{"circle_gaussian", 0, SensingModel::ranging, RangingNoise::gaussian, 1},
         EfficiencyCase{"circle_lognormal", 0, SensingModel::ranging, RangingNoise::lognormal, 0},
@@ -434,7 +434,7 @@ INSTANTIATE_TEST_SUITE_P(
 // estimate onto the truth spreads as heading_bound_rad says (the CRLB of a linear function of
 // θ), on a compact grid whose UAV 1 is next to the user, at a third of the paper's noise
 // (where the ML attains the CRLB above). 1000 draws: the spread's standard error is 2.2 %.
-TEST(HeadingBound, TheMlTurnSpreadsAsTheBound) {
+TEST(HeadingBoundMonteCarlo, TheMlTurnSpreadsAsTheBound) {
   Points nodes = Points::Zero(2, 17);
   nodes.rightCols(16) = grid_formation(Eigen::Vector2d::Zero(), 3.0, 16, 4);
   const auto links = all_links(nodes, {});

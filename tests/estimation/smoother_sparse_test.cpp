@@ -192,7 +192,7 @@ Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps,
 // claimed 0.310 m). Ranging is left out: linearized at the reckoning — here the truth, the
 // swarm holding — the launch learns the frame's heading from θ⁽⁰⁾, which the bound's
 // J₀ = I/σ_max² does not know, and ends far below it (0.71 m against 2.37 m).
-TEST(SmootherSparse, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
+TEST(SmootherSparseMonteCarlo, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
   const Tracked dense = track(CrlbSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
   const Tracked sparse = track(CrlbSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);
   EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
@@ -205,7 +205,7 @@ TEST(SmootherSparse, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
 // The paper's ranging LOS formation with σ_a = 0 (where a plain filter keeps the launch's
 // error for the whole run), the sparse path forced on its 9 UAVs: within 1.5× of the
 // posterior CRLB at every step, as the sparse EKF's launch.
-TEST(SmootherSparse, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
+TEST(SmootherSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
   Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-los.yaml");
   s.simulation.estimator = EstimatorKind::smoother;
   s.simulation.trials = 30;

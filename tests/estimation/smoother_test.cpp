@@ -133,7 +133,7 @@ TEST(Residuals, ReadEveryRangeTheGaussianLawDraws) {
 
 // The Fisher information is the expected Hessian of the cost: a Monte Carlo over draws of z of
 // the numerical Hessian of the likelihood form's cost at the truth.
-TEST(Residuals, FisherIsTheExpectedHessianOfTheLikelihoodForm) {
+TEST(ResidualsMonteCarlo, FisherIsTheExpectedHessianOfTheLikelihoodForm) {
   Sensing sensing;
   const SensorModel model = SensorModel::from(sensing);
   const Snapshot base = snapshot(model, 1);
@@ -203,7 +203,7 @@ double fit_one_range(const SensorModel& model, double sigma_true, bool los, bool
 // residuals.h states: its stationary point x = d/d_true solves s² x² + x − 1 − σ² = 0; the
 // reference form is not. (σ0 = 0.18 / 0.32: few draws z ≤ 0, which every estimator drops —
 // at σ0 = 0.64 they are 6 % and lengthen the mean of the rest by 8 %, in either form.)
-TEST(Residuals, ExactLikelihoodIsBiasedByAWrongSigmaAndTheReferenceFormIsNot) {
+TEST(ResidualsMonteCarlo, ExactLikelihoodIsBiasedByAWrongSigmaAndTheReferenceFormIsNot) {
   Sensing sensing;
   sensing.ranging.sigma_sh_db = 2.0;
   sensing.ranging.nlos_bias_db = 1.5;
@@ -341,7 +341,7 @@ TEST(EkfLaunch, RejectsANegativeLength) {
 
 // The smoother's Monte Carlo RMSE between its posterior CRLB (less 3 standard errors) and
 // 1.3× it from step 20 on, on the paper's LOS formation with and without actuation noise.
-TEST(Smoother, RmseWithinOnePointThreeOfThePosteriorCrlb) {
+TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
   for (double sigma_a : {0.0, 0.05}) {
     for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
       SCOPED_TRACE(std::string(to_string(m)) + " σ_a = " + std::to_string(sigma_a));

@@ -103,7 +103,7 @@ INSTANTIATE_TEST_SUITE_P(
                       LikelihoodCase{SensingModel::bearing, RangingNoise::gaussian, 3},
                       LikelihoodCase{SensingModel::hybrid, RangingNoise::gaussian, 3}));
 
-TEST(Measurement, NoiseLawsHaveTheirMoments) {
+TEST(MeasurementMonteCarlo, NoiseLawsHaveTheirMoments) {
   Points nodes(2, 2);
   nodes << 0, 20, 0, 0;
   const std::vector<Link> links = {{0, 1, true}};
@@ -126,7 +126,7 @@ TEST(Measurement, NoiseLawsHaveTheirMoments) {
   }
 }
 
-TEST(Measurement, BearingsLosGaussianNlosUniform) {
+TEST(MeasurementMonteCarlo, BearingsLosGaussianNlosUniform) {
   Points nodes(2, 2);
   nodes << 0, 20, 0, 0;  // φ_01 = atan2(0, −20) = π: LOS samples straddle the ±π cut
   const SensorModel m = model_of(SensingModel::bearing);

@@ -70,10 +70,10 @@ void converges_where_the_paper_model_does(EstimatorKind kind) {
 // loop is chaotic (rounding moves single trials between builds), so the margin matters: both
 // trackers converge in 200 of 200 trials in the x86-64-v3 build, the paper model in 199; in
 // the portable build all three in 200.
-TEST(NearObstacles, SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+TEST(NearObstaclesMonteCarlo, SmootherConvergesWhereThePaperModelDoesOnGeneratedFormations) {
   converges_where_the_paper_model_does(EstimatorKind::smoother);
 }
-TEST(NearObstacles, EkfConvergesWhereThePaperModelDoesOnGeneratedFormations) {
+TEST(NearObstaclesMonteCarlo, EkfConvergesWhereThePaperModelDoesOnGeneratedFormations) {
   converges_where_the_paper_model_does(EstimatorKind::ekf);
 }
 
@@ -101,7 +101,7 @@ TEST(NearObstacles, GeneratedFormationsAreNearTheBoxesAndFlyable) {
 
 /// The shipped scenarios, a few trials each. swarm-1000 is left out: its EKF runs the sparse
 /// path at ~0.1 s a step, so even one trial long enough to converge takes minutes.
-TEST(NearObstacles, EstimatorsConvergeWhereThePaperModelDoesOnTheShippedScenarios) {
+TEST(NearObstaclesMonteCarlo, EstimatorsConvergeWhereThePaperModelDoesOnTheShippedScenarios) {
   const std::filesystem::path dir = std::filesystem::path(SKEIN_SOURCE_DIR) / "scenarios";
   int flown = 0;
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {

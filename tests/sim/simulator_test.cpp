@@ -56,7 +56,7 @@ TEST(Simulator, RmseAtTheStartIsTheMeanDistanceToTheTargets) {
   EXPECT_EQ(r.rmse_m.size(), 6u);
 }
 
-TEST(Simulator, GuardedPolicyNeverViolatesOnThePaperScenarios) {
+TEST(SimulatorMonteCarlo, GuardedPolicyNeverViolatesOnThePaperScenarios) {
   for (const char* name : {"paper-formation-los", "paper-formation-nlos"}) {
     for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
       Scenario s = paper(name);
@@ -190,7 +190,7 @@ TEST(Simulator, UnsafeScenariosAreRefusedBeforeAnyTrial) {
 // while the user walks (no growth from the first to the last third of the walk), settles once
 // the user stops, and nobody comes within d_S of the user or d_O of the walls. The EKF knows
 // the user's own steps: its formation error stays below 2 m throughout.
-TEST(Simulator, FormationFollowsAWalkingUser) {
+TEST(SimulatorMonteCarlo, FormationFollowsAWalkingUser) {
   const Scenario s = parse_scenario(
       "version: 1\nname: corridor-walk\n"
       "user: {path: [[0, 0], [60, 0]], speed: 0.5}\n"
@@ -292,7 +292,7 @@ class RangeTracker final : public Estimator {
 // its place on the 45 m circle and nobody comes within d_S; its estimation error at the end
 // is below 0.8 of dead reckoning's (the same tracker with its ranges ignored), so the ranges it
 // receives carry the fix.
-TEST(ClosedLoop, FliesWithAnEstimatorOfTheCaller) {
+TEST(ClosedLoopMonteCarlo, FliesWithAnEstimatorOfTheCaller) {
   Scenario s = paper("paper-formation-los");
   s.simulation.steps = 800;
   s.simulation.trials = 6;

@@ -79,7 +79,7 @@ TEST(Trajectory, FinalTargetsLieUnderAConvergedFormation) {
 // covariance Rᵀ κ R, so the recorded Σ_w whitens the world errors (mean NEES = D). The swarm
 // is turned by 60° so that the frame's rotation is far from the identity (a wrong turn of the
 // covariance fails).
-TEST(Trajectory, WorldCovarianceOfThePaperModelWhitensItsErrors) {
+TEST(TrajectoryMonteCarlo, WorldCovarianceOfThePaperModelWhitensItsErrors) {
   Scenario s = shipped("paper-formation-los");
   s.simulation.trials = 1;
   s.simulation.steps = 300;
