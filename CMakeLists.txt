@@ -30,7 +30,8 @@ find_library(METIS_LIBRARY metis)
 if(NOT METIS_INCLUDE_DIR OR NOT METIS_LIBRARY)
   message(FATAL_ERROR "METIS not found: install Debian's libmetis-dev (scripts/setup.sh does)")
 endif()
-# CHOLMOD (Debian libsuitesparse-dev): the supernodal factor the crlb estimator samples through.
+# CHOLMOD (Debian libsuitesparse-dev): the supernodal factor of the sparse bound, the paper
+# model's draw and the sparse filter and smoother.
 find_path(CHOLMOD_INCLUDE_DIR suitesparse/cholmod.h)
 find_library(CHOLMOD_LIBRARY cholmod)
 if(NOT CHOLMOD_INCLUDE_DIR OR NOT CHOLMOD_LIBRARY)

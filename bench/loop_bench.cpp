@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include "skein/estimation/ekf.h"
+#include "skein/estimation/smoother.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
 
@@ -110,9 +112,11 @@ void closed_loop_range_limited(benchmark::State& state, skein::EstimatorKind est
 void BM_ClosedLoopStepRangeLimited(benchmark::State& state, skein::EstimatorKind estimator, bool bound) {
   closed_loop_range_limited(state, estimator, bound, 0);
 }
-/// Past the launch: its first 20 steps (simulation.launch_epochs) untimed.
+/// Past the launch: its first launch_epochs steps (the estimator's default) untimed.
 void BM_ClosedLoopStepRangeLimitedPastLaunch(benchmark::State& state, skein::EstimatorKind estimator) {
-  closed_loop_range_limited(state, estimator, false, skein::Scenario{}.simulation.launch_epochs);
+  const int launch = estimator == skein::EstimatorKind::smoother ? skein::SmootherOptions{}.launch_epochs
+                                                                 : skein::EkfOptions{}.launch_epochs;
+  closed_loop_range_limited(state, estimator, false, launch);
 }
 
 BENCHMARK_CAPTURE(BM_ClosedLoopStepRangeLimited, paper, skein::EstimatorKind::paper, false)

@@ -28,13 +28,18 @@ gtest_discover_tests(skein_allocation_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABE
 
 add_subdirectory(install)
 
-# The Python reference client (examples/swarm_client.py) flies a short session against
-# `skein serve` when python3 has zmq and numpy (Debian's python3, as the CLI's plots use).
+# The scripts' interpreter: Debian's python3, as the CLI's plots use.
 if(EXISTS /usr/bin/python3)
   set(SKEIN_TEST_PYTHON /usr/bin/python3)
 else()
   set(SKEIN_TEST_PYTHON python3)
 endif()
+# docs/architecture.md lists every folder dependency that the #include lines have, and no other.
+add_test(NAME architecture COMMAND ${SKEIN_TEST_PYTHON} ${PROJECT_SOURCE_DIR}/scripts/include_graph.py
+         --check ${PROJECT_SOURCE_DIR}/docs/architecture.md)
+set_tests_properties(architecture PROPERTIES LABELS unit)
+# The Python reference client (examples/swarm_client.py) flies a short session against
+# `skein serve` when python3 has zmq and numpy.
 execute_process(COMMAND ${SKEIN_TEST_PYTHON} -c "import zmq, numpy" RESULT_VARIABLE SKEIN_PYTHON_ZMQ_MISSING
                 OUTPUT_QUIET ERROR_QUIET)
 if(SKEIN_PYTHON_ZMQ_MISSING EQUAL 0)

@@ -202,7 +202,7 @@ void bind_estimators(py::module_& m) {
           "estimate",
           [](Estimator& self, const Epoch& epoch, bool return_info) -> py::object {
             EstimateInfo info;
-            Points p = self.estimate(epoch.input(), &info);
+            Points p = self.estimate(estimator_input(epoch), &info);
             if (return_info) return py::make_tuple(std::move(p), info.unobservable);
             return py::cast(std::move(p));
           },

@@ -468,7 +468,7 @@ Points mds_with_missing_pairs(const Measurements& z, const Usable& usable, int n
 /// X ← V⁺ B(X) X with V the Laplacian of the measured pairs and B_ij = −z / d_ij(X); the
 /// stress never increases. Missing pairs carry no weight. Unweighted on purpose: the
 /// relative weights 1/z² of −Λ's small-noise form lock local folds in at the paper's noise
-/// (measured: see tests/localizer_test.cpp), while the plain stress repairs the embedding's
+/// (tests/localizer_test.cpp), while the plain stress repairs the embedding's
 /// internal distortions that classical MDS leaves (its strain weighs long links as d⁴).
 Points smacof(Points x, const Measurements& z, const Usable& usable, int iterations, double tolerance) {
   const Eigen::Index dim = x.rows();
@@ -579,7 +579,7 @@ class PsdFactor {
 /// the origin) span the null space of L = Σ w Sᵀ P S. Anchoring UAV 1 and solving L θ = b
 /// (the textbook linear least squares) shrinks the swarm toward the user at the paper's
 /// noise (residuals ∝ distance: a smaller swarm fits the noisy directions better, only UAV 1's
-/// links resist; measured: 3× the ML's error at 10°). So the anchored solution only starts
+/// links resist: several times the ML's error at the paper's noise). So the anchored solution only starts
 /// an inverse iteration for L's least eigenvector — every link on an equal footing — which is
 /// then scaled (and signed) to put UAV 1 at uav1. Reweighted (IRLS) with Cauchy weights of the
 /// wrapped angle residuals, scale annealed down to `robust_scale` σ_b: the projector cannot

@@ -63,13 +63,6 @@ const std::string& reading_kind_names() {
   return names;
 }
 
-EstimatorInput Epoch::input() const {
-  EstimatorInput in{z, known, frame};
-  if (commands) in.commands = &*commands;
-  if (user_motion) in.user_motion = &*user_motion;
-  return in;
-}
-
 Points known_nodes(int dimension, double baseline_m) {
   Points known = Points::Zero(dimension, 2);
   known(0, 1) = baseline_m;

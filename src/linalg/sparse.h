@@ -1,6 +1,6 @@
 // Sparse symmetric positive definite matrices: the supernodal Cholesky factor and its
-// selected inverse, for the Fisher information of range-limited swarms (crlb.h) and the
-// crlb estimator's sampling (estimator.h).
+// selected inverse, for the Fisher information of range-limited swarms (bounds/crlb.h) and
+// the paper model's draw around the truth (estimation/paper_model.h).
 //
 //   P A Pᵀ = L Lᵀ        CHOLMOD's supernodal factor, P a METIS nested-dissection ordering;
 //                        consecutive columns with one row pattern form a supernode s, stored
@@ -17,7 +17,8 @@
 //   in the simplicial form (SparseCovariance in bounds/fisher.h). The κ = J⁻¹ blocks the CRLB reports
 //   (paper eq. (16)–(17): κ_i and tr κ) are entries of Z.
 //
-// The sparse information filter (ekf estimator, estimator.h) also needs the inverse map: from
+// The sparse information filter and the smoother's sparse window (estimation/ekf.h,
+// smoother.h; the chain in bounds/information_chain.h) also need the inverse map: from
 // a covariance C given only on the chordal pattern F of L, the information matrix Y with
 // pattern F whose inverse agrees with C on F — the maximum-determinant (maximum-entropy)
 // completion of C, the Gaussian closest to N(0, C) in Kullback–Leibler divergence among those
@@ -82,7 +83,7 @@ class SupernodalCholesky {
 
   // The covariance steps of the sparse information filter, on the factor's own storage.
   /// After selected_inverse(): Z += q I + c v vᵀ on the pattern (the process noise of a
-  /// random walk, estimator.h). `v` empty: no rank-one term.
+  /// random walk, bounds/information_chain.h). `v` empty: no rank-one term.
   void add_to_inverse(double q, const Eigen::VectorXd& v, double c);
   /// The selected inverse of `other` (any ordering, its pattern a superset of this factor's
   /// pattern) as this factor's Z, e.g. to move a filter onto a new pattern. False if an entry

@@ -15,6 +15,13 @@
 
 namespace skein {
 
+EstimatorInput estimator_input(const Epoch& epoch) {
+  EstimatorInput in{epoch.z, epoch.known, epoch.frame};
+  if (epoch.commands) in.commands = &*epoch.commands;
+  if (epoch.user_motion) in.user_motion = &*epoch.user_motion;
+  return in;
+}
+
 LoopLogWriter::LoopLogWriter(std::ostream& measurements, std::ostream& commands, LogWriterOptions options)
     : measurements_(measurements, options), commands_(commands, options) {}
 
@@ -71,7 +78,7 @@ ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, Measure
       }
     }
     EstimateInfo info;
-    out.estimate = estimator.estimate(epoch.input(), &info);
+    out.estimate = estimator.estimate(estimator_input(epoch), &info);
     if (!out.estimate.allFinite())
       throw std::runtime_error(fmt::format("the estimate of epoch k = {} is not finite", epoch.k));
     out.k = epoch.k;

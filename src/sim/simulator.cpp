@@ -119,13 +119,13 @@ std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
     case EstimatorKind::ekf: {
       EkfOptions o;
       o.actuation_noise_m = s.control.actuation_noise_m;
-      o.launch_epochs = s.simulation.launch_epochs;
+      o.launch_epochs = s.simulation.launch_epochs.value_or(o.launch_epochs);
       return std::make_unique<EkfEstimator>(model, s.obstacles, o);
     }
     case EstimatorKind::smoother: {
       SmootherOptions o;
       o.actuation_noise_m = s.control.actuation_noise_m;
-      o.launch_epochs = s.simulation.launch_epochs;
+      o.launch_epochs = s.simulation.launch_epochs.value_or(o.launch_epochs);
       return std::make_unique<SmootherEstimator>(model, s.obstacles, o);
     }
     case EstimatorKind::paper:

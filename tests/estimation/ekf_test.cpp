@@ -309,8 +309,7 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
 
 // Each prediction of the sparse filter keeps the covariance exactly on the pattern and drops
 // the conditional dependence off it; measured against the exact filter on the same draws:
-// the error and the bound agree to a few per cent (this set-up, 90 UAVs at 15 m, measured:
-// ranging RMSE 4.21 vs 4.04 m, hybrid 0.279 vs 0.274 m).
+// the error and the bound agree to a few per cent (the test records both RMSEs).
 TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoes) {
   for (SensingModel m : {SensingModel::hybrid, SensingModel::ranging}) {
     SCOPED_TRACE(to_string(m));

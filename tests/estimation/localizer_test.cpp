@@ -710,8 +710,8 @@ TEST(LocalizerBadInput, NeverNan) {
 // The two Levenberg–Marquardt implementations (skein's dense one, Ceres) minimize the same
 // cost: run to a tight tolerance from the same initialization they reach the same optimum,
 // for every sensing model, at a third of the paper's noise and at the paper's (2-D), at a
-// third (3-D: nine nodes at the paper's noise are barely observable in 3-D — CRLB RMSE
-// 34–57 m on a 60 m swarm — and the cost valley is so flat that both solvers take up to 500
+// third (3-D: nine nodes at the paper's noise are barely observable in 3-D — a CRLB RMSE of
+// the swarm's own size — and the cost valley is so flat that both solvers take up to 500
 // iterations and stop millimetres apart at equal cost; measured, not asserted).
 TEST(LocalizerSolvers, DenseAndCeresReachTheSameOptimum) {
   int cases = 0;

@@ -188,10 +188,9 @@ Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps,
 
 // Hybrid sensing (the well-conditioned case): the sparse window (2 epochs on the chordal
 // pattern, its launch at the reckoning) tracks as the dense one (20 epochs) does, near the
-// bound, and claims the covariance it has (measured: 0.304 vs 0.300 m, bound 0.314 m,
-// claimed 0.310 m). Ranging is left out: linearized at the reckoning — here the truth, the
-// swarm holding — the launch learns the frame's heading from θ⁽⁰⁾, which the bound's
-// J₀ = I/σ_max² does not know, and ends far below it (0.71 m against 2.37 m).
+// bound, and claims the covariance it has. Ranging is left out: linearized at the reckoning —
+// here the truth, the swarm holding — the launch learns the frame's heading from θ⁽⁰⁾, which
+// the bound's J₀ = I/σ_max² does not know, and ends far below the bound.
 TEST(SmootherSparseMonteCarlo, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
   const Tracked dense = track(CrlbSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
   const Tracked sparse = track(CrlbSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);

@@ -308,24 +308,29 @@ TEST(EkfLaunch, IsTheSmoothersWindowThenTheFilterTakesOver) {
   }
 }
 
-// simulation.launch_epochs reaches the scenario's EKF: 0 flies the plain filter.
+// simulation.launch_epochs reaches the scenario's EKF: unset, the EKF's own default; 0 flies
+// the plain filter.
 TEST(EkfLaunch, TheScenarioSetsIt) {
   Scenario s = paper("paper-formation-los");
   s.simulation.estimator = EstimatorKind::ekf;
-  EXPECT_EQ(s.simulation.launch_epochs, EkfOptions{}.launch_epochs);
+  EXPECT_FALSE(s.simulation.launch_epochs.has_value());
   const Scenario plain = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2]]\nsimulation: {estimator: ekf, launch_epochs: 0}\n", "s");
   EXPECT_EQ(plain.simulation.launch_epochs, 0);
   EkfOptions o;
   o.launch_epochs = 0;
   o.actuation_noise_m = s.control.actuation_noise_m;
-  ClosedLoop by_default(s, 0);
+  EkfOptions defaults;
+  defaults.actuation_noise_m = s.control.actuation_noise_m;
+  ClosedLoop by_default(s, 0), explicit_default(s, 0, std::make_unique<EkfEstimator>(SensorModel::from(s.sensing), s.obstacles, defaults));
   s.simulation.launch_epochs = 0;
   ClosedLoop from_scenario(s, 0), explicit_plain(s, 0, std::make_unique<EkfEstimator>(SensorModel::from(s.sensing), s.obstacles, o));
   for (int k = 0; k < 5; ++k) {
     by_default.step();
+    explicit_default.step();
     from_scenario.step();
     explicit_plain.step();
   }
+  EXPECT_EQ((by_default.estimate() - explicit_default.estimate()).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((from_scenario.estimate() - explicit_plain.estimate()).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_GT((from_scenario.estimate() - by_default.estimate()).cwiseAbs().maxCoeff(), 0.0);
 }

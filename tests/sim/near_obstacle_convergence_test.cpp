@@ -99,8 +99,8 @@ TEST(NearObstacles, GeneratedFormationsAreNearTheBoxesAndFlyable) {
   }
 }
 
-/// The shipped scenarios, a few trials each. swarm-1000 is left out: its EKF runs the sparse
-/// path at ~0.1 s a step, so even one trial long enough to converge takes minutes.
+/// The shipped scenarios, a few trials each. swarm-1000 is left out: one trial long enough to
+/// converge takes minutes on its sparse path.
 TEST(NearObstaclesMonteCarlo, EstimatorsConvergeWhereThePaperModelDoesOnTheShippedScenarios) {
   const std::filesystem::path dir = std::filesystem::path(SKEIN_SOURCE_DIR) / "scenarios";
   int flown = 0;

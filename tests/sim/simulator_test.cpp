@@ -95,9 +95,9 @@ Scenario detour() {
   s.control.actuation_noise_m = 0.0;  // drawn per world axis: not rotation-equivariant
   s.simulation.trials = 8;
   // The closed loop is chaotic: the estimate feeds the next bound, and a last-bit difference
-  // (FMA rounding of the rotated coordinates) grows ~1000× per 25 steps (measured: 1e-12 at
-  // k = 100, 1e-6 at k = 150, MC-noise size after 175). 120 steps is where UAV 1 has been
-  // pushed off its line and the runs still agree to 1e-9.
+  // (FMA rounding of the rotated coordinates) grows by orders of magnitude every few tens of
+  // steps until it reaches the Monte Carlo noise. 120 steps is where UAV 1 has been pushed off
+  // its line and the runs still agree to 1e-9.
   s.simulation.steps = 120;
   return s;
 }

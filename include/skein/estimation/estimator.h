@@ -2,9 +2,10 @@
 // The estimator interface of the closed loop (paper §III, eq. (4); docs/model.md).
 //
 // At each step k a position estimator receives what a real central unit (the user) has:
-//   - the step's measurements z⁽ᵏ⁾ (ranges, bearings per measured pair, relative frame), with
-//     no LOS flag unless the radio itself reports one (a simulated radio reports none), so an
-//     estimator predicts each link's LOS from its own geometry and the obstacle map;
+//   - the step's measurements z⁽ᵏ⁾ (sensing/received.h: ranges, bearings per measured pair,
+//     relative frame), with no LOS flag unless the radio itself reports one (a simulated radio
+//     reports none), so an estimator predicts each link's LOS from its own geometry and the
+//     obstacle map;
 //   - the known nodes: the user at the origin and UAV 1 at (d1, 0[, 0]) — the frame's only
 //     known, learnt from the user's baseline ranging to UAV 1;
 //   - the frame's pose in the obstacle map (the user's own position and its heading toward
@@ -15,44 +16,17 @@
 // knows where it launched the swarm: the paper's θ̂⁽⁻¹⁾ = θ⁽⁰⁾).
 //
 // The estimators: `ml` (ml.h: the snapshot maximum-likelihood localizer on each step), `ekf`
-// (ekf.h: an iterated EKF in information form). The paper's own estimation model is not an
-// estimator of the measurements but an oracle fed with the truth (paper_model.h).
+// (ekf.h: an iterated EKF in information form) and `smoother` (smoother.h: a fixed-lag
+// smoother over a window of epochs). The paper's own estimation model is not an estimator of
+// the measurements but an oracle fed with the truth (paper_model.h).
 #include <Eigen/Core>
-#include <optional>
-#include <vector>
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
 #include "skein/sensing/measurement.h"
+#include "skein/sensing/received.h"
 
 namespace skein {
-
-/// One measured pair as the receiver reports it.
-struct ReceivedLink {
-  int i = 0;
-  int j = 0;
-  /// The radio's own LOS (true) / NLOS (false) verdict, when it reports one; empty for a
-  /// simulated radio (the estimator predicts the flag).
-  std::optional<bool> reported_los;
-};
-
-/// One step's measurements as an estimator receives them: Measurements without the truth's
-/// LOS flags (same link order, same range and bearing layout).
-struct Received {
-  std::vector<ReceivedLink> links;
-  Eigen::VectorXd range;    ///< z of ranging per link [m]; empty without ranging
-  Eigen::MatrixXd bearing;  ///< (D−1) × links angles [rad]; empty without bearing
-};
-
-/// `z` as a simulated radio delivers it: the LOS flags dropped (no reported flag), into
-/// `out` (its storage reused).
-void receive(const Measurements& z, Received& out);
-
-/// The Measurements an estimator processes: each link's LOS flag the radio's report where it
-/// gives one, otherwise the LOS of the `predicted` geometry (D × (N+1), relative frame)
-/// against the obstacle map (world frame, brought over by `frame`); all LOS without obstacles.
-Measurements with_predicted_los(const Received& z, const Points& predicted, const RelativeFrame& frame,
-                                const std::vector<Box>& obstacles);
 
 /// What an estimator learns about one step.
 struct EstimateInfo {

@@ -32,7 +32,6 @@
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
-#include "skein/estimation/estimator.h"
 #include "skein/io/readings.h"
 
 namespace skein {

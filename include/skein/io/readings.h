@@ -1,6 +1,6 @@
 #pragma once
 // Readings: what a radio logger or a live swarm reports for one epoch, and their conversion
-// into the input of an estimator (estimation/estimator.h). The log format and the server's
+// into the input of an estimator (sensing/received.h). The log format and the server's
 // messages carry the same readings (docs/logs.md).
 //
 // A reading (k, t, i, j, kind, value, los) is one number about the ordered pair of nodes
@@ -44,9 +44,9 @@
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
-#include "skein/estimation/estimator.h"
 #include "skein/io/scenario.h"
 #include "skein/sensing/measurement.h"
+#include "skein/sensing/received.h"
 
 namespace skein {
 
@@ -85,7 +85,7 @@ struct Reading {
   std::optional<bool> los;  ///< the radio's own LOS (true) / NLOS (false) verdict, if it gives one
 };
 
-/// One epoch as an estimator takes it: the EstimatorInput of estimation/estimator.h, owned.
+/// One epoch as an estimator takes it (sim/replay.h: estimator_input), owned.
 struct Epoch {
   int k = 0;
   double t_s = 0.0;
@@ -97,9 +97,6 @@ struct Epoch {
   std::optional<Points> commands;
   /// A walking user's own step since epoch k − 1, in its frame; empty for a static user.
   std::optional<Vec> user_motion;
-
-  /// The estimator's view of this epoch (refers to this object: keep it alive and unchanged).
-  EstimatorInput input() const;
 };
 
 /// The known nodes of the relative frame for a baseline d₁: D × 2, the user at the origin and

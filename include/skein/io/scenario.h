@@ -29,7 +29,6 @@
 #include "skein/control/controller.h"
 #include "skein/core/error.h"
 #include "skein/core/geometry.h"
-#include "skein/estimation/ekf.h"
 #include "skein/sensing/measurement.h"
 
 namespace skein {
@@ -59,11 +58,11 @@ struct SimulationParams {
   std::uint64_t seed = 1; ///< RNG seed, ≥ 0
   EstimatorKind estimator = EstimatorKind::paper;  ///< paper (alias crlb) | ml | ekf | smoother
   /// ekf, smoother: run their posterior CRLB recursion beside the filter (the `bound` column); false
-  /// saves its cost (on the sparse path at N = 1000 about as much as the filter's update).
+  /// saves its cost.
   bool bound = true;
-  /// ekf: its first epochs estimated by the smoother's window before it filters (the dense
-  /// path; estimation/ekf.h); 0: the filter from the first snapshot. ≥ 0.
-  int launch_epochs = EkfOptions{}.launch_epochs;
+  /// ekf, smoother: the length of their launch (EkfOptions / SmootherOptions::launch_epochs,
+  /// ≥ 0); empty: the estimator's own default.
+  std::optional<int> launch_epochs;
 };
 
 /// A walking user (`user: {path: [[x, y], …], speed: v}`, the paper's future work): at time t

@@ -17,6 +17,7 @@
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
+#include "skein/estimation/estimator.h"
 #include "skein/io/measurement_log.h"
 #include "skein/io/readings.h"
 #include "skein/io/scenario.h"
@@ -66,6 +67,9 @@ struct ReplaySummary {
   SkippedLines skipped_measurements;
   SkippedLines skipped_commands;
 };
+
+/// The estimator's view of `epoch` (it refers to `epoch`: keep it alive and unchanged).
+EstimatorInput estimator_input(const Epoch& epoch);
 
 /// The EKF over `log`'s epochs (see the header); `commands` may be null. Calls `on_epoch` per
 /// epoch. Throws InputError from the readers, std::runtime_error if an estimate is not finite.

@@ -233,7 +233,7 @@ struct StepMetrics {
 /// ‖θ_i − θ*_i‖² per UAV. Allocates nothing.
 StepMetrics step_metrics(const ClosedLoop& loop, double* target_error2 = nullptr);
 
-/// The estimator a scenario asks for (`simulation.estimator`: ml, ekf); null for `paper`,
+/// The estimator a scenario asks for (`simulation.estimator`: ml, ekf, smoother); null for `paper`,
 /// which is not an estimator of the measurements (make_paper_model).
 std::unique_ptr<Estimator> make_estimator(const Scenario& scenario);
 
