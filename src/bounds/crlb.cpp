@@ -48,42 +48,53 @@ void scatter(const Eigen::Matrix<double, D, D>& m, int i, int j, const Gauge& /*
 
 }  // namespace
 
-// Node n's columns share one row structure — n and its measured neighbours, ascending — so
-// each block lands at a known place; no triplet sort. Repeated pairs are summed.
-template <int D>
-Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge) {
-  const int count = gauge.node_count();
-  for (int n = 0, next = 0; n < count; ++n) {  // the columns are written node by node
+namespace {
+
+bool free_node(const Gauge& gauge, int n) { return gauge.free[static_cast<std::size_t>(n)] > 0; }
+
+void check_node_order(const Gauge& gauge) {
+  for (int n = 0, next = 0; n < gauge.node_count(); ++n) {  // the columns are written node by node
     if (gauge.free[static_cast<std::size_t>(n)] == 0) continue;
     if (gauge.offset[static_cast<std::size_t>(n)] != next)
       throw std::logic_error("sparse_fisher_information: the gauge's unknowns are not in node order");
     next += gauge.free[static_cast<std::size_t>(n)];
   }
-  // Incidence of each free node: (neighbour, block, or −1 for the node's own diagonal).
-  std::vector<int> start(static_cast<std::size_t>(count) + 1, 0);
-  auto free_node = [&](int n) { return gauge.free[static_cast<std::size_t>(n)] > 0; };
+}
+
+/// One block incident to a node: the link's other node and the block's index.
+struct Incidence {
+  int other, block;
+};
+
+/// The blocks incident to each free node, node n's at inc[start[n] … start[n + 1]).
+template <int D>
+void incidence(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge, std::vector<int>& start,
+               std::vector<Incidence>& inc) {
+  const int count = gauge.node_count();
+  start.assign(static_cast<std::size_t>(count) + 1, 0);
   for (const auto& b : blocks) {
-    if (free_node(b.i)) ++start[static_cast<std::size_t>(b.i) + 1];
-    if (free_node(b.j)) ++start[static_cast<std::size_t>(b.j) + 1];
+    if (free_node(gauge, b.i)) ++start[static_cast<std::size_t>(b.i) + 1];
+    if (free_node(gauge, b.j)) ++start[static_cast<std::size_t>(b.j) + 1];
   }
   for (int n = 0; n < count; ++n) start[static_cast<std::size_t>(n) + 1] += start[static_cast<std::size_t>(n)];
-  struct Incidence {
-    int other, block;
-  };
-  std::vector<Incidence> inc(static_cast<std::size_t>(start.back()));
-  {
-    std::vector<int> fill(start.begin(), start.end() - 1);
-    for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
-      const auto& b = blocks[static_cast<std::size_t>(k)];
-      if (free_node(b.i)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.i)]++)] = {b.j, k};
-      if (free_node(b.j)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.j)]++)] = {b.i, k};
-    }
+  inc.resize(static_cast<std::size_t>(start.back()));
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  for (int k = 0; k < static_cast<int>(blocks.size()); ++k) {
+    const auto& b = blocks[static_cast<std::size_t>(k)];
+    if (free_node(gauge, b.i)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.i)]++)] = {b.j, k};
+    if (free_node(gauge, b.j)) inc[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.j)]++)] = {b.i, k};
   }
-  // Row structure of node n's columns: sorted distinct free neighbours and n itself.
-  std::vector<std::vector<int>> rows_of(static_cast<std::size_t>(count));
+}
+
+/// The row structure of each free node's columns — its distinct free neighbours and the node
+/// itself, ascending (each node's incidences sorted so on the way) — and the nonzero count.
+Eigen::Index row_structure(const Gauge& gauge, const std::vector<int>& start, std::vector<Incidence>& inc,
+                           std::vector<std::vector<int>>& rows_of) {
+  const int count = gauge.node_count();
+  rows_of.assign(static_cast<std::size_t>(count), {});
   Eigen::Index nnz = 0;
   for (int n = 0; n < count; ++n) {
-    if (!free_node(n)) continue;
+    if (!free_node(gauge, n)) continue;
     auto first = inc.begin() + start[static_cast<std::size_t>(n)];
     auto last = inc.begin() + start[static_cast<std::size_t>(n) + 1];
     std::sort(first, last, [&](const Incidence& a, const Incidence& b) {
@@ -92,7 +103,7 @@ Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInfo
     std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
     bool self = false;
     for (auto it = first; it != last; ++it) {
-      if (!free_node(it->other)) continue;
+      if (!free_node(gauge, it->other)) continue;
       if (!self && gauge.offset[static_cast<std::size_t>(it->other)] > gauge.offset[static_cast<std::size_t>(n)]) {
         r.push_back(n);
         self = true;
@@ -104,44 +115,66 @@ Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInfo
     for (int k : r) height += gauge.free[static_cast<std::size_t>(k)];
     nnz += static_cast<Eigen::Index>(height) * gauge.free[static_cast<std::size_t>(n)];
   }
-  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
-  fisher.resizeNonZeros(nnz);
+  return nnz;
+}
+
+/// Node n's columns of the information: their row indices, then each incident block added
+/// to the node's own diagonal block and subtracted from the neighbour's. `place` maps a
+/// neighbour to its first row within the column (scratch, count entries).
+template <int D>
+void fill_node_columns(int n, const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge,
+                       const std::vector<int>& start, const std::vector<Incidence>& inc, const std::vector<int>& rows,
+                       std::vector<int>& place, Eigen::SparseMatrix<double>& fisher) {
   int* outer = fisher.outerIndexPtr();
   int* inner = fisher.innerIndexPtr();
   double* value = fisher.valuePtr();
-  std::fill(value, value + nnz, 0.0);
-  outer[0] = 0;
-  std::vector<int> place(static_cast<std::size_t>(count), -1);  // neighbour → its first row in the column
-  for (int n = 0; n < count; ++n) {
-    if (!free_node(n)) continue;
-    const int on = gauge.offset[static_cast<std::size_t>(n)], fn = gauge.free[static_cast<std::size_t>(n)];
-    const std::vector<int>& r = rows_of[static_cast<std::size_t>(n)];
-    int height = 0;
-    for (int k : r) {
-      place[static_cast<std::size_t>(k)] = height;
-      height += gauge.free[static_cast<std::size_t>(k)];
-    }
-    const int base = outer[on];
-    for (int c = 0; c < fn; ++c) {
-      outer[on + c + 1] = base + (c + 1) * height;
-      int row = base + c * height;
-      for (int k : r)
-        for (int e = 0; e < gauge.free[static_cast<std::size_t>(k)]; ++e) inner[row++] = gauge.offset[static_cast<std::size_t>(k)] + e;
-    }
-    // Column c of node n, row block of node k: value[base + c·height + place[k] + e].
-    for (int q = start[static_cast<std::size_t>(n)]; q < start[static_cast<std::size_t>(n) + 1]; ++q) {
-      const Incidence& in = inc[static_cast<std::size_t>(q)];
-      const auto& m = blocks[static_cast<std::size_t>(in.block)].m;
-      const int self_at = place[static_cast<std::size_t>(n)];
-      for (int c = 0; c < fn; ++c)
-        for (int e = 0; e < fn; ++e) value[base + c * height + self_at + e] += m(e, c);
-      if (!free_node(in.other)) continue;
-      const int other_at = place[static_cast<std::size_t>(in.other)];
-      const int fk = gauge.free[static_cast<std::size_t>(in.other)];
-      for (int c = 0; c < fn; ++c)
-        for (int e = 0; e < fk; ++e) value[base + c * height + other_at + e] -= m(e, c);
-    }
+  const int on = gauge.offset[static_cast<std::size_t>(n)], fn = gauge.free[static_cast<std::size_t>(n)];
+  int height = 0;
+  for (int k : rows) {
+    place[static_cast<std::size_t>(k)] = height;
+    height += gauge.free[static_cast<std::size_t>(k)];
   }
+  const int base = outer[on];
+  for (int c = 0; c < fn; ++c) {
+    outer[on + c + 1] = base + (c + 1) * height;
+    int row = base + c * height;
+    for (int k : rows)
+      for (int e = 0; e < gauge.free[static_cast<std::size_t>(k)]; ++e) inner[row++] = gauge.offset[static_cast<std::size_t>(k)] + e;
+  }
+  // Column c of node n, row block of node k: value[base + c·height + place[k] + e].
+  for (int q = start[static_cast<std::size_t>(n)]; q < start[static_cast<std::size_t>(n) + 1]; ++q) {
+    const Incidence& in = inc[static_cast<std::size_t>(q)];
+    const auto& m = blocks[static_cast<std::size_t>(in.block)].m;
+    const int self_at = place[static_cast<std::size_t>(n)];
+    for (int c = 0; c < fn; ++c)
+      for (int e = 0; e < fn; ++e) value[base + c * height + self_at + e] += m(e, c);
+    if (!free_node(gauge, in.other)) continue;
+    const int other_at = place[static_cast<std::size_t>(in.other)];
+    const int fk = gauge.free[static_cast<std::size_t>(in.other)];
+    for (int c = 0; c < fn; ++c)
+      for (int e = 0; e < fk; ++e) value[base + c * height + other_at + e] -= m(e, c);
+  }
+}
+
+}  // namespace
+
+// Node n's columns share one row structure — n and its measured neighbours, ascending — so
+// each block lands at a known place; no triplet sort. Repeated pairs are summed.
+template <int D>
+Eigen::SparseMatrix<double> assemble_link_information(const std::vector<LinkInformation<D>>& blocks, const Gauge& gauge) {
+  check_node_order(gauge);
+  std::vector<int> start;
+  std::vector<Incidence> inc;
+  incidence<D>(blocks, gauge, start, inc);
+  std::vector<std::vector<int>> rows_of;
+  const Eigen::Index nnz = row_structure(gauge, start, inc, rows_of);
+  Eigen::SparseMatrix<double> fisher(gauge.size, gauge.size);
+  fisher.resizeNonZeros(nnz);
+  std::fill(fisher.valuePtr(), fisher.valuePtr() + nnz, 0.0);
+  fisher.outerIndexPtr()[0] = 0;
+  std::vector<int> place(static_cast<std::size_t>(gauge.node_count()), -1);
+  for (int n = 0; n < gauge.node_count(); ++n)
+    if (free_node(gauge, n)) fill_node_columns<D>(n, blocks, gauge, start, inc, rows_of[static_cast<std::size_t>(n)], place, fisher);
   return fisher;
 }
 
@@ -323,24 +356,28 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
   return fisher;
 }
 
-SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m,
-                                   bool selected_inverse) {
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::MetisOrdering<int>> ldlt;
+namespace {
+
+using SimplicialFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::MetisOrdering<int>>;
+
+/// J factored with a floor on the pivots it leaves free: a pivot that vanishes belongs to a
+/// coordinate the links leave free once the earlier ones are eliminated; that coordinate alone
+/// gets a prior 1/σ_max² (its diagonal raised to the floor) and J is factored again, until
+/// every pivot passes. A UAV cut off from the rest then gets exactly σ_max² and nothing else
+/// changes (a ridge on all of J would shift every weakly determined direction). `ridged`: J
+/// with the floor (empty when none was needed); `coordinates`: the floored ones, in the order
+/// found. False when the rounds do not end.
+bool factor_floored(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m, SimplicialFactor& ldlt,
+                    Eigen::SparseMatrix<double>& ridged, std::vector<int>& coordinates) {
   const double floor = 1.0 / (sigma_max_m * sigma_max_m);
   ldlt.analyzePattern(fisher);
   ldlt.factorize(fisher);
   const double scale = fisher.size() > 0 ? fisher.diagonal().cwiseAbs().maxCoeff() : 0.0;
   const double pivot_min = std::max(floor, 1e-13 * scale);
-  // Not positive definite: a pivot that vanishes belongs to a coordinate the links leave free
-  // once the earlier ones are eliminated; that coordinate alone gets a prior 1/σ_max² (its
-  // diagonal raised to the floor) and J is factored again, until every pivot passes. A UAV cut
-  // off from the rest then gets exactly σ_max² and nothing else changes (a ridge on all of J
-  // would shift every weakly determined direction).
-  Eigen::SparseMatrix<double> ridged;
   auto raise = [&](int k) {
     if (ridged.size() == 0) ridged = fisher;
     ridged.coeffRef(k, k) += pivot_min;
-    ridged_.push_back(k);
+    coordinates.push_back(k);
   };
   // Coordinates without any information (a UAV nobody measures) first: their zero pivot would
   // stop the factorization.
@@ -360,33 +397,44 @@ SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, do
     std::vector<int> bad;
     for (Eigen::Index k = 0; k < perm.size(); ++k)
       if (perm[k] <= valid && (perm[k] == valid || !(d[perm[k]] >= pivot_min))) bad.push_back(static_cast<int>(k));
-    if (bad.empty()) break;
-    if (round > fisher.rows()) {
-      ok_ = false;
-      return;
-    }
+    if (bad.empty()) return true;
+    if (round > fisher.rows()) return false;
     for (int k : bad) raise(k);
     ldlt.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
+  }
+}
+
+}  // namespace
+
+SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m,
+                                   bool selected_inverse) {
+  SimplicialFactor ldlt;
+  Eigen::SparseMatrix<double> ridged;
+  if (!factor_floored(fisher, sigma_max_m, ldlt, ridged, ridged_)) {
+    ok_ = false;
+    return;
   }
   std::sort(ridged_.begin(), ridged_.end());
   ridged_.erase(std::unique(ridged_.begin(), ridged_.end()), ridged_.end());
   bad_pivots_ = static_cast<int>(ridged_.size());
-  if (!ok_) return;
   l_ = ldlt.matrixL().nestedExpression();
   d_ = ldlt.vectorD();
   perm_ = ldlt.permutationP().indices();
   if (!selected_inverse) return;
   if (!ridged_.empty()) prepare_woodbury(fisher, ridged);
+  takahashi();
+}
+
+void SparseCovariance::takahashi() {
   // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
   //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
   // S_j the rows of column j below the diagonal; columns from the last to the first. Every
   // Z_ik needed lies on the pattern (S_j is a clique of the filled graph).
-  const auto& l = ldlt.matrixL().nestedExpression();
-  const int* lp = l.outerIndexPtr();
-  const int* li = l.innerIndexPtr();
-  const double* lx = l.valuePtr();
-  const Eigen::VectorXd d = ldlt.vectorD();
-  const Eigen::Index n = l.cols();
+  const int* lp = l_.outerIndexPtr();
+  const int* li = l_.innerIndexPtr();
+  const double* lx = l_.valuePtr();
+  const Eigen::VectorXd& d = d_;
+  const Eigen::Index n = l_.cols();
   lp_.assign(lp, lp + n + 1);
   li_.assign(li, li + lp[n]);
   z_.assign(static_cast<std::size_t>(lp[n]), 0.0);

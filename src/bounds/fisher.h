@@ -86,6 +86,8 @@ class SparseCovariance {
   /// (J + R)⁻¹ b with the factor.
   Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
   void prepare_woodbury(const Eigen::SparseMatrix<double>& fisher, const Eigen::SparseMatrix<double>& ridged);
+  /// The selected inverse z_, zdiag_ of the factor l_, d_ (Takahashi's recursion).
+  void takahashi();
 
   bool ok_ = true;
   int bad_pivots_ = 0;

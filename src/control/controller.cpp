@@ -227,6 +227,61 @@ Step guarded_step(const Step& s, const Constraints& cs, double gamma, double tol
   return u;
 }
 
+/// Each node's candidate partners: the nodes within `reach`, ascending as in the full scan.
+void partners_within(const Points& positions, double reach, std::vector<std::vector<int>>& near) {
+  near.resize(static_cast<std::size_t>(positions.cols()));
+  for (const auto& [a, b] : pairs_within(positions, reach * (1.0 + 1e-12) + 1e-12)) {
+    near[static_cast<std::size_t>(a)].push_back(b);
+    near[static_cast<std::size_t>(b)].push_back(a);
+  }
+  for (auto& list : near) std::sort(list.begin(), list.end());
+}
+
+/// UAV i's active constraints toward the other nodes: those of `partners`, or every node.
+void add_pair_constraints(const ControllerOptions& o, const Points& positions, int i, const std::vector<int>* partners,
+                          Constraints& cs) {
+  const bool guarded = o.policy == ControlPolicy::guarded;
+  const double gamma = o.step_m;
+  const Eigen::Index dim = positions.rows();
+  const auto p = positions.col(i);
+  const int count = partners ? static_cast<int>(partners->size()) : static_cast<int>(positions.cols());
+  for (int k = 0; k < count; ++k) {
+    const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
+    if (j == i) continue;
+    const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
+                                      (j == 0 ? o.user_step_m : 0.0)
+                                : o.safety_distance_m;
+    // The user never steps toward a UAV (static, or walking with its step already in `keep`),
+    // so UAV i may use the whole slack.
+    const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
+    if (clearly_beyond(p.data(), positions.col(j).data(), dim, keep + margin)) continue;
+    const double d = (p - positions.col(j)).norm();
+    const double g = d - keep;
+    if (g >= margin) continue;
+    const double share = j == 0 ? 1.0 : 0.5;
+    Constraint& c = cs.emplace_back();
+    pair_normal(p, positions.col(j), d, i, j, c.n);
+    c.g = g;
+    c.b = g < 0.0 ? std::min(gamma, -g * share) : -share * g;
+  }
+}
+
+/// UAV i's active constraints from the boxes; `targets` (D × N, or empty) tells which boxes
+/// stand between it and its target (wall following pays only there).
+void add_box_constraints(const ControllerOptions& o, const Points& positions, int i, const std::vector<Box>& obstacles,
+                         const Points& targets, Vec& gradient, Constraints& cs) {
+  const bool guarded = o.policy == ControlPolicy::guarded;
+  const double gamma = o.step_m;
+  const auto p = positions.col(i);
+  for (const Box& box : obstacles) {
+    const double l = clearance(p, box, &gradient);
+    const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
+    if (g >= (guarded ? gamma : 0.0)) continue;
+    const bool behind = targets.size() == 0 || gradient.dot(targets.col(i - 1) - p) + l < 0.0;
+    cs.push_back({gradient, g, g < 0.0 ? std::min(gamma, -g) : -g, behind});
+  }
+}
+
 }  // namespace
 
 ControllerOptions ControllerOptions::from(const ControlParams& c) {
@@ -305,50 +360,16 @@ void Controller::steps(const Points& nominal, const Points& positions, const std
   w.active.reserve(most);
   w.bad.reserve(most);
   // Candidate partners of each UAV: every node, or (large swarms) the neighbours within the
-  // activation distance, ascending as in the full scan.
+  // activation distance.
   std::vector<std::vector<int>> near;
-  if (nodes >= o.neighbour_search_min_nodes) {
-    const double reach = o.safety_distance_m + o.user_step_m +
-                         (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0);
-    near.resize(static_cast<std::size_t>(nodes));
-    for (const auto& [a, b] : pairs_within(positions, reach * (1.0 + 1e-12) + 1e-12)) {
-      near[static_cast<std::size_t>(a)].push_back(b);
-      near[static_cast<std::size_t>(b)].push_back(a);
-    }
-    for (auto& list : near) std::sort(list.begin(), list.end());
-  }
+  if (nodes >= o.neighbour_search_min_nodes)
+    partners_within(positions, o.safety_distance_m + o.user_step_m +
+                                   (guarded ? std::sqrt(2.0) * o.noise_margin_m + 2.0 * gamma : 0.0),
+                    near);
   for (int i = 1; i <= uavs; ++i) {
     cs.clear();
-    const auto p = positions.col(i);
-    const std::vector<int>* partners = near.empty() ? nullptr : &near[static_cast<std::size_t>(i)];
-    const int count = partners ? static_cast<int>(partners->size()) : nodes;
-    for (int k = 0; k < count; ++k) {
-      const int j = partners ? (*partners)[static_cast<std::size_t>(k)] : k;
-      if (j == i) continue;
-      const double keep = guarded ? o.safety_distance_m + (j == 0 ? 1.0 : std::sqrt(2.0)) * o.noise_margin_m +
-                                        (j == 0 ? o.user_step_m : 0.0)
-                                  : o.safety_distance_m;
-      // The user never steps toward a UAV (static, or walking with its step already in `keep`),
-      // so UAV i may use the whole slack.
-      const double margin = guarded ? (j == 0 ? gamma : 2.0 * gamma) : 0.0;
-      if (clearly_beyond(p.data(), positions.col(j).data(), dim, keep + margin)) continue;
-      const double d = (p - positions.col(j)).norm();
-      const double g = d - keep;
-      if (g >= margin) continue;
-      const double share = j == 0 ? 1.0 : 0.5;
-      Constraint& c = cs.emplace_back();
-      pair_normal(p, positions.col(j), d, i, j, c.n);
-      c.g = g;
-      c.b = g < 0.0 ? std::min(gamma, -g * share) : -share * g;
-    }
-    for (const Box& box : obstacles) {
-      const double l = clearance(p, box, &w.gradient);
-      const double g = l - (o.obstacle_distance_m + (guarded ? o.noise_margin_m : 0.0));
-      if (g >= (guarded ? gamma : 0.0)) continue;
-      // Wall following pays only toward a target behind the box (set_targets).
-      const bool behind = targets_.size() == 0 || w.gradient.dot(targets_.col(i - 1) - p) + l < 0.0;
-      cs.push_back({w.gradient, g, g < 0.0 ? std::min(gamma, -g) : -g, behind});
-    }
+    add_pair_constraints(o, positions, i, near.empty() ? nullptr : &near[static_cast<std::size_t>(i)], cs);
+    add_box_constraints(o, positions, i, obstacles, targets_, w.gradient, cs);
     stats.activated += static_cast<int>(cs.size());
     if (cs.empty()) {  // the laws below with no constraint: s, at most γ under `guarded`
       auto u = steps.col(i - 1);

@@ -149,7 +149,130 @@ struct EpochAssembler::State {
     ++used;
     return p;
   }
+
+  // The steps of finish().
+  using Report = std::function<void(std::size_t first, std::string message, const std::vector<std::size_t>& indices)>;
+  static constexpr std::size_t kLeftOut = static_cast<std::size_t>(-1);  ///< Pair::first of a pair left out
+  /// Reports each pair that lacks a kind the model measures and marks it left out; the count of the others.
+  std::size_t leave_out_incomplete_pairs(const Report& report);
+  /// The complete pairs into `z`, in order; the (0, 1) range that may stand in for the baseline.
+  std::optional<double> write_links(std::size_t links, Received& z) const;
+  void carry_baseline(std::optional<double> pair01_range);
+  /// What is wrong with a complete pose's axes ("" when they are orthonormal).
+  std::string pose_defect() const;
+  /// A complete, orthonormal pose becomes the carried frame; otherwise it is reported.
+  void carry_pose(const Report& report);
 };
+
+std::size_t EpochAssembler::State::leave_out_incomplete_pairs(const Report& report) {
+  const int angles = model.dimension - 1;
+  const bool ranging = model.model != SensingModel::bearing;
+  const bool bearing = model.model != SensingModel::ranging;
+  std::size_t links = 0;
+  for (std::size_t p = 0; p < used; ++p) {
+    Pair& pair = pairs[p];
+    const bool has_range = pair.range.has_value();
+    const bool has_bearing = pair.azimuth && (angles == 1 || pair.elevation);
+    if ((ranging && !has_range) || (bearing && !has_bearing)) {
+      std::string lack = ranging && !has_range ? "a range (range_m or rss_dbm)"
+                         : !pair.azimuth       ? "an azimuth"
+                                               : "an elevation";
+      report(pair.first,
+             fmt::format("incomplete pair: ({}, {}) in epoch k = {} lacks {}; under sensing.model: {} every measured "
+                         "pair carries {}",
+                         pair.a, pair.b, k, lack, to_string(model.model),
+                         model.model == SensingModel::ranging ? "a range"
+                         : model.model == SensingModel::bearing
+                             ? (angles == 1 ? "an azimuth" : "an azimuth and an elevation")
+                             : (angles == 1 ? "a range and an azimuth" : "a range, an azimuth and an elevation")),
+             pair.readings);
+      pair.first = kLeftOut;
+      continue;
+    }
+    ++links;
+  }
+  return links;
+}
+
+std::optional<double> EpochAssembler::State::write_links(std::size_t links, Received& z) const {
+  const int angles = model.dimension - 1;
+  const bool ranging = model.model != SensingModel::bearing;
+  const bool bearing = model.model != SensingModel::ranging;
+  z.links.resize(links);
+  z.range.resize(ranging ? static_cast<Eigen::Index>(links) : 0);
+  z.bearing.resize(bearing ? angles : 0, bearing ? static_cast<Eigen::Index>(links) : 0);
+  std::optional<double> pair01_range;
+  std::size_t l = 0;
+  for (std::size_t p = 0; p < used; ++p) {
+    const Pair& pair = pairs[p];
+    if (pair.first == kLeftOut) continue;
+    z.links[l] = ReceivedLink{pair.a, pair.b, pair.los};
+    if (ranging) z.range[static_cast<Eigen::Index>(l)] = *pair.range;
+    if (bearing) {
+      z.bearing(0, static_cast<Eigen::Index>(l)) = *pair.azimuth;
+      if (angles == 2) z.bearing(1, static_cast<Eigen::Index>(l)) = *pair.elevation;
+    }
+    if (pair.a == 0 && pair.b == 1 && ranging) pair01_range = pair.range;
+    ++l;
+  }
+  return ranging ? pair01_range : range01;
+}
+
+void EpochAssembler::State::carry_baseline(std::optional<double> pair01_range) {
+  if (baseline) carried_baseline = *baseline;
+  // The (0, 1) range stands in for the baseline only when positive: the gaussian law's
+  // readings can be ≤ 0, and a frame needs d1 > 0 (else the previous baseline is kept).
+  else if (pair01_range && *pair01_range > 0.0) carried_baseline = *pair01_range;
+}
+
+std::string EpochAssembler::State::pose_defect() const {
+  const auto& q = pose;
+  const Eigen::Vector3d ax(q[3], q[4], model.dimension == 3 ? q[5] : 0.0);
+  const Eigen::Vector3d ay(q[6], q[7], q[8]);
+  if (std::abs(ax.norm() - 1.0) > kAxisTolerance)
+    return fmt::format("the frame's x-axis ({}, {}{}) is not a unit vector (length {})", ax[0], ax[1],
+                       model.dimension == 3 ? fmt::format(", {}", ax[2]) : "", ax.norm());
+  if (model.dimension == 3 && std::abs(ay.norm() - 1.0) > kAxisTolerance)
+    return fmt::format("the frame's y-axis ({}, {}, {}) is not a unit vector (length {})", ay[0], ay[1], ay[2], ay.norm());
+  if (model.dimension == 3 && std::abs(ax.dot(ay)) > kAxisTolerance)
+    return fmt::format("the frame's axes are not orthogonal (x·y = {})", ax.dot(ay));
+  return {};
+}
+
+void EpochAssembler::State::carry_pose(const Report& report) {
+  const unsigned need = pose_mask(model.dimension);
+  std::vector<std::size_t> indices;
+  std::size_t first = static_cast<std::size_t>(-1);  // the first pose reading's index
+  for (int slot = 0; slot < 9; ++slot)
+    if (pose_given & (1u << slot)) {
+      indices.push_back(pose_index[static_cast<std::size_t>(slot)]);
+      first = std::min(first, pose_index[static_cast<std::size_t>(slot)]);
+    }
+  std::string missing;
+  for (int slot = 0; slot < 9; ++slot)
+    if ((need & (1u << slot)) && !(pose_given & (1u << slot)))
+      missing += (missing.empty() ? "" : ", ") +
+                 std::string(to_string(static_cast<ReadingKind>(slot + static_cast<int>(ReadingKind::origin_x_m))));
+  const std::string bad = missing.empty() ? pose_defect() : std::string();
+  if (!missing.empty()) {
+    report(first, fmt::format("incomplete pose in epoch k = {}: missing {}; expected every pose row or none", k, missing),
+           indices);
+  } else if (!bad.empty()) {
+    report(first, fmt::format("bad pose in epoch k = {}: {}", k, bad), indices);
+  } else {
+    RelativeFrame& f = carried_frame;
+    const int d = model.dimension;
+    f.origin.resize(d);
+    f.rotation.setZero(d, d);
+    for (int c = 0; c < d; ++c) {
+      f.origin[c] = pose[static_cast<std::size_t>(c)];
+      f.rotation(0, c) = pose[static_cast<std::size_t>(3 + c)];
+    }
+    if (d == 3)
+      for (int c = 0; c < 3; ++c) f.rotation(1, c) = pose[static_cast<std::size_t>(6 + c)];
+    complete_rotation(f.rotation);  // as relative_frame completes it (core/frame.h)
+  }
+}
 
 EpochAssembler::EpochAssembler(ReadingsModel model) : state_(std::make_unique<State>()) {
   State& s = *state_;
@@ -352,114 +475,19 @@ std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
 
 void EpochAssembler::finish(Epoch& out, std::vector<ReadingProblem>* incomplete, std::vector<std::size_t>* dropped) {
   State& s = *state_;
-  const ReadingsModel& m = s.model;
-  const int angles = m.dimension - 1;
-  const bool ranging = m.model != SensingModel::bearing;
-  const bool bearing = m.model != SensingModel::ranging;
   if (incomplete) incomplete->clear();
   if (dropped) dropped->clear();
-  auto report = [&](std::size_t first, std::string message, const std::vector<std::size_t>& indices) {
+  const State::Report report = [&](std::size_t first, std::string message, const std::vector<std::size_t>& indices) {
     if (incomplete) incomplete->push_back(problem(first, "", std::move(message)));
     if (dropped) dropped->insert(dropped->end(), indices.begin(), indices.end());
   };
-  // Which pairs are complete.
-  std::size_t links = 0;
-  for (std::size_t p = 0; p < s.used; ++p) {
-    Pair& pair = s.pairs[p];
-    const bool has_range = pair.range.has_value();
-    const bool has_bearing = pair.azimuth && (angles == 1 || pair.elevation);
-    if ((ranging && !has_range) || (bearing && !has_bearing)) {
-      std::string lack = ranging && !has_range ? "a range (range_m or rss_dbm)"
-                         : !pair.azimuth       ? "an azimuth"
-                                               : "an elevation";
-      report(pair.first,
-             fmt::format("incomplete pair: ({}, {}) in epoch k = {} lacks {}; under sensing.model: {} every measured "
-                         "pair carries {}",
-                         pair.a, pair.b, s.k, lack, to_string(m.model),
-                         m.model == SensingModel::ranging ? "a range"
-                         : m.model == SensingModel::bearing
-                             ? (angles == 1 ? "an azimuth" : "an azimuth and an elevation")
-                             : (angles == 1 ? "a range and an azimuth" : "a range, an azimuth and an elevation")),
-             pair.readings);
-      pair.first = static_cast<std::size_t>(-1);  // marks it left out
-      continue;
-    }
-    ++links;
-  }
+  const std::size_t links = s.leave_out_incomplete_pairs(report);
   out.k = s.k;
   out.t_s = s.t_s;
-  out.z.links.resize(links);
-  out.z.range.resize(ranging ? static_cast<Eigen::Index>(links) : 0);
-  out.z.bearing.resize(bearing ? angles : 0, bearing ? static_cast<Eigen::Index>(links) : 0);
-  std::optional<double> range01;
-  std::size_t l = 0;
-  for (std::size_t p = 0; p < s.used; ++p) {
-    const Pair& pair = s.pairs[p];
-    if (pair.first == static_cast<std::size_t>(-1)) continue;
-    out.z.links[l] = ReceivedLink{pair.a, pair.b, pair.los};
-    if (ranging) out.z.range[static_cast<Eigen::Index>(l)] = *pair.range;
-    if (bearing) {
-      out.z.bearing(0, static_cast<Eigen::Index>(l)) = *pair.azimuth;
-      if (angles == 2) out.z.bearing(1, static_cast<Eigen::Index>(l)) = *pair.elevation;
-    }
-    if (pair.a == 0 && pair.b == 1 && ranging) range01 = pair.range;
-    ++l;
-  }
-  if (!ranging) range01 = s.range01;
-  if (s.baseline) s.carried_baseline = *s.baseline;
-  // The (0, 1) range stands in for the baseline only when positive: the gaussian law's
-  // readings can be ≤ 0, and a frame needs d1 > 0 (else the previous baseline is kept).
-  else if (range01 && *range01 > 0.0) s.carried_baseline = *range01;
-  // The pose: complete and orthonormal, or kept from the previous epoch.
-  const unsigned need = pose_mask(m.dimension);
-  if (s.pose_given != 0) {
-    std::vector<std::size_t> indices;
-    std::size_t first = static_cast<std::size_t>(-1);
-    for (int slot = 0; slot < 9; ++slot)
-      if (s.pose_given & (1u << slot)) {
-        indices.push_back(s.pose_index[static_cast<std::size_t>(slot)]);
-        first = std::min(first, s.pose_index[static_cast<std::size_t>(slot)]);
-      }
-    std::string missing;
-    for (int slot = 0; slot < 9; ++slot)
-      if ((need & (1u << slot)) && !(s.pose_given & (1u << slot)))
-        missing += (missing.empty() ? "" : ", ") +
-                   std::string(to_string(static_cast<ReadingKind>(slot + static_cast<int>(ReadingKind::origin_x_m))));
-    const auto& q = s.pose;
-    std::string bad;
-    if (missing.empty()) {
-      const Eigen::Vector3d ax(q[3], q[4], m.dimension == 3 ? q[5] : 0.0);
-      const Eigen::Vector3d ay(q[6], q[7], q[8]);
-      if (std::abs(ax.norm() - 1.0) > kAxisTolerance)
-        bad = fmt::format("the frame's x-axis ({}, {}{}) is not a unit vector (length {})", ax[0], ax[1],
-                          m.dimension == 3 ? fmt::format(", {}", ax[2]) : "", ax.norm());
-      else if (m.dimension == 3 && std::abs(ay.norm() - 1.0) > kAxisTolerance)
-        bad = fmt::format("the frame's y-axis ({}, {}, {}) is not a unit vector (length {})", ay[0], ay[1], ay[2],
-                          ay.norm());
-      else if (m.dimension == 3 && std::abs(ax.dot(ay)) > kAxisTolerance)
-        bad = fmt::format("the frame's axes are not orthogonal (x·y = {})", ax.dot(ay));
-    }
-    if (!missing.empty()) {
-      report(first, fmt::format("incomplete pose in epoch k = {}: missing {}; expected every pose row or none", s.k, missing),
-             indices);
-    } else if (!bad.empty()) {
-      report(first, fmt::format("bad pose in epoch k = {}: {}", s.k, bad), indices);
-    } else {
-      RelativeFrame& f = s.carried_frame;
-      const int d = m.dimension;
-      f.origin.resize(d);
-      f.rotation.setZero(d, d);
-      for (int c = 0; c < d; ++c) {
-        f.origin[c] = q[static_cast<std::size_t>(c)];
-        f.rotation(0, c) = q[static_cast<std::size_t>(3 + c)];
-      }
-      if (d == 3)
-        for (int c = 0; c < 3; ++c) f.rotation(1, c) = q[static_cast<std::size_t>(6 + c)];
-      complete_rotation(f.rotation);  // as relative_frame completes it (core/frame.h)
-    }
-  }
+  s.carry_baseline(s.write_links(links, out.z));
+  if (s.pose_given != 0) s.carry_pose(report);
   out.baseline_m = s.carried_baseline;
-  out.known = known_nodes(m.dimension, out.baseline_m);
+  out.known = known_nodes(s.model.dimension, out.baseline_m);
   out.frame = s.carried_frame;
   out.commands.reset();
   out.user_motion.reset();

@@ -291,6 +291,12 @@ class Reader {
   Scenario read(const YAML::Node& root) const;
 
  private:
+  /// uavs.start and uavs.target as listed, and the list index of the UAV numbered 1.
+  struct Lists {
+    Formation start, target;
+    int reference = 0;
+  };
+
   [[noreturn]] void fail(const YAML::Mark& mark, const std::string& key, const std::string& message) const {
     if (mark.is_null()) throw InputError(source_, key, message);
     throw InputError(source_, key, fmt::format("{} (line {})", message, mark.line + 1));
@@ -317,9 +323,23 @@ class Reader {
   std::vector<Box> obstacles(const YAML::Node& n, int dim) const;
   Formation formation(const YAML::Node& n, const std::string& key, int dim, const Vec& user,
                       bool is_start, int uav_count) const;
+  Formation listed(const YAML::Node& n, const std::string& key, int dim, bool is_start, int uav_count) const;
+  /// A generator's shape (circle, grid, sphere, helix), its keys checked for that shape.
+  std::string generator_shape(const YAML::Node& n, const std::string& key, int dim, std::string_view role) const;
+  /// A start generator's count; a target generator's, when given, equal to the start's.
+  int generator_count(const YAML::Node& n, const std::string& key, bool is_start, int uav_count) const;
+  Points generated(const YAML::Node& n, const std::string& key, const std::string& kind, int dim, const Vec& user,
+                   int count) const;
   void sensing(const YAML::Node& n, Sensing& out) const;
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
+  void header(const YAML::Node& root, Scenario& s) const;   ///< version, name, dimension
+  void user(const YAML::Node& n, Scenario& s) const;        ///< a static or a walking user
+  Lists lists(const YAML::Node& uavs, int dim, const Vec& user) const;
+  /// The walk slower than the swarm and clear of the boxes; the user outside every box.
+  void check_user(const YAML::Node& root, const Scenario& s) const;
+  /// The lists' positions apart, clear of the user and of the boxes; the UAV numbered 1 first.
+  void check_lists(Lists& l, const Scenario& s, const YAML::Node& uavs) const;
 
   /// uavs.reference: UAV k + 1 of the lists numbered 1 (its start and target swap places with
   /// UAV 1's), the targets turned about the origin into the frame it defines (its target on +x;
@@ -471,32 +491,26 @@ std::vector<Box> Reader::obstacles(const YAML::Node& n, int dim) const {
   return boxes;
 }
 
-Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim, const Vec& user, bool is_start,
-                            int uav_count) const {
+Formation Reader::listed(const YAML::Node& n, const std::string& key, int dim, bool is_start, int uav_count) const {
   const std::string_view role = is_start ? "start" : "target";
+  const auto count = static_cast<long long>(n.size());
+  if (is_start && count < 3) fail(n, key, fmt::format("expected at least 3 UAVs, got {}", count));
+  if (is_start && count > kMaxUavs) fail(n, key, fmt::format("expected at most {} UAVs, got {}", kMaxUavs, count));
+  if (!is_start && count != uav_count) {
+    fail(n, key, fmt::format("expected {} target positions, one per UAV of uavs.start, got {}", uav_count, count));
+  }
   Formation f;
-  if (n.IsSequence()) {
-    const auto count = static_cast<long long>(n.size());
-    if (is_start && count < 3) fail(n, key, fmt::format("expected at least 3 UAVs, got {}", count));
-    if (is_start && count > kMaxUavs) fail(n, key, fmt::format("expected at most {} UAVs, got {}", kMaxUavs, count));
-    if (!is_start && count != uav_count) {
-      fail(n, key,
-           fmt::format("expected {} target positions, one per UAV of uavs.start, got {}", uav_count, count));
-    }
-    f.points.resize(dim, count);
-    for (std::size_t i = 0; i < n.size(); ++i) {
-      const YAML::Node item = n[i];
-      f.points.col(static_cast<Eigen::Index>(i)) =
-          position(item, index_key(key, i), dim, fmt::format("UAV {}'s {} position", i + 1, role));
-      f.marks.push_back(item.Mark());
-    }
-    return f;
+  f.points.resize(dim, count);
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const YAML::Node item = n[i];
+    f.points.col(static_cast<Eigen::Index>(i)) =
+        position(item, index_key(key, i), dim, fmt::format("UAV {}'s {} position", i + 1, role));
+    f.marks.push_back(item.Mark());
   }
-  if (!n.IsMap()) {
-    fail(n, key,
-         fmt::format("expected a list of {}-vectors or a generator {{shape: circle|grid|sphere|helix, …{}}}, got {}", dim,
-                     is_start ? ", count: N" : "", describe(n)));
-  }
+  return f;
+}
+
+std::string Reader::generator_shape(const YAML::Node& n, const std::string& key, int dim, std::string_view role) const {
   const YAML::Node shape = n["shape"];
   if (!shape) fail(n, child_key(key, "shape"), "required key missing: the generator's shape (circle|grid|sphere|helix)");
   const std::string kind = text(shape, child_key(key, "shape"), "a shape");
@@ -513,17 +527,16 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
   } else {
     check_map(n, key, {"shape", "radius", "pitch", "turns", "count"}, fmt::format("the {} generator (helix)", role));
   }
-  auto required_positive = [&](const char* name, std::string_view what) {
-    const YAML::Node v = n[name];
-    if (!v) fail(n, child_key(key, name), fmt::format("required key missing: the {}'s {}", kind, what));
-    return positive(v, child_key(key, name), what);
-  };
+  return kind;
+}
+
+int Reader::generator_count(const YAML::Node& n, const std::string& key, bool is_start, int uav_count) const {
   const YAML::Node count_node = n["count"];
-  int count = uav_count;
   if (is_start) {
     if (!count_node) fail(n, child_key(key, "count"), "required key missing: the number of UAVs (an integer ≥ 3)");
-    count = static_cast<int>(integer(count_node, child_key(key, "count"), 3, kMaxUavs));
-  } else if (count_node) {
+    return static_cast<int>(integer(count_node, child_key(key, "count"), 3, kMaxUavs));
+  }
+  if (count_node) {
     const long long c = integer(count_node, child_key(key, "count"), 0, std::numeric_limits<long long>::max());
     if (c != uav_count) {
       fail(count_node, child_key(key, "count"),
@@ -532,11 +545,19 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
                        uav_count, c));
     }
   }
-  if (kind == "circle") {
-    f.points = circle_formation(user, required_positive("radius", "radius in m"), count);
-  } else if (kind == "sphere") {
-    f.points = sphere_formation(user, required_positive("radius", "radius in m"), count);
-  } else if (kind == "grid") {
+  return uav_count;
+}
+
+Points Reader::generated(const YAML::Node& n, const std::string& key, const std::string& kind, int dim, const Vec& user,
+                         int count) const {
+  auto required_positive = [&](const char* name, std::string_view what) {
+    const YAML::Node v = n[name];
+    if (!v) fail(n, child_key(key, name), fmt::format("required key missing: the {}'s {}", kind, what));
+    return positive(v, child_key(key, name), what);
+  };
+  if (kind == "circle") return circle_formation(user, required_positive("radius", "radius in m"), count);
+  if (kind == "sphere") return sphere_formation(user, required_positive("radius", "radius in m"), count);
+  if (kind == "grid") {
     const double spacing = required_positive("spacing", "spacing in m");
     int columns = 0, rows = 0;
     if (const YAML::Node v = n["columns"]) columns = static_cast<int>(integer(v, child_key(key, "columns"), 1, kMaxUavs));
@@ -544,14 +565,28 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
       if (dim != 3) fail(v, child_key(key, "rows"), "rows sets the layers of a 3-D grid; a 2-D grid has columns only");
       rows = static_cast<int>(integer(v, child_key(key, "rows"), 1, kMaxUavs));
     }
-    f.points = grid_formation(user, spacing, count, columns, rows);
-  } else {
-    const double radius = required_positive("radius", "radius in m");
-    const double pitch = required_positive("pitch", "rise per turn in m");
-    double turns = 2.0;
-    if (const YAML::Node v = n["turns"]) turns = positive(v, child_key(key, "turns"), "a number of turns");
-    f.points = helix_formation(user, radius, pitch, turns, count);
+    return grid_formation(user, spacing, count, columns, rows);
   }
+  const double radius = required_positive("radius", "radius in m");
+  const double pitch = required_positive("pitch", "rise per turn in m");
+  double turns = 2.0;
+  if (const YAML::Node v = n["turns"]) turns = positive(v, child_key(key, "turns"), "a number of turns");
+  return helix_formation(user, radius, pitch, turns, count);
+}
+
+Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim, const Vec& user, bool is_start,
+                            int uav_count) const {
+  if (n.IsSequence()) return listed(n, key, dim, is_start, uav_count);
+  if (!n.IsMap()) {
+    fail(n, key,
+         fmt::format("expected a list of {}-vectors or a generator {{shape: circle|grid|sphere|helix, …{}}}, got {}", dim,
+                     is_start ? ", count: N" : "", describe(n)));
+  }
+  const std::string_view role = is_start ? "start" : "target";
+  const std::string kind = generator_shape(n, key, dim, role);
+  const int count = generator_count(n, key, is_start, uav_count);
+  Formation f;
+  f.points = generated(n, key, kind, dim, user, count);
   f.marks.assign(static_cast<std::size_t>(count), n.Mark());
   f.origin = fmt::format("from the {} generator of {}", kind, key);
   check_coordinates(f, key, role);
@@ -732,12 +767,7 @@ void Reader::number_first(Formation& start, Formation& target, int k, const YAML
   target.points = frame->to_relative(with_origin).rightCols(target.points.cols());
 }
 
-Scenario Reader::read(const YAML::Node& root) const {
-  if (root.IsNull()) fail(YAML::Mark::null_mark(), "", "empty file: expected a scenario map with at least uavs.start");
-  check_map(root, "", {"version", "name", "dimension", "user", "uavs", "obstacles", "sensing", "control", "simulation"},
-            "the top level of the scenario");
-
-  Scenario s;
+void Reader::header(const YAML::Node& root, Scenario& s) const {
   if (const YAML::Node v = root["version"]) {
     integer(v, "version", 1, 1, "1 (the only scenario format version)");
   }
@@ -749,64 +779,59 @@ Scenario Reader::read(const YAML::Node& root) const {
   if (const YAML::Node v = root["dimension"]) {
     s.dimension = static_cast<int>(integer(v, "dimension", 2, 3, "2 or 3"));
   }
-  const int dim = s.dimension;
-  s.user = Vec::Zero(dim);
-  if (const YAML::Node v = root["user"]) {
-    if (v.IsMap()) {
-      check_map(v, "user", {"path", "speed"}, "a walking user");
-      const YAML::Node path = v["path"];
-      if (!path) fail(v, "user.path", "required key missing: the user's waypoints, a list of at least 2 positions");
-      if (!path.IsSequence() || path.size() < 2)
-        fail(path, "user.path", fmt::format("expected a list of at least 2 {}-vectors, got {}", dim, describe(path)));
-      for (std::size_t k = 0; k < path.size(); ++k)
-        s.user_path.waypoints.push_back(position(path[k], index_key("user.path", k), dim, "a waypoint of the user"));
-      const YAML::Node speed = v["speed"];
-      if (!speed) fail(v, "user.speed", "required key missing: the user's walking speed in m/s");
-      s.user_path.speed_mps = positive(speed, "user.speed", "a walking speed in m/s");
-      s.user = s.user_path.waypoints.front();
-    } else {
-      s.user = position(v, "user", dim, "the user's position");
-    }
-  }
-  if (const YAML::Node v = root["obstacles"]) s.obstacles = obstacles(v, dim);
+}
 
-  const YAML::Node uavs = root["uavs"];
-  if (!uavs) fail(root, "uavs.start", "required key missing: the UAVs' start positions");
+void Reader::user(const YAML::Node& v, Scenario& s) const {
+  const int dim = s.dimension;
+  if (!v.IsMap()) {
+    s.user = position(v, "user", dim, "the user's position");
+    return;
+  }
+  check_map(v, "user", {"path", "speed"}, "a walking user");
+  const YAML::Node path = v["path"];
+  if (!path) fail(v, "user.path", "required key missing: the user's waypoints, a list of at least 2 positions");
+  if (!path.IsSequence() || path.size() < 2)
+    fail(path, "user.path", fmt::format("expected a list of at least 2 {}-vectors, got {}", dim, describe(path)));
+  for (std::size_t k = 0; k < path.size(); ++k)
+    s.user_path.waypoints.push_back(position(path[k], index_key("user.path", k), dim, "a waypoint of the user"));
+  const YAML::Node speed = v["speed"];
+  if (!speed) fail(v, "user.speed", "required key missing: the user's walking speed in m/s");
+  s.user_path.speed_mps = positive(speed, "user.speed", "a walking speed in m/s");
+  s.user = s.user_path.waypoints.front();
+}
+
+Reader::Lists Reader::lists(const YAML::Node& uavs, int dim, const Vec& user) const {
   check_map(uavs, "uavs", {"start", "target", "reference"}, "the uavs section");
   const YAML::Node start_node = uavs["start"];
   if (!start_node) fail(uavs, "uavs.start", "required key missing: the UAVs' start positions");
-  Formation start = formation(start_node, "uavs.start", dim, s.user, true, 0);
-  const int n = static_cast<int>(start.points.cols());
-  Formation target;
+  Lists l;
+  l.start = formation(start_node, "uavs.start", dim, user, true, 0);
+  const int n = static_cast<int>(l.start.points.cols());
   // Targets are a formation in the relative frame (user at the origin, UAV 1 on +x, in 3-D
   // UAV 2 in the xy-plane): a generator builds it around the origin and, in 3-D, turns it
   // about +x into that frame (a helix or a sphere puts UAV 2 off the xy-plane).
   const Vec origin = Vec::Zero(dim);
   if (const YAML::Node t = uavs["target"]) {
-    target = formation(t, "uavs.target", dim, origin, false, n);
+    l.target = formation(t, "uavs.target", dim, origin, false, n);
     if (t.IsMap() && dim == 3 && n >= 2) {
       Points with_origin(dim, n + 1);
-      with_origin << origin, target.points;
+      with_origin << origin, l.target.points;
       if (const auto frame = relative_frame(with_origin))
-        target.points = frame->to_relative(with_origin).rightCols(n);
+        l.target.points = frame->to_relative(with_origin).rightCols(n);
     }
   } else {
-    target.points = circle_formation(origin, kDefaultTargetRadius, n);
-    target.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
-    target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
+    l.target.points = circle_formation(origin, kDefaultTargetRadius, n);
+    l.target.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
+    l.target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
   }
-  check_coordinates(target, "uavs.target", "target");
-  int reference = 0;  // the list index of the UAV numbered 1
+  check_coordinates(l.target, "uavs.target", "target");
   if (const YAML::Node r = uavs["reference"])
-    reference = static_cast<int>(integer(r, "uavs.reference", 1, n,
-                                         fmt::format("a UAV of the lists, 1…{} (the one numbered 1)", n))) - 1;
+    l.reference = static_cast<int>(integer(r, "uavs.reference", 1, n,
+                                           fmt::format("a UAV of the lists, 1…{} (the one numbered 1)", n))) - 1;
+  return l;
+}
 
-  if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
-  if (const YAML::Node v = root["control"]) control(v, s.control);
-  if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
-
-  // Cross-field rules.
-  check_link_memory(s, start.points, root["sensing"]);
+void Reader::check_user(const YAML::Node& root, const Scenario& s) const {
   if (s.user_path.moving()) {
     const YAML::Node u = root["user"];
     if (!(s.user_path.speed_mps < s.control.speed))
@@ -826,24 +851,48 @@ Scenario Reader::read(const YAML::Node& root) const {
                        format_vec(s.user), k + 1, k, format_box(s.obstacles[k])));
     }
   }
-  check_distinct(start, "uavs.start", "start");
-  check_clear_of_user(start, "uavs.start", s.user, "start");
-  check_outside(start, "uavs.start", s.obstacles, "start");
-  check_distinct(target, "uavs.target", "target");
-  check_clear_of_user(target, "uavs.target", origin, "target");
-  number_first(start, target, reference, uavs["reference"]);
+}
+
+void Reader::check_lists(Lists& l, const Scenario& s, const YAML::Node& uavs) const {
+  check_distinct(l.start, "uavs.start", "start");
+  check_clear_of_user(l.start, "uavs.start", s.user, "start");
+  check_outside(l.start, "uavs.start", s.obstacles, "start");
+  check_distinct(l.target, "uavs.target", "target");
+  check_clear_of_user(l.target, "uavs.target", Vec::Zero(s.dimension), "target");
+  number_first(l.start, l.target, l.reference, uavs["reference"]);
   // Obstacles are in the world: the targets go there through the start's relative frame (when
   // the start defines none, the simulator reports it). The message numbers the UAVs as listed.
-  if (const auto frame = relative_frame(s.with_user(start.points))) {
-    Formation world_target = target;
-    world_target.points = frame->to_world(target.points);
-    swap_with_first(world_target, reference);
+  if (const auto frame = relative_frame(s.with_user(l.start.points))) {
+    Formation world_target = l.target;
+    world_target.points = frame->to_world(l.target.points);
+    swap_with_first(world_target, l.reference);
     check_outside(world_target, "uavs.target", s.obstacles, "target");
   }
+}
 
-  s.start = start.points;
-  s.target = target.points;
-  s.reference = reference + 1;
+Scenario Reader::read(const YAML::Node& root) const {
+  if (root.IsNull()) fail(YAML::Mark::null_mark(), "", "empty file: expected a scenario map with at least uavs.start");
+  check_map(root, "", {"version", "name", "dimension", "user", "uavs", "obstacles", "sensing", "control", "simulation"},
+            "the top level of the scenario");
+  Scenario s;
+  header(root, s);
+  s.user = Vec::Zero(s.dimension);
+  if (const YAML::Node v = root["user"]) user(v, s);
+  if (const YAML::Node v = root["obstacles"]) s.obstacles = obstacles(v, s.dimension);
+  const YAML::Node uavs = root["uavs"];
+  if (!uavs) fail(root, "uavs.start", "required key missing: the UAVs' start positions");
+  Lists l = lists(uavs, s.dimension, s.user);
+  if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
+  if (const YAML::Node v = root["control"]) control(v, s.control);
+  if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
+
+  // Cross-field rules.
+  check_link_memory(s, l.start.points, root["sensing"]);
+  check_user(root, s);
+  check_lists(l, s, uavs);
+  s.start = l.start.points;
+  s.target = l.target.points;
+  s.reference = l.reference + 1;
   validate_navigation(s, source_);
   return s;
 }
