@@ -4,6 +4,7 @@ add_executable(skein_bench ${SKEIN_BENCH_SOURCES})
 target_include_directories(skein_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(skein_bench PRIVATE skein::skein skein_options benchmark::benchmark_main nlohmann_json::nlohmann_json
                       fmt::fmt PkgConfig::SKEIN_ZMQ)
+target_compile_definitions(skein_bench PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(SKEIN_BUILD_TESTS)
   # The benchmark binary runs (a smoke test, not a timing: timings are read from the benchmark).
   add_test(NAME bench_smoke COMMAND skein_bench --benchmark_filter=/10$ --benchmark_min_time=0.001)

@@ -177,24 +177,48 @@ Eigen::MatrixXd ClosedLoop::node_covariance(int n) const {
   return central_->estimator()->node_covariance(n);
 }
 
+namespace {
+
+/// Adds the seconds since it was made (or last lapped) to a part's total.
+class Stopwatch {
+ public:
+  void lap(double& total) {
+    const auto now = std::chrono::steady_clock::now();
+    total += std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+}  // namespace
+
 void ClosedLoop::observe() {
   Swarm& w = *swarm_;
+  Stopwatch clock;
   if (central_->estimating() || bound_) w.link();
   EstimateInfo info;
   if (central_->estimating()) {
     w.measure();
+    clock.lap(times_.measure_s);
     estimate_ = central_->estimate(w.received(), w.known(), w.frame(), w.user_motion(), &info);
   } else {
+    clock.lap(times_.measure_s);
     paper_->draw(w.truth(), w.frame(), w.rng(), estimate_, &info);
   }
+  clock.lap(times_.estimate_s);
   unobservable_ = info.unobservable;
   if (bound_) bound_trace_ = bound_->update(w.truth(), w.links());
+  clock.lap(times_.bound_s);
 }
 
 void ClosedLoop::step() {
+  Stopwatch clock;
   // The controller sees the true positions: the UAVs' on-board proximity sensing.
   swarm_->move(central_->command(estimate_, swarm_->frame(), swarm_->world(), &stats_));
   ++k_;
+  clock.lap(times_.control_s);
   observe();
 }
 

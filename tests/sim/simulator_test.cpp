@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <memory>
 
@@ -237,6 +238,32 @@ TEST(ClosedLoop, StepsUntilDone) {
   }
   EXPECT_EQ(steps, 10);
   EXPECT_EQ(loop.k(), 10);
+}
+
+// The loop's time by part: each part that runs is timed, and the parts add up to no more
+// than the loop's own time.
+TEST(ClosedLoop, TimesEachPart) {
+  Scenario s = paper("paper-formation-los");
+  s.simulation.estimator = EstimatorKind::ekf;
+  s.simulation.steps = 5;
+  const auto t0 = std::chrono::steady_clock::now();
+  ClosedLoop loop(s, 0);
+  const LoopTimes launch = loop.times();
+  EXPECT_GT(launch.estimate_s, 0.0);
+  EXPECT_GT(launch.bound_s, 0.0);
+  EXPECT_EQ(launch.control_s, 0.0);  // no step yet
+  while (!loop.done()) loop.step();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const LoopTimes t = loop.times();
+  EXPECT_GT(t.measure_s, launch.measure_s);
+  EXPECT_GT(t.estimate_s, launch.estimate_s);
+  EXPECT_GT(t.bound_s, launch.bound_s);
+  EXPECT_GT(t.control_s, 0.0);
+  EXPECT_LE(t.measure_s + t.estimate_s + t.bound_s + t.control_s, wall);
+  s.simulation.estimator = EstimatorKind::paper;  // the paper's model: no bound beside it
+  ClosedLoop paper_loop(s, 0);
+  paper_loop.step();
+  EXPECT_GT(paper_loop.times().estimate_s, 0.0);
 }
 
 // An estimator written here against the interface alone (no truth reaches it): the previous

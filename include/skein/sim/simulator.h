@@ -168,6 +168,14 @@ class TrialReducer {
 /// posterior CRLB runs when the scenario's estimator is `ekf` and simulation.bound is set,
 /// whoever supplies the estimator.
 /// Precondition: validate_navigation (io/scenario.h) passed.
+/// The closed loop's time by part, summed over its steps [s].
+struct LoopTimes {
+  double measure_s = 0.0;   ///< the world side: the links, their LOS and the measurements
+  double estimate_s = 0.0;  ///< the estimator (or the paper model's draw)
+  double bound_s = 0.0;     ///< the posterior CRLB beside a tracker
+  double control_s = 0.0;   ///< the controller's safe steps and the UAVs' move
+};
+
 class ClosedLoop {
  public:
   ClosedLoop(Scenario scenario, int trial, std::unique_ptr<Estimator> estimator = nullptr,
@@ -204,6 +212,8 @@ class ClosedLoop {
   const ControlStats& control_stats() const { return stats_; }
   const Scenario& scenario() const { return scenario_; }
   const CentralUnit& central_unit() const { return *central_; }
+  /// Where the loop's time went since its construction, part by part (steady clock).
+  const LoopTimes& times() const { return times_; }
 
  private:
   void observe();
@@ -217,6 +227,7 @@ class ClosedLoop {
   bool unobservable_ = false;
   ControlStats stats_;
   double bound_trace_ = -1.0;
+  LoopTimes times_;
   int k_ = 0;
   int steps_ = 0;
 };
