@@ -62,14 +62,15 @@ void run(benchmark::State& state, const skein::Points& nodes, const skein::Senso
   std::vector<skein::Measurements> draws;
   for (int k = 0; k < 16; ++k) draws.push_back(skein::measure(nodes, links, sm, rng));
   skein::LocalizerOptions opt;
+  opt.dimension = 2;
+  opt.node_count = static_cast<int>(nodes.cols());
+  opt.uav1 = nodes.col(1);
   opt.compute_covariance = false;
   opt.solver = solver;
-  const skein::Vec uav1 = nodes.col(1);
-  const int count = static_cast<int>(nodes.cols());
   std::size_t k = 0;
   double iterations = 0.0, converged = 0.0, runs = 0.0;
   for (auto _ : state) {
-    const skein::LocalizerResult r = skein::localize_ml(draws[k], sm, 2, count, uav1, nullptr, nullptr, opt);
+    const skein::LocalizerResult r = skein::localize_ml(draws[k], sm, opt);
     benchmark::DoNotOptimize(r.positions.data());
     iterations += r.iterations;
     converged += r.converged ? 1.0 : 0.0;

@@ -316,11 +316,15 @@ void bind_localizer(py::module_& m) {
         if (range) z.range = std::move(*range);
         if (bearing) z.bearing = std::move(*bearing);
         LocalizerOptions o;
+        o.dimension = dimension;
+        o.node_count = node_count;
+        o.uav1 = uav1;
+        o.prior = std::move(prior);
+        o.initial = std::move(initial);
         o.robust = robust;
         o.max_iterations = max_iterations;
         o.compute_covariance = compute_covariance;
-        return localize_ml(z, model, dimension, node_count, uav1, prior ? &*prior : nullptr,
-                           initial ? &*initial : nullptr, o);
+        return localize_ml(z, model, o);
       },
       py::arg("links"), py::arg("model"), py::arg("dimension"), py::arg("node_count"), py::arg("uav1"),
       py::kw_only(), py::arg("range") = py::none(), py::arg("bearing") = py::none(), py::arg("los") = py::none(),

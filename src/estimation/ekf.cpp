@@ -274,10 +274,9 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
   std::unique_ptr<EkfInformation> information = chordal ? make_chordal_information(model_, gauge_, options_)
                                                          : make_dense_information(model_, gauge_, options_);
   if (chordal && options_.launch_epochs > 0 && start_at_reckoning(guess, z, information, info)) return state_;
-  LocalizerOptions opt;
+  LocalizerOptions opt = LocalizerOptions::starting_at(guess, in.known.col(1));
   opt.compute_covariance = information->wants_ml_covariance();
-  const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
-                                        in.known.col(1), &guess, &guess, opt);
+  const LocalizerResult r = localize_ml(z, model_, opt);
   information->start(r.positions, z, r.covariance);
   information_ = std::move(information);
   state_ = r.positions;

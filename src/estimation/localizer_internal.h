@@ -1,10 +1,26 @@
 #pragma once
-// Internal pieces of the snapshot localizer (not installed), reachable by the tests: the
-// residuals exactly as Levenberg–Marquardt sees them and the classical MDS start
-// (skein/estimation/localizer.h has the mathematics).
+// Internal pieces of the snapshot localizer (not installed): what its stages share, one file
+// per stage (skein/estimation/localizer.h has the mathematics):
+//   localizer_cost.cpp           link residuals, robust losses, the Ceres cost functions;
+//   localizer_starts.cpp         step 1 from ranges: classical MDS, SMACOF, the choice of start;
+//   localizer_bearing_start.cpp  step 1 from bearings: reweighted linear least squares, sweeps;
+//   localizer_solve.cpp          step 2: skein's dense Levenberg–Marquardt and the Ceres solve;
+//   localizer_repair.cpp         after step 2: graduated robust runs, restarts, fold repair;
+//   localizer.cpp                validation, the gauge, steps 3 and 4 and localize_ml.
+// The residuals exactly as Levenberg–Marquardt sees them and the classical MDS start are
+// reachable by the tests.
 #include <Eigen/Core>
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <vector>
 
+#include "skein/core/frame.h"
 #include "skein/estimation/localizer.h"
+
+namespace ceres {
+class CostFunction;
+}
 
 namespace skein {
 
@@ -25,4 +41,174 @@ LinkResiduals link_residuals(const Measurements& z, std::size_t link, const Sens
 /// origin, UAV 1 on +x, UAV 2 at y ≥ 0. Exposed for tests.
 Points classical_mds(const Eigen::MatrixXd& distances, int dimension);
 
+namespace localizer {
+
+/// Two nodes closer than this [m] coincide: no direction between them.
+constexpr double kCoincident = 1e-12;
+
+/// Small vectors and matrices without heap allocation (D ≤ 3).
+using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3, 1>;
+using SmallMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3>;
+
+/// The entry of the node pair (i, j) in a node_count × node_count table.
+inline std::size_t pair_index(int i, int j, int node_count) {
+  return static_cast<std::size_t>(i) * static_cast<std::size_t>(node_count) + static_cast<std::size_t>(j);
+}
+
+// ---------------------------------------------------------------------------------------
+// Validation and the gauge (localizer.cpp).
+
+/// Which measurement of each link is usable.
+struct Usable {
+  std::vector<char> range;    ///< valid range value
+  std::vector<char> bearing;  ///< valid bearing value on a LOS link (NLOS bearings carry nothing)
+  int skipped = 0;
+};
+
+/// The usable measurements of `z`; throws MeasurementError on a structural error (header).
+Usable validate(const Measurements& z, const SensorModel& model, int dimension, int node_count);
+
+/// Throws std::invalid_argument unless the model's σ0 are finite and positive.
+void check_model(const SensorModel& model);
+
+/// The sign flips of the coordinates 1..D−1 (the reflections that keep the user at the
+/// origin and UAV 1 on +x): flip k negates coordinate c + 1 when bit c of k is set.
+Points flipped(const Points& x, int k);
+
+/// How many flips there are in `dimension` (flip 0 the identity).
+inline int flip_count(int dimension) { return 1 << (dimension - 1); }
+
+/// Known coordinates in place: user at the origin, UAV 1 at uav1, (3-D) UAV 2 at z = 0.
+void pin_known(Points& x, const Vec& uav1, const Gauge& gauge);
+
+// ---------------------------------------------------------------------------------------
+// Residual blocks (localizer_cost.cpp).
+
+/// The law of a link's range residuals (header, step 2).
+enum class RangeLaw {
+  none,       ///< no usable range
+  gaussian,   ///< r = (z − d)/(σ0 d) and the log-determinant term r'
+  lognormal,  ///< r = (ln z − ln d)/σ0
+};
+
+/// At most this many residuals per link: two of the gaussian range law, two angles.
+constexpr int kMaxResiduals = 4;
+
+/// What one link's cost function needs.
+struct LinkData {
+  RangeLaw range_law = RangeLaw::none;
+  double z = 1.0;  ///< range [m]
+  double log_z = 0.0;
+  double sigma0 = 1.0;
+  double huber = 0.0;  ///< Huber scale in σ units, 0 = off
+  bool bearing = false;
+  std::array<double, 2> angle{};  ///< azimuth (, elevation) [rad]
+  double inv_sigma_b = 1.0;
+  double cauchy_b = 0.0;  ///< Cauchy b = scale², 0 = off
+  /// Optional multiplier of the Cauchy b, shared by all links of a solve (graduated
+  /// non-convexity: wide first, then the nominal scale); null = 1.
+  const double* cauchy_widening = nullptr;
+};
+
+/// The cost function of link `l` of `z`, from its usable measurements.
+LinkData link_data(const Measurements& z, std::size_t l, const SensorModel& model, const Usable& usable,
+                   const LocalizerOptions& options);
+
+/// The residual block of one link in `dimension`, null when the link carries nothing.
+std::unique_ptr<ceres::CostFunction> make_cost(int dimension, const LinkData& data);
+
+/// One residual block: its cost function and the nodes it links.
+/// (ceres::CostFunction is complete where ceres/ceres.h is included: Terms are made and
+/// evaluated there.)
+struct Term {
+  std::unique_ptr<ceres::CostFunction> cost;
+  int i = 0, j = 0;
+  bool ranged = false;  ///< carries a range residual
+};
+
+/// total += ½ ‖r‖² of `term` at D × M positions x, residual by residual.
+void add_cost(const Term& term, const Points& x, double& total);
+
+/// ½ Σ ‖r‖² of the terms at D × M positions (the LM cost), +∞ when not finite.
+double total_cost(const std::vector<Term>& terms, const Points& x);
+
+// ---------------------------------------------------------------------------------------
+// The problem and one Levenberg–Marquardt run (localizer.cpp, localizer_solve.cpp).
+
+/// What localize_ml solves: the usable measurements, the gauge and the residual blocks (they
+/// do not depend on the positions). Links between two known nodes carry nothing on θ and are
+/// left out. Every block's Cauchy scale is multiplied by `widening` (the graduated
+/// non-convexity of repair()), so a Problem stays where it was built.
+struct Problem {
+  Problem(const Measurements& z_, const SensorModel& model_, const LocalizerOptions& options_);
+  Problem(const Problem&) = delete;
+  Problem& operator=(const Problem&) = delete;
+  ~Problem();
+
+  const Measurements& z;
+  const SensorModel& model;
+  const LocalizerOptions& options;
+  Usable usable;
+  Gauge gauge;
+  Vec u1;        ///< UAV 1's position (on the x axis)
+  Points known;  ///< the known nodes' positions, zero elsewhere
+  double widening = 1.0;
+  std::vector<Term> terms;
+};
+
+/// One Levenberg–Marquardt run: its start, its estimate (the start itself when LM fails —
+/// never a NaN) and cost.
+struct Run {
+  Points start, estimate;
+  double cost = 0.0;
+  bool converged = false;
+  int iterations = 0;
+};
+
+/// Stage "solve": LM with skein's dense normal equations or Ceres (one parameter block per
+/// node, the known ones constant, sparse normal Cholesky for large problems). Ceres' parameter
+/// blocks live in x_'s columns, so a Solve stays where it was built.
+class Solve {
+ public:
+  Solve(const Problem& p, const Points& init);
+  Solve(const Solve&) = delete;
+  Solve& operator=(const Solve&) = delete;
+  ~Solve();
+
+  /// LM from `start`, the known coordinates of the estimate pinned.
+  Run operator()(Points start);
+
+ private:
+  struct Ceres;  ///< Ceres' problem and solver options over x_ (localizer_solve.cpp)
+  void run_dense(Run& run);
+  void run_ceres(Run& run);
+
+  const Problem& p_;
+  Points x_;
+  std::unique_ptr<Ceres> ceres_;  ///< null: skein's dense LM
+};
+
+// ---------------------------------------------------------------------------------------
+// Starts (localizer_starts.cpp, localizer_bearing_start.cpp) and repair (localizer_repair.cpp).
+
+/// Step 1 without a caller's start. Ranges: classical MDS, the same refined by SMACOF and,
+/// with bearings, the bearing start; the one of least −Λ is kept. Bearings only: the
+/// reweighted linear least squares.
+Points initialize(const Problem& p);
+
+/// A restart for sparse range graphs: SMACOF from random positions (deterministic: the
+/// restart number seeds it) spread like the measured ranges.
+Points random_start(const Problem& p, int restart);
+
+/// The bearing start (reweighted linear least squares and inverse iteration; see the file).
+Points bearing_initialization(const Problem& p);
+
+/// Robust sweeps over the UAVs moving each to its best ray-intersection hypothesis (bearing
+/// starts, NLOS outliers; see the file).
+void robust_bearing_sweeps(Points& x, const Problem& p);
+
+/// Stage "repair" of the first run `chosen` (from the start `init`; see the file).
+Run repair(Problem& p, Solve& solve, Run chosen, const Points& init, bool have_initial);
+
+}  // namespace localizer
 }  // namespace skein

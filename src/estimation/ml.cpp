@@ -32,10 +32,9 @@ Points MlEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
     return p;
   }();
   const Measurements z = with_predicted_los(in.z, start, in.frame, obstacles_);
-  LocalizerOptions opt;
+  LocalizerOptions opt = LocalizerOptions::starting_at(start, in.known.col(1));
   opt.compute_covariance = options_.covariance;
-  LocalizerResult r = localize_ml(z, model_, static_cast<int>(start.rows()), static_cast<int>(start.cols()),
-                                  in.known.col(1), &start, &start, opt);
+  LocalizerResult r = localize_ml(z, model_, opt);
   if (info) info->unobservable = !r.unobservable.empty();
   covariance_ = std::move(r.covariance);
   previous_ = r.positions;

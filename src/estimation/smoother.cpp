@@ -122,9 +122,8 @@ void SmootherWindow::start(const EstimatorInput& in) {
   Points guess = launch_;
   guess.col(1) = in.known.col(1);
   const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
-  LocalizerOptions opt;  // its covariance (the CRLB at the snapshot) sets the LOS margins
-  const LocalizerResult r = localize_ml(z, model_, static_cast<int>(in.known.rows()), static_cast<int>(guess.cols()),
-                                        in.known.col(1), &guess, &guess, opt);
+  // Its covariance (the CRLB at the snapshot) sets the LOS margins.
+  const LocalizerResult r = localize_ml(z, model_, LocalizerOptions::starting_at(guess, in.known.col(1)));
   SmootherEpoch e;
   e.nodes = r.positions;
   e.theta = pack(e.nodes, gauge_);

@@ -401,10 +401,9 @@ void SparseSmootherWindow::solve_at_reckoning(const EstimatorInput& in) {
 void SparseSmootherWindow::start_from_snapshot(const EstimatorInput& in) {
   launch_left_ = 0;
   SparseEpoch& e = epochs_.front();
-  LocalizerOptions opt;
+  LocalizerOptions opt = LocalizerOptions::starting_at(e.reckoned, in.known.col(1));
   opt.compute_covariance = false;
-  const LocalizerResult ml = localize_ml(e.z, model_, static_cast<int>(in.known.rows()), static_cast<int>(e.nodes.cols()),
-                                         in.known.col(1), &e.reckoned, &e.reckoned, opt);
+  const LocalizerResult ml = localize_ml(e.z, model_, opt);
   set(0, pack(ml.positions, gauge_));
   optimize(options_.sparse_iterations);
 }

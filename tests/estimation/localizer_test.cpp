@@ -97,6 +97,18 @@ LocalizerOptions no_covariance() {
   return o;
 }
 
+/// `o` for the problem of `nodes` (D × node_count, UAV 1 where `nodes` has it), with `prior`
+/// resolving the reflection and `initial` the start when given.
+LocalizerOptions problem_of(const Points& nodes, LocalizerOptions o = {}, const Points* prior = nullptr,
+                            const Points* initial = nullptr) {
+  o.dimension = static_cast<int>(nodes.rows());
+  o.node_count = static_cast<int>(nodes.cols());
+  o.uav1 = nodes.col(1);
+  if (prior) o.prior = *prior;
+  if (initial) o.initial = *initial;
+  return o;
+}
+
 // ---------------------------------------------------------------------------------------
 // 1. Analytic residual Jacobians against central differences, every residual type (gaussian
 // pair, lognormal, bearing; 2-D azimuth, 3-D azimuth + elevation; robust and not), on random
@@ -300,8 +312,7 @@ TEST(LocalizerMds, MissingPairsStillGiveTheExactPositions) {
     }
     ASSERT_GE(dropped, all.size() / 5);
     ASSERT_TRUE(anchor_free_crlb(nodes, links, m).positive_definite);
-    const LocalizerResult r = localize_ml(exact(nodes, links, m), m, dim, static_cast<int>(nodes.cols()),
-                                          nodes.col(1), &nodes, nullptr, no_covariance());
+    const LocalizerResult r = localize_ml(exact(nodes, links, m), m, problem_of(nodes, no_covariance(), &nodes));
     EXPECT_TRUE(r.unobservable.empty());
     EXPECT_LT((r.positions - nodes).cwiseAbs().maxCoeff(), 1e-5) << dim << "D";
   }
@@ -329,8 +340,7 @@ TEST(LocalizerNoiseFree, ExactPositionsForEveryModel) {
         const Points nodes = dim == 2 && seed == 1 ? paper_nodes(9) : random_geometry(seed, dim);
         const auto links = all_links(nodes, {});
         const SensorModel m = model_of(c.model, c.noise, 1, c.divisor);
-        const LocalizerResult r =
-            localize_ml(exact(nodes, links, m), m, dim, static_cast<int>(nodes.cols()), nodes.col(1), &nodes);
+        const LocalizerResult r = localize_ml(exact(nodes, links, m), m, problem_of(nodes, {}, &nodes));
         const double tol = c.divisor > 1.0 ? 1e-3 : 1e-5;
         EXPECT_LT((r.positions - nodes).cwiseAbs().maxCoeff(), tol)
             << dim << "D seed " << seed << " " << to_string(c.model) << " " << to_string(c.noise);
@@ -376,7 +386,7 @@ class LocalizerMonteCarlo : public ::testing::TestWithParam<EfficiencyCase> {
     for (int t = 0; t < trials; ++t) {
       const Measurements z = measure(nodes, links, m, rng);
       // The truth as prior only picks the mirror image of range-only estimates.
-      const LocalizerResult r = localize_ml(z, m, 2, count, nodes.col(1), &nodes, nullptr, no_covariance());
+      const LocalizerResult r = localize_ml(z, m, problem_of(nodes, no_covariance(), &nodes));
       EXPECT_TRUE(r.positions.allFinite());
       if (!r.converged) ++*unconverged;
       sum += squared_error(r.positions, nodes) / nu;
@@ -445,8 +455,7 @@ TEST(HeadingBoundMonteCarlo, TheMlTurnSpreadsAsTheBound) {
   const int trials = 1000;
   double sum2 = 0.0;
   for (int t = 0; t < trials; ++t) {
-    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, 2, 17, nodes.col(1), &nodes, nullptr,
-                                          no_covariance());
+    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
     const Eigen::MatrixXd a = r.positions.rightCols(15), b = nodes.rightCols(15);
     const double cross = (a.row(0).cwiseProduct(b.row(1)) - a.row(1).cwiseProduct(b.row(0))).sum();
     const double psi = std::atan2(cross, a.cwiseProduct(b).sum());
@@ -468,7 +477,6 @@ TEST(LocalizerReflection, ConventionWithoutPriorOwnSideWithPrior) {
   Points mirror = geometry;
   mirror.row(1) *= -1.0;
   const SensorModel m = model_of(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
-  const int count = static_cast<int>(geometry.cols());
   const int trials = 300;
   for (const Points* truth : {static_cast<const Points*>(&geometry), static_cast<const Points*>(&mirror)}) {
     const auto links = all_links(*truth, {});
@@ -479,9 +487,9 @@ TEST(LocalizerReflection, ConventionWithoutPriorOwnSideWithPrior) {
     int convention = 0, own_side = 0, within = 0, mirrored = 0;
     for (int t = 0; t < trials; ++t) {
       const Measurements z = measure(*truth, links, m, rng);
-      const LocalizerResult free = localize_ml(z, m, 2, count, truth->col(1), nullptr, nullptr, no_covariance());
+      const LocalizerResult free = localize_ml(z, m, problem_of(*truth, no_covariance()));
       if (free.positions(1, 2) >= 0.0) ++convention;
-      const LocalizerResult r = localize_ml(z, m, 2, count, truth->col(1), truth, nullptr, no_covariance());
+      const LocalizerResult r = localize_ml(z, m, problem_of(*truth, no_covariance(), truth));
       if (squared_error(r.positions, *truth) < squared_error(r.positions, other)) ++own_side;
       if (r.mirrored) ++mirrored;
       bool close = true;
@@ -510,10 +518,9 @@ TEST(LocalizerReflection, ThreeDimensionalConvention) {
     const auto links = all_links(nodes, {});
     const SensorModel m = model_of(SensingModel::ranging, RangingNoise::lognormal, 0);
     const Measurements z = exact(nodes, links, m);
-    const int count = static_cast<int>(nodes.cols());
-    const LocalizerResult free = localize_ml(z, m, 3, count, nodes.col(1));
+    const LocalizerResult free = localize_ml(z, m, problem_of(nodes));
     EXPECT_LT((free.positions - in_gauge(nodes)).cwiseAbs().maxCoeff(), 1e-5);
-    const LocalizerResult with_prior = localize_ml(z, m, 3, count, nodes.col(1), &nodes);
+    const LocalizerResult with_prior = localize_ml(z, m, problem_of(nodes, {}, &nodes));
     EXPECT_LT((with_prior.positions - nodes).cwiseAbs().maxCoeff(), 1e-5);
     EXPECT_TRUE(with_prior.mirrored);
   }
@@ -542,10 +549,10 @@ TEST(LocalizerRobust, NlosBearingOutliers) {
   for (int t = 0; t < trials; ++t) {
     Measurements z = measure(nodes, truth_links, m, rng);
     for (Link& l : z.links) l.los = true;  // the localizer does not know which links are blocked
-    LocalizerOptions o = no_covariance();
-    const LocalizerResult r = localize_ml(z, m, 2, count, nodes.col(1), nullptr, nullptr, o);
+    LocalizerOptions o = problem_of(nodes, no_covariance());
+    const LocalizerResult r = localize_ml(z, m, o);
     o.robust = false;
-    const LocalizerResult p = localize_ml(z, m, 2, count, nodes.col(1), nullptr, nullptr, o);
+    const LocalizerResult p = localize_ml(z, m, o);
     ASSERT_TRUE(r.positions.allFinite() && p.positions.allFinite());
     robust += squared_error(r.positions, nodes) / (count - 2);
     plain += squared_error(p.positions, nodes) / (count - 2);
@@ -574,7 +581,11 @@ struct Fixture {
 /// The MeasurementError's message, or "" when none was thrown.
 std::string error_of(const Measurements& z, const SensorModel& m, int dim, int count, const Vec& uav1) {
   try {
-    localize_ml(z, m, dim, count, uav1);
+    LocalizerOptions o;
+    o.dimension = dim;
+    o.node_count = count;
+    o.uav1 = uav1;
+    localize_ml(z, m, o);
   } catch (const MeasurementError& e) {
     return e.what();
   }
@@ -623,7 +634,8 @@ TEST(LocalizerBadInput, StructuralErrorsThrowNamingTheLink) {
   expect_error(z, "+x", 2, -1, &negative);
   // Not measurement errors, but still refused: a prior of the wrong shape.
   const Points wrong(2, 3);
-  EXPECT_THROW(localize_ml(f.z, f.model, 2, f.count, f.nodes.col(1), &wrong), std::invalid_argument);
+  EXPECT_THROW(localize_ml(f.z, f.model, problem_of(f.nodes, {}, &wrong)), std::invalid_argument);
+  EXPECT_THROW(localize_ml(f.z, f.model, problem_of(f.nodes, {}, nullptr, &wrong)), std::invalid_argument);
 }
 
 TEST(LocalizerBadInput, InvalidValuesAreSkippedAndCounted) {
@@ -635,7 +647,7 @@ TEST(LocalizerBadInput, InvalidValuesAreSkippedAndCounted) {
   z.range[3] = std::numeric_limits<double>::infinity();
   z.bearing(0, 4) = 4.0;  // outside [−π, π]
   z.bearing(0, 5) = std::numeric_limits<double>::quiet_NaN();
-  const LocalizerResult r = localize_ml(z, f.model, 2, f.count, f.nodes.col(1), &f.nodes);
+  const LocalizerResult r = localize_ml(z, f.model, problem_of(f.nodes, {}, &f.nodes));
   EXPECT_EQ(r.skipped_measurements, 6);
   ASSERT_TRUE(r.positions.allFinite());
   EXPECT_TRUE(r.unobservable.empty());
@@ -643,7 +655,7 @@ TEST(LocalizerBadInput, InvalidValuesAreSkippedAndCounted) {
   // −π is the direction of π: accepted.
   z = f.z;
   z.bearing(0, 4) = -kPi;
-  EXPECT_EQ(localize_ml(z, f.model, 2, f.count, f.nodes.col(1)).skipped_measurements, 0);
+  EXPECT_EQ(localize_ml(z, f.model, problem_of(f.nodes)).skipped_measurements, 0);
 }
 
 TEST(LocalizerBadInput, MissingPairAndLoneLink) {
@@ -654,7 +666,7 @@ TEST(LocalizerBadInput, MissingPairAndLoneLink) {
   // One missing pair.
   std::vector<Link> one_missing = links;
   one_missing.erase(one_missing.begin() + 10);
-  const LocalizerResult r = localize_ml(exact(nodes, one_missing, m), m, 2, count, nodes.col(1), &nodes);
+  const LocalizerResult r = localize_ml(exact(nodes, one_missing, m), m, problem_of(nodes, {}, &nodes));
   EXPECT_TRUE(r.unobservable.empty());
   EXPECT_LT((r.positions - nodes).cwiseAbs().maxCoeff(), 1e-5);
   // UAV 6 keeps a single range link: it can turn about its neighbour, unobservable, finite.
@@ -664,9 +676,9 @@ TEST(LocalizerBadInput, MissingPairAndLoneLink) {
   std::mt19937_64 rng(3);
   const Measurements noisy = measure(nodes, lone, model_of(SensingModel::ranging, RangingNoise::lognormal, 0, 3.0), rng);
   for (bool covariance : {true, false}) {
-    LocalizerOptions o;
+    LocalizerOptions o = problem_of(nodes, {}, &nodes);
     o.compute_covariance = covariance;
-    const LocalizerResult u = localize_ml(noisy, m, 2, count, nodes.col(1), &nodes, nullptr, o);
+    const LocalizerResult u = localize_ml(noisy, m, o);
     ASSERT_TRUE(u.positions.allFinite());
     EXPECT_EQ(u.unobservable, std::vector<int>{6});
     if (covariance) {
@@ -681,7 +693,7 @@ TEST(LocalizerBadInput, MissingPairAndLoneLink) {
   // No usable measurement at all: every UAV unobservable, nothing NaN.
   Measurements none = exact(nodes, links, m);
   none.range.setConstant(std::numeric_limits<double>::quiet_NaN());
-  const LocalizerResult empty = localize_ml(none, m, 2, count, nodes.col(1));
+  const LocalizerResult empty = localize_ml(none, m, problem_of(nodes));
   EXPECT_TRUE(empty.positions.allFinite());
   EXPECT_EQ(empty.unobservable.size(), static_cast<std::size_t>(count - 2));
   EXPECT_EQ(empty.skipped_measurements, static_cast<int>(links.size()));
@@ -695,7 +707,7 @@ TEST(LocalizerBadInput, NeverNan) {
   z.range[3] = 1e-200;
   const Points zeros = Points::Zero(2, f.count);
   for (const Points* initial : {static_cast<const Points*>(nullptr), &zeros}) {
-    const LocalizerResult r = localize_ml(z, f.model, 2, f.count, f.nodes.col(1), nullptr, initial);
+    const LocalizerResult r = localize_ml(z, f.model, problem_of(f.nodes, {}, nullptr, initial));
     EXPECT_TRUE(r.positions.allFinite());
     EXPECT_TRUE(std::isfinite(r.cost));
     EXPECT_TRUE(r.covariance.allFinite());
@@ -703,7 +715,7 @@ TEST(LocalizerBadInput, NeverNan) {
   // A NaN initial point is ignored (the localizer initializes itself).
   Points nan_start = f.nodes;
   nan_start(0, 3) = std::numeric_limits<double>::quiet_NaN();
-  const LocalizerResult r = localize_ml(f.z, f.model, 2, f.count, f.nodes.col(1), nullptr, &nan_start);
+  const LocalizerResult r = localize_ml(f.z, f.model, problem_of(f.nodes, {}, nullptr, &nan_start));
   EXPECT_LT((r.positions - f.nodes).cwiseAbs().maxCoeff(), 1e-5);
 }
 
@@ -731,14 +743,13 @@ TEST(LocalizerSolvers, DenseAndCeresReachTheSameOptimum) {
             const auto links = all_links(nodes, {});
             std::mt19937_64 rng(31 + seed);
             const Measurements z = measure(nodes, links, m, rng);
-            const int count = static_cast<int>(nodes.cols());
-            LocalizerOptions o = no_covariance();
+            LocalizerOptions o = problem_of(nodes, no_covariance(), &nodes);
             o.function_tolerance = 1e-14;
             o.max_iterations = 500;
             o.solver = LocalizerOptions::Solver::dense;
-            const LocalizerResult dense = localize_ml(z, m, dim, count, nodes.col(1), &nodes, nullptr, o);
+            const LocalizerResult dense = localize_ml(z, m, o);
             o.solver = LocalizerOptions::Solver::ceres;
-            const LocalizerResult ceres = localize_ml(z, m, dim, count, nodes.col(1), &nodes, nullptr, o);
+            const LocalizerResult ceres = localize_ml(z, m, o);
             const double scale = nodes.cwiseAbs().maxCoeff();
             EXPECT_NEAR(dense.cost, ceres.cost, 1e-9 * std::max(1.0, ceres.cost))
                 << dim << "D div " << divisor << " model " << static_cast<int>(sm) << " seed " << seed;
@@ -760,11 +771,11 @@ TEST(LocalizerInitial, StartFromAPrediction) {
   std::mt19937_64 rng(12);
   const Measurements z = measure(nodes, links, m, rng);
   const int count = static_cast<int>(nodes.cols());
-  const LocalizerResult own = localize_ml(z, m, 2, count, nodes.col(1));
+  const LocalizerResult own = localize_ml(z, m, problem_of(nodes));
   Points start = nodes;
   start.rightCols(count - 2) += Points::Constant(2, count - 2, 1.5);
   start.col(0) << 3.0, -2.0;
-  const LocalizerResult predicted = localize_ml(z, m, 2, count, nodes.col(1), nullptr, &start);
+  const LocalizerResult predicted = localize_ml(z, m, problem_of(nodes, {}, nullptr, &start));
   EXPECT_EQ(predicted.positions.col(0).norm(), 0.0);
   EXPECT_LT((predicted.positions.col(1) - nodes.col(1)).norm(), 1e-12);
   // The same optimum, to the LM tolerance (σ here is ≈ 1 m).

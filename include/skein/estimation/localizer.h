@@ -20,8 +20,9 @@
 //      with robust losses (Cauchy on bearings: NLOS outliers; Huber on ranges: NLOS
 //      spread) when `robust`;
 //   3. the reflection ambiguity of range-only data (θ and its mirror y → −y have the same
-//      likelihood): the mirror closer to `prior` is kept, or, without a prior, the one with
-//      UAV 2 at y ≥ 0 (a gauge convention, like the 3-D frame's UAV 2 in the xy-plane);
+//      likelihood): the mirror closer to `prior` (else `initial`) is kept, or, without either,
+//      the one with UAV 2 at y ≥ 0 (a gauge convention, like the 3-D frame's UAV 2 in the
+//      xy-plane);
 //   4. covariance estimate: κ = J(θ̂)⁻¹, the anchor-free CRLB at the estimate.
 //
 // Bad measurements: a link naming a node that does not exist, i ≥ j, a repeated link or
@@ -41,7 +42,32 @@
 
 namespace skein {
 
+/// What localize_ml solves and how. The problem's fields come first (`node_count` and `uav1`
+/// have no usable default: localize_ml throws MeasurementError until they are set), then the
+/// solver's.
 struct LocalizerOptions {
+  // The problem.
+  int dimension = 2;  ///< D: 2 or 3
+  /// The nodes 0..node_count−1: the user (0), UAV 1 (1) and UAVs 2..N; at least 3. The
+  /// measurements' links name nodes below it.
+  int node_count = 0;
+  /// UAV 1's known position in the relative frame, (d1, 0[, 0]) with d1 > 0.
+  Vec uav1;
+  /// Optional D × node_count start of Levenberg–Marquardt (a tracker's prediction): step 1 is
+  /// skipped when every value is finite (otherwise step 1 runs). Unless `prior` is set, it
+  /// also resolves the reflection (step 3): the common case of a tracker, one field for both.
+  std::optional<Points> initial;
+  /// Optional D × node_count positions resolving the reflection (step 3) instead of `initial`;
+  /// never a start. In both, a node with a non-finite coordinate is left out of step 3; either
+  /// of another shape throws std::invalid_argument.
+  std::optional<Points> prior;
+
+  /// The options of a tracker's snapshot: `dimension` and `node_count` from the shape of
+  /// `initial` (D × node_count), UAV 1 at `uav1`, Levenberg–Marquardt started from `initial`
+  /// (which also resolves the reflection); every other field at its default.
+  static LocalizerOptions starting_at(const Points& initial, const Vec& uav1);
+
+  // The solver.
   bool robust = true;             ///< robust losses (Cauchy on bearings, Huber on ranges)
   double robust_scale = 3.0;      ///< loss scale, in units of the residual's σ
   int max_iterations = 50;        ///< Levenberg–Marquardt iterations
@@ -89,14 +115,9 @@ struct LocalizerResult {
   int skipped_measurements = 0;    ///< invalid values skipped
 };
 
-/// Maximum-likelihood positions from one measurement vector.
-/// `z`     the measurements (links i < j over nodes 0..node_count−1; LOS flags choose σ0:
-///         give all-LOS when unknown and let the robust losses work);
-/// `uav1`  UAV 1's known position in the relative frame, (d1, 0[, 0]);
-/// `prior` optional D × node_count positions to resolve the reflection;
-/// `initial` optional D × node_count starting point for Levenberg–Marquardt (skips step 1).
-LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, int dimension, int node_count,
-                            const Vec& uav1, const Points* prior = nullptr, const Points* initial = nullptr,
-                            const LocalizerOptions& options = {});
+/// Maximum-likelihood positions from one measurement vector `z` (links i < j over nodes
+/// 0..options.node_count−1; LOS flags choose σ0: give all-LOS when unknown and let the robust
+/// losses work), the problem and the solver as `options` say.
+LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, const LocalizerOptions& options);
 
 }  // namespace skein
