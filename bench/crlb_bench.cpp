@@ -40,7 +40,7 @@ skein::Points grid_nodes(int n) {
   return skein::relative_frame(p)->to_relative(p);
 }
 
-void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m, skein::CrlbSolver solver) {
+void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m, skein::LinearSolver solver) {
   const int n = static_cast<int>(state.range(0));
   const skein::Points nodes = grid_nodes(n);
   const auto links = skein::links_within(nodes, {}, 20.0);
@@ -95,13 +95,13 @@ void BM_FactorAndSample(benchmark::State& state) {
 BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging, skein::CrlbSolver::automatic)
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging, skein::SensingModel::ranging, skein::LinearSolver::automatic)
     ->Arg(100)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_sparse, skein::SensingModel::ranging, skein::CrlbSolver::sparse)
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_sparse, skein::SensingModel::ranging, skein::LinearSolver::sparse)
     ->Arg(100)->Arg(200)->Arg(400)->Arg(1000)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_dense, skein::SensingModel::ranging, skein::CrlbSolver::dense)
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_dense, skein::SensingModel::ranging, skein::LinearSolver::dense)
     ->Arg(100)->Arg(200)->Arg(400)->Arg(1000)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, skein::CrlbSolver::automatic)
+BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, skein::LinearSolver::automatic)
     ->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);

@@ -67,9 +67,9 @@ Command add_crlb_command(CLI::App& app) {
     CrlbOptions options;
     options.sigma_max_m = args->sigma_max;
     options.confidence_scale = args->scale;
-    options.solver = args->solver == "dense"    ? CrlbSolver::dense
-                     : args->solver == "sparse" ? CrlbSolver::sparse
-                                                : CrlbSolver::automatic;
+    options.solver = args->solver == "dense"    ? LinearSolver::dense
+                     : args->solver == "sparse" ? LinearSolver::sparse
+                                                : LinearSolver::automatic;
     const CrlbResult r = anchor_free_crlb(nodes, links, model, options);
     const double heading = heading_bound_rad(nodes, links, model, options);
     const nlohmann::json j = crlb_json(r, model, heading);

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "skein/bounds/crlb.h"
 #include "skein/core/geometry.h"
 #include "skein/estimation/estimator.h"
 #include "skein/io/readings.h"
@@ -36,6 +37,9 @@ struct Simulation {
   SimulationResult result;
   py::object summary;
 };
+/// A LinearSolver by name: 'automatic', 'dense' or 'sparse' (ValueError otherwise).
+LinearSolver linear_solver(const std::string& name);
+
 /// The Python result of a simulation of `scenario` (takes the GIL's json module).
 Simulation make_simulation(const Scenario& scenario, SimulationResult result);
 

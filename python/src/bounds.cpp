@@ -12,16 +12,20 @@ namespace skein::python {
 
 namespace {
 
-CrlbSolver parse_solver(const std::string& s) {
-  if (s == "automatic") return CrlbSolver::automatic;
-  if (s == "dense") return CrlbSolver::dense;
-  if (s == "sparse") return CrlbSolver::sparse;
+}  // namespace
+
+LinearSolver linear_solver(const std::string& s) {
+  if (s == "automatic") return LinearSolver::automatic;
+  if (s == "dense") return LinearSolver::dense;
+  if (s == "sparse") return LinearSolver::sparse;
   throw py::value_error("solver: 'automatic', 'dense' or 'sparse' expected, got '" + s + "'");
 }
 
+namespace {
+
 CrlbOptions crlb_options(const std::string& solver, double sigma_max_m, double confidence_scale) {
   CrlbOptions o;
-  o.solver = parse_solver(solver);
+  o.solver = linear_solver(solver);
   o.sigma_max_m = sigma_max_m;
   o.confidence_scale = confidence_scale;
   return o;

@@ -94,15 +94,6 @@ class BorrowedEstimator final : public Estimator {
   Estimator* target_;
 };
 
-/// A solver choice by name ('automatic', 'dense', 'sparse') for the EKF's or the smoother's options.
-template <class Solver>
-Solver solver_from(const std::string& name) {
-  if (name == "automatic") return Solver::automatic;
-  if (name == "dense") return Solver::dense;
-  if (name == "sparse") return Solver::sparse;
-  throw py::value_error("solver: 'automatic', 'dense' or 'sparse' expected, got '" + name + "'");
-}
-
 py::array_t<double> covariances(const std::vector<Eigen::MatrixXd>& c, Eigen::Index d) {
   py::array_t<double> out({static_cast<py::ssize_t>(c.size()), static_cast<py::ssize_t>(d), static_cast<py::ssize_t>(d)});
   auto o = out.mutable_unchecked<3>();
@@ -221,7 +212,7 @@ void bind_estimators(py::module_& m) {
              o.iterations = iterations;
              o.gate_sigma = gate_sigma;
              o.launch_epochs = launch_epochs;
-             o.solver = solver_from<EkfSolver>(solver);
+             o.solver = linear_solver(solver);
              return std::make_unique<EkfEstimator>(model, boxes_from(obstacles), o);
            }),
            py::arg("model"), py::arg("obstacles") = py::none(), py::kw_only(),
@@ -245,7 +236,7 @@ void bind_estimators(py::module_& m) {
              o.actuation_noise_m = actuation_noise_m;
              o.iterations = iterations;
              o.gate_sigma = gate_sigma;
-             o.solver = solver_from<CrlbSolver>(solver);
+             o.solver = linear_solver(solver);
              o.sparse_lag = sparse_lag;
              o.launch_epochs = launch_epochs;
              return std::make_unique<SmootherEstimator>(model, boxes_from(obstacles), o);

@@ -329,14 +329,19 @@ void fisher_information(const Points& nodes, const std::vector<Link>& links, con
   if (skipped_out) *skipped_out = skipped;
 }
 
+namespace {
+
+/// At most a quarter of the pairs measure.
 bool sparse_links(std::size_t links, int node_count) {
   const double pairs = 0.5 * static_cast<double>(node_count) * static_cast<double>(node_count - 1);
   return static_cast<double>(links) <= 0.25 * pairs;
 }
 
-bool takes_sparse_path(CrlbSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
+}  // namespace
+
+bool takes_sparse_path(LinearSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
                        int node_count) {
-  return solver == CrlbSolver::sparse || (solver == CrlbSolver::automatic && parameters >= sparse_min_parameters &&
+  return solver == LinearSolver::sparse || (solver == LinearSolver::automatic && parameters >= sparse_min_parameters &&
                                           sparse_links(links, node_count));
 }
 

@@ -20,13 +20,10 @@ namespace skein {
 /// J leaves free. `kappa_n`: that block over the UAV's free coordinates.
 bool unobservable(const Eigen::Ref<const Eigen::MatrixXd>& kappa_n, double sigma_max_m);
 
-/// Whether `links` over `node_count` nodes are sparse enough for the sparse paths: at most a
-/// quarter of the pairs measure.
-bool sparse_links(std::size_t links, int node_count);
-
-/// Whether a bound over `parameters` unknowns takes the sparse path: `solver` sparse, or
-/// automatic with at least `sparse_min_parameters` unknowns and sparse_links (CrlbSolver).
-bool takes_sparse_path(CrlbSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
+/// Whether an information over `parameters` unknowns takes the sparse path (LinearSolver):
+/// `solver` sparse, or automatic with at least `sparse_min_parameters` unknowns and at most a
+/// quarter of the pairs of `node_count` nodes measured by `links`.
+bool takes_sparse_path(LinearSolver solver, int parameters, int sparse_min_parameters, std::size_t links,
                        int node_count);
 
 /// One link's D × D information M with respect to p_i (p_j enters with −M: the link adds

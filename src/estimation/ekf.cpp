@@ -257,10 +257,8 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
   Points guess = prior_;
   guess.col(1) = in.known.col(1);
   const Measurements z = with_predicted_los(in.z, guess, in.frame, obstacles_);
-  const bool chordal =
-      options_.solver == EkfSolver::sparse ||
-      (options_.solver == EkfSolver::automatic && gauge_.size >= options_.sparse_min_parameters &&
-       sparse_links(z.links.size(), static_cast<int>(guess.cols())));
+  const bool chordal = takes_sparse_path(options_.solver, gauge_.size, options_.sparse_min_parameters,
+                                         z.links.size(), static_cast<int>(guess.cols()));
   if (!chordal && options_.launch_epochs > 0) {
     SmootherOptions launch;
     launch.lag = options_.launch_epochs;

@@ -46,7 +46,8 @@ void PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19
   bool definite = true;
   dense_drawn_ = false;
   covariance_factor_.resize(0, 0);
-  if (gauge_.size >= options_.sparse_min_parameters && sparse_links(links_.size(), static_cast<int>(previous_.cols()))) {
+  if (takes_sparse_path(LinearSolver::automatic, gauge_.size, options_.sparse_min_parameters, links_.size(),
+                        static_cast<int>(previous_.cols()))) {
     const Eigen::SparseMatrix<double> fisher =
         sparse_fisher_information(previous_, links_, model_, gauge_, options_.min_link_m);
     // The supernodal factor keeps its analysis while J's pattern is unchanged (no pair crossed

@@ -338,7 +338,7 @@ TEST(HeadingBound, IsTheTurnsVarianceUnderTheInverseFisher) {
   Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
   for (int n = 2; n < 31; ++n) v.segment(g.offset[n], 2) << -nodes(1, n), nodes(0, n);
   const double expected = std::sqrt(v.dot(kappa * v)) / v.squaredNorm();
-  for (CrlbSolver solver : {CrlbSolver::dense, CrlbSolver::sparse}) {
+  for (LinearSolver solver : {LinearSolver::dense, LinearSolver::sparse}) {
     CrlbOptions o;
     o.solver = solver;
     EXPECT_NEAR(heading_bound_rad(nodes, links, m, o), expected, 1e-9 * expected);
@@ -504,8 +504,8 @@ TEST(CrlbSparse, EqualsTheDensePath) {
       const Points nodes = grid_swarm(dim, dim == 2 ? 150 : 120, 4.0, g);
       const auto links = links_within(nodes, {}, dim == 2 ? 10.0 : 9.0);
       CrlbOptions dense_options, sparse_options;
-      dense_options.solver = CrlbSolver::dense;
-      sparse_options.solver = CrlbSolver::sparse;
+      dense_options.solver = LinearSolver::dense;
+      sparse_options.solver = LinearSolver::sparse;
       const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
       const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
       ASSERT_TRUE(sparse.sparse);
@@ -539,8 +539,8 @@ TEST(CrlbSparse, CutOffUavIsUnobservable) {
   without << swarm.leftCols(77), swarm.rightCols(swarm.cols() - 78);
   const auto links = links_within(nodes, {}, 10.0);
   CrlbOptions dense_options, sparse_options;
-  dense_options.solver = CrlbSolver::dense;
-  sparse_options.solver = CrlbSolver::sparse;
+  dense_options.solver = LinearSolver::dense;
+  sparse_options.solver = LinearSolver::sparse;
   for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
     const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
     const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
@@ -580,7 +580,7 @@ TEST(CrlbUnobservable, DenseAndSparseFlagTheSameUavs) {
     // The exact marginals: σ_max so large that only UAV 77's null directions are floored,
     // which share no entry with the other UAVs.
     CrlbOptions loose;
-    loose.solver = CrlbSolver::dense;
+    loose.solver = LinearSolver::dense;
     loose.sigma_max_m = 1e6;
     const CrlbResult exact = anchor_free_crlb(nodes, links, model_of(m), loose);
     ASSERT_EQ(exact.unobservable, std::vector<int>{77}) << to_string(m);
@@ -594,8 +594,8 @@ TEST(CrlbUnobservable, DenseAndSparseFlagTheSameUavs) {
       if (widest[k + 1] / widest[k] > widest[at + 1] / widest[at]) at = k;
     ASSERT_GT(widest[at + 1] / widest[at], 1.0 + 1e-6);
     CrlbOptions dense, sparse;
-    dense.solver = CrlbSolver::dense;
-    sparse.solver = CrlbSolver::sparse;
+    dense.solver = LinearSolver::dense;
+    sparse.solver = LinearSolver::sparse;
     dense.sigma_max_m = sparse.sigma_max_m = std::sqrt(widest[at] * widest[at + 1]);
     std::vector<int> want;
     for (const UavBound& b : exact.uavs)

@@ -34,15 +34,15 @@ TEST(PosteriorCrlb, AccumulatesTheInformationOfAStaticSwarm) {
   const CrlbResult snapshot = anchor_free_crlb(nodes, links, model);
   ASSERT_TRUE(snapshot.unobservable.empty());
   const double tr_kappa = snapshot.rmse_m * snapshot.rmse_m * 11.0;
-  for (CrlbSolver solver : {CrlbSolver::dense, CrlbSolver::sparse}) {
-    SCOPED_TRACE(solver == CrlbSolver::dense ? "dense" : "sparse");
+  for (LinearSolver solver : {LinearSolver::dense, LinearSolver::sparse}) {
+    SCOPED_TRACE(solver == LinearSolver::dense ? "dense" : "sparse");
     PosteriorCrlbOptions o;
     o.solver = solver;
     o.actuation_noise_m = 0.0;
     PosteriorCrlb still(model, o);
     EXPECT_LT(still.trace(), 0.0);
     for (int k = 0; k < 5; ++k) EXPECT_NEAR(still.update(nodes, links) / (tr_kappa / (k + 1)), 1.0, 1e-9) << k;
-    EXPECT_EQ(still.sparse(), solver == CrlbSolver::sparse);
+    EXPECT_EQ(still.sparse(), solver == LinearSolver::sparse);
     o.actuation_noise_m = 0.05;
     PosteriorCrlb walk(model, o);
     double last = 0.0;

@@ -98,7 +98,7 @@ TEST(EkfSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
   SimulationOptions so;
   so.estimator = [](const Scenario& sc) -> std::unique_ptr<Estimator> {
     EkfOptions o;
-    o.solver = EkfSolver::sparse;
+    o.solver = LinearSolver::sparse;
     o.actuation_noise_m = sc.control.actuation_noise_m;
     return std::make_unique<EkfEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
   };
@@ -132,7 +132,7 @@ TEST(EkfSparseMonteCarlo, ItsLaunchDoesNotLinearizeAtALaunchFormationTheMeasurem
   }
   auto launch_error = [&](const Points& told) {
     EkfOptions opt;
-    opt.solver = EkfSolver::sparse;
+    opt.solver = LinearSolver::sparse;
     EkfEstimator ekf(model, {}, opt);
     ekf.reset(told);
     std::mt19937_64 rng(11);
@@ -157,7 +157,7 @@ TEST(EkfSparse, ItsLaunchReportsAUavTheFirstLinksCannotFix) {
   const RelativeFrame frame = *relative_frame(nodes);
   const SensorModel model = SensorModel::from(Sensing{});
   EkfOptions opt;
-  opt.solver = EkfSolver::sparse;
+  opt.solver = LinearSolver::sparse;
   EkfEstimator ekf(model, {}, opt);
   ekf.reset(nodes);
   std::vector<Link> links;
@@ -176,8 +176,8 @@ TEST(EkfSparse, ItsLaunchReportsAUavTheFirstLinksCannotFix) {
 }
 
 TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
-  for (EkfSolver solver : {EkfSolver::dense, EkfSolver::sparse}) {
-    SCOPED_TRACE(solver == EkfSolver::dense ? "dense" : "sparse");
+  for (LinearSolver solver : {LinearSolver::dense, LinearSolver::sparse}) {
+    SCOPED_TRACE(solver == LinearSolver::dense ? "dense" : "sparse");
   Points nodes(2, 5);
   nodes << 0, 20, 10, -10, 5, 0, 0, 15, 12, -14;
   const RelativeFrame frame = *relative_frame(nodes);
@@ -223,7 +223,7 @@ TEST(Ekf, AUavWithoutLinksIsCarriedByThePredictionAndItsCovarianceGrows) {
   // Carried by the prediction (moved by its command; the others' update reaches it only
   // through their correlation), and its variance grows by Q instead of shrinking.
   EXPECT_LT((after.col(4) - (before.col(4) + commands.col(3))).norm(), 3.0 * std::sqrt(var_before));
-  EXPECT_EQ(ekf.sparse(), solver == EkfSolver::sparse);
+  EXPECT_EQ(ekf.sparse(), solver == LinearSolver::sparse);
   }
 }
 
@@ -240,7 +240,7 @@ struct Tracked {
   int choices = 0;          ///< pattern choices of the last trial (sparse)
 };
 
-Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, int trials, double shrink = 0.0,
+Tracked track(LinearSolver solver, SensingModel m, int n, double range, int steps, int trials, double shrink = 0.0,
               int dim = 2) {
   Sensing sensing;
   sensing.model = m;
@@ -271,7 +271,7 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
     ekf.reset(truth);
     // The bound beside it, on the same storage (the sparse one is the projected recursion).
     PosteriorCrlbOptions bo;
-    bo.solver = solver == EkfSolver::sparse ? CrlbSolver::sparse : CrlbSolver::dense;
+    bo.solver = solver == LinearSolver::sparse ? LinearSolver::sparse : LinearSolver::dense;
     PosteriorCrlb pcrlb(model, bo);
     Received r;
     Points commands = Points::Zero(dim, n);
@@ -298,8 +298,8 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
       ++samples;
     }
     out.choices = ekf.pattern_choices();
-    EXPECT_EQ(ekf.sparse(), solver == EkfSolver::sparse);
-    EXPECT_EQ(pcrlb.sparse(), solver == EkfSolver::sparse);
+    EXPECT_EQ(ekf.sparse(), solver == LinearSolver::sparse);
+    EXPECT_EQ(pcrlb.sparse(), solver == LinearSolver::sparse);
   }
   out.rmse = std::sqrt(err / (samples * (n - 1)));
   out.bound = std::sqrt(bound / (samples * (n - 1)));
@@ -313,8 +313,8 @@ Tracked track(EkfSolver solver, SensingModel m, int n, double range, int steps, 
 TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoes) {
   for (SensingModel m : {SensingModel::hybrid, SensingModel::ranging}) {
     SCOPED_TRACE(to_string(m));
-    const Tracked dense = track(EkfSolver::dense, m, 90, 15.0, 40, 3);
-    const Tracked sparse = track(EkfSolver::sparse, m, 90, 15.0, 40, 3);
+    const Tracked dense = track(LinearSolver::dense, m, 90, 15.0, 40, 3);
+    const Tracked sparse = track(LinearSolver::sparse, m, 90, 15.0, 40, 3);
     EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
     EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.03);
     EXPECT_EQ(sparse.choices, 1);  // a random walk of 5 cm never closes a pair in by 2 m
@@ -325,8 +325,8 @@ TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoes) {
 // 3-D (azimuth and elevation with the ranges; UAV 2 in the xy-plane, the gauge's partly free
 // node): the same agreement.
 TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoesIn3d) {
-  const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
-  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  const Tracked dense = track(LinearSolver::dense, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
+  const Tracked sparse = track(LinearSolver::sparse, SensingModel::hybrid, 90, 15.0, 30, 2, 0.0, 3);
   EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
   EXPECT_NEAR(sparse.bound / dense.bound, 1.0, 0.03);
   RecordProperty("rmse", std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));
@@ -336,7 +336,7 @@ TEST(EkfSparseMonteCarlo, TracksAsTheExactFilterDoesIn3d) {
 // Hybrid sensing (the well-conditioned case): the covariance the sparse filter claims for its
 // UAVs matches its actual error (consistency), and the error is near the bound.
 TEST(EkfSparseMonteCarlo, ClaimsTheCovarianceItHas) {
-  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 3);
+  const Tracked sparse = track(LinearSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 3);
   EXPECT_NEAR(sparse.rmse / sparse.claimed, 1.0, 0.15);
   EXPECT_LT(sparse.rmse, 1.3 * sparse.bound);
   EXPECT_GT(sparse.rmse, 0.9 * sparse.bound);
@@ -346,8 +346,8 @@ TEST(EkfSparseMonteCarlo, ClaimsTheCovarianceItHas) {
 // pattern is chosen again (the information moved onto it through a factor holding both), and
 // the filter tracks as the exact one does.
 TEST(EkfSparseMonteCarlo, ChoosesItsPatternAgainWhenPairsCloseIn) {
-  const Tracked dense = track(EkfSolver::dense, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
-  const Tracked sparse = track(EkfSolver::sparse, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
+  const Tracked dense = track(LinearSolver::dense, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
+  const Tracked sparse = track(LinearSolver::sparse, SensingModel::hybrid, 200, 8.0, 40, 2, 0.01);
   EXPECT_GT(sparse.choices, 1);
   RecordProperty("choices", sparse.choices);
   RecordProperty("rmse", std::to_string(sparse.rmse) + " vs " + std::to_string(dense.rmse));

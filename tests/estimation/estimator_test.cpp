@@ -72,7 +72,7 @@ TEST(PaperModelMonteCarlo, SparseSamplingOfARangeLimitedSwarm) {
     sensing.max_range_m = 10.0;
     const SensorModel model = SensorModel::from(sensing);
     CrlbOptions o;
-    o.solver = CrlbSolver::sparse;
+    o.solver = LinearSolver::sparse;
     const CrlbResult bound = anchor_free_crlb(nodes, links_within(nodes, {}, 10.0), model, o);
     ASSERT_TRUE(bound.unobservable.empty());
     PaperModel est(model, {});

@@ -23,7 +23,7 @@ namespace {
 SmootherOptions sparse_options(int lag) {
   SmootherOptions o;
   o.actuation_noise_m = 0.05;
-  o.solver = CrlbSolver::sparse;
+  o.solver = LinearSolver::sparse;
   o.sparse_lag = lag;
   return o;
 }
@@ -129,7 +129,7 @@ struct Tracked {
   double claimed = 0.0;  ///< √(mean tr of the smoother's node covariances)
 };
 
-Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps, int trials) {
+Tracked track(LinearSolver solver, SensingModel m, int n, double range, int steps, int trials) {
   Sensing sensing;
   sensing.model = m;
   sensing.max_range_m = range;
@@ -156,7 +156,7 @@ Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps,
     SmootherEstimator smoother(model, {}, o);
     smoother.reset(truth);
     PosteriorCrlbOptions bo;
-    bo.solver = CrlbSolver::dense;
+    bo.solver = LinearSolver::dense;
     PosteriorCrlb pcrlb(model, bo);
     Received r;
     const Points commands = Points::Zero(2, n);
@@ -177,7 +177,7 @@ Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps,
       bound += bound_trace;
       ++samples;
     }
-    EXPECT_EQ(smoother.sparse(), solver == CrlbSolver::sparse);
+    EXPECT_EQ(smoother.sparse(), solver == LinearSolver::sparse);
   }
   Tracked out;
   out.rmse = std::sqrt(err / (samples * (n - 1)));
@@ -192,8 +192,8 @@ Tracked track(CrlbSolver solver, SensingModel m, int n, double range, int steps,
 // here the truth, the swarm holding — the launch learns the frame's heading from θ⁽⁰⁾, which
 // the bound's J₀ = I/σ_max² does not know, and ends far below the bound.
 TEST(SmootherSparseMonteCarlo, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
-  const Tracked dense = track(CrlbSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
-  const Tracked sparse = track(CrlbSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);
+  const Tracked dense = track(LinearSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
+  const Tracked sparse = track(LinearSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);
   EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
   EXPECT_LT(sparse.rmse, 1.2 * sparse.bound);
   EXPECT_NEAR(sparse.rmse / sparse.claimed, 1.0, 0.15);
@@ -213,7 +213,7 @@ TEST(SmootherSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
   SimulationOptions so;
   so.estimator = [](const Scenario& sc) -> std::unique_ptr<Estimator> {
     SmootherOptions o;
-    o.solver = CrlbSolver::sparse;
+    o.solver = LinearSolver::sparse;
     o.actuation_noise_m = sc.control.actuation_noise_m;
     return std::make_unique<SmootherEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
   };

@@ -31,17 +31,19 @@
 
 namespace skein {
 
-/// How the bound is computed: `dense` (Cholesky of J as a dense matrix, n³/3), `sparse`
-/// (range-limited swarms: the supernodal Cholesky factor of J with a METIS ordering, then its
-/// selected inverse, sparse.h — κ only on the pattern of the factor, which holds every κ_i
-/// and the diagonal for tr κ; where J is not definite above the floor, the pivot-floor path
-/// SparseCovariance), `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at
-/// most a quarter of the pairs measure (bench/crlb_bench compares the two paths; the dense
-/// one grows as n³).
-enum class CrlbSolver { automatic, dense, sparse };
+/// How an information matrix is stored and factored — one choice for the CRLB, the posterior
+/// CRLB, the EKF and the smoother. `dense`: a dense matrix and its Cholesky (n³/3). `sparse`
+/// (range-limited swarms): the supernodal Cholesky factor with a METIS ordering and its
+/// selected inverse (src/linalg/sparse.h), κ only on the factor's pattern, which holds every
+/// κ_i and the diagonal for tr κ (where J is not definite above the floor, the bound's
+/// pivot-floor path SparseCovariance); the trackers keep their information on a chordal
+/// pattern. `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at most a
+/// quarter of the pairs measure, the one rule of every user (takes_sparse_path in
+/// src/bounds/fisher.h; bench/crlb_bench compares the two paths).
+enum class LinearSolver { automatic, dense, sparse };
 
 struct CrlbOptions {
-  CrlbSolver solver = CrlbSolver::automatic;
+  LinearSolver solver = LinearSolver::automatic;
   /// automatic: the sparse path from this length of θ — where a range-limited J's sparse
   /// factor with its selected inverse overtakes the dense Cholesky and triangular inverse
   /// (bench/crlb_bench; docs/benchmarks.md). The EKF and the posterior CRLB, which invert

@@ -12,7 +12,7 @@
 // flags (bounds/crlb.h, paper eq. (14)–(15)); the bound is tr J_k⁻¹. The simulator feeds it
 // the truth each step: it is a property of the model, never an estimator's output.
 //
-// Range-limited swarms (CrlbSolver::sparse, or automatic from `sparse_min_parameters`
+// Range-limited swarms (LinearSolver::sparse, or automatic from `sparse_min_parameters`
 // unknowns when at most a quarter of the pairs measure at the first step): J is kept on the
 // chordal fill F of the pairs within the sensing range + a margin, and each prediction
 // replaces the dense (J⁻¹ + Q)⁻¹ by the information of the maximum-determinant completion
@@ -44,7 +44,7 @@ struct ChordalPatternOptions {
 struct PosteriorCrlbOptions {
   double actuation_noise_m = 0.05;  ///< σ_a of the random walk [m per step], ≥ 0
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< eigenvalue floor 1/σ_max² of J
-  CrlbSolver solver = CrlbSolver::automatic;       ///< dense, sparse, or chosen at the first step
+  LinearSolver solver = LinearSolver::automatic;       ///< dense, sparse, or chosen at the first step
   /// automatic: the sparse recursion from this length of θ (the crossover of the bound's).
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
   ChordalPatternOptions pattern;

@@ -42,7 +42,7 @@
 //   ML and its Gauss–Newton updates instead.
 // Its bound is the posterior CRLB of the same model (bounds/posterior_crlb.h), which the
 // simulator runs beside it on the truth.
-// Range-limited swarms (EkfSolver::sparse; automatic from `sparse_min_parameters` unknowns):
+// Range-limited swarms (LinearSolver::sparse; automatic from `sparse_min_parameters` unknowns):
 // the information Y is kept on the chordal fill F of the pairs within the sensing range + a
 // margin, and each prediction is the maximum-determinant completion of (Y⁻¹ + Q) on F
 // (bounds/posterior_crlb.h) — exact in every covariance entry on F (each UAV's block, each
@@ -67,12 +67,6 @@ namespace skein {
 class EkfInformation;
 class SmootherWindow;  // internal (src/estimation/smoother_window.h)
 
-/// How the EKF stores its information: `dense` (the exact filter, P as a dense matrix, n³
-/// per step), `sparse` (range-limited swarms: the information on a chordal pattern, see the
-/// header), `automatic`: sparse from `sparse_min_parameters` unknowns when at most a quarter
-/// of the pairs measure at the first step.
-enum class EkfSolver { automatic, dense, sparse };
-
 struct EkfOptions {
   double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a of the process model [m per step]
   int iterations = 3;               ///< at most this many Gauss–Newton steps per update
@@ -82,7 +76,7 @@ struct EkfOptions {
   double tolerance = 1e-4;
   double gate_sigma = 5.0;          ///< innovations beyond this many σ are rejected
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< eigenvalue floor 1/σ_max² of the information
-  EkfSolver solver = EkfSolver::automatic;
+  LinearSolver solver = LinearSolver::automatic;
   /// automatic: the sparse filter from this length of θ — the same crossover as the bound's
   /// (a sparse factor with its selected inverse against a dense n³ inverse).
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;

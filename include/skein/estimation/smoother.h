@@ -75,7 +75,7 @@ struct SmootherOptions {
   /// The window on dense blocks (`dense`), or on the EKF's chordal pattern (`sparse`, see the
   /// header); `automatic`: sparse from `sparse_min_parameters` unknowns when at most a
   /// quarter of the pairs measure at the first step (the EKF's rule).
-  CrlbSolver solver = CrlbSolver::automatic;
+  LinearSolver solver = LinearSolver::automatic;
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
   /// The sparse window's L (≥ 1), in place of `lag`: its joint factor grows faster than
   /// its length, and this many epochs keep a step of a 1000-UAV swarm within the EKF's
