@@ -67,6 +67,33 @@ inline ResidualForm window_form(double* cost, const std::vector<char>* uncertain
   return form;
 }
 
+/// One range reading's whitened residual r, its derivative ∂r/∂d and its cost (−1: ½ r²) at
+/// the distance d: the gaussian law's exact likelihood when `exact`, else its reference form
+/// at the reference distance (`reference_distance()`, read only there); the lognormal law's
+/// log-range residual.
+struct RangeResidual {
+  double r = 0.0, dr_dd = 0.0, cost = -1.0;
+};
+template <class ReferenceDistance>
+RangeResidual range_residual(double zr, double d, double s0, RangingNoise noise, bool exact,
+                             const ReferenceDistance& reference_distance) {
+  RangeResidual out;
+  if (noise == RangingNoise::gaussian && exact) {
+    const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
+    out.r = (-(zr - d) * zr / (s0 * s0 * d * d * d) + 1.0 / d) / root;   // ∂(−ln f)/∂d / √F
+    out.dr_dd = root;
+    out.cost = (zr - d) * (zr - d) / (2.0 * s0 * s0 * d * d) + std::log(d);
+  } else if (noise == RangingNoise::gaussian) {
+    const double d_ref = std::max(1e-9, reference_distance());
+    out.r = (zr - d) / (s0 * d_ref);
+    out.dr_dd = -1.0 / (s0 * d_ref);
+  } else {
+    out.r = (std::log(zr) - std::log(d)) / s0;
+    out.dr_dd = -1.0 / (s0 * d);
+  }
+  return out;
+}
+
 template <int D, class Spread, class Sink>
 int accumulate_residuals(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
                          const Gauge& gauge, double gate, const Spread& spread, const Sink& sink, Eigen::VectorXd& b,
@@ -75,7 +102,6 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
   using M = Eigen::Matrix<double, D, D>;
   int gated = 0;
   const double sb = model.sigma_bearing_rad;
-  // `entry`: the residual's value in `strike` (row 0 the range, 1.. the angles).
   double cost = 0.0;
   // `entry`: the residual's row in `form.strike` (0 the range, 1.. the angles); `c` its cost.
   auto add = [&](std::size_t l, int entry, int i, int j, const V& g, double r, double c) {
@@ -109,23 +135,11 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
     if (model.ranging() && z.range.size() > 0) {
       const double zr = z.range[e];
       if (is_range_reading(zr, model.noise)) {
-        const double s0 = model.sigma0(link.los);
-        double r, dr_dd, c = -1.0;  // the residual, its derivative along d, its cost (−1: ½ r²)
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
-        if (model.noise == RangingNoise::gaussian && exact) {
-          const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
-          r = (-(zr - d) * zr / (s0 * s0 * d * d * d) + 1.0 / d) / root;   // ∂(−ln f)/∂d / √F
-          dr_dd = root;
-          c = (zr - d) * (zr - d) / (2.0 * s0 * s0 * d * d) + std::log(d);
-        } else if (model.noise == RangingNoise::gaussian) {
-          const double d_ref = std::max(1e-9, (reference.col(link.i) - reference.col(link.j)).norm());
-          r = (zr - d) / (s0 * d_ref);
-          dr_dd = -1.0 / (s0 * d_ref);
-        } else {
-          r = (std::log(zr) - std::log(d)) / s0;
-          dr_dd = -1.0 / (s0 * d);
-        }
-        add(l, 0, link.i, link.j, V(dr_dd * jacobian.transpose()), r, c < 0.0 ? 0.5 * r * r : c);
+        const RangeResidual rr = range_residual(zr, d, model.sigma0(link.los), model.noise, exact, [&] {
+          return (reference.col(link.i) - reference.col(link.j)).norm();
+        });
+        add(l, 0, link.i, link.j, V(rr.dr_dd * jacobian.transpose()), rr.r, rr.cost < 0.0 ? 0.5 * rr.r * rr.r : rr.cost);
       }
     }
     if (model.bearing() && z.bearing.size() > 0 && link.los) {
