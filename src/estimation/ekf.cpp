@@ -17,7 +17,8 @@
 #include "estimation/ekf_information.h"
 #include "estimation/frame_turn.h"
 #include "estimation/residuals.h"
-#include "estimation/smoother_window.h"
+#include "estimation/window.h"
+#include "estimation/window_storage.h"
 
 namespace skein {
 namespace {
@@ -228,7 +229,7 @@ int EkfEstimator::pattern_choices() const { return information_ ? information_->
 
 const Eigen::MatrixXd& EkfEstimator::covariance() const {
   static const Eigen::MatrixXd empty;
-  if (launch_) return launch_->covariance();
+  if (launch_) return *launch_->storage().covariance();
   const Eigen::MatrixXd* c = information_ ? information_->covariance() : nullptr;
   return c ? *c : empty;
 }
@@ -265,7 +266,8 @@ Points EkfEstimator::start(const EstimatorInput& in, EstimateInfo* info) {
     launch.actuation_noise_m = options_.actuation_noise_m;
     launch.gate_sigma = options_.gate_sigma;
     launch.sigma_max_m = options_.sigma_max_m;
-    launch_ = std::make_unique<SmootherWindow>(model_, obstacles_, launch);
+    const WindowPolicy policy{launch.lag, launch.iterations, WindowLaunch::snapshot, 0};
+    launch_ = std::make_unique<TrajectoryWindow>(model_, obstacles_, launch, policy, make_dense_storage(model_, launch));
     launch_->reset(prior_);
     return this->launch(in, info);
   }
@@ -327,14 +329,14 @@ bool EkfEstimator::update_at_reckoning(const EstimatorInput& in, const Points& c
 /// epoch's estimate and marginal covariance.
 Points EkfEstimator::launch(const EstimatorInput& in, EstimateInfo* info) {
   launch_->step(in);
-  const SmootherEpoch& newest = launch_->epochs().back();
+  const WindowEpoch& newest = launch_->epochs().back();
   state_ = newest.nodes;
   if (info) info->unobservable = launch_->unobservable();
   // The window's lag is launch_epochs and nothing is marginalized before it is full: it
   // holds one epoch per step of the launch.
   if (static_cast<int>(launch_->epochs().size()) == options_.launch_epochs) {
     information_ = make_dense_information(model_, gauge_, options_);
-    information_->start(state_, newest.z, launch_->covariance());
+    information_->start(state_, newest.z, *launch_->storage().covariance());
     launch_.reset();
   }
   return state_;

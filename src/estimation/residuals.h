@@ -56,7 +56,7 @@ struct ResidualForm {
   const std::vector<char>* reference_links = nullptr;
 };
 
-/// The smoothers' form of an epoch's measurements (smoother_window.h, smoother_sparse.h): the
+/// The trajectory window's form of an epoch's measurements (window.h, either storage): the
 /// exact likelihood, its cost into `cost`, the links flagged in `uncertain` in the reference
 /// form.
 inline ResidualForm window_form(double* cost, const std::vector<char>* uncertain) {

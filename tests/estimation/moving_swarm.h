@@ -1,5 +1,5 @@
 #pragma once
-// The smoother windows' test swarm (smoother_window_test.cpp, smoother_sparse_test.cpp): 6
+// The trajectory window's test swarm (window_dense_test.cpp, window_chordal_test.cpp): 6
 // nodes that move (so the frame turns: A ≠ I), all pairs measured.
 #include <Eigen/Core>
 #include <cstdint>

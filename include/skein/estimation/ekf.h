@@ -65,7 +65,7 @@
 namespace skein {
 
 class EkfInformation;
-class SmootherWindow;  // internal (src/estimation/smoother_window.h)
+class TrajectoryWindow;  // internal (src/estimation/window.h)
 
 struct EkfOptions {
   double actuation_noise_m = PosteriorCrlbOptions{}.actuation_noise_m;  ///< σ_a of the process model [m per step]
@@ -114,7 +114,7 @@ class EkfEstimator final : public Estimator {
   bool update_at_reckoning(const EstimatorInput& in, const Points& commands, const Points& predicted,
                            const Measurements& z, EstimateInfo* info);
   std::unique_ptr<EkfInformation> information_;  ///< dense or chordal (src/estimation/ekf_information.h)
-  std::unique_ptr<SmootherWindow> launch_;       ///< the smoother's window while the launch lasts
+  std::unique_ptr<TrajectoryWindow> launch_;     ///< the smoother's dense window while the launch lasts
   std::optional<Points> reckoned_;  ///< sparse path: the reckoning while the launch linearizes there
   int launch_left_ = 0;             ///< its epochs still to come
   SensorModel model_;

@@ -13,7 +13,7 @@
 //   Gauss–Newton on the window: the normal equations are block tridiagonal (one block per
 //   epoch), factored by a block Cholesky oldest first; the newest block's Schur complement is
 //   the newest epoch's marginal information, whose inverse is the reported covariance. Each
-//   epoch keeps its linearization and its block of the factor (estimation/smoother_window.h).
+//   epoch keeps its linearization and its block of the factor (src/estimation/window_dense.h).
 //   While the launch is in the window (its first L epochs) every step relinearizes the whole
 //   window, with step control on the exact cost and a restart from dead reckoning — the
 //   launch's 2 m spacing is where a filter's linearization fails. After it, a step is
@@ -30,7 +30,7 @@
 //   EKF's, with a 1/σ_max² prior.
 // Range-limited swarms (`solver`; automatic from `sparse_min_parameters` unknowns, as the
 // EKF): the window's blocks are kept on the chordal pattern F of the EKF's sparse path and the
-// whole window is one sparse factor per Gauss–Newton step (src/estimation/smoother_sparse.h).
+// whole window is one sparse factor per Gauss–Newton step (src/estimation/window_chordal.h).
 // Marginalizing the oldest epoch is then the sparse EKF's prediction (the maximum-determinant
 // completion on F), the motion's Jacobian is the identity (the frame's per-step turn kept in
 // the offsets, as the EKF's P⁻ = P⁺ + Q), the dense Q⁻¹ enters by Woodbury, and the window
@@ -51,8 +51,7 @@
 
 namespace skein {
 
-class SmootherWindow;        // internal (src/estimation/smoother_window.h)
-class SparseSmootherWindow;  // internal (src/estimation/smoother_sparse.h)
+class TrajectoryWindow;  // internal (src/estimation/window.h)
 
 struct SmootherOptions {
   int lag = 20;  ///< L: at most this many epochs relinearized together (≥ 1)
@@ -116,8 +115,8 @@ class SmootherEstimator final : public Estimator {
   std::vector<Box> obstacles_;
   SmootherOptions options_;
   Points launch_;
-  std::unique_ptr<SmootherWindow> w_;
-  std::unique_ptr<SparseSmootherWindow> sparse_;
+  std::unique_ptr<TrajectoryWindow> w_;  ///< on dense or chordal storage, from the first step
+  bool sparse_ = false;                   ///< the chordal storage
 };
 
 }  // namespace skein

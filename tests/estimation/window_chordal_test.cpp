@@ -1,7 +1,8 @@
-// The smoother's sparse window (src/estimation/smoother_sparse.h): its gradient against a
-// numerical derivative of its cost, its Woodbury step against a dense solve of the whole
-// Hessian, its marginalization against the dense Schur complement where the pattern is
-// complete; and the sparse smoother in the loop against its bound and against the dense one.
+// The trajectory window on its chordal storage (src/estimation/window_chordal.h): its
+// gradient against a numerical derivative of its cost, its Woodbury step against a dense
+// solve of the whole Hessian, its marginalization against the dense Schur complement where
+// the pattern is complete; and the sparse smoother in the loop against its bound and against
+// the dense one.
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
@@ -9,7 +10,8 @@
 #include <random>
 
 #include "estimation/moving_swarm.h"
-#include "estimation/smoother_sparse.h"
+#include "estimation/window.h"
+#include "estimation/window_chordal.h"
 #include "jacobian_check.h"
 #include "skein/bounds/posterior_crlb.h"
 #include "skein/core/frame.h"
@@ -30,11 +32,20 @@ SmootherOptions sparse_options(int lag) {
 
 /// A window of `epochs` epochs on the moving 6-node swarm, all pairs measured (so the pattern
 /// is complete), every epoch then moved off its optimum and relinearized there.
+/// The sparse smoother's window rules for `lag`.
+WindowPolicy sparse_policy(int lag) {
+  const SmootherOptions o = sparse_options(lag);
+  return {o.sparse_lag, o.sparse_iterations, WindowLaunch::reckoning, o.launch_epochs};
+}
+
 struct Fixture {
   SensorModel model = SensorModel::from(Sensing{});
-  SparseSmootherWindow window;
+  TrajectoryWindow window;
+  ChordalStorage& storage;
 
-  Fixture(int epochs, int lag, std::uint64_t seed = 5) : window(model, {}, sparse_options(lag)) {
+  Fixture(int epochs, int lag, std::uint64_t seed = 5)
+      : window(model, {}, sparse_options(lag), sparse_policy(lag), make_chordal_storage(model, sparse_options(lag))),
+        storage(dynamic_cast<ChordalStorage&>(window.storage())) {
     test::fly_moving_swarm(window, model, epochs, seed);
   }
 
@@ -55,7 +66,7 @@ struct Fixture {
 // descent() is −∇ of cost(): prior, motions with the dense Q⁻¹, measurements' exact
 // likelihood; central differences on every coordinate of a 4-epoch window, each epoch
 // relinearized at each displaced point.
-TEST(SparseSmootherWindow, DescentIsTheCostsNegativeGradient) {
+TEST(ChordalWindow, DescentIsTheCostsNegativeGradient) {
   Fixture f(4, 4);
   ASSERT_EQ(f.window.epochs().size(), 4u);
   const Eigen::VectorXd theta = f.stacked();
@@ -69,12 +80,12 @@ TEST(SparseSmootherWindow, DescentIsTheCostsNegativeGradient) {
 
 // The Woodbury step (sparse factor of M_s, rank-(w−1) correction for the motions' dense Q⁻¹)
 // is the dense solve of the whole window's Hessian M.
-TEST(SparseSmootherWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
+TEST(ChordalWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
   Fixture f(4, 4);
-  const Eigen::MatrixXd m = f.window.hessian();
+  const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
   const Eigen::VectorXd r = f.window.descent();
   const Eigen::VectorXd expected = m.ldlt().solve(r);
-  const Eigen::VectorXd step = f.window.newton_step(r);
+  const Eigen::VectorXd step = f.storage.step(f.window.epochs(), r);
   EXPECT_LT((step - expected).norm(), 1e-8 * expected.norm());
   EXPECT_FALSE(f.window.degenerate());
 }
@@ -82,25 +93,25 @@ TEST(SparseSmootherWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
 // On a complete pattern the maximum-determinant completion is the matrix itself, so
 // marginalizing the oldest epoch is exactly the Schur complement of its own factors:
 // Y₁ = (Λ₀⁻¹ + Q₁)⁻¹, μ₁ = θ̄₀ + Λ₀⁻¹ (b̄₀ − Y (θ̄₀ − μ)) + c₁, Λ₀ = Y + H₀.
-TEST(SparseSmootherWindow, MarginalizingIsTheSchurComplementOnACompletePattern) {
+TEST(ChordalWindow, MarginalizingIsTheSchurComplementOnACompletePattern) {
   Fixture f(3, 4);
-  const SparseEpoch& e0 = f.window.epochs()[0];
-  const SparseEpoch& e1 = f.window.epochs()[1];
-  const Eigen::MatrixXd y = Eigen::MatrixXd(f.window.prior_information());
-  const Eigen::MatrixXd lambda = y + Eigen::MatrixXd(e0.fisher);
+  const WindowEpoch& e0 = f.window.epochs()[0];
+  const WindowEpoch& e1 = f.window.epochs()[1];
+  const Eigen::MatrixXd y = Eigen::MatrixXd(f.storage.prior_information());
+  const Eigen::MatrixXd lambda = y + Eigen::MatrixXd(f.storage.blocks(0).fisher);
   const Eigen::MatrixXd q = process_noise(e1.predicted, f.window.gauge(), 0.05);
   const Eigen::MatrixXd expected = (lambda.inverse() + q).inverse();
   const Eigen::VectorXd mean =
-      e0.at + lambda.ldlt().solve(e0.descent - y * (e0.at - f.window.prior_mean())) + e1.offset;
+      e0.at + lambda.ldlt().solve(e0.descent - y * (e0.at - f.storage.prior_mean())) + e1.offset;
   f.window.marginalize_oldest();
   ASSERT_EQ(f.window.epochs().size(), 2u);
-  const Eigen::MatrixXd got = Eigen::MatrixXd(f.window.prior_information());
+  const Eigen::MatrixXd got = Eigen::MatrixXd(f.storage.prior_information());
   EXPECT_LT((got - expected).norm(), 1e-8 * expected.norm());
-  EXPECT_LT((f.window.prior_mean() - mean).norm(), 1e-9 * mean.norm());
+  EXPECT_LT((f.storage.prior_mean() - mean).norm(), 1e-9 * mean.norm());
 }
 
 // Its window holds `sparse_lag` epochs, and the estimator says which path it runs.
-TEST(SparseSmootherWindow, HoldsItsLagAndTheEstimatorReportsThePath) {
+TEST(ChordalWindow, HoldsItsLagAndTheEstimatorReportsThePath) {
   Fixture f(6, 3);
   EXPECT_EQ(f.window.epochs().size(), 3u);
   SmootherEstimator sparse(SensorModel::from(Sensing{}), {}, sparse_options(3));

@@ -1,13 +1,15 @@
-// The smoother's window (src/estimation/smoother_window.h): its gradient and Hessian against
-// numerical derivatives of its cost, its block factor against a dense solve, and the
-// marginalization against the window it replaces.
+// The trajectory window on its dense storage (src/estimation/window_dense.h): its gradient
+// and Hessian against numerical derivatives of its cost, its block factor against a dense
+// solve, and the marginalization against the window it replaces.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <random>
 
 #include "estimation/moving_swarm.h"
 #include "estimation/residuals.h"
-#include "estimation/smoother_window.h"
+#include "estimation/window.h"
+#include "estimation/window_dense.h"
 #include "skein/bounds/crlb.h"
 #include "skein/core/frame.h"
 
@@ -24,7 +26,8 @@ SmootherOptions moving_options() {
 
 struct Fixture {
   SensorModel model = SensorModel::from(Sensing{});
-  SmootherWindow window{model, {}, moving_options()};
+  TrajectoryWindow window{model, {}, moving_options(), WindowPolicy{}, make_dense_storage(model, moving_options())};
+  DenseStorage& storage = dynamic_cast<DenseStorage&>(window.storage());
 
   explicit Fixture(int epochs, std::uint64_t seed = 5) { test::fly_moving_swarm(window, model, epochs, seed); }
 
@@ -58,10 +61,10 @@ Eigen::VectorXd stack(const std::vector<Eigen::VectorXd>& parts) {
 
 // r = −∇cost: central differences of the window's cost, every epoch relinearized at each
 // displaced point (the measurements' cost is exact there).
-TEST(SmootherWindow, DescentIsMinusTheGradientOfTheCost) {
+TEST(DenseWindow, DescentIsMinusTheGradientOfTheCost) {
   Fixture f(4);
   const Eigen::VectorXd theta = f.stacked();
-  const Eigen::VectorXd r = stack(f.window.descent());
+  const Eigen::VectorXd r = f.window.descent();
   for (Eigen::Index k = 0; k < theta.size(); ++k) {
     const double h = 1e-6;
     Eigen::VectorXd t = theta;
@@ -79,19 +82,20 @@ TEST(SmootherWindow, DescentIsMinusTheGradientOfTheCost) {
 // M − blockdiag(H_j) is the exact Hessian of the prior and the motion (second differences of
 // the cost with the measurements' linearization held), and each H_j is the Fisher information
 // of its epoch at its estimate.
-TEST(SmootherWindow, HessianIsTheMotionPriorAndFisher) {
+TEST(DenseWindow, HessianIsTheMotionPriorAndFisher) {
   Fixture f(4);
-  const Eigen::MatrixXd m = f.window.hessian();
+  const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
   const Eigen::Index n = f.window.gauge().size;
   // The frame turns between epochs, so A ≠ I and A against Aᵀ is told apart.
-  const Eigen::MatrixXd& turn = f.window.epochs()[1].rotation;
+  const Eigen::MatrixXd& turn = f.storage.blocks(1).rotation;
   ASSERT_GT((turn - Eigen::MatrixXd::Identity(turn.rows(), turn.cols())).norm(), 1e-3);
   Eigen::MatrixXd quadratic = m;
   for (std::size_t j = 0; j < f.window.epochs().size(); ++j) {
-    const SmootherEpoch& e = f.window.epochs()[j];
+    const WindowEpoch& e = f.window.epochs()[j];
+    const Eigen::MatrixXd& h = f.storage.blocks(j).fisher;
     const Eigen::MatrixXd fisher = fisher_information(e.nodes, e.z.links, f.model, f.window.gauge());
-    EXPECT_LT((e.fisher - fisher).norm(), 1e-9 * fisher.norm()) << "epoch " << j;
-    quadratic.block(static_cast<Eigen::Index>(j) * n, static_cast<Eigen::Index>(j) * n, n, n) -= e.fisher;
+    EXPECT_LT((h - fisher).norm(), 1e-9 * fisher.norm()) << "epoch " << j;
+    quadratic.block(static_cast<Eigen::Index>(j) * n, static_cast<Eigen::Index>(j) * n, n, n) -= h;
   }
   const Eigen::VectorXd theta = f.stacked();
   auto cost = [&](const Eigen::VectorXd& t) {
@@ -116,38 +120,38 @@ TEST(SmootherWindow, HessianIsTheMotionPriorAndFisher) {
 
 // The block factor's minimizer is the dense solve of M θ = b (b = r + M θ), and the newest
 // block's inverse is the newest epoch's block of M⁻¹.
-TEST(SmootherWindow, FactorSolvesTheDenseSystem) {
+TEST(DenseWindow, FactorSolvesTheDenseSystem) {
   Fixture f(5);
-  f.window.factor();
-  const Eigen::MatrixXd m = f.window.hessian();
-  const Eigen::VectorXd b = stack(f.window.descent()) + m * f.stacked();
+  f.storage.factor(f.window.epochs());
+  const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
+  const Eigen::VectorXd b = f.window.descent() + m * f.stacked();
   const Eigen::LLT<Eigen::MatrixXd> dense(m);
   ASSERT_EQ(dense.info(), Eigen::Success);
   const Eigen::VectorXd expected = dense.solve(b);
-  const Eigen::VectorXd got = stack(f.window.solve());
+  const Eigen::VectorXd got = stack(f.storage.solve(f.window.epochs()));
   EXPECT_LT((got - expected).norm(), 1e-9 * expected.norm());
   const Eigen::Index n = f.window.gauge().size;
   const Eigen::MatrixXd inverse = dense.solve(Eigen::MatrixXd::Identity(m.rows(), m.cols()));
-  const Eigen::MatrixXd newest = f.window.block_inverse(f.window.epochs().size() - 1);
+  const Eigen::MatrixXd newest = f.storage.block_inverse(f.window.epochs().size() - 1);
   EXPECT_LT((newest - inverse.bottomRightCorner(n, n)).norm(), 1e-9 * newest.norm());
 }
 
 // Marginalizing the oldest epoch leaves the minimizer of the other epochs and the newest
 // covariance as they were.
-TEST(SmootherWindow, MarginalizationKeepsTheOtherEpochs) {
+TEST(DenseWindow, MarginalizationKeepsTheOtherEpochs) {
   Fixture f(5);
-  f.window.factor();
-  const std::vector<Eigen::VectorXd> before = f.window.solve();
-  const Eigen::MatrixXd newest = f.window.block_inverse(f.window.epochs().size() - 1);
+  f.storage.factor(f.window.epochs());
+  const std::vector<Eigen::VectorXd> before = f.storage.solve(f.window.epochs());
+  const Eigen::MatrixXd newest = f.storage.block_inverse(f.window.epochs().size() - 1);
   f.window.marginalize_oldest();
   ASSERT_EQ(f.window.epochs().size(), before.size() - 1);
   // Refactor everything from the new prior: the dense system of the smaller window.
   f.window.relinearize(0);
-  f.window.factor();
-  const std::vector<Eigen::VectorXd> after = f.window.solve();
+  f.storage.factor(f.window.epochs());
+  const std::vector<Eigen::VectorXd> after = f.storage.solve(f.window.epochs());
   for (std::size_t j = 0; j < after.size(); ++j)
     EXPECT_LT((after[j] - before[j + 1]).norm(), 1e-8 * before[j + 1].norm()) << "epoch " << j;
-  const Eigen::MatrixXd now = f.window.block_inverse(f.window.epochs().size() - 1);
+  const Eigen::MatrixXd now = f.storage.block_inverse(f.window.epochs().size() - 1);
   EXPECT_LT((now - newest).norm(), 1e-8 * newest.norm());
 }
 

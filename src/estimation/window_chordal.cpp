@@ -1,5 +1,5 @@
-// The smoother's sparse window (smoother_sparse.h).
-#include "estimation/smoother_sparse.h"
+// The trajectory window's chordal storage (window_chordal.h).
+#include "estimation/window_chordal.h"
 
 #include <Eigen/Cholesky>
 #include <algorithm>
@@ -8,14 +8,8 @@
 #include <stdexcept>
 #include <string>
 
-#include "estimation/smoother_window.h"
-#include "skein/estimation/localizer.h"
-#include "skein/bounds/posterior_crlb.h"
-
 namespace skein {
 namespace {
-
-constexpr int kHalvings = 4;  ///< step halvings before a Gauss–Newton step is refused
 
 [[noreturn]] void fail(const char* what) { throw std::runtime_error(std::string("smoother (sparse): ") + what); }
 
@@ -36,7 +30,7 @@ std::vector<double> spread_of(const std::vector<Eigen::Matrix3d>& blocks) {
 }
 
 /// ½ mᵀ Q⁻¹ m with Q⁻¹ = I/σ² − u uᵀ, and Q⁻¹ m.
-double motion_cost(const Eigen::VectorXd& m, const Eigen::VectorXd& u, double sigma, Eigen::VectorXd* qm = nullptr) {
+double motion_misfit(const Eigen::VectorXd& m, const Eigen::VectorXd& u, double sigma, Eigen::VectorXd* qm = nullptr) {
   const double um = u.dot(m);
   if (qm) *qm = m / (sigma * sigma) - u * um;
   return 0.5 * (m.squaredNorm() / (sigma * sigma) - um * um);
@@ -44,70 +38,49 @@ double motion_cost(const Eigen::VectorXd& m, const Eigen::VectorXd& u, double si
 
 }  // namespace
 
-SparseSmootherWindow::SparseSmootherWindow(const SensorModel& model, std::vector<Box> obstacles,
-                                           const SmootherOptions& options)
+ChordalStorage::ChordalStorage(const SensorModel& model, const SmootherOptions& options)
     : model_(model),
-      obstacles_(std::move(obstacles)),
       options_(options),
       sigma_(std::max(options.actuation_noise_m, options.process_noise_floor_m)),
       radius_(model.max_range_m + options.pattern.margin_m) {}
 
-void SparseSmootherWindow::reset(const Points& launch) {
-  launch_ = launch;
-  gauge_ = Gauge::anchor_free(static_cast<int>(launch.rows()), static_cast<int>(launch.cols()));
-  epochs_.clear();
+void ChordalStorage::reset(const Gauge& gauge) {
+  gauge_ = gauge;
+  blocks_.clear();
   chain_ = InformationChain{};
   joint_epochs_ = 0;
   node_cov_.clear();
 }
 
-/// The first epoch at the launch formation θ⁽⁰⁾ (UAV 1 where the frame puts it), the prior
-/// N(θ⁽⁰⁾, σ_max² I) — the posterior CRLB's J₀ — on the pattern chosen there.
-void SparseSmootherWindow::start(const EstimatorInput& in) {
-  SparseEpoch e;
-  e.nodes = launch_;
-  e.nodes.col(1) = in.known.col(1);
-  e.theta = pack(e.nodes, gauge_);
-  e.predicted = e.nodes;
-  e.reckoned = e.nodes;
-  launch_left_ = options_.launch_epochs;
-  e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+/// The prior N(θ_0, σ_max² I) — the posterior CRLB's J₀ — on the pattern chosen at the first
+/// epoch.
+void ChordalStorage::start(WindowEpochs& epochs) {
+  const WindowEpoch& e = epochs.front();
   if (!chain_.choose(e.nodes, radius_, e.z.links, gauge_)) fail("the pattern cannot be chosen");
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
   Eigen::SparseMatrix<double> y(gauge_.size, gauge_.size);
   y.setIdentity();
   prior_ = add_on_pattern(chain_.factor.factor_pattern(), y * floor);
   prior_mean_ = e.theta;
-  e.uncertain = uncertain_los(e.z, e.nodes, std::vector<double>(gauge_.node_count(), options_.sigma_max_m),
-                              in.frame, obstacles_);
-  epochs_.assign(1, std::move(e));
-  relinearize(0);
+  blocks_.assign(1, ChordalBlocks{});
 }
 
-/// The new epoch: the prediction from the newest (the commands, the frame's turn), Q's
-/// rank-one direction there, its links on F (F chosen again when too many are off it), its
-/// LOS flags and gate verdicts against the predicted covariance's blocks.
-void SparseSmootherWindow::arrive(const EstimatorInput& in) {
-  const SparseEpoch& last = epochs_.back();
-  const Points hold = Points::Zero(last.nodes.rows(), last.nodes.cols() - 1);
-  SparseEpoch e;
-  const Points& commands = in.commands ? *in.commands : hold;
-  e.nodes = predict_positions(last.nodes, commands, in.known, in.user_motion);
-  e.predicted = e.nodes;
-  if (launch_left_ > 0) e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
-  e.theta = pack(e.nodes, gauge_);
-  e.offset = e.theta - last.theta;
+/// Q's rank-one direction at the prediction, its links on F (F chosen again when too many
+/// are off it), its LOS flags and gate verdicts against the predicted covariance's blocks.
+void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::MatrixXd&, const RelativeFrame& frame,
+                            const std::vector<Box>& boxes) {
+  ChordalBlocks k;
+  e.offset = e.theta - epochs.back().theta;
   const Eigen::VectorXd v = rotation_direction(e.nodes, gauge_);
   const double d1 = std::max(1e-3, e.nodes.col(1).norm());
-  e.u = v / (sigma_ * std::sqrt(d1 * d1 + v.squaredNorm()));
-  e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+  k.u = v / (sigma_ * std::sqrt(d1 * d1 + v.squaredNorm()));
   const PredictedBlocks p = predicted_blocks(e.z, e.nodes);
   const std::vector<std::size_t> off = chain_.off_pattern(e.z.links, gauge_);
   if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(e.z.links.size()))
-    repattern(e.nodes, e.z.links);
+    repattern(e.nodes, e.z.links, epochs);
   else
     leave_out(e.z, off);
-  e.uncertain = uncertain_los(e.z, e.nodes, spread_of(p.node), in.frame, obstacles_);
+  e.uncertain = uncertain_los(e.z, e.nodes, spread_of(p.node), frame, boxes);
   Eigen::SparseMatrix<double> a;
   Eigen::VectorXd b;
   std::vector<Eigen::MatrixXd> own;
@@ -115,13 +88,12 @@ void SparseSmootherWindow::arrive(const EstimatorInput& in) {
   form.strike = &e.z;
   const Measurements z = e.z;
   sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, a, b, own, form);
-  epochs_.push_back(std::move(e));
-  relinearize(epochs_.size() - 1);
+  blocks_.push_back(std::move(k));
 }
 
 /// P⁻ = P + Q of the new epoch on the blocks the gate reads: the newest epoch's covariance
 /// (newest_covariance) and Q = σ² I + (σ/d1)² v vᵀ at `predicted`.
-PredictedBlocks SparseSmootherWindow::predicted_blocks(const Measurements& z, const Points& predicted) const {
+PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Points& predicted) const {
   const Eigen::VectorXd v = rotation_direction(predicted, gauge_);
   const double d1 = std::max(1e-3, predicted.col(1).norm());
   const double s2 = sigma_ * sigma_, c = s2 / (d1 * d1);
@@ -144,8 +116,8 @@ PredictedBlocks SparseSmootherWindow::predicted_blocks(const Measurements& z, co
 
 /// Entry (r, c) of θ of the newest epoch's marginal covariance M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ, after
 /// keep_covariance(): M_s⁻¹ from its selected inverse (0 off its pattern).
-double SparseSmootherWindow::newest_covariance(Eigen::Index r, Eigen::Index c) const {
-  const Eigen::Index base = static_cast<Eigen::Index>(epochs_.size() - 1) * gauge_.size;
+double ChordalStorage::newest_covariance(Eigen::Index r, Eigen::Index c) const {
+  const Eigen::Index base = static_cast<Eigen::Index>(newest_) * gauge_.size;
   double x = joint_.inverse(base + r, base + c);
   if (g_.cols() > 0) x += gs_.row(base + r).dot(g_.row(base + c));
   return x;
@@ -154,64 +126,54 @@ double SparseSmootherWindow::newest_covariance(Eigen::Index r, Eigen::Index c) c
 /// F chosen again at `nodes` for `links`: the prior moved onto it through the selected
 /// inverse of a factor holding both patterns, as the sparse EKF's information; the window's
 /// epochs leave out the links the new F does not hold.
-void SparseSmootherWindow::repattern(const Points& nodes, const std::vector<Link>& links) {
+void ChordalStorage::repattern(const Points& nodes, const std::vector<Link>& links, WindowEpochs& epochs) {
   chain_.information = prior_;
   if (!chain_.choose(nodes, radius_, links, gauge_) || !chain_.factor.complete()) fail("the pattern cannot be re-chosen");
   prior_ = chain_.factor.product();
-  for (std::size_t j = 0; j < epochs_.size(); ++j) {
-    leave_out(epochs_[j].z, chain_.off_pattern(epochs_[j].z.links, gauge_));
-    relinearize(j);
+  for (std::size_t j = 0; j < epochs.size(); ++j) {
+    leave_out(epochs[j].z, chain_.off_pattern(epochs[j].z.links, gauge_));
+    linearize(j, epochs[j]);
   }
 }
 
-void SparseSmootherWindow::set(std::size_t j, const Eigen::VectorXd& theta) {
-  epochs_[j].theta = theta;
-  unpack(theta, gauge_, epochs_[j].nodes);
-}
-
-void SparseSmootherWindow::relinearize(std::size_t j) {
-  SparseEpoch& e = epochs_[j];
-  sparse_normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, e.fisher, e.descent, e.own,
-                          window_form(&e.cost, &e.uncertain));
+void ChordalStorage::linearize(std::size_t j, WindowEpoch& e) {
+  sparse_normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher, e.descent,
+                          e.own, window_form(&e.cost, &e.uncertain));
   e.at = e.theta;
-}
-
-void SparseSmootherWindow::relinearize_all() {
-  for (std::size_t j = 0; j < epochs_.size(); ++j) relinearize(j);
 }
 
 /// Epoch 0's own factors — the prior and its measurements at θ̄_0 — into the prior of epoch 1
 /// (see the header).
-void SparseSmootherWindow::marginalize_oldest() {
-  const SparseEpoch& oldest = epochs_[0];
-  const SparseEpoch& next = epochs_[1];
+void ChordalStorage::marginalize_oldest(const WindowEpochs& epochs) {
+  const WindowEpoch& oldest = epochs[0];
+  const WindowEpoch& next = epochs[1];
   Eigen::VectorXd shift = oldest.descent - prior_ * (oldest.at - prior_mean_);
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  if (!chain_.set_information(prior_, oldest.fisher, floor, &shift)) fail("the oldest epoch cannot be marginalized");
+  if (!chain_.set_information(prior_, blocks_[0].fisher, floor, &shift))
+    fail("the oldest epoch cannot be marginalized");
   prior_mean_ = oldest.at + shift + next.offset;
   chain_.add_process_noise(sigma_, next.predicted, gauge_);
   prior_ = chain_.predicted_information(gauge_);
-  epochs_.pop_front();
+  blocks_.pop_front();
 }
 
-double SparseSmootherWindow::cost() const {
-  const Eigen::VectorXd d0 = epochs_[0].theta - prior_mean_;
-  double c = 0.5 * d0.dot(prior_ * d0);
-  for (std::size_t j = 0; j < epochs_.size(); ++j) {
-    c += epochs_[j].cost;
-    if (j > 0) c += motion_cost(epochs_[j].theta - epochs_[j - 1].theta - epochs_[j].offset, epochs_[j].u, sigma_);
-  }
-  return c;
+double ChordalStorage::prior_cost(const WindowEpochs& epochs) const {
+  const Eigen::VectorXd d0 = epochs[0].theta - prior_mean_;
+  return 0.5 * d0.dot(prior_ * d0);
 }
 
-Eigen::VectorXd SparseSmootherWindow::descent() const {
+double ChordalStorage::motion_cost(const WindowEpochs& epochs, std::size_t j) const {
+  return motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, sigma_);
+}
+
+Eigen::VectorXd ChordalStorage::descent(const WindowEpochs& epochs) const {
   const Eigen::Index n = gauge_.size;
-  Eigen::VectorXd r(n * static_cast<Eigen::Index>(epochs_.size()));
-  for (std::size_t j = 0; j < epochs_.size(); ++j) r.segment(static_cast<Eigen::Index>(j) * n, n) = epochs_[j].descent;
-  r.head(n) -= prior_ * (epochs_[0].theta - prior_mean_);
-  for (std::size_t j = 1; j < epochs_.size(); ++j) {
+  Eigen::VectorXd r(n * static_cast<Eigen::Index>(epochs.size()));
+  for (std::size_t j = 0; j < epochs.size(); ++j) r.segment(static_cast<Eigen::Index>(j) * n, n) = epochs[j].descent;
+  r.head(n) -= prior_ * (epochs[0].theta - prior_mean_);
+  for (std::size_t j = 1; j < epochs.size(); ++j) {
     Eigen::VectorXd qm;
-    motion_cost(epochs_[j].theta - epochs_[j - 1].theta - epochs_[j].offset, epochs_[j].u, sigma_, &qm);
+    motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, sigma_, &qm);
     r.segment(static_cast<Eigen::Index>(j) * n, n) -= qm;
     r.segment(static_cast<Eigen::Index>(j - 1) * n, n) += qm;
   }
@@ -222,9 +184,9 @@ Eigen::VectorXd SparseSmootherWindow::descent() const {
 /// written straight into the joint pattern's values. Its column j n + c holds, rows ascending,
 /// the coupling to epoch j − 1 (j > 0), F's column c shifted to epoch j, the coupling to epoch
 /// j + 1 (j < w − 1); Y has F's structure and each H_j a part of it.
-const Eigen::SparseMatrix<double>& SparseSmootherWindow::sparse_hessian() {
+const Eigen::SparseMatrix<double>& ChordalStorage::sparse_hessian(std::size_t epochs) {
   const int n = gauge_.size;
-  const auto w = static_cast<int>(epochs_.size());
+  const auto w = static_cast<int>(epochs);
   const double q = 1.0 / (sigma_ * sigma_);
   const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
   if (prior_.nonZeros() != f.nonZeros()) fail("the prior is off the pattern");
@@ -235,7 +197,7 @@ const Eigen::SparseMatrix<double>& SparseSmootherWindow::sparse_hessian() {
   const int* f_outer = f.outerIndexPtr();
   const int* f_inner = f.innerIndexPtr();
   for (int j = 0; j < w; ++j) {
-    const Eigen::SparseMatrix<double>& h = epochs_[static_cast<std::size_t>(j)].fisher;
+    const Eigen::SparseMatrix<double>& h = blocks_[static_cast<std::size_t>(j)].fisher;
     for (int c = 0; c < n; ++c) {
       int p = outer[j * n + c];
       if (j > 0) value[p++] = -q;
@@ -257,24 +219,24 @@ const Eigen::SparseMatrix<double>& SparseSmootherWindow::sparse_hessian() {
   return m;
 }
 
-Eigen::VectorXd SparseSmootherWindow::motion_direction(std::size_t j) const {
+Eigen::VectorXd ChordalStorage::motion_direction(std::size_t j, std::size_t w) const {
   const Eigen::Index n = gauge_.size;
-  Eigen::VectorXd b = Eigen::VectorXd::Zero(n * static_cast<Eigen::Index>(epochs_.size()));
-  b.segment(static_cast<Eigen::Index>(j) * n, n) = epochs_[j].u;
-  b.segment(static_cast<Eigen::Index>(j - 1) * n, n) = -epochs_[j].u;
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n * static_cast<Eigen::Index>(w));
+  b.segment(static_cast<Eigen::Index>(j) * n, n) = blocks_[j].u;
+  b.segment(static_cast<Eigen::Index>(j - 1) * n, n) = -blocks_[j].u;
   return b;
 }
 
-Eigen::MatrixXd SparseSmootherWindow::hessian() const {
+Eigen::MatrixXd ChordalStorage::hessian(const WindowEpochs& epochs) const {
   const Eigen::Index n = gauge_.size;
-  const auto w = static_cast<Eigen::Index>(epochs_.size());
+  const auto w = static_cast<Eigen::Index>(epochs.size());
   const double q = 1.0 / (sigma_ * sigma_);
   Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n * w, n * w);
   m.topLeftCorner(n, n) = Eigen::MatrixXd(prior_);
   for (Eigen::Index j = 0; j < w; ++j) {
-    m.block(j * n, j * n, n, n) += Eigen::MatrixXd(epochs_[static_cast<std::size_t>(j)].fisher);
+    m.block(j * n, j * n, n, n) += Eigen::MatrixXd(blocks_[static_cast<std::size_t>(j)].fisher);
     if (j == 0) continue;
-    const Eigen::VectorXd& u = epochs_[static_cast<std::size_t>(j)].u;
+    const Eigen::VectorXd& u = blocks_[static_cast<std::size_t>(j)].u;
     Eigen::MatrixXd qi = Eigen::MatrixXd::Identity(n, n) * q - u * u.transpose();  // Q_j⁻¹
     m.block(j * n, j * n, n, n) += qi;
     m.block((j - 1) * n, (j - 1) * n, n, n) += qi;
@@ -286,8 +248,7 @@ Eigen::MatrixXd SparseSmootherWindow::hessian() const {
 
 /// The joint pattern for the window's length and F (F on each diagonal block, the couplings'
 /// diagonals), analysed again when either changed.
-void SparseSmootherWindow::analyze_window() {
-  const std::size_t w = epochs_.size();
+void ChordalStorage::analyze_window(std::size_t w) {
   if (joint_epochs_ == w && joint_choice_ == chain_.choices) return;
   const Eigen::Index n = gauge_.size;
   std::vector<Eigen::Triplet<double>> t;
@@ -311,10 +272,11 @@ void SparseSmootherWindow::analyze_window() {
 
 /// M⁻¹ r by Woodbury (see the header). M_s takes a ridge of 1/σ_max² where it is not
 /// definite, and S⁻¹ is left out where S is not: the step is then reported degenerate.
-Eigen::VectorXd SparseSmootherWindow::newton_step(const Eigen::VectorXd& r) {
-  const std::size_t w = epochs_.size();
-  analyze_window();
-  const Eigen::SparseMatrix<double>& m = sparse_hessian();
+Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::VectorXd& r) {
+  const std::size_t w = epochs.size();
+  analyze_window(w);
+  newest_ = w - 1;
+  const Eigen::SparseMatrix<double>& m = sparse_hessian(w);
   if (!joint_.factorize(m)) {
     degenerate_ = true;
     const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
@@ -326,7 +288,7 @@ Eigen::VectorXd SparseSmootherWindow::newton_step(const Eigen::VectorXd& r) {
   g_.resize(r.size(), static_cast<Eigen::Index>(w) - 1);
   Eigen::MatrixXd b(r.size(), g_.cols());
   for (std::size_t j = 1; j < w; ++j) {
-    b.col(static_cast<Eigen::Index>(j) - 1) = motion_direction(j);
+    b.col(static_cast<Eigen::Index>(j) - 1) = motion_direction(j, w);
     g_.col(static_cast<Eigen::Index>(j) - 1) = joint_.solve(b.col(static_cast<Eigen::Index>(j) - 1));
   }
   const Eigen::MatrixXd s = Eigen::MatrixXd::Identity(g_.cols(), g_.cols()) - b.transpose() * g_;
@@ -341,76 +303,19 @@ Eigen::VectorXd SparseSmootherWindow::newton_step(const Eigen::VectorXd& r) {
   return delta;
 }
 
-/// Gauss–Newton over the window with step control: a step that raises the cost is halved
-/// (at most kHalvings times), else the estimates stay. The covariance is the last factor's
-/// (the linearization before the last step, as the EKF's).
-double SparseSmootherWindow::optimize(int iterations) {
-  relinearize_all();
-  double current = cost();
+std::vector<Eigen::VectorXd> ChordalStorage::minimizer(const WindowEpochs& epochs) {
   const Eigen::Index n = gauge_.size;
-  const auto w = static_cast<Eigen::Index>(epochs_.size());
-  for (int it = 0; it < iterations; ++it) {
-    const Eigen::VectorXd r = descent();
-    const Eigen::VectorXd delta = newton_step(r);
-    std::vector<Eigen::VectorXd> theta(epochs_.size());
-    for (std::size_t j = 0; j < epochs_.size(); ++j) theta[j] = epochs_[j].theta;
-    bool accepted = false;
-    double scale = 1.0;
-    for (int h = 0; h <= kHalvings && !accepted; ++h, scale *= 0.5) {
-      for (Eigen::Index j = 0; j < w; ++j) set(static_cast<std::size_t>(j), theta[j] + scale * delta.segment(j * n, n));
-      relinearize_all();
-      const double trial = cost();
-      if (trial <= current) {
-        accepted = true;
-        current = trial;
-      }
-    }
-    if (!accepted) {
-      for (std::size_t j = 0; j < epochs_.size(); ++j) set(j, theta[j]);
-      relinearize_all();
-      break;
-    }
-    if (delta.dot(r) < options_.tolerance * static_cast<double>(n * w)) break;
-  }
-  keep_covariance();
-  return current;
+  const Eigen::VectorXd delta = step(epochs, descent(epochs));
+  std::vector<Eigen::VectorXd> out(epochs.size());
+  for (std::size_t j = 0; j < epochs.size(); ++j)
+    out[j] = epochs[j].theta + delta.segment(static_cast<Eigen::Index>(j) * n, n);
+  return out;
 }
 
-/// One launch step: every epoch linearized at its reckoning, the window's quadratic model
-/// solved once from there. The first epoch's step may refute θ⁽⁰⁾ (launch_refuted): then the
-/// launch is over and the window starts from the snapshot ML.
-void SparseSmootherWindow::solve_at_reckoning(const EstimatorInput& in) {
-  for (std::size_t j = 0; j < epochs_.size(); ++j) {
-    set(j, pack(epochs_[j].reckoned, gauge_));
-    relinearize(j);
-  }
-  const Eigen::VectorXd r = descent();
-  const Eigen::VectorXd delta = newton_step(r);
-  if (launch_left_ == options_.launch_epochs && (!delta.allFinite() || launch_refuted(delta.dot(r), gauge_.size))) {
-    start_from_snapshot(in);
-    return;
-  }
-  const Eigen::Index n = gauge_.size;
-  for (std::size_t j = 0; j < epochs_.size(); ++j)
-    set(j, epochs_[j].theta + delta.segment(static_cast<Eigen::Index>(j) * n, n));
-  keep_covariance();
-  --launch_left_;
-}
-
-/// The launch formation refuted: the snapshot ML started from it, then Gauss–Newton.
-void SparseSmootherWindow::start_from_snapshot(const EstimatorInput& in) {
-  launch_left_ = 0;
-  SparseEpoch& e = epochs_.front();
-  LocalizerOptions opt = LocalizerOptions::starting_at(e.reckoned, in.known.col(1));
-  opt.compute_covariance = false;
-  const LocalizerResult ml = localize_ml(e.z, model_, opt);
-  set(0, pack(ml.positions, gauge_));
-  optimize(options_.sparse_iterations);
-}
-
-/// The newest epoch's node blocks of M⁻¹ from the last factor; M_s's selected inverse stays
-/// in joint_ for the next arrival's gate.
-void SparseSmootherWindow::keep_covariance() {
+/// The newest epoch's node blocks of M⁻¹ from the last factor (the linearization before the
+/// last step, as the EKF's); M_s's selected inverse stays in joint_ for the next arrival's
+/// gate.
+void ChordalStorage::keep_covariance(const WindowEpochs&) {
   joint_.selected_inverse();
   node_cov_.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::Matrix3d::Zero());
   for (int n = 0; n < gauge_.node_count(); ++n) {
@@ -420,25 +325,22 @@ void SparseSmootherWindow::keep_covariance() {
   }
 }
 
-void SparseSmootherWindow::step(const EstimatorInput& in) {
-  degenerate_ = false;
-  if (epochs_.empty()) start(in);
-  else arrive(in);
-  if (static_cast<int>(epochs_.size()) > options_.sparse_lag) marginalize_oldest();
-  if (launch_left_ > 0) solve_at_reckoning(in);
-  else optimize(options_.sparse_iterations);
+double ChordalStorage::rms_sigma() const {
+  double trace = 0.0;
+  for (const Eigen::Matrix3d& b : node_cov_) trace += b.trace();
+  return gauge_.size > 0 ? std::sqrt(std::max(0.0, trace) / gauge_.size) : 0.0;
 }
 
-bool SparseSmootherWindow::unobservable() const {
-  return degenerate_ || any_weak(epochs_.back().own, gauge_, options_.sigma_max_m);
-}
-
-Eigen::MatrixXd SparseSmootherWindow::node_covariance(int n) const {
+Eigen::MatrixXd ChordalStorage::node_covariance(int n) const {
   Eigen::MatrixXd c = Eigen::MatrixXd::Zero(gauge_.dimension, gauge_.dimension);
   if (node_cov_.empty() || n < 0 || n >= gauge_.node_count() || gauge_.free[n] == 0) return c;
   const int f = gauge_.free[n];
   c.topLeftCorner(f, f) = node_cov_[n].topLeftCorner(f, f);
   return c;
+}
+
+std::unique_ptr<WindowStorage> make_chordal_storage(const SensorModel& model, const SmootherOptions& options) {
+  return std::make_unique<ChordalStorage>(model, options);
 }
 
 }  // namespace skein
