@@ -11,9 +11,10 @@ add_dependencies(skein_tests skein_cli)
 # Two labels: `statistical`, the Monte Carlo tests (an estimator or a bound against thousands of
 # draws, closed-loop runs over many trials, the whole reproduction), and `unit`, every other
 # test. The label comes from a naming convention, not a list: a Monte Carlo test's suite name
-# ends in `MonteCarlo` (`TEST(EkfMonteCarlo, …)`, `TEST_P(ScoreMonteCarlo, …)`). `ctest -L unit`
+# ends in `MonteCarlo` (`TEST(EkfMonteCarlo, …)`, `TEST_P(ScoreMonteCarlo, …)`,
+# `TYPED_TEST(RangeLawMonteCarlo, …)`, whose names read `RangeLawMonteCarlo/0.…`). `ctest -L unit`
 # is the quick loop while working; scripts/test.sh runs both.
-set(SKEIN_STATISTICAL_FILTER "*MonteCarlo.*")
+set(SKEIN_STATISTICAL_FILTER "*MonteCarlo.*:*MonteCarlo/*")
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SKEIN_STATISTICAL_FILTER}"
                      PROPERTIES LABELS statistical)
 gtest_discover_tests(skein_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SKEIN_STATISTICAL_FILTER}"

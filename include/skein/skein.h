@@ -7,6 +7,7 @@
 #include "skein/core/geometry.h"
 #include "skein/sensing/observation.h"
 #include "skein/sensing/measurement.h"
+#include "skein/sensing/range_law.h"
 #include "skein/sensing/received.h"
 #include "skein/bounds/crlb.h"
 #include "skein/bounds/posterior_crlb.h"

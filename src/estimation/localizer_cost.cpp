@@ -7,9 +7,9 @@
 //   r̃ = sign(r) √ρ(r²), dr̃/dr = ρ'(r²) r / √ρ(r²): the gradient of ½ r̃² is exactly that of
 //   ½ ρ(r²), and one block per link (instead of one per loss) halves Ceres' per-block cost.
 //   Huber on the range residual r (not on the log-determinant term r'), Cauchy on each angle.
-// - The log-determinant term of the gaussian law: r'² = 2 ln(d/z) + c with c = 2 ln 10, real
-//   for d > z/10; below r'² = a0 it continues linearly in ln d (a region of no statistical
-//   weight: there (z − d)/(σ0 d) > 9/σ0 already dominates), so it is defined for every d > 0.
+// - The range residuals are each law's least-squares form (skein/sensing/range_law.h: the
+//   gaussian law's (z − d)/(σ0 d) and its log-determinant term, the lognormal law's log-range
+//   residual).
 #include "estimation/localizer_internal.h"
 
 #include <ceres/ceres.h>
@@ -27,9 +27,6 @@
 namespace skein {
 namespace localizer {
 namespace {
-
-constexpr double kLogOffset = 2.0 * std::numbers::ln10;  // c of r'² = 2 ln(d/z) + c
-constexpr double kLogFloor = 0.25;                        // a0: r' continues linearly below
 
 /// Huber, ρ(s) = s for s ≤ a², 2a√s − a² above: returns r̃ and k = dr̃/dr.
 inline double huber(double r, double a, double& k) {
@@ -55,24 +52,16 @@ inline double cauchy(double r, double b, double& k) {
   return std::copysign(root, r);
 }
 
-/// How many range residuals a link of the law carries (the first ones of its block).
-constexpr int range_residuals(RangeLaw law) {
-  switch (law) {
-    case RangeLaw::gaussian:
-      return 2;
-    case RangeLaw::lognormal:
-      return 1;
-    case RangeLaw::none:
-      break;
-  }
-  return 0;
-}
+/// A link without a usable range.
+struct NoRange {
+  static constexpr int kLeastSquares = 0;
+};
 
-/// One link's residual block: the range residuals of law L, then B angles (0 or D − 1), over
-/// the parameter blocks p_i and p_j.
-template <int D, RangeLaw L, int B>
-class LinkCost final : public ceres::SizedCostFunction<range_residuals(L) + B, D, D> {
-  static constexpr int R = range_residuals(L);
+/// One link's residual block: the least-squares range residuals of the law L (range_law.h,
+/// or NoRange), then B angles (0 or D − 1), over the parameter blocks p_i and p_j.
+template <int D, class L, int B>
+class LinkCost final : public ceres::SizedCostFunction<L::kLeastSquares + B, D, D> {
+  static constexpr int R = L::kLeastSquares;
   using V = Eigen::Matrix<double, D, 1>;
   using J = Eigen::Matrix<double, 1, D>;
   using G = Eigen::Matrix<double, R + B, D, Eigen::RowMajor>;
@@ -105,30 +94,12 @@ class LinkCost final : public ceres::SizedCostFunction<range_residuals(L) + B, D
   }
 
  private:
-  /// The range residuals at distance d (u = ∂d/∂Δ) and their rows of g.
+  /// The range residuals at distance d (u = ∂d/∂Δ) and their rows of g, Huber on the first.
   void range_part(double d, const J& u, double* residuals, G& g) const {
-    if constexpr (L == RangeLaw::gaussian) {
-      // r = (z − d)/(σ0 d), r' = √(2 ln(d/z) + c): ½r² + ½r'² = −ln f + const.
-      double k = 1.0;
-      residuals[0] = huber((data_.z - d) / (data_.sigma0 * d), data_.huber, k);
-      g.row(0) = (-k * data_.z / (data_.sigma0 * d * d)) * u;
-      const double a = 2.0 * (std::log(d) - data_.log_z) + kLogOffset;
-      double dr = 0.0;
-      if (a >= kLogFloor) {
-        residuals[1] = std::sqrt(a);
-        dr = 1.0 / (d * residuals[1]);
-      } else {
-        const double root = std::sqrt(kLogFloor);
-        residuals[1] = root + (a - kLogFloor) / (2.0 * root);
-        dr = 1.0 / (d * root);
-      }
-      g.row(1) = dr * u;
-    } else if constexpr (L == RangeLaw::lognormal) {
-      // r = (ln z − ln d)/σ0.
-      double k = 1.0;
-      residuals[0] = huber((data_.log_z - std::log(d)) / data_.sigma0, data_.huber, k);
-      g.row(0) = (-k / (data_.sigma0 * d)) * u;
-    }
+    std::array<double, R> dr{};
+    L::least_squares(data_.z, data_.log_z, d, data_.sigma0,
+                     [this](double r, double& k) { return huber(r, data_.huber, k); }, residuals, dr.data());
+    for (int k = 0; k < R; ++k) g.row(k) = dr[static_cast<std::size_t>(k)] * u;
   }
 
   /// The angle residuals at Δ and their rows of g: r = wrap(z − φ)/σ_b,
@@ -151,24 +122,17 @@ class LinkCost final : public ceres::SizedCostFunction<range_residuals(L) + B, D
   LinkData data_;
 };
 
-template <int D, RangeLaw L>
+template <int D, class L>
 std::unique_ptr<ceres::CostFunction> make_cost_law(const LinkData& data) {
   if (data.bearing) return std::make_unique<LinkCost<D, L, D - 1>>(data);
-  if constexpr (L == RangeLaw::none) return nullptr;
+  if constexpr (L::kLeastSquares == 0) return nullptr;
   else return std::make_unique<LinkCost<D, L, 0>>(data);
 }
 
 template <int D>
 std::unique_ptr<ceres::CostFunction> make_cost_d(const LinkData& data) {
-  switch (data.range_law) {
-    case RangeLaw::gaussian:
-      return make_cost_law<D, RangeLaw::gaussian>(data);
-    case RangeLaw::lognormal:
-      return make_cost_law<D, RangeLaw::lognormal>(data);
-    case RangeLaw::none:
-      break;
-  }
-  return make_cost_law<D, RangeLaw::none>(data);
+  if (!data.range_law) return make_cost_law<D, NoRange>(data);
+  return range_law::visit(*data.range_law, [&](auto law) { return make_cost_law<D, decltype(law)>(data); });
 }
 
 }  // namespace
@@ -183,7 +147,7 @@ LinkData link_data(const Measurements& z, std::size_t l, const SensorModel& mode
   const Link& link = z.links[l];
   const auto e = static_cast<Eigen::Index>(l);
   if (model.ranging() && usable.range[l]) {
-    data.range_law = model.noise == RangingNoise::gaussian ? RangeLaw::gaussian : RangeLaw::lognormal;
+    data.range_law = model.noise;
     data.z = z.range[e];
     data.log_z = std::log(data.z);
     data.sigma0 = model.sigma0(link.los);

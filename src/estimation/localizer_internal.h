@@ -13,6 +13,7 @@
 #include <array>
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "skein/core/frame.h"
@@ -84,19 +85,12 @@ void pin_known(Points& x, const Vec& uav1, const Gauge& gauge);
 // ---------------------------------------------------------------------------------------
 // Residual blocks (localizer_cost.cpp).
 
-/// The law of a link's range residuals (header, step 2).
-enum class RangeLaw {
-  none,       ///< no usable range
-  gaussian,   ///< r = (z − d)/(σ0 d) and the log-determinant term r'
-  lognormal,  ///< r = (ln z − ln d)/σ0
-};
-
 /// At most this many residuals per link: two of the gaussian range law, two angles.
 constexpr int kMaxResiduals = 4;
 
 /// What one link's cost function needs.
 struct LinkData {
-  RangeLaw range_law = RangeLaw::none;
+  std::optional<RangingNoise> range_law;  ///< the law of its range (range_law.h); none: no usable range
   double z = 1.0;  ///< range [m]
   double log_z = 0.0;
   double sigma0 = 1.0;

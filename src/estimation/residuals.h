@@ -3,8 +3,7 @@
 // equations of one step's whitened measurement residuals (the laws of docs/model.md, paper
 // eq. (8)–(11)), the gate against a residual's predicted spread, and θ's packing. Written
 // once for the filter and the smoother.
-//   ranging, gaussian   r = (z − d) / (σ0 d_ref)       (σ at the reference positions)
-//   ranging, lognormal  r = (ln z − ln d) / σ0
+//   ranging             the law's scoring or reference form (skein/sensing/range_law.h)
 //   bearing             r = wrap(z − φ) / σ0_b  (and the elevation in 3-D), LOS links only
 // with ∂r/∂p_i from the observation Jacobians of observation.h (∂r/∂p_j = −∂r/∂p_i).
 #include <Eigen/Core>
@@ -18,6 +17,7 @@
 #include "skein/core/geometry.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sensing/observation.h"
+#include "skein/sensing/range_law.h"
 
 namespace skein {
 
@@ -67,31 +67,14 @@ inline ResidualForm window_form(double* cost, const std::vector<char>* uncertain
   return form;
 }
 
-/// One range reading's whitened residual r, its derivative ∂r/∂d and its cost (−1: ½ r²) at
-/// the distance d: the gaussian law's exact likelihood when `exact`, else its reference form
-/// at the reference distance (`reference_distance()`, read only there); the lognormal law's
-/// log-range residual.
-struct RangeResidual {
-  double r = 0.0, dr_dd = 0.0, cost = -1.0;
-};
+/// One range reading's residual (range_law.h) at the distance d: the law's scoring form when
+/// `exact`, else its reference form at the reference distance (`reference_distance()`).
 template <class ReferenceDistance>
-RangeResidual range_residual(double zr, double d, double s0, RangingNoise noise, bool exact,
-                             const ReferenceDistance& reference_distance) {
-  RangeResidual out;
-  if (noise == RangingNoise::gaussian && exact) {
-    const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
-    out.r = (-(zr - d) * zr / (s0 * s0 * d * d * d) + 1.0 / d) / root;   // ∂(−ln f)/∂d / √F
-    out.dr_dd = root;
-    out.cost = (zr - d) * (zr - d) / (2.0 * s0 * s0 * d * d) + std::log(d);
-  } else if (noise == RangingNoise::gaussian) {
-    const double d_ref = std::max(1e-9, reference_distance());
-    out.r = (zr - d) / (s0 * d_ref);
-    out.dr_dd = -1.0 / (s0 * d_ref);
-  } else {
-    out.r = (std::log(zr) - std::log(d)) / s0;
-    out.dr_dd = -1.0 / (s0 * d);
-  }
-  return out;
+range_law::Residual range_residual(double zr, double d, double s0, RangingNoise noise, bool exact,
+                                   const ReferenceDistance& reference_distance) {
+  return range_law::visit(noise, [&](auto law) {
+    return exact ? law.scoring(zr, d, s0) : law.reference(zr, d, s0, std::max(1e-9, reference_distance()));
+  });
 }
 
 template <int D, class Spread, class Sink>
@@ -136,10 +119,10 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
       const double zr = z.range[e];
       if (is_range_reading(zr, model.noise)) {
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
-        const RangeResidual rr = range_residual(zr, d, model.sigma0(link.los), model.noise, exact, [&] {
+        const range_law::Residual rr = range_residual(zr, d, model.sigma0(link.los), model.noise, exact, [&] {
           return (reference.col(link.i) - reference.col(link.j)).norm();
         });
-        add(l, 0, link.i, link.j, V(rr.dr_dd * jacobian.transpose()), rr.r, rr.cost < 0.0 ? 0.5 * rr.r * rr.r : rr.cost);
+        add(l, 0, link.i, link.j, V(rr.dr_dd * jacobian.transpose()), rr.r, rr.half_square ? 0.5 * rr.r * rr.r : rr.cost);
       }
     }
     if (model.bearing() && z.bearing.size() > 0 && link.los) {

@@ -56,9 +56,8 @@ namespace {
 
 /// Exact-spelling lookup of `s` among the values of an enumeration; throws InputError
 /// listing the accepted spellings.
-template <typename Enum>
-Enum parse_enum(const std::string& s, std::initializer_list<Enum> values, const std::string& file,
-                const std::string& key) {
+template <typename Enum, typename Values>
+Enum parse_enum_of(const std::string& s, const Values& values, const std::string& file, const std::string& key) {
   std::string accepted;
   for (Enum v : values) {
     if (s == to_string(v)) return v;
@@ -66,6 +65,11 @@ Enum parse_enum(const std::string& s, std::initializer_list<Enum> values, const 
     accepted += to_string(v);
   }
   throw InputError(file, key, fmt::format("expected one of {}, got \"{}\"", accepted, s));
+}
+template <typename Enum>
+Enum parse_enum(const std::string& s, std::initializer_list<Enum> values, const std::string& file,
+                const std::string& key) {
+  return parse_enum_of<Enum>(s, values, file, key);
 }
 
 }  // namespace
@@ -75,7 +79,7 @@ SensingModel parse_sensing_model(const std::string& s, const std::string& file, 
 }
 
 RangingNoise parse_ranging_noise(const std::string& s, const std::string& file, const std::string& key) {
-  return parse_enum(s, {RangingNoise::gaussian, RangingNoise::lognormal}, file, key);
+  return parse_enum_of<RangingNoise>(s, kRangingNoises, file, key);
 }
 
 ControlPolicy parse_control_policy(const std::string& s, const std::string& file, const std::string& key) {

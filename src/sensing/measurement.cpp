@@ -27,7 +27,7 @@ namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kCoincident = 1e-12;
 
-double ln_sqrt_two_pi() { return 0.5 * std::log(kTwoPi); }
+double ln_sqrt_two_pi() { return 0.5 * std::log(kTwoPi); }  // the angles' normalization
 
 }  // namespace
 
@@ -121,7 +121,7 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
       const double d = range(delta);
       const double s0 = model.sigma0(link.los);
       const double n = normal(rng);
-      z.range[e] = model.noise == RangingNoise::gaussian ? d + s0 * d * n : d * std::exp(s0 * n);
+      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s0, n); });
     }
     if (model.bearing()) {
       const Eigen::Matrix<double, D - 1, 1> phi = bearing(V(delta));
@@ -130,19 +130,6 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
                                    : wrap_angle(uniform(rng));
     }
   }
-}
-
-/// ln f of one range z at distance d > 0, and ∂ln f/∂d.
-double range_log_density(double zr, double d, double s0, RangingNoise noise, double& dlnf_dd) {
-  if (noise == RangingNoise::gaussian) {
-    const double r = zr - d;
-    const double s2 = s0 * s0 * d * d;
-    dlnf_dd = -1.0 / d + r / s2 + r * r / (s2 * d);
-    return -ln_sqrt_two_pi() - std::log(s0 * d) - r * r / (2.0 * s2);
-  }
-  const double r = std::log(zr) - std::log(d);
-  dlnf_dd = r / (s0 * s0 * d);
-  return -ln_sqrt_two_pi() - std::log(s0 * zr) - r * r / (2.0 * s0 * s0);
 }
 
 template <int D>
@@ -165,7 +152,8 @@ double log_likelihood_d(const Measurements& z, const Points& nodes, const Sensor
     if (d < kCoincident) continue;
     if (model.ranging() && z.range.size() > 0) {
       double dlnf_dd = 0.0;
-      total += range_log_density(z.range[e], d, model.sigma0(link.los), model.noise, dlnf_dd);
+      const double s0 = model.sigma0(link.los);
+      total += range_law::visit(model.noise, [&](auto law) { return law.log_density(z.range[e], d, s0, dlnf_dd); });
       if (gradient_out) add_gradient(link, dlnf_dd * range_jacobian);
     }
     if (model.bearing() && z.bearing.size() > 0) {

@@ -96,6 +96,23 @@ TEST(Residuals, LikelihoodFormIsTheGradientAndFisherOfTheGaussianLaw) {
   }
 }
 
+// The likelihood form's cost is −Λ up to a constant also where a link's −ln f (up to that
+// constant, (z − d)²/(2σ0²d²) + ln d) is negative: links shorter than 1 m that fit their
+// ranges. A swarm a tenth of the snapshot's size, its ranges the exact distances.
+TEST(Residuals, LikelihoodCostIsMinusTheLogLikelihoodOnShortLinks) {
+  const SensorModel model = SensorModel::from(Sensing{});
+  Snapshot s = snapshot(model, 3);
+  s.nodes *= 0.1;
+  for (std::size_t l = 0; l < s.z.links.size(); ++l)
+    s.z.range[static_cast<Eigen::Index>(l)] = (s.nodes.col(s.z.links[l].i) - s.nodes.col(s.z.links[l].j)).norm();
+  Points at = s.nodes;
+  at(0, 3) += 0.02;
+  at(1, 5) -= 0.03;
+  const double d_cost = cost_at(s, at, at, model, true) - cost_at(s, s.nodes, s.nodes, model, true);
+  const double d_loglik = log_likelihood(s.z, s.nodes, model) - log_likelihood(s.z, at, model);
+  EXPECT_NEAR(d_cost, d_loglik, 1e-9 * std::max(1.0, std::abs(d_loglik)));
+}
+
 // The gaussian law draws ranges z ≤ 0 at times, and they are its readings: the normal
 // equations keep them (Hᵀ H is the whole Fisher information). ln z leaves no room for them
 // under the lognormal law, which never draws one: there such a range is left out.

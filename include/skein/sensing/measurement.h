@@ -29,20 +29,20 @@
 
 #include "skein/core/geometry.h"
 #include "skein/sensing/observation.h"
+#include "skein/sensing/range_law.h"
 
 namespace skein {
 
 enum class SensingModel { ranging, bearing, hybrid };
-enum class RangingNoise { gaussian, lognormal };
-/// Whether `z` is a range the ranging law draws: finite, and > 0 under the lognormal law
-/// (ln z). The gaussian law z = d (1 + σ0 n) has density on the whole line and draws z ≤ 0
-/// whenever n < −1/σ0; leaving those out would bias the rest long by σ0 d φ(1/σ0)/Φ(1/σ0)
-/// on every link alike (0.6 % of d at σ0 = 0.39), a scale error no averaging removes.
+/// Whether `z` is a range the ranging law draws (range_law.h): finite, and > 0 under the
+/// lognormal law (ln z). The gaussian law z = d (1 + σ0 n) has density on the whole line and
+/// draws z ≤ 0 whenever n < −1/σ0; leaving those out would bias the rest long by
+/// σ0 d φ(1/σ0)/Φ(1/σ0) on every link alike (0.6 % of d at σ0 = 0.39), a scale error no
+/// averaging removes.
 inline bool is_range_reading(double z, RangingNoise noise) {
-  return noise == RangingNoise::gaussian ? std::isfinite(z) : std::isfinite(z) && z > 0.0;
+  return range_law::visit(noise, [z](auto law) { return law.is_reading(z); });
 }
 const char* to_string(SensingModel m);
-const char* to_string(RangingNoise n);
 
 /// `sensing.ranging`: RSS ranging, σ0 = ln10/(10 α) (σ_sh + (1 − p_ij) σ_b).
 struct RangingParams {
