@@ -105,7 +105,8 @@ CrlbResult anchor_free_crlb(const Points& nodes, const std::vector<Link>& links,
 /// direction, a linear function of θ̂; any unbiased θ̂ has var ψ ≥ vᵀ J⁻¹ v / (vᵀv)² (the
 /// CRLB of a linear function). Returns √ of it [rad]; +∞ where J is not positive definite.
 /// When UAV 1 is near the user against the swarm's span this is the estimate's weakest
-/// direction (docs/model.md, "Large swarms"; docs/scenario-format.md, uavs.reference).
+/// direction (docs/model.md, "Large swarms"; docs/scenario-format.md, uavs.reference);
+/// bounds/heading.h gives it for every choice of UAV 1 at once.
 double heading_bound_rad(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                          const CrlbOptions& options = {});
 
