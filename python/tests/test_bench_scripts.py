@@ -29,7 +29,7 @@ def test_heading_names_a_reference_uav_out_of_range():
     r = subprocess.run([sys.executable, str(SOURCE_DIR / "python" / "bench" / "heading.py"),
                         str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "10"],
                        capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
-    assert r.returncode != 0 and "uavs.reference: expected a UAV of the lists, 1…9 (the one numbered 1), got 10" in r.stderr
+    assert r.returncode != 0 and "uavs.reference: expected a UAV of the lists, an integer 1…9, or auto (the one numbered 1), got 10" in r.stderr
 
 
 def test_heading_renumbers_the_reference_uav():

@@ -30,6 +30,7 @@
 #include <numbers>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string_view>
 #include <utility>
 
@@ -283,6 +284,18 @@ void swap_with_first(Formation& f, int k) {
   std::swap(f.marks[0], f.marks[static_cast<std::size_t>(k)]);
 }
 
+/// D × N targets turned about the origin into the frame they define (UAV 1's on +x; in 3-D
+/// UAV 2's in the xy-plane). False, the targets unchanged, when that frame is undefined.
+bool turn_into_frame(Points& target) {
+  const int dim = static_cast<int>(target.rows());
+  Points with_origin(dim, target.cols() + 1);
+  with_origin << Vec::Zero(dim), target;
+  const auto frame = relative_frame(with_origin);
+  if (!frame) return false;
+  target = frame->to_relative(with_origin).rightCols(target.cols());
+  return true;
+}
+
 /// Reads one scenario document. Holds only the source name; every error goes through fail().
 class Reader {
  public:
@@ -295,6 +308,7 @@ class Reader {
   struct Lists {
     Formation start, target;
     int reference = 0;
+    bool automatic = false;  ///< `reference: auto`: the lists' order kept (resolve_reference)
   };
 
   [[noreturn]] void fail(const YAML::Mark& mark, const std::string& key, const std::string& message) const {
@@ -755,16 +769,11 @@ void Reader::number_first(Formation& start, Formation& target, int k, const YAML
   if (k == 0) return;
   swap_with_first(start, k);
   swap_with_first(target, k);
-  const int dim = static_cast<int>(target.points.rows());
-  Points with_origin(dim, target.points.cols() + 1);
-  with_origin << Vec::Zero(dim), target.points;
-  const auto frame = relative_frame(with_origin);
-  if (!frame)
+  if (!turn_into_frame(target.points))
     fail(key, "uavs.reference",
          fmt::format("UAV {}'s target and UAV {}'s lie on one line through the origin, which leaves the frame's "
                      "xy-plane undefined; expected another UAV as UAV 1",
                      k + 1, k == 1 ? 1 : 2));  // the UAV numbered 2, as listed
-  target.points = frame->to_relative(with_origin).rightCols(target.points.cols());
 }
 
 void Reader::header(const YAML::Node& root, Scenario& s) const {
@@ -825,9 +834,14 @@ Reader::Lists Reader::lists(const YAML::Node& uavs, int dim, const Vec& user) co
     l.target.origin = fmt::format("from the default target {{shape: circle, radius: {}}}", kDefaultTargetRadius);
   }
   check_coordinates(l.target, "uavs.target", "target");
-  if (const YAML::Node r = uavs["reference"])
-    l.reference = static_cast<int>(integer(r, "uavs.reference", 1, n,
-                                           fmt::format("a UAV of the lists, 1…{} (the one numbered 1)", n))) - 1;
+  if (const YAML::Node r = uavs["reference"]) {
+    if (r.IsScalar() && r.Scalar() == "auto")
+      l.automatic = true;
+    else
+      l.reference = static_cast<int>(integer(r, "uavs.reference", 1, n,
+                                             fmt::format("a UAV of the lists, an integer 1…{}, or auto (the one "
+                                                         "numbered 1)", n))) - 1;
+  }
   return l;
 }
 
@@ -894,6 +908,7 @@ Scenario Reader::read(const YAML::Node& root) const {
   s.target = l.target.points;
   s.reference = l.reference + 1;
   validate_navigation(s, source_);
+  if (l.automatic) s.reference_rule = ReferenceRule::unresolved;
   return s;
 }
 
@@ -914,9 +929,31 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& source)
 
 std::optional<std::string> renumbering_caveat(const Scenario& s) {
   if (s.reference == 1) return std::nullopt;
-  return fmt::format("uavs.reference: {0} numbers the UAV at position {0} of the lists 1 and the first listed {0}; "
+  return fmt::format("uavs.reference: {1} numbers the UAV at position {0} of the lists 1 and the first listed {0}; "
                      "the ids 1 and {0} read here follow this numbering, not the lists' order",
-                     s.reference);
+                     s.reference, s.reference_rule == ReferenceRule::automatic ? "auto" : std::to_string(s.reference));
+}
+
+void renumber_reference(Scenario& s, int uav, const std::string& file) {
+  const int n = s.uav_count();
+  if (uav < 1 || uav > n) throw std::logic_error("renumber_reference: no such UAV");
+  Scenario r = s;
+  auto number = [&](int k) {  // list position k (0-based) to position 0, the targets turned
+    if (k == 0) return;
+    r.start.col(0).swap(r.start.col(k));
+    r.target.col(0).swap(r.target.col(k));
+    if (!turn_into_frame(r.target))
+      throw InputError(file, "uavs.reference",
+                       fmt::format("UAV {}'s target and UAV {}'s lie on one line through the origin, which leaves "
+                                   "the frame's xy-plane undefined; expected another UAV as UAV 1",
+                                   uav, uav == 2 ? 1 : 2));
+  };
+  number(r.reference - 1);  // back to the lists' order
+  r.reference = 1;
+  number(uav - 1);
+  r.reference = uav;
+  validate_navigation(r, file);
+  s = std::move(r);
 }
 
 Scenario load_scenario(const std::filesystem::path& file) {

@@ -148,6 +148,7 @@ TEST(CanonicalScenario, NlosDiffersFromLosOnlyByObstacles) {
 TEST(CanonicalScenario, Swarm1000) {
   const Scenario s = load_scenario(canonical("swarm-1000"));
   EXPECT_EQ(s.uav_count(), 1000);
+  EXPECT_EQ(s.reference_rule, ReferenceRule::unresolved);  // `reference: auto` (tests/sim/reference_test.cpp)
   EXPECT_EQ(s.sensing.max_range_m, 20.0);
   EXPECT_TRUE(s.start.col(0).isApprox(Eigen::Vector2d(5.0, 0.0)));
   EXPECT_TRUE(s.target.col(0).isApprox(Eigen::Vector2d(6.0, 0.0)));
@@ -338,6 +339,67 @@ TEST(Generators, TheReferenceUavIsNumberedOne) {
     }
     EXPECT_LT(worst, 1e-9);
   }
+}
+
+// uavs.reference: auto is the reader's to accept, not to resolve (sim/reference.h): the UAVs
+// stay as listed and the rule unresolved. The word plain or quoted (a JSON document's).
+TEST(Generators, AnAutoReferenceIsLeftUnresolved) {
+  const std::string grid = "uavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n";
+  const Scenario plain = parse_scenario(grid, "<string>");
+  EXPECT_EQ(plain.reference_rule, ReferenceRule::given);
+  for (const char* value : {"auto", "\"auto\"", "'auto'"}) {
+    SCOPED_TRACE(value);
+    const Scenario a = parse_scenario(grid + "  reference: " + value + "\n", "<string>");
+    EXPECT_EQ(a.reference_rule, ReferenceRule::unresolved);
+    EXPECT_EQ(a.reference, 1);
+    EXPECT_EQ(a.start, plain.start);
+    EXPECT_EQ(a.target, plain.target);
+    EXPECT_FALSE(renumbering_caveat(a));
+  }
+  const Scenario json =
+      parse_scenario(R"({"uavs": {"start": [[2, 0], [2, -2], [2, 2], [4, 0]], "reference": "auto"}})", "<json>");
+  EXPECT_EQ(json.reference_rule, ReferenceRule::unresolved);
+}
+
+// renumber_reference numbers a UAV 1 after reading as `uavs.reference: K` does, from any
+// numbering; a renumbering that validate_navigation refuses leaves the scenario as it was.
+TEST(Generators, RenumberingIsTheKeysNumbering) {
+  for (const char* dimension : {"2", "3"}) {
+    SCOPED_TRACE(dimension);
+    const std::string grid = std::string("dimension: ") + dimension +
+                             "\nuavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n"
+                             "  target: {shape: grid, spacing: 6, columns: 8}\n";
+    const Scenario plain = parse_scenario(grid, "<string>");
+    const Scenario keyed = parse_scenario(grid + "  reference: 27\n", "<string>");
+    const Scenario nine = parse_scenario(grid + "  reference: 9\n", "<string>");
+    Scenario r = plain;
+    renumber_reference(r, 27, "<string>");
+    EXPECT_EQ(r.reference, 27);
+    EXPECT_EQ(r.start, keyed.start);
+    EXPECT_TRUE(r.target.isApprox(keyed.target, 1e-12));
+    renumber_reference(r, 9, "<string>");
+    EXPECT_EQ(r.start, nine.start);
+    EXPECT_TRUE(r.target.isApprox(nine.target, 1e-12));
+    renumber_reference(r, 1, "<string>");
+    EXPECT_EQ(r.reference, 1);
+    EXPECT_EQ(r.start, plain.start);
+    EXPECT_TRUE(r.target.isApprox(plain.target, 1e-12));
+  }
+  // tests/data/bad/reference-target-inside-obstacle.yaml without the key.
+  Scenario s = parse_scenario(
+      "uavs:\n  start: [[2, 0], [3, 2], [0, 4]]\n  target: [[6, 0], [6, 3], [8, 0]]\n"
+      "obstacles:\n  - {min: [-1, 7.5], max: [1, 8.5]}\ncontrol: {obstacle_distance: 1}\n",
+      "near-box.yaml");
+  const Scenario before = s;
+  try {
+    renumber_reference(s, 3, "near-box.yaml");
+    FAIL() << "UAV 3's target, turned into its frame, lies in the box";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.key(), "uavs.target[2]") << e.what();
+  }
+  EXPECT_EQ(s.reference, 1);
+  EXPECT_EQ(s.start, before.start);
+  EXPECT_EQ(s.target, before.target);
 }
 
 TEST(ScenarioDefaults, OnlyStartGiven) {

@@ -77,6 +77,13 @@ struct UserPath {
   Vec at(double t) const;
 };
 
+/// How the UAV numbered 1 was chosen (`uavs.reference`).
+enum class ReferenceRule {
+  given,       ///< the key's UAV K, or UAV 1 as listed without the key
+  automatic,   ///< `auto`, resolved (sim/reference.h): `reference` is the UAV it chose
+  unresolved,  ///< `auto` as the reader leaves it: the UAVs as listed until resolve_reference
+};
+
 struct Scenario {
   std::string name;                 ///< `name`; default: the file's stem
   int dimension = 2;                ///< `dimension` D ∈ {2, 3}; default 2
@@ -91,6 +98,9 @@ struct Scenario {
   /// `uavs.reference`: the UAV of the file's lists numbered 1 here (and the first listed is
   /// numbered `reference`); every id of a log, a message and an output is this numbering.
   int reference = 1;
+  /// `uavs.reference: auto` (resolve_reference, sim/reference.h, numbers the UAV it chooses)
+  /// or not; the simulator and the session refuse an unresolved one.
+  ReferenceRule reference_rule = ReferenceRule::given;
 
   int uav_count() const { return static_cast<int>(start.cols()); }
   /// D × (N+1) matrix: column 0 the user, columns 1..N the UAVs at `positions` (D × N).
@@ -110,10 +120,20 @@ std::optional<std::string> renumbering_caveat(const Scenario& scenario);
 /// 14 600 UAVs at unlimited range.
 inline constexpr double kMaxLinkListBytes = 2.0 * 1024 * 1024 * 1024;
 
-/// Reads and validates a scenario file. Throws InputError.
+/// Reads and validates a scenario file. Throws InputError. `uavs.reference: auto` is left
+/// unresolved (the UAVs as listed): its choice needs the launch's Fisher information, which is
+/// not the reader's to build (its cost stays O(N log N)); resolve_reference (sim/reference.h)
+/// makes it.
 Scenario load_scenario(const std::filesystem::path& file);
 /// Same, from text; `source` names it in errors (a file name, or "<string>").
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source);
+
+/// Numbers UAV `uav` of the lists (1…N) 1, as `uavs.reference: uav` would: the scenario back
+/// in the lists' order (undoing `reference`), then the start and target of UAV `uav` and UAV
+/// 1 trade places, the targets turned about the origin into the frame they then define; sets
+/// `reference` and runs validate_navigation. Throws InputError naming `file` (and leaves `s`
+/// unchanged) when the renumbered scenario is not valid; std::logic_error for no such UAV.
+void renumber_reference(Scenario& s, int uav, const std::string& file);
 
 /// Refuses (InputError naming `file` and the key) a scenario that cannot be flown safely:
 /// no relative frame at the start; targets closer than d_S (control.safety_distance) to each

@@ -1,5 +1,5 @@
 # expect-key: uavs.reference
-# expect-text: a UAV of the lists, 1…4 (the one numbered 1), got 5
+# expect-text: expected a UAV of the lists, an integer 1…4, or auto (the one numbered 1), got 5 (line 5)
 uavs:
   start: [[2, 0], [2, -2], [2, 2], [4, 0]]
   reference: 5
