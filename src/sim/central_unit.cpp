@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "skein/sim/reference.h"
+
 namespace skein {
 
 ControllerOptions controller_options(const Scenario& s) {
@@ -19,6 +21,7 @@ CentralUnit::CentralUnit(const Scenario& s, std::unique_ptr<Estimator> estimator
       estimator_(std::move(estimator)),
       controller_(controller ? std::move(controller) : std::make_unique<Controller>(controller_options(s), s.uav_count())),
       nominal_(s.dimension, s.uav_count()) {
+  require_resolved_reference(s, "CentralUnit");
   step_m_ = controller_->options().step_m;
 }
 

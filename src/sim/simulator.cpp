@@ -20,6 +20,7 @@
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sim/central_unit.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/swarm.h"
 
 namespace skein {
@@ -112,6 +113,7 @@ StepMetrics step_metrics(const ClosedLoop& loop, double* target_error2) {
 }
 
 std::unique_ptr<Estimator> make_estimator(const Scenario& s) {
+  require_resolved_reference(s, "make_estimator");
   const SensorModel model = SensorModel::from(s.sensing);
   switch (s.simulation.estimator) {
     case EstimatorKind::ml:

@@ -11,6 +11,8 @@
 #include <mutex>
 #include <thread>
 
+#include "skein/sim/reference.h"
+
 namespace skein {
 namespace {
 
@@ -133,7 +135,11 @@ std::vector<SimulationResult> SweepReducer::finish() {
 std::vector<Scenario> sweep_scenarios(const SweepPlan& plan) {
   std::vector<Scenario> out;
   out.reserve(plan.configurations.size());
-  for (const SweepConfiguration& c : plan.configurations) out.push_back(configuration_scenario(c));
+  for (const SweepConfiguration& c : plan.configurations) {
+    Scenario s = configuration_scenario(c);
+    resolve_reference(s, c.source);
+    out.push_back(std::move(s));
+  }
   return out;
 }
 

@@ -67,6 +67,7 @@ TEST(EkfMonteCarlo, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   Scenario s = paper("swarm-1000");
   s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
   s.target = grid_formation(Vec::Zero(2), 6.0, 100, 10);
+  s.reference_rule = ReferenceRule::given;  // UAV 1 as listed, not the file's `auto`
   s.simulation.estimator = EstimatorKind::ekf;
   s.simulation.trials = 20;
   s.simulation.steps = 80;

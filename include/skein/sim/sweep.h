@@ -61,7 +61,7 @@ class SweepReducer {
   long merged_ = 0, total_ = 0;
 };
 
-/// The scenarios of the plan's configurations, in order.
+/// The scenarios of the plan's configurations, in order, `uavs.reference: auto` resolved.
 std::vector<Scenario> sweep_scenarios(const SweepPlan& plan);
 
 /// Every (configuration, trial) of the scenarios (sweep_scenarios, possibly edited) on this
