@@ -12,6 +12,7 @@
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/smoother.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/simulator.h"
 
 namespace {
@@ -23,7 +24,9 @@ int launch_of(skein::EstimatorKind e) {
 }
 
 void BM_FlightStep(benchmark::State& state, const std::string& name, skein::EstimatorKind estimator) {
-  skein::Scenario s = skein::load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+  const std::string file = std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml";
+  skein::Scenario s = skein::load_scenario(file);
+  skein::resolve_reference(s, file);
   s.simulation.estimator = estimator;
   const int warm_up = launch_of(estimator) + 10, restart = warm_up + 40;
   s.simulation.steps = restart + 1;

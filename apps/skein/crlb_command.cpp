@@ -56,6 +56,7 @@ Command add_crlb_command(CLI::App& app) {
     Scenario s = load_scenario(args->scenario);
     if (!args->model.empty()) s.sensing.model = parse_sensing_model(args->model, "--model", "--model");
     if (args->xi) s.sensing.xi = *args->xi;
+    check_reference(s, args->scenario);
     const SensorModel model = SensorModel::from(s.sensing);
     const Points world = s.with_user(s.start);
     const auto frame = relative_frame(world);
@@ -77,7 +78,10 @@ Command add_crlb_command(CLI::App& app) {
       fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}), {} links ({} NLOS)\n", s.name, s.uav_count(),
                  to_string(model.model), model.xi, to_string(model.noise), links.size(),
                  std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; }));
-      fmt::print("relative frame: user at the origin, UAV 1 at {} (known)\n", vec_string(nodes.col(1)));
+      fmt::print("relative frame: user at the origin, UAV 1 at {} (known{})\n", vec_string(nodes.col(1)),
+                 s.reference_rule == ReferenceRule::automatic
+                     ? fmt::format("; uavs.reference: auto numbers UAV {} of the lists 1", s.reference)
+                     : std::string());
       if (std::isfinite(model.max_range_m))
         fmt::print("sensing range {} m: measurement graph {}\n", model.max_range_m,
                    r.components == 1 ? std::string("connected")

@@ -61,6 +61,12 @@ void write_all_or_nothing(const fs::path& out, const std::function<void(const fs
   }
 }
 
+ReferenceChoice check_reference(Scenario& s, const std::string& file) {
+  const ReferenceChoice c = resolve_reference(s, file);
+  if (const auto warning = reference_warning(c)) fmt::print(stderr, "{}: warning: {}\n", file, *warning);
+  return c;
+}
+
 nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad) {
   nlohmann::json j;
   j["model"] = to_string(model.model);

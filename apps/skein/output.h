@@ -7,6 +7,7 @@
 
 #include "skein/bounds/crlb.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/simulator.h"
 
 namespace skein::cli {
@@ -23,6 +24,12 @@ void write_all_or_nothing(const std::filesystem::path& out,
 
 /// Writes text to a file (via a temporary and a rename), throwing std::runtime_error on failure.
 void write_text(const std::filesystem::path& file, const std::string& text);
+
+/// Resolves the scenario's `uavs.reference: auto` (sim/reference.h; call it after the command
+/// line's overrides of the sensing, which the choice reads) and prints to stderr, as
+/// "FILE: warning: …", the warning of a UAV 1 whose heading bound at the launch is
+/// kReferenceWarningRatio times auto's or worse.
+ReferenceChoice check_reference(Scenario& scenario, const std::string& file);
 
 /// JSON of a bound as documented for `skein crlb --json`; `heading_rad` the frame heading's bound
 /// (heading_bound_rad), null in the JSON when infinite.

@@ -23,6 +23,7 @@
 #include "skein/bounds/crlb.h"
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/simulator.h"
 
 namespace fs = std::filesystem;
@@ -508,7 +509,8 @@ Command add_reproduce_command(CLI::App& app) {
     const std::set<std::string> only(args->only.begin(), args->only.end());
     auto wanted = [&](const std::string& f) { return only.empty() || only.count(f) > 0; };
     const fs::path scenario_file = scenario_dir() / "paper-localization.yaml";
-    const Scenario s = load_scenario(scenario_file);
+    Scenario s = load_scenario(scenario_file);
+    resolve_reference(s, scenario_file.string());
     const double radius = s.start.col(0).norm();
     write_all_or_nothing(args->out, [&](const fs::path& dir) {
       std::unique_ptr<Fig4> f4;
@@ -532,6 +534,8 @@ Command add_reproduce_command(CLI::App& app) {
       if (wanted("fig6") || wanted("fig7") || wanted("fig8") || wanted("estimators")) {
         Scenario los = load_scenario(scenario_dir() / "paper-formation-los.yaml");
         Scenario nlos = load_scenario(scenario_dir() / "paper-formation-nlos.yaml");
+        resolve_reference(los, "paper-formation-los.yaml");
+        resolve_reference(nlos, "paper-formation-nlos.yaml");
         if (args->trials > 0) los.simulation.trials = nlos.simulation.trials = args->trials;
         if (wanted("fig6") || wanted("fig7")) {
           nav = std::make_unique<Nav>(run_fig67(los, nlos));

@@ -26,6 +26,7 @@ extern "C" void request_stop(int) { stop_requested = 1; }
 
 int serve(const ServeArgs& a) {
   Scenario s = load_scenario(a.scenario);
+  check_reference(s, a.scenario);
   if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a.scenario, *caveat);
   if (!a.policy.empty()) s.control.policy = parse_control_policy(a.policy, "--policy", "--policy");
   if (!a.estimator.empty()) s.simulation.estimator = parse_estimator(a.estimator, "--estimator", "--estimator");

@@ -96,6 +96,7 @@ Scenario simulated_scenario(const SimulateArgs& a) {
   if (s.simulation.estimator == EstimatorKind::ml)
     if (const auto caveat = snapshot_ml_caveat(SensorModel::from(s.sensing)))
       fmt::print(stderr, "{}: warning: {}\n", a.scenario, *caveat);
+  check_reference(s, a.scenario);
   return s;
 }
 

@@ -88,7 +88,8 @@ Command add_replay_command(CLI::App& app, bool ml) {
         ->check(CLI::PositiveNumber);
   }
   return [a, ml, name]() -> int {
-    const Scenario s = load_scenario(a->scenario);
+    Scenario s = load_scenario(a->scenario);
+    check_reference(s, a->scenario);
     if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;

@@ -5,7 +5,8 @@ best turn of UAVs 2…N about the user is taken out, that turn, the RMS σ the t
 
     PYTHONPATH=build/python python3 python/bench/heading.py scenarios/swarm-1000.yaml
         [--estimator ekf|smoother] [--trials 4] [--steps 120] [--every 10] [--launch-epochs N]
-        [--reference-uav K]   (UAV K numbered 1 instead, so that it defines the frame's +x axis)
+        [--reference-uav K|auto]   (UAV K of the lists numbered 1, so that it defines the frame's +x
+                                    axis, or auto's choice; default: the scenario's uavs.reference)
 
 Each column is the root mean square over the trials; the turn ψ is the least-squares rotation
 about the user's z axis that carries the estimate onto the truth.
@@ -31,12 +32,17 @@ def turn_deg(estimate, truth):
     return np.degrees(psi), left
 
 
-def scenario_with(path, estimator, reference_uav=1):
-    """The scenario with `estimator`, and UAV `reference_uav` numbered 1 (uavs.reference,
-    docs/scenario-format.md)."""
+def reference(value):
+    """--reference-uav: an integer K or auto."""
+    return value if value == "auto" else int(value)
+
+
+def scenario_with(path, estimator, reference_uav=None):
+    """The scenario with `estimator`, and `reference_uav` (K or "auto") as its uavs.reference
+    (docs/scenario-format.md); None keeps the file's."""
     data = yaml.safe_load(pathlib.Path(path).read_text())
     data.setdefault("simulation", {})["estimator"] = estimator
-    if reference_uav != 1:
+    if reference_uav is not None:
         data["uavs"]["reference"] = reference_uav
     return skein.scenario_from_dict(data, str(path))
 
@@ -49,7 +55,8 @@ def main():
     p.add_argument("--steps", type=int, default=120)
     p.add_argument("--every", type=int, default=10, help="print every this many steps (and k = 1)")
     p.add_argument("--launch-epochs", type=int, default=None, help="ekf: its launch window (default: the scenario's)")
-    p.add_argument("--reference-uav", type=int, default=1, help="the UAV numbered 1 (the frame's +x axis)")
+    p.add_argument("--reference-uav", type=reference, default=None,
+                   help="the UAV of the lists numbered 1 (the frame's +x axis), or auto (default: the scenario's)")
     a = p.parse_args()
     try:
         s = scenario_with(a.scenario, a.estimator, a.reference_uav)
@@ -74,7 +81,7 @@ def main():
             rows[k] += (rmse2, left ** 2, psi ** 2, claimed2, max(loop.bound_trace, 0.0) / n)
     rms = np.sqrt(rows / a.trials)
     print(f"{s.name}, {a.estimator}, {a.trials} trials, UAV 1 starting {np.linalg.norm(s.start[:, 0] - s.user):.0f} m "
-          f"from the user: RMS over the trials [m, °]")
+          f"from the user (UAV {s.reference} of the lists): RMS over the trials [m, °]")
     print("| k | RMSE | RMSE, turn taken out | turn ψ | claimed σ | PCRLB | RMSE / PCRLB |")
     print("|---|---|---|---|---|---|---|")
     for k in range(a.steps + 1):

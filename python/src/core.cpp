@@ -9,6 +9,7 @@
 #include "skein/core/error.h"
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 
 namespace skein::python {
 
@@ -192,6 +193,8 @@ void bind_scenario(py::module_& m) {
                              "The `simulation` block as a dict.")
       .def_property_readonly("sensor_model", [](const Scenario& s) { return SensorModel::from(s.sensing); },
                              "The SensorModel of the `sensing` block.")
+      .def_property_readonly("reference", [](const Scenario& s) { return s.reference; },
+                             "The UAV of the file's lists numbered 1 (uavs.reference; with auto, the one it chose).")
       .def("with_user", &Scenario::with_user, py::arg("positions"),
            "D × (N+1): column 0 the user, columns 1..N the D × N `positions`.")
       .def("__repr__", [](const Scenario& s) {
@@ -199,10 +202,25 @@ void bind_scenario(py::module_& m) {
                std::to_string(s.dimension) + "-D>";
       });
   m.def(
-      "load_scenario", [](const std::filesystem::path& path) { return load_scenario(path); }, py::arg("path"),
-      "Reads and validates a scenario file (YAML). Raises InputError naming the file, the key and what was expected.");
-  m.def("parse_scenario", &parse_scenario, py::arg("text"), py::arg("source") = "<string>",
-        "Reads and validates a scenario from YAML (or JSON) text; `source` names it in errors. Raises InputError.");
+      "load_scenario",
+      [](const std::filesystem::path& path) {
+        Scenario s = load_scenario(path);
+        resolve_reference(s, path.string());
+        return s;
+      },
+      py::arg("path"),
+      "Reads and validates a scenario file (YAML), `uavs.reference: auto` resolved. Raises InputError naming the "
+      "file, the key and what was expected.");
+  m.def(
+      "parse_scenario",
+      [](const std::string& text, const std::string& source) {
+        Scenario s = parse_scenario(text, source);
+        resolve_reference(s, source);
+        return s;
+      },
+      py::arg("text"), py::arg("source") = "<string>",
+      "Reads and validates a scenario from YAML (or JSON) text, `uavs.reference: auto` resolved; `source` names it "
+      "in errors. Raises InputError.");
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include "bindings.h"
 #include "skein/io/sweep.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/sweep.h"
 
 namespace skein::python {
@@ -45,7 +46,14 @@ void bind_sweep(py::module_& m) {
       .def_readonly("scenario_yaml", &SweepConfiguration::scenario_yaml, "The configuration's whole scenario document.")
       .def_readonly("source", &SweepConfiguration::source, "Names it in errors: 'FILE: configuration I (key=value, …)'.")
       .def_readonly("scenario_name", &SweepConfiguration::scenario_name, "Its scenario's `name`.")
-      .def("scenario", &configuration_scenario, "The configuration's Scenario (validated).");
+      .def(
+          "scenario",
+          [](const SweepConfiguration& c) {
+            Scenario s = configuration_scenario(c);
+            resolve_reference(s, c.source);
+            return s;
+          },
+          "The configuration's Scenario (validated; uavs.reference: auto resolved).");
   py::class_<SweepPlan>(m, "SweepPlan", "A sweep file's configurations (io/sweep.h; docs/sweeps.md).")
       .def_readonly("name", &SweepPlan::name, "`name` (default: the file's stem).")
       .def_readonly("file", &SweepPlan::file, "The sweep file, as given.")
@@ -59,7 +67,8 @@ void bind_sweep(py::module_& m) {
   m.def(
       "run_trial_record",
       [](const std::string& scenario_yaml, const std::string& source, int trial, double convergence_m) {
-        const Scenario s = parse_scenario(scenario_yaml, source);
+        Scenario s = parse_scenario(scenario_yaml, source);
+        resolve_reference(s, source);
         SimulationOptions o;
         o.convergence_m = convergence_m;
         std::string bytes;

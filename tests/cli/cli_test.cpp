@@ -262,7 +262,7 @@ TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
   fs::create_directories(dir);
   const fs::path f = dir / "swarm-420.yaml";
   std::ofstream(f) << "uavs:\n  start: {shape: grid, spacing: 5, count: 420, columns: 21}\n"
-                      "  target: {shape: grid, spacing: 6, columns: 21}\nsensing: {max_range_m: 20}\n";
+                      "  target: {shape: grid, spacing: 6, columns: 21}\n  reference: auto\nsensing: {max_range_m: 20}\n";
   const std::string base = "simulate " + f.string() + " --trials 1 --steps 5 --no-plots --out " + (dir / "out").string();
   for (const char* estimator : {"smoother", "ekf"}) {
     SCOPED_TRACE(estimator);
@@ -271,6 +271,46 @@ TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
     EXPECT_EQ(r.out.find("warning"), std::string::npos) << r.out;
     EXPECT_TRUE(fs::exists(dir / "out" / "summary.json")) << r.out;
   }
+  fs::remove_all(dir);
+}
+
+// A UAV 1 next to the user, whose launch bounds the frame's heading kReferenceWarningRatio
+// times worse than auto's UAV (sim/reference.h): crlb, simulate and track warn, naming that
+// UAV as listed and both bounds. With `reference: auto` none warns, and crlb says which UAV
+// auto numbered 1.
+TEST(Cli, WarnsOfAUavOneThatBoundsTheHeadingPoorly) {
+  const fs::path dir = fresh_dir("reference");
+  fs::create_directories(dir);
+  const std::string grid = "uavs:\n  start: {shape: grid, spacing: 5, count: 100, columns: 10}\n"
+                           "  target: {shape: grid, spacing: 6, columns: 10}\n";
+  const fs::path listed = dir / "listed.yaml", automatic = dir / "auto.yaml";
+  std::ofstream(listed) << grid << "sensing: {max_range_m: 12}\n";
+  std::ofstream(automatic) << grid << "  reference: auto\nsensing: {max_range_m: 12}\n";
+  const std::string warning = "listed.yaml: warning: uavs.reference: UAV 1 (UAV 1 of the lists) bounds the frame's "
+                              "heading at the launch to ";
+  const std::string names = " of UAV 77 of the lists; `uavs.reference: auto` numbers it 1";
+  const CliRun crlb = run("crlb " + listed.string());
+  ASSERT_EQ(crlb.code, 0) << crlb.out;
+  EXPECT_NE(crlb.out.find(warning), std::string::npos) << crlb.out;
+  EXPECT_NE(crlb.out.find(names), std::string::npos) << crlb.out;
+  const CliRun sim = run("simulate " + listed.string() + " --estimator ekf --trials 1 --steps 3 --threads 1 --no-plots "
+                         "--out " + (dir / "out").string() + " --log " + (dir / "logs").string());
+  ASSERT_EQ(sim.code, 0) << sim.out;
+  EXPECT_NE(sim.out.find(warning), std::string::npos) << sim.out;
+  const CliRun track = run("track " + (dir / "logs" / "trial-0000" / "measurements.csv").string() + " --scenario " +
+                           listed.string() + " --no-plots --out " + (dir / "track").string());
+  ASSERT_EQ(track.code, 0) << track.out;
+  EXPECT_NE(track.out.find(warning), std::string::npos) << track.out;
+
+  const CliRun chosen = run("crlb " + automatic.string());
+  ASSERT_EQ(chosen.code, 0) << chosen.out;
+  EXPECT_EQ(chosen.out.find("warning"), std::string::npos) << chosen.out;
+  EXPECT_NE(chosen.out.find("(known; uavs.reference: auto numbers UAV 77 of the lists 1)"), std::string::npos)
+      << chosen.out;
+  const CliRun flown = run("simulate " + automatic.string() + " --trials 1 --steps 2 --no-plots --out " +
+                           (dir / "out-auto").string());
+  ASSERT_EQ(flown.code, 0) << flown.out;
+  EXPECT_EQ(flown.out.find("warning"), std::string::npos) << flown.out;
   fs::remove_all(dir);
 }
 
