@@ -9,8 +9,9 @@ name: swarm-1000
 dimension: 2
 user: [0, 0]
 uavs:
-  start: {shape: grid, spacing: 5, count: 1000, columns: 32}   # UAV 1 at (5, 0): the frame reference
-  target: {shape: grid, spacing: 6, columns: 32}                # one place per UAV, UAV 1 at (6, 0)
+  start: {shape: grid, spacing: 5, count: 1000, columns: 32}   # the first listed at (5, 0), next to the user
+  target: {shape: grid, spacing: 6, columns: 32}                # one place per UAV
+  reference: auto   # UAV 1 (the frame's +x): the UAV whose launch bounds the frame's heading best
 obstacles: []
 sensing:
   model: ranging                                   # ranging | bearing | hybrid

@@ -36,3 +36,7 @@ def test_heading_renumbers_the_reference_uav():
     out = run("heading.py", str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "7", "--trials", "1",
               "--steps", "1")
     assert "UAV 1 starting 6 m from the user" in out  # UAV 7 starts at (6, 0), UAV 1 at (2, 0)
+    assert "(UAV 7 of the lists)" in out
+    auto = run("heading.py", str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "auto", "--trials", "1",
+               "--steps", "1")
+    assert "UAV 1 starting 6 m from the user (UAV 7 of the lists)" in auto  # auto's choice there

@@ -57,6 +57,18 @@ def test_a_dict_gives_the_scenario_of_the_file():
     assert (d.sensing, d.control, d.simulation) == (f.sensing, f.control, f.simulation)
 
 
+def test_a_dict_with_an_automatic_reference_numbers_auto_s_uav_one():
+    # The paper's formation: auto numbers UAV 7 (at (6, 0), 3 times UAV 1's distance) 1.
+    d = paper_dict()
+    d["uavs"]["reference"] = "auto"
+    s = skein.scenario_from_dict(d)
+    assert s.reference == 7
+    np.testing.assert_array_equal(s.start[:, 0], [6, 0])
+    np.testing.assert_array_equal(s.start[:, 6], [2, 0])
+    assert skein.scenario_from_dict(paper_dict()).reference == 1
+    assert skein.load_scenario(SCENARIOS / "swarm-1000.yaml").reference == 727
+
+
 def test_obstacles_are_min_max_pairs():
     s = skein.load_scenario(SCENARIOS / "paper-formation-nlos.yaml")
     assert len(s.obstacles) >= 1
