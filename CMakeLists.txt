@@ -23,7 +23,6 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
-find_package(Ceres 2.1 REQUIRED)
 # METIS (Debian libmetis-dev): the nested-dissection ordering of the sparse CRLB's factor.
 find_path(METIS_INCLUDE_DIR metis.h)
 find_library(METIS_LIBRARY metis)
@@ -80,7 +79,7 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp ${PROJECT_
                             ${PROJECT_SOURCE_DIR}/src/io/yaml_document.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU>:-Wno-dangling-pointer>)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
-                      nlohmann_json::nlohmann_json Ceres::ceres ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
+                      nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
 target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
 

@@ -1,6 +1,6 @@
 // Benchmarks of the snapshot ML localizer (skein/estimation/localizer.h): initialization (MDS
-// or bearing least squares) + Levenberg–Marquardt (skein's dense LM; the `Ceres` variant runs
-// the same pipeline with Ceres' LM), no covariance, all pairs in LOS, one core.
+// or bearing least squares) + Levenberg–Marquardt (dense normal equations; the `Sparse` variant
+// runs the same pipeline on sparse ones), no covariance, all pairs in LOS, one core.
 // Figures and targets: docs/benchmarks.md.
 // The measurement vector is drawn once per (geometry, seed) outside the timed loop;
 // a set of 16 draws is cycled so that the iteration counts are typical, not one lucky draw.
@@ -89,10 +89,10 @@ void BM_MlRangingCircle(benchmark::State& state) {
   run(state, circle_nodes(static_cast<int>(state.range(0))),
       model(skein::SensingModel::ranging, skein::RangingNoise::gaussian, divisor(state)));
 }
-void BM_MlRangingCircleCeres(benchmark::State& state) {
+void BM_MlRangingCircleSparse(benchmark::State& state) {
   run(state, circle_nodes(static_cast<int>(state.range(0))),
       model(skein::SensingModel::ranging, skein::RangingNoise::gaussian, divisor(state)),
-      skein::LocalizerOptions::Solver::ceres);
+      skein::LocalizerOptions::Solver::sparse);
 }
 void BM_MlRangingSquare(benchmark::State& state) {
   run(state, square_nodes(static_cast<int>(state.range(0)), 3),
@@ -125,7 +125,7 @@ void BM_MlMdsOnly(benchmark::State& state) {
 
 #define SKEIN_ML_ARGS ArgsProduct({{9, 100}, {1, 3}})->ArgNames({"N", "noise_div"})->Unit(benchmark::kMicrosecond)
 BENCHMARK(BM_MlRangingCircle)->SKEIN_ML_ARGS;
-BENCHMARK(BM_MlRangingCircleCeres)->SKEIN_ML_ARGS;
+BENCHMARK(BM_MlRangingCircleSparse)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlRangingSquare)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlLognormalCircle)->SKEIN_ML_ARGS;
 BENCHMARK(BM_MlBearingCircle)->SKEIN_ML_ARGS;

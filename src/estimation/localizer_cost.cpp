@@ -1,18 +1,16 @@
 // The snapshot localizer's residuals (step 2 of skein/estimation/localizer.h, which has the
-// mathematics): link residuals, robust losses and the Ceres cost functions of the links.
+// mathematics): link residuals, robust losses and each link's residual block.
 //
 // - One residual block per link holding every residual of that link (range: 2 for the
-//   gaussian law, 1 for the lognormal law; bearing: D − 1 angles), with analytic Jacobians
-//   (SizedCostFunction). The robust losses are folded into the residuals,
-//   r̃ = sign(r) √ρ(r²), dr̃/dr = ρ'(r²) r / √ρ(r²): the gradient of ½ r̃² is exactly that of
-//   ½ ρ(r²), and one block per link (instead of one per loss) halves Ceres' per-block cost.
+//   gaussian law, 1 for the lognormal law; bearing: D − 1 angles), with analytic Jacobians.
+//   The robust losses are folded into the residuals, r̃ = sign(r) √ρ(r²),
+//   dr̃/dr = ρ'(r²) r / √ρ(r²): the gradient of ½ r̃² is exactly that of ½ ρ(r²), and the
+//   Gauss–Newton matrix is that of least squares in r̃.
 //   Huber on the range residual r (not on the log-determinant term r'), Cauchy on each angle.
 // - The range residuals are each law's least-squares form (skein/sensing/range_law.h: the
 //   gaussian law's (z − d)/(σ0 d) and its log-determinant term, the lognormal law's log-range
 //   residual).
 #include "estimation/localizer_internal.h"
-
-#include <ceres/ceres.h>
 
 #include <algorithm>
 #include <array>
@@ -60,14 +58,14 @@ struct NoRange {
 /// One link's residual block: the least-squares range residuals of the law L (range_law.h,
 /// or NoRange), then B angles (0 or D − 1), over the parameter blocks p_i and p_j.
 template <int D, class L, int B>
-class LinkCost final : public ceres::SizedCostFunction<L::kLeastSquares + B, D, D> {
+class LinkCost final : public LinkResidualBlock {
   static constexpr int R = L::kLeastSquares;
   using V = Eigen::Matrix<double, D, 1>;
   using J = Eigen::Matrix<double, 1, D>;
   using G = Eigen::Matrix<double, R + B, D, Eigen::RowMajor>;
 
  public:
-  explicit LinkCost(const LinkData& data) : data_(data) {}
+  explicit LinkCost(const LinkData& data) : LinkResidualBlock(R + B), data_(data) {}
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     const Eigen::Map<const V> pi(parameters[0]);
@@ -123,21 +121,21 @@ class LinkCost final : public ceres::SizedCostFunction<L::kLeastSquares + B, D, 
 };
 
 template <int D, class L>
-std::unique_ptr<ceres::CostFunction> make_cost_law(const LinkData& data) {
+std::unique_ptr<LinkResidualBlock> make_cost_law(const LinkData& data) {
   if (data.bearing) return std::make_unique<LinkCost<D, L, D - 1>>(data);
   if constexpr (L::kLeastSquares == 0) return nullptr;
   else return std::make_unique<LinkCost<D, L, 0>>(data);
 }
 
 template <int D>
-std::unique_ptr<ceres::CostFunction> make_cost_d(const LinkData& data) {
+std::unique_ptr<LinkResidualBlock> make_cost_d(const LinkData& data) {
   if (!data.range_law) return make_cost_law<D, NoRange>(data);
   return range_law::visit(*data.range_law, [&](auto law) { return make_cost_law<D, decltype(law)>(data); });
 }
 
 }  // namespace
 
-std::unique_ptr<ceres::CostFunction> make_cost(int dimension, const LinkData& data) {
+std::unique_ptr<LinkResidualBlock> make_cost(int dimension, const LinkData& data) {
   return dimension == 2 ? make_cost_d<2>(data) : make_cost_d<3>(data);
 }
 
@@ -188,7 +186,7 @@ LinkResiduals link_residuals(const Measurements& z, std::size_t link, const Sens
   for (const Link& l : z.links) nodes = std::max({nodes, l.i + 1, l.j + 1});
   const localizer::Usable usable = localizer::validate(z, model, dim, nodes);
   LinkResiduals out;
-  const std::unique_ptr<ceres::CostFunction> cost =
+  const std::unique_ptr<localizer::LinkResidualBlock> cost =
       localizer::make_cost(dim, localizer::link_data(z, link, model, usable, options));
   if (!cost) return out;
   const int n = cost->num_residuals();

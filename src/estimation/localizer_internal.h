@@ -1,10 +1,10 @@
 #pragma once
 // Internal pieces of the snapshot localizer (not installed): what its stages share, one file
 // per stage (skein/estimation/localizer.h has the mathematics):
-//   localizer_cost.cpp           link residuals, robust losses, the Ceres cost functions;
+//   localizer_cost.cpp           link residuals, robust losses, each link's residual block;
 //   localizer_starts.cpp         step 1 from ranges: classical MDS, SMACOF, the choice of start;
 //   localizer_bearing_start.cpp  step 1 from bearings: reweighted linear least squares, sweeps;
-//   localizer_solve.cpp          step 2: skein's dense Levenberg–Marquardt and the Ceres solve;
+//   localizer_solve.cpp          step 2: Levenberg–Marquardt on dense or sparse normal equations;
 //   localizer_repair.cpp         after step 2: graduated robust runs, restarts, fold repair;
 //   localizer.cpp                validation, the gauge, steps 3 and 4 and localize_ml.
 // The residuals exactly as Levenberg–Marquardt sees them and the classical MDS start are
@@ -18,10 +18,6 @@
 
 #include "skein/core/frame.h"
 #include "skein/estimation/localizer.h"
-
-namespace ceres {
-class CostFunction;
-}
 
 namespace skein {
 
@@ -108,14 +104,26 @@ struct LinkData {
 LinkData link_data(const Measurements& z, std::size_t l, const SensorModel& model, const Usable& usable,
                    const LocalizerOptions& options);
 
-/// The residual block of one link in `dimension`, null when the link carries nothing.
-std::unique_ptr<ceres::CostFunction> make_cost(int dimension, const LinkData& data);
+/// One link's residual block r(p_i, p_j): its residuals and, where `jacobians` and
+/// jacobians[k] are not null, ∂r/∂p_i (k = 0) and ∂r/∂p_j (k = 1), row-major
+/// num_residuals() × D (Ceres' CostFunction convention).
+class LinkResidualBlock {
+ public:
+  explicit LinkResidualBlock(int residuals) : residuals_(residuals) {}
+  virtual ~LinkResidualBlock() = default;
+  int num_residuals() const { return residuals_; }
+  virtual bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const = 0;
 
-/// One residual block: its cost function and the nodes it links.
-/// (ceres::CostFunction is complete where ceres/ceres.h is included: Terms are made and
-/// evaluated there.)
+ private:
+  int residuals_;
+};
+
+/// The residual block of one link in `dimension`, null when the link carries nothing.
+std::unique_ptr<LinkResidualBlock> make_cost(int dimension, const LinkData& data);
+
+/// One residual block and the nodes it links.
 struct Term {
-  std::unique_ptr<ceres::CostFunction> cost;
+  std::unique_ptr<LinkResidualBlock> cost;
   int i = 0, j = 0;
   bool ranged = false;  ///< carries a range residual
 };
@@ -159,9 +167,8 @@ struct Run {
   int iterations = 0;
 };
 
-/// Stage "solve": LM with skein's dense normal equations or Ceres (one parameter block per
-/// node, the known ones constant, sparse normal Cholesky for large problems). Ceres' parameter
-/// blocks live in x_'s columns, so a Solve stays where it was built.
+/// Stage "solve": Levenberg–Marquardt on the normal equations over θ (the known coordinates
+/// held), dense or sparse (LocalizerOptions::solver).
 class Solve {
  public:
   Solve(const Problem& p, const Points& init);
@@ -173,13 +180,9 @@ class Solve {
   Run operator()(Points start);
 
  private:
-  struct Ceres;  ///< Ceres' problem and solver options over x_ (localizer_solve.cpp)
-  void run_dense(Run& run);
-  void run_ceres(Run& run);
-
   const Problem& p_;
   Points x_;
-  std::unique_ptr<Ceres> ceres_;  ///< null: skein's dense LM
+  bool sparse_ = false;  ///< sparse normal equations (else dense)
 };
 
 // ---------------------------------------------------------------------------------------

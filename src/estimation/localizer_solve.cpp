@@ -1,25 +1,26 @@
 // The snapshot localizer's Levenberg–Marquardt (step 2 of skein/estimation/localizer.h, which
-// has the mathematics): skein's dense solver on the normal equations, and the Ceres solve.
-//
-// The known nodes (user, UAV 1) are constant parameter blocks; in 3-D UAV 2's z is held at 0
-// by a SubsetManifold (the frame's gauge). Both solvers use the same residual blocks
-// (localizer_cost.cpp) and the same step control and stop tests.
+// has the mathematics): one loop on the normal equations over θ — the known coordinates (the
+// user, UAV 1, in 3-D UAV 2's z: the frame's gauge) held — with a dense or a sparse storage
+// of JᵀJ, the residual blocks of localizer_cost.cpp.
 #include "estimation/localizer_internal.h"
 
-#include <ceres/ceres.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
 
+#include "bounds/fisher.h"
+#include "linalg/sparse.h"
+
 namespace skein {
 namespace localizer {
 namespace {
 
-// The step control and stop tests of dense_lm, Ceres' defaults of the same names.
+// The step control and stop tests, Ceres' defaults of the same names.
 constexpr double kInitialTrustRegionRadius = 1e4;
 constexpr double kMaxTrustRegionRadius = 1e16;
 constexpr double kMinTrustRegionRadius = 1e-32;
@@ -29,10 +30,12 @@ constexpr double kMinRelativeDecrease = 1e-3;
 constexpr double kGradientTolerance = 1e-10;
 constexpr double kParameterTolerance = 1e-8;
 
-/// JᵀJ += and Jᵀr += of every term at y (see DenseLm); returns ½ Σ ‖r‖².
-template <int D>
+/// Each term's residuals at y into `sink(t, A, b)`: its D × D block A = J_iᵀ J_i of JᵀJ (its
+/// [A −A; −A A] on nodes i and j) and b = J_iᵀ r (+b on node i's Jᵀr, −b on node j's);
+/// returns ½ Σ ‖r‖².
+template <int D, class Sink>
 double assemble_normal_equations(const std::vector<Term>& terms, const Gauge& gauge, const Points& y,
-                                 Eigen::MatrixXd& h, Eigen::VectorXd& g) {
+                                 const Sink& sink) {
   using Jac = Eigen::Matrix<double, Eigen::Dynamic, D, Eigen::RowMajor, kMaxResiduals, D>;
   using Sq = Eigen::Matrix<double, D, D>;
   using V = Eigen::Matrix<double, D, 1>;
@@ -48,35 +51,121 @@ double assemble_normal_equations(const std::vector<Term>& terms, const Gauge& ga
     t.cost->Evaluate(params.data(), r.data(), jac.data());
     const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxResiduals, 1>> rv(r.data(), nr);
     total += 0.5 * rv.squaredNorm();
-    const int fi = gauge.free[t.i], fj = gauge.free[t.j];
-    if (fi == 0 && fj == 0) continue;
-    const int oi = gauge.offset[t.i], oj = gauge.offset[t.j];
+    if (gauge.free[t.i] == 0 && gauge.free[t.j] == 0) continue;
     const Sq a = ji.transpose() * ji;  // ∂r/∂p_j = −∂r/∂p_i
     const V b = ji.transpose() * rv;
-    if (fi == D) {
-      h.template block<D, D>(oi, oi) += a;
-      g.template segment<D>(oi) += b;
-    } else if (fi > 0) {
-      h.block(oi, oi, fi, fi) += a.topLeftCorner(fi, fi);
-      g.segment(oi, fi) += b.head(fi);
-    }
-    if (fj == D) {
-      h.template block<D, D>(oj, oj) += a;
-      g.template segment<D>(oj) -= b;
-    } else if (fj > 0) {
-      h.block(oj, oj, fj, fj) += a.topLeftCorner(fj, fj);
-      g.segment(oj, fj) -= b.head(fj);
-    }
-    if (fi == D && fj == D) {
-      h.template block<D, D>(oi, oj) -= a;
-      h.template block<D, D>(oj, oi) -= a.transpose();
-    } else if (fi > 0 && fj > 0) {
-      h.block(oi, oj, fi, fj) -= a.topLeftCorner(fi, fj);
-      h.block(oj, oi, fj, fi) -= a.topLeftCorner(fj, fi);
-    }
+    sink(t, a, b);
   }
   return total;
 }
+
+/// g += b on node i's free coordinates and −b on node j's.
+template <int D>
+void add_gradient(const Term& t, const Eigen::Matrix<double, D, 1>& b, const Gauge& gauge, Eigen::VectorXd& g) {
+  const int fi = gauge.free[t.i], fj = gauge.free[t.j], oi = gauge.offset[t.i], oj = gauge.offset[t.j];
+  if (fi == D) g.template segment<D>(oi) += b;
+  else if (fi > 0) g.segment(oi, fi) += b.head(fi);
+  if (fj == D) g.template segment<D>(oj) -= b;
+  else if (fj > 0) g.segment(oj, fj) -= b.head(fj);
+}
+
+/// Dense normal equations: JᵀJ as a dense matrix, the damped system by a dense Cholesky (the
+/// nearly complete graphs of an indoor swarm).
+template <int D>
+class DenseNormal {
+  using Sq = Eigen::Matrix<double, D, D>;
+  using V = Eigen::Matrix<double, D, 1>;
+
+ public:
+  explicit DenseNormal(const Gauge& gauge) : gauge_(gauge), h_(gauge.size, gauge.size), a_(gauge.size, gauge.size), llt_(gauge.size) {}
+
+  /// ½ Σ ‖r‖² at y; JᵀJ kept, Jᵀr into g.
+  double assemble(const std::vector<Term>& terms, const Points& y, Eigen::VectorXd& g) {
+    h_.setZero();
+    return assemble_normal_equations<D>(terms, gauge_, y, [&](const Term& t, const Sq& a, const V& b) { add(t, a, b, g); });
+  }
+  bool finite() const { return h_.allFinite(); }
+  /// JᵀJ + μ diag(JᵀJ) (diag clamped) factored; false where it is not definite.
+  bool factor(double mu) {
+    a_ = h_;
+    a_.diagonal() += mu * h_.diagonal().cwiseMax(kMinLmDiagonal).cwiseMin(kMaxLmDiagonal);
+    llt_.compute(a_);
+    return llt_.info() == Eigen::Success;
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& g) const { return llt_.solve(g); }
+  /// δᵀ JᵀJ δ.
+  double quadratic(const Eigen::VectorXd& delta) const { return delta.dot(h_ * delta); }
+
+ private:
+  /// The term's blocks into h_ and g.
+  void add(const Term& t, const Sq& a, const V& b, Eigen::VectorXd& g) {
+    const int fi = gauge_.free[t.i], fj = gauge_.free[t.j], oi = gauge_.offset[t.i], oj = gauge_.offset[t.j];
+    if (fi == D) {
+      h_.template block<D, D>(oi, oi) += a;
+      g.template segment<D>(oi) += b;
+    } else if (fi > 0) {
+      h_.block(oi, oi, fi, fi) += a.topLeftCorner(fi, fi);
+      g.segment(oi, fi) += b.head(fi);
+    }
+    if (fj == D) {
+      h_.template block<D, D>(oj, oj) += a;
+      g.template segment<D>(oj) -= b;
+    } else if (fj > 0) {
+      h_.block(oj, oj, fj, fj) += a.topLeftCorner(fj, fj);
+      g.segment(oj, fj) -= b.head(fj);
+    }
+    if (fi == D && fj == D) {
+      h_.template block<D, D>(oi, oj) -= a;
+      h_.template block<D, D>(oj, oi) -= a.transpose();
+    } else if (fi > 0 && fj > 0) {
+      h_.block(oi, oj, fi, fj) -= a.topLeftCorner(fi, fj);
+      h_.block(oj, oi, fj, fi) -= a.topLeftCorner(fj, fi);
+    }
+  }
+
+  const Gauge& gauge_;
+  Eigen::MatrixXd h_;  ///< JᵀJ
+  Eigen::MatrixXd a_;  ///< the damped JᵀJ
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+};
+
+/// Sparse normal equations: JᵀJ on the links' pattern (bounds/fisher.h's assembly), the
+/// damped system by the supernodal Cholesky (linalg/sparse.h), its analysis kept while the
+/// pattern is (range-limited swarms).
+template <int D>
+class SparseNormal {
+ public:
+  explicit SparseNormal(const Gauge& gauge) : gauge_(gauge) {}
+
+  double assemble(const std::vector<Term>& terms, const Points& y, Eigen::VectorXd& g) {
+    blocks_.clear();
+    const double total = assemble_normal_equations<D>(
+        terms, gauge_, y, [&](const Term& t, const Eigen::Matrix<double, D, D>& a, const Eigen::Matrix<double, D, 1>& b) {
+          blocks_.push_back({t.i, t.j, a});
+          add_gradient<D>(t, b, gauge_, g);
+        });
+    h_ = assemble_link_information<D>(blocks_, gauge_);
+    return total;
+  }
+  bool finite() const {
+    return Eigen::Map<const Eigen::VectorXd>(h_.valuePtr(), h_.nonZeros()).allFinite();
+  }
+  bool factor(double mu) {
+    Eigen::SparseMatrix<double> damping(h_.rows(), h_.cols());
+    damping.setIdentity();
+    damping.diagonal() = mu * Eigen::VectorXd(h_.diagonal()).cwiseMax(kMinLmDiagonal).cwiseMin(kMaxLmDiagonal);
+    a_ = h_ + damping;
+    return llt_.factorize(a_);
+  }
+  Eigen::VectorXd solve(const Eigen::VectorXd& g) const { return llt_.solve(g); }
+  double quadratic(const Eigen::VectorXd& delta) const { return delta.dot(h_ * delta); }
+
+ private:
+  const Gauge& gauge_;
+  std::vector<LinkInformation<D>> blocks_;
+  Eigen::SparseMatrix<double> h_, a_;  ///< JᵀJ, and damped
+  SupernodalCholesky llt_;
+};
 
 /// What one Levenberg–Marquardt run reports.
 struct LmSummary {
@@ -86,25 +175,25 @@ struct LmSummary {
   double cost = 0.0;       ///< final ½ Σ ‖r‖²
 };
 
-/// Levenberg–Marquardt on the normal equations, dense, for problems of up to a few hundred
-/// unknowns: JᵀJ and Jᵀr are assembled term by term (a term's residuals depend on
-/// Δ = p_i − p_j only, so ∂r/∂p_j = −∂r/∂p_i and its three D×D blocks of JᵀJ share one
-/// product A = J_iᵀ J_i: +A at (i,i) and (j,j), −A at (i,j)); no Jacobian matrix is stored.
-/// Step control as Ceres' LM (so both solvers stop alike): (JᵀJ + μ diag(JᵀJ)) δ = −Jᵀr with
+/// Levenberg–Marquardt on the normal equations, dense or sparse (`Normal`): JᵀJ and Jᵀr are
+/// assembled term by term (a term's residuals depend on Δ = p_i − p_j only, so
+/// ∂r/∂p_j = −∂r/∂p_i and its three D×D blocks of JᵀJ share one product A = J_iᵀ J_i: +A at
+/// (i,i) and (j,j), −A at (i,j)); no Jacobian matrix is stored.
+/// Step control as Ceres' LM: (JᵀJ + μ diag(JᵀJ)) δ = −Jᵀr with
 /// diag clamped to [1e-6, 1e32], μ = 1/radius, initial radius 1e4; a step with gain ratio
 /// ρ > 1e-3 is taken and radius /= max(1/3, 1 − (2ρ − 1)³), else radius /= ν, ν ← 2ν.
 /// Stops at |ΔF| ≤ function_tolerance · F, ‖Jᵀr‖∞ ≤ 1e-10 or ‖δ‖ ≤ 1e-8 (‖θ‖ + 1e-8).
 /// The known coordinates of x (gauge.free) are never touched.
-class DenseLm {
+template <class Normal>
+class Lm {
  public:
-  DenseLm(const std::vector<Term>& terms, const Gauge& gauge, Points& x, double function_tolerance)
-      : terms_(terms), gauge_(gauge), x_(x), function_tolerance_(function_tolerance), h_(gauge.size, gauge.size),
-        g_(gauge.size), a_(gauge.size, gauge.size), llt_(gauge.size) {}
+  Lm(const std::vector<Term>& terms, const Gauge& gauge, Points& x, double function_tolerance)
+      : terms_(terms), gauge_(gauge), x_(x), function_tolerance_(function_tolerance), normal_(gauge), g_(gauge.size) {}
 
   LmSummary run(int max_iterations) {
     LmSummary out;
     cost_ = linearize(x_);
-    if (!std::isfinite(cost_) || !g_.allFinite() || !h_.allFinite()) return out;
+    if (!std::isfinite(cost_) || !g_.allFinite() || !normal_.finite()) return out;
     out.ok = true;
     out.cost = cost_;
     if (gauge_.size == 0 || terms_.empty()) {
@@ -135,12 +224,10 @@ class DenseLm {
     stopped,    ///< the cost at the taken step cannot be linearized
   };
 
-  /// ½ Σ ‖r‖² at y, JᵀJ into h_ and Jᵀr into g_.
+  /// ½ Σ ‖r‖² at y, JᵀJ into normal_ and Jᵀr into g_.
   double linearize(const Points& y) {
-    h_.setZero();
     g_.setZero();
-    const double total = gauge_.dimension == 2 ? assemble_normal_equations<2>(terms_, gauge_, y, h_, g_)
-                                               : assemble_normal_equations<3>(terms_, gauge_, y, h_, g_);
+    const double total = normal_.assemble(terms_, y, g_);
     return std::isfinite(total) ? total : std::numeric_limits<double>::infinity();
   }
 
@@ -152,11 +239,8 @@ class DenseLm {
 
   /// One iteration: the damped step δ from x_, tried.
   Step step() {
-    a_ = h_;
-    a_.diagonal() += (1.0 / radius_) * h_.diagonal().cwiseMax(kMinLmDiagonal).cwiseMin(kMaxLmDiagonal);
-    llt_.compute(a_);
-    if (llt_.info() != Eigen::Success) return Step::rejected;
-    const Eigen::VectorXd delta = -llt_.solve(g_);
+    if (!normal_.factor(1.0 / radius_)) return Step::rejected;
+    const Eigen::VectorXd delta = -normal_.solve(g_);
     if (!delta.allFinite()) return Step::rejected;
     if (delta.norm() <= kParameterTolerance * (theta_norm(x_) + kParameterTolerance)) return Step::converged;
     return try_step(delta);
@@ -168,7 +252,7 @@ class DenseLm {
       if (gauge_.free[k] > 0)
         trial_.col(k).head(gauge_.free[k]) =
             x_.col(k).head(gauge_.free[k]) + delta.segment(gauge_.offset[k], gauge_.free[k]);
-    const double model_decrease = -(g_.dot(delta) + 0.5 * delta.dot(h_ * delta));
+    const double model_decrease = -(g_.dot(delta) + 0.5 * normal_.quadratic(delta));
     const double trial_cost = total_cost(terms_, trial_);
     const double rho = (cost_ - trial_cost) / model_decrease;
     if (!(std::isfinite(trial_cost) && model_decrease > 0.0 && rho > kMinRelativeDecrease)) return Step::rejected;
@@ -198,113 +282,40 @@ class DenseLm {
   const Gauge& gauge_;
   Points& x_;
   const double function_tolerance_;
-  Eigen::MatrixXd h_;  ///< JᵀJ at x_
+  Normal normal_;      ///< JᵀJ at x_, and its damped factor
   Eigen::VectorXd g_;  ///< Jᵀr at x_
-  Eigen::MatrixXd a_;  ///< the damped JᵀJ
-  Eigen::LLT<Eigen::MatrixXd> llt_;
   Points trial_;
   double cost_ = 0.0;  ///< ½ Σ ‖r‖² at x_
   double radius_ = kInitialTrustRegionRadius;
   double nu_ = 2.0;
 };
 
-/// Ceres' problem options: the residual blocks stay the Problem's.
-ceres::Problem::Options problem_options() {
-  ceres::Problem::Options o;
-  o.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  o.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  o.disable_all_safety_checks = true;
-  return o;
-}
-
-/// Ceres' solver options for `unknowns` unknowns: LM, dense normal Cholesky for small
-/// problems, sparse normal Cholesky (SuiteSparse, else Eigen's) for large ones.
-ceres::Solver::Options solver_options(int unknowns, const LocalizerOptions& options) {
-  constexpr int kCeresDenseMax = 64;  // Ceres' own dense/sparse crossover (bench/localizer_bench)
-  ceres::Solver::Options so;
-  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  if (unknowns <= kCeresDenseMax) {
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
-    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::EIGEN_SPARSE)) {
-    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::EIGEN_SPARSE;
-  } else {
-    so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-  }
-  so.num_threads = 1;
-  so.max_num_iterations = std::max(0, options.max_iterations);
-  so.function_tolerance = options.function_tolerance;
-  so.logging_type = ceres::SILENT;
-  so.minimizer_progress_to_stdout = false;
-  return so;
+/// One Levenberg–Marquardt run on `Normal` from x.
+template <class Normal>
+LmSummary run_lm(const Problem& p, Points& x) {
+  return Lm<Normal>(p.terms, p.gauge, x, p.options.function_tolerance).run(std::max(0, p.options.max_iterations));
 }
 
 }  // namespace
 
-/// Ceres' problem over the columns of x (one parameter block per node; the known ones
-/// constant, 3-D UAV 2 with its z held) and its solver options.
-struct Solve::Ceres {
-  Ceres(const Problem& p, Points& x) : problem(problem_options()), options(solver_options(p.gauge.size, p.options)) {
-    for (const Term& t : p.terms)
-      problem.AddResidualBlock(t.cost.get(), nullptr, x.col(t.i).data(), x.col(t.j).data());
-    for (int n = 0; n < p.gauge.node_count(); ++n) {
-      double* block = x.col(n).data();
-      if (!problem.HasParameterBlock(block)) continue;
-      if (p.gauge.free[n] == 0)
-        problem.SetParameterBlockConstant(block);
-      else if (p.gauge.free[n] < p.gauge.dimension)
-        problem.SetManifold(block, &z_fixed);
-    }
-  }
-
-  ceres::SubsetManifold z_fixed{3, {2}};  ///< a 3-D block with coordinate 2 (z) held
-  ceres::Problem problem;
-  ceres::Solver::Options options;
-};
-
 Solve::Solve(const Problem& p, const Points& init) : p_(p), x_(init) {
   const LocalizerOptions::Solver solver = p.options.solver;
-  if (solver == LocalizerOptions::Solver::ceres ||
-      (solver == LocalizerOptions::Solver::automatic && p.gauge.size > p.options.dense_max_unknowns))
-    ceres_ = std::make_unique<Ceres>(p, x_);
+  sparse_ = solver == LocalizerOptions::Solver::sparse ||
+            (solver == LocalizerOptions::Solver::automatic && p.gauge.size > p.options.dense_max_unknowns);
 }
 
 Solve::~Solve() = default;
 
+/// The run's estimate, or its start where LM fails (never a NaN).
 Run Solve::operator()(Points start) {
   Run run;
   run.start = std::move(start);
   run.estimate = run.start;
   if (p_.terms.empty()) return run;
   x_ = run.start;
-  if (ceres_)
-    run_ceres(run);
-  else
-    run_dense(run);
-  pin_known(run.estimate, p_.u1, p_.gauge);
-  return run;
-}
-
-void Solve::run_ceres(Run& run) {
-  ceres::Solver::Summary summary;
-  ceres::Solve(ceres_->options, &ceres_->problem, &summary);
-  run.iterations = std::max(0, summary.num_successful_steps) + std::max(0, summary.num_unsuccessful_steps);
-  if (x_.allFinite() && std::isfinite(summary.final_cost) && summary.termination_type != ceres::FAILURE) {
-    run.estimate = x_;
-    run.converged = summary.termination_type == ceres::CONVERGENCE;
-    run.cost = summary.final_cost;
-  } else {
-    run.cost = total_cost(p_.terms, run.start);
-  }
-}
-
-void Solve::run_dense(Run& run) {
-  const LmSummary summary =
-      DenseLm(p_.terms, p_.gauge, x_, p_.options.function_tolerance).run(std::max(0, p_.options.max_iterations));
+  const bool two = p_.gauge.dimension == 2;
+  const LmSummary summary = sparse_ ? (two ? run_lm<SparseNormal<2>>(p_, x_) : run_lm<SparseNormal<3>>(p_, x_))
+                                    : (two ? run_lm<DenseNormal<2>>(p_, x_) : run_lm<DenseNormal<3>>(p_, x_));
   run.iterations = summary.iterations;
   if (summary.ok && x_.allFinite()) {
     run.estimate = x_;
@@ -313,6 +324,8 @@ void Solve::run_dense(Run& run) {
   } else {
     run.cost = total_cost(p_.terms, run.start);
   }
+  pin_known(run.estimate, p_.u1, p_.gauge);
+  return run;
 }
 
 }  // namespace localizer

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <numbers>
 #include <sstream>
+#include <utility>
 
 #include "skein/bounds/crlb.h"
 #include "skein/core/frame.h"
@@ -719,13 +720,24 @@ TEST(LocalizerBadInput, NeverNan) {
   EXPECT_LT((r.positions - f.nodes).cwiseAbs().maxCoeff(), 1e-5);
 }
 
-// The two Levenberg–Marquardt implementations (skein's dense one, Ceres) minimize the same
-// cost: run to a tight tolerance from the same initialization they reach the same optimum,
+/// The localizer run to a tight tolerance on the dense and on the sparse storage.
+std::pair<LocalizerResult, LocalizerResult> both_storages(const Measurements& z, const SensorModel& m,
+                                                          LocalizerOptions o) {
+  o.function_tolerance = 1e-14;
+  o.max_iterations = 500;
+  o.solver = LocalizerOptions::Solver::dense;
+  LocalizerResult dense = localize_ml(z, m, o);
+  o.solver = LocalizerOptions::Solver::sparse;
+  return {std::move(dense), localize_ml(z, m, o)};
+}
+
+// The two storages of Levenberg–Marquardt's normal equations (dense, sparse) minimize the
+// same cost: run to a tight tolerance from the same initialization they reach the same optimum,
 // for every sensing model, at a third of the paper's noise and at the paper's (2-D), at a
 // third (3-D: nine nodes at the paper's noise are barely observable in 3-D — a CRLB RMSE of
 // the swarm's own size — and the cost valley is so flat that both solvers take up to 500
 // iterations and stop millimetres apart at equal cost; measured, not asserted).
-TEST(LocalizerSolvers, DenseAndCeresReachTheSameOptimum) {
+TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimum) {
   int cases = 0;
   for (int dim : {2, 3})
     for (double divisor : {3.0, 1.0})
@@ -743,23 +755,43 @@ TEST(LocalizerSolvers, DenseAndCeresReachTheSameOptimum) {
             const auto links = all_links(nodes, {});
             std::mt19937_64 rng(31 + seed);
             const Measurements z = measure(nodes, links, m, rng);
-            LocalizerOptions o = problem_of(nodes, no_covariance(), &nodes);
-            o.function_tolerance = 1e-14;
-            o.max_iterations = 500;
-            o.solver = LocalizerOptions::Solver::dense;
-            const LocalizerResult dense = localize_ml(z, m, o);
-            o.solver = LocalizerOptions::Solver::ceres;
-            const LocalizerResult ceres = localize_ml(z, m, o);
+            const auto [dense, sparse] = both_storages(z, m, problem_of(nodes, no_covariance(), &nodes));
             const double scale = nodes.cwiseAbs().maxCoeff();
-            EXPECT_NEAR(dense.cost, ceres.cost, 1e-9 * std::max(1.0, ceres.cost))
+            EXPECT_NEAR(dense.cost, sparse.cost, 1e-9 * std::max(1.0, sparse.cost))
                 << dim << "D div " << divisor << " model " << static_cast<int>(sm) << " seed " << seed;
-            EXPECT_LT((dense.positions - ceres.positions).cwiseAbs().maxCoeff(), 1e-6 * scale)
+            EXPECT_LT((dense.positions - sparse.positions).cwiseAbs().maxCoeff(), 1e-6 * scale)
                 << dim << "D div " << divisor << " model " << static_cast<int>(sm) << " seed " << seed;
             EXPECT_TRUE(dense.converged);
             ++cases;
           }
         }
   EXPECT_EQ(cases, 3 * 5 * 4);
+}
+
+// The same on a range-limited swarm, where the sparse storage's pattern is sparse: a jittered
+// 5 m grid of 80 UAVs measured within 12 m, at a third of the paper's noise, from the truth.
+TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimumOnARangeLimitedSwarm) {
+  for (SensingModel sm : {SensingModel::ranging, SensingModel::hybrid}) {
+    SCOPED_TRACE(to_string(sm));
+    std::mt19937_64 g(5);
+    std::uniform_real_distribution<double> jitter(-1.0, 1.0);
+    Points world(2, 81);
+    for (int k = 0; k <= 80; ++k)
+      world.col(k) << 5.0 * (k % 9) + (k ? jitter(g) : 0.0), 5.0 * (k / 9) + (k ? jitter(g) : 0.0);
+    world.colwise() -= Vec(world.col(0));
+    const Points nodes = relative_frame(world)->to_relative(world);
+    constexpr double kRange = 12.0;
+    SensorModel m = model_of(sm, RangingNoise::gaussian, 1, 3.0);
+    m.max_range_m = kRange;
+    const std::vector<Link> links = links_within(nodes, {}, kRange);
+    std::mt19937_64 rng(3);
+    const Measurements z = measure(nodes, links, m, rng);
+    const auto [dense, sparse] = both_storages(z, m, problem_of(nodes, no_covariance(), &nodes, &nodes));
+    EXPECT_NEAR(dense.cost, sparse.cost, 1e-9 * std::max(1.0, sparse.cost));
+    EXPECT_LT((dense.positions - sparse.positions).cwiseAbs().maxCoeff(), 1e-6 * 40.0);
+    EXPECT_TRUE(sparse.converged);
+    EXPECT_LT(static_cast<double>(links.size()), 0.25 * 81 * 80 / 2);  // the pattern is sparse
+  }
 }
 
 // A caller's start (a tracker's prediction) skips the initialization and gives the same

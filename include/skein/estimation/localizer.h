@@ -12,7 +12,8 @@
 //      bearings: linear least squares, each LOS bearing u_ij giving (I − u uᵀ)(p_i − p_j) = 0,
 //                iteratively reweighted (Cauchy weights) against NLOS outliers;
 //      or `initial` when the caller has one (a tracker's prediction);
-//   2. Levenberg–Marquardt (skein's dense solver, or Ceres for large problems) on −Λ, per link
+//   2. Levenberg–Marquardt (on dense normal equations, or sparse ones for large problems) on
+//      −Λ, per link the least-squares form of the ranging law (skein/sensing/range_law.h):
 //      gaussian  r = (z − d)/(σ0 d) and r' = √(2 ln(d/z) + c), so ½r² + ½r'² = −ln f + const
 //                (exact ML for the distance-dependent variance; c keeps r' real),
 //      lognormal r = (ln z − ln d)/σ0,
@@ -73,16 +74,16 @@ struct LocalizerOptions {
   int max_iterations = 50;        ///< Levenberg–Marquardt iterations
   bool compute_covariance = true; ///< κ at θ̂ (n³ for n unknowns)
   double sigma_max_m = CrlbOptions{}.sigma_max_m;  ///< floor of the covariance (see crlb.h)
-  /// Levenberg–Marquardt implementation. `dense`: skein's own, on dense normal equations
-  /// assembled link by link (the fast path for the nearly complete graphs of an indoor swarm);
-  /// `ceres`: Ceres Solver's (dense normal Cholesky up to 64 unknowns, sparse normal Cholesky
-  /// through SuiteSparse above: large sparse graphs); `automatic`: dense up to
-  /// `dense_max_unknowns` unknowns (length of θ), Ceres above. Both use the same residuals and
-  /// the same step control and stop tests; they agree to the solver tolerance (tested).
-  enum class Solver { automatic, dense, ceres };
+  /// The storage of Levenberg–Marquardt's normal equations. `dense`: JᵀJ dense, factored by
+  /// a dense Cholesky (the nearly complete graphs of an indoor swarm); `sparse`: JᵀJ on the
+  /// links' pattern, factored by the supernodal sparse Cholesky (large range-limited swarms);
+  /// `automatic`: dense up to `dense_max_unknowns` unknowns (length of θ), sparse above. One
+  /// loop, the same residuals, step control and stop tests; they agree to the solver
+  /// tolerance (tested).
+  enum class Solver { automatic, dense, sparse };
   Solver solver = Solver::automatic;
   int dense_max_unknowns = 400;
-  /// LM stops when the relative cost decrease falls below this (Ceres' function_tolerance).
+  /// LM stops when the relative cost decrease falls below this (as Ceres' function_tolerance).
   double function_tolerance = 1e-5;
   /// SMACOF iterations refining the MDS start (ranges, no `initial`); the start of least −Λ
   /// among MDS and MDS + SMACOF is kept. 0: classical MDS only.
