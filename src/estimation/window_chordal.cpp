@@ -265,7 +265,15 @@ void ChordalStorage::analyze_window(std::size_t w) {
   joint_pattern_.resize(n * static_cast<Eigen::Index>(w), n * static_cast<Eigen::Index>(w));
   joint_pattern_.setFromTriplets(t.begin(), t.end());
   joint_matrix_ = joint_pattern_;
-  if (!joint_.analyze(joint_pattern_)) fail("the window's pattern cannot be analysed");
+  // The pivot order: F's, each unknown taking its w epochs in turn. The window's graph is F's
+  // with every node repeated along the chain, and F's nested dissection carried over keeps
+  // each separator's epochs together (F's ordering is already computed; METIS on the joint
+  // pattern is not needed).
+  std::vector<int> order;
+  order.reserve(static_cast<std::size_t>(n) * w);
+  for (int p : chain_.factor.ordering())
+    for (std::size_t j = 0; j < w; ++j) order.push_back(static_cast<int>(static_cast<Eigen::Index>(j) * n + p));
+  if (!joint_.analyze(joint_pattern_, &order)) fail("the window's pattern cannot be analysed");
   joint_epochs_ = w;
   joint_choice_ = chain_.choices;
 }
