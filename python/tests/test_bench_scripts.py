@@ -40,3 +40,54 @@ def test_heading_renumbers_the_reference_uav():
     auto = run("heading.py", str(SCENARIOS / "paper-formation-los.yaml"), "--reference-uav", "auto", "--trials", "1",
                "--steps", "1")
     assert "UAV 1 starting 6 m from the user (UAV 7 of the lists)" in auto  # auto's choice there
+
+
+def numpy_loop():
+    """python/bench/numpy_loop.py as a module."""
+    sys.path.insert(0, str(SOURCE_DIR / "python" / "bench"))
+    try:
+        import numpy_loop as module
+    finally:
+        sys.path.pop(0)
+    return module
+
+
+def test_numpy_loop_bound_is_skeins_crlb():
+    import numpy as np
+    import skein
+    nl = numpy_loop()
+    s = nl.read_scenario(SCENARIOS / "paper-formation-los.yaml")
+    model = skein.load_scenario(SCENARIOS / "paper-formation-los.yaml").sensor_model
+    nodes = np.vstack([[0.0, 0.0], [10.0, 0.0], np.random.default_rng(3).uniform(-30.0, 30.0, (8, 2))])
+    links, _ = skein.all_links(nodes.T)
+    kappa = np.linalg.inv(nl.fisher_information(nodes[None], s["sigma0"], s["xi"], 1e-9)[0])
+    blocks = np.array([kappa[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(8)])
+    expected = skein.crlb(nodes.T, links, model).covariance[-8:]  # UAVs 2…9
+    assert np.allclose(blocks, expected, rtol=1e-10, atol=0.0)
+
+
+def test_numpy_loop_steps_are_skeins_paper_law():
+    import numpy as np
+    import skein
+    nl = numpy_loop()
+    o = skein.ControllerOptions()
+    o.policy, o.step_m, o.safety_distance_m = "paper", 0.1, 0.5
+    world = np.array([[0, 0], [0.3, 0.1], [0.6, 0.2], [0.5, -0.1], [3, 3], [3.2, 3.1]], dtype=float)
+    nominal = np.array([[0.1, 0], [-0.1, 0], [0, 0.1], [0.07, 0.07], [0, -0.1]])
+    steps, activated = nl.paper_steps(nominal[None], world[None], 0.5)
+    assert activated == 9  # UAVs 1–3 near the user and each other, UAVs 4 and 5
+    assert np.allclose(steps[0], skein.Controller(o, 5).steps(nominal.T, world.T).T, rtol=0.0, atol=1e-14)
+
+
+def test_numpy_loop_flies_the_curve_skein_flies(tmp_path, cli):
+    scenario = str(SCENARIOS / "paper-formation-los.yaml")
+    common = ["--trials", "20", "--steps", "150"]
+    subprocess.run([str(cli), "simulate", scenario, "--model", "ranging", "--policy", "paper", *common, "--threads", "1",
+                    "--no-plots", "--out", str(tmp_path)], check=True, capture_output=True)
+    out = run("numpy_loop.py", scenario, *common, "--check", str(tmp_path))
+    assert "check against skein: PASS" in out  # every row within 3 Monte Carlo SE of skein's
+    diff = {m[1]: float(m[2]) for m in re.finditer(r"^(final formation RMSE|formation RMSE, mean over k) .*? "
+                                                  r"([+-][\d.]+)%", out, re.M)}
+    # The formation RMSE early on is the flight toward the targets, nearly deterministic; the
+    # estimation error's tails (a floored J draws up to σ_max) leave its rows to the SE test.
+    assert len(diff) == 2 and all(abs(d) < 1.0 for d in diff.values()), diff
