@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <numbers>
 #include <cstdlib>
@@ -168,27 +170,49 @@ void run_plot(const std::string& figure, const std::vector<std::string>& args) {
 
 namespace skein::cli {
 
+namespace {
+
+/// Appends `separator` and x with `precision` decimals: the characters of fmt's {:.Nf} (both
+/// round the exact binary value correctly), by std::to_chars, which finds them in about half the
+/// time. Non-finite values and those too long for the buffer go through fmt.
+void append_fixed(std::string& out, char separator, double x, int precision) {
+  out += separator;
+  std::array<char, 64> buf;
+  const auto [end, ec] = std::isfinite(x) ? std::to_chars(buf.data(), buf.data() + buf.size(), x,
+                                                          std::chars_format::fixed, precision)
+                                          : std::to_chars_result{buf.data(), std::errc::value_too_large};
+  if (ec == std::errc())
+    out.append(buf.data(), end);
+  else
+    fmt::format_to(std::back_inserter(out), "{:.{}f}", x, precision);
+}
+
+}  // namespace
+
 std::string trajectory_csv(const Trajectory& t) {
   const bool three = !t.truth.empty() && t.truth[0].rows() == 3;
-  fmt::memory_buffer csv;
-  auto it = std::back_inserter(csv);
-  fmt::format_to(it, "{}", three ? "k,uav,x,y,z,x_est,y_est,z_est,x_target,y_target,z_target\n"
-                                 : "k,uav,x,y,x_est,y_est,x_target,y_target\n");
+  std::string csv = three ? "k,uav,x,y,z,x_est,y_est,z_est,x_target,y_target,z_target\n"
+                          : "k,uav,x,y,x_est,y_est,x_target,y_target\n";
+  const std::size_t rows = t.truth.empty() ? 0 : t.truth.size() * static_cast<std::size_t>(t.truth[0].cols());
+  csv.reserve(csv.size() + rows * (three ? 110 : 75));  // the digits of a formation of tens of metres
   for (std::size_t k = 0; k < t.truth.size(); ++k)
     for (Eigen::Index i = 0; i < t.truth[k].cols(); ++i) {
-      fmt::format_to(it, "{},{}", k, i + 1);
+      fmt::format_to(std::back_inserter(csv), "{},{}", k, i + 1);
       for (const Points* p : {&t.truth[k], &t.estimate[k], &t.target[k]})
-        for (Eigen::Index d = 0; d < p->rows(); ++d) fmt::format_to(it, ",{:.6f}", (*p)(d, i));
-      fmt::format_to(it, "\n");
+        for (Eigen::Index d = 0; d < p->rows(); ++d) append_fixed(csv, ',', (*p)(d, i), 6);
+      csv += '\n';
     }
-  return fmt::to_string(csv);
+  return csv;
 }
 
 std::string rmse_csv(const std::vector<double>& rmse) {
-  fmt::memory_buffer csv;
-  fmt::format_to(std::back_inserter(csv), "k,rmse_m\n");
-  for (std::size_t k = 0; k < rmse.size(); ++k) fmt::format_to(std::back_inserter(csv), "{},{:.6f}\n", k, rmse[k]);
-  return fmt::to_string(csv);
+  std::string csv = "k,rmse_m\n";
+  for (std::size_t k = 0; k < rmse.size(); ++k) {
+    fmt::format_to(std::back_inserter(csv), "{}", k);
+    append_fixed(csv, ',', rmse[k], 6);
+    csv += '\n';
+  }
+  return csv;
 }
 
 std::string obstacles_arg(const std::vector<Box>& obstacles) {
