@@ -1,6 +1,6 @@
 """The cost of the Python bindings at N = 9: one CRLB call and one closed-loop step from Python
 against the same C++ calls (Google Benchmarks BM_Crlb/ranging/9 and BM_ClosedLoopStep/ranging/9 of
-bench/, run in the same session; each Python round times 100 calls), docs/benchmarks.md.
+bench/, run in the same session; each Python round times 100 calls).
 
 Not a pass/fail test. Run from the source tree after building (Release, with benchmarks):
     PYTHONPATH=build/python /usr/bin/python3 -m pytest python/bench/bench_bindings.py -p no:cacheprovider -q -s \

@@ -91,3 +91,13 @@ def test_numpy_loop_flies_the_curve_skein_flies(tmp_path, cli):
     # The formation RMSE early on is the flight toward the targets, nearly deterministic; the
     # estimation error's tails (a floored J draws up to σ_max) leave its rows to the SE test.
     assert len(diff) == 2 and all(abs(d) < 1.0 for d in diff.values()), diff
+
+
+def test_ml_in_the_loop_prints_a_row_per_shadowing():
+    out = run("ml_in_the_loop.py", "--trials", "1")
+    rows = [line.split("|")[1:-1] for line in out.splitlines() if re.match(r"\| \d", line)]
+    assert [r[0].split()[0] for r in rows] == ["1.13", "1.7", "2.5", "3.4"]
+    for r in rows:
+        formation, not_converged = re.match(r" ([\d.]+) m, (\d) of 1 ", r[1]).groups()
+        assert float(formation) > 0.0 and int(not_converged) in (0, 1)
+        assert float(r[2].split()[0]) > 0.0 and float(r[3].split()[0]) > 0.0

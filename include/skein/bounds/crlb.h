@@ -46,7 +46,7 @@ struct CrlbOptions {
   LinearSolver solver = LinearSolver::automatic;
   /// automatic: the sparse path from this length of θ — where a range-limited J's sparse
   /// factor with its selected inverse overtakes the dense Cholesky and triangular inverse
-  /// (bench/crlb_bench; docs/benchmarks.md). The EKF and the posterior CRLB, which invert
+  /// (bench/crlb_bench.cpp). The EKF and the posterior CRLB, which invert
   /// an information of the same pattern each step, take the same crossover.
   int sparse_min_parameters = 800;
   /// σ_max [m]: eigenvalue floor 1/σ_max² of J, > 0 — the one default of every estimator's

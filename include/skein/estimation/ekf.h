@@ -49,8 +49,8 @@
 // measured pair's cross block, which is all the gate reads). The update is the same
 // Gauss–Newton, on sparse matrices. Links off F are left out while they are at most
 // `repattern_fraction` of the step's links; beyond that F is chosen again and Y moved onto it
-// through the selected inverse of a factor holding both patterns. docs/benchmarks.md compares
-// it with the exact filter.
+// through the selected inverse of a factor holding both patterns. EkfSparseMonteCarlo tests
+// compare it with the exact filter.
 #include <memory>
 #include <optional>
 #include <vector>

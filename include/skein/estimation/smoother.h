@@ -78,7 +78,7 @@ struct SmootherOptions {
   int sparse_min_parameters = CrlbOptions{}.sparse_min_parameters;
   /// The sparse window's L (≥ 1), in place of `lag`: its joint factor grows faster than
   /// its length, and this many epochs keep a step of a 1000-UAV swarm within the EKF's
-  /// order of cost (docs/benchmarks.md).
+  /// order of cost (bench/flight_bench.cpp).
   int sparse_lag = 2;
   /// The sparse window's Gauss–Newton steps per epoch (≥ 1), in place of `iterations`: each
   /// costs a factor of the whole window, and every epoch is relinearized at each of the
