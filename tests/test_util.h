@@ -1,8 +1,10 @@
 #pragma once
 // Shared helpers of the test suite: random geometries (central differences: jacobian_check.h).
 #include <Eigen/Core>
+#include <cmath>
 #include <random>
 
+#include "skein/core/frame.h"
 #include "skein/core/geometry.h"
 
 namespace skein::test {
@@ -20,6 +22,20 @@ inline Points random_nodes(int dim, int count, std::mt19937_64& rng, double scal
     }
   }
   return p;
+}
+
+/// The user and `n` UAVs on a 5 m grid of `columns` columns (default ⌈√(n+1)⌉) in the plane,
+/// each UAV's coordinates jittered by U(−jitter, jitter) drawn from `rng` (x, then y), in the
+/// relative frame they define (the user at a corner, UAV 1 next to it).
+inline Points jittered_grid(int n, std::mt19937_64& rng, double jitter, int columns = 0) {
+  std::uniform_real_distribution<double> u(-jitter, jitter);
+  const int side = columns > 0 ? columns : static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
+  Points p = Points::Zero(2, n + 1);
+  for (int k = 1; k <= n; ++k) {
+    p(0, k) = 5.0 * (k % side) + u(rng);
+    p(1, k) = 5.0 * (k / side) + u(rng);
+  }
+  return relative_frame(p)->to_relative(p);
 }
 
 /// Relative Frobenius distance ‖a − b‖ / ‖b‖.

@@ -9,7 +9,6 @@ Per σ_sh: the formation RMSE at k = K and the trials not converged (ml), the es
 at k = K (ml), the formation RMSE at k = K (paper).
 """
 import argparse
-import math
 import pathlib
 
 import skein
@@ -26,11 +25,6 @@ def scenario_with(estimator, sigma_sh_db):
     return skein.parse_scenario(text, f"paper-formation-los ({estimator}, σ_sh = {sigma_sh_db} dB)")
 
 
-def sigma0(sigma_sh_db, alpha=2.0):
-    """σ0 = ln10/(10 α) σ_sh of a LOS link (eq. (11))."""
-    return math.log(10.0) / (10.0 * alpha) * sigma_sh_db
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=20)
@@ -38,9 +32,11 @@ def main():
     print("| σ_sh [dB] (σ0) | `ml`: formation RMSE, trials not converged | `ml`: estimation RMSE | `paper`: formation RMSE |")
     print("|---|---|---|---|")
     for s in SIGMA_SH_DB:
-        ml = skein.simulate(scenario_with("ml", s), trials=a.trials, record_trajectory=False)
+        scenario = scenario_with("ml", s)
+        ml = skein.simulate(scenario, trials=a.trials, record_trajectory=False)
         paper = skein.simulate(scenario_with("paper", s), trials=a.trials, record_trajectory=False)
-        print(f"| {s} ({sigma0(s):.2f}) | {ml.final_rmse_m:.2f} m, {ml.not_converged_trials} of {ml.trials} | "
+        sigma0 = scenario.sensor_model.sigma0_los
+        print(f"| {s} ({sigma0:.2f}) | {ml.final_rmse_m:.2f} m, {ml.not_converged_trials} of {ml.trials} | "
               f"{ml.estimation_rmse_m[-1]:.2f} m | {paper.final_rmse_m:.2f} m |")
 
 

@@ -214,21 +214,25 @@ ReferenceHeadings exact_candidates(const Points& nodes, const std::vector<Link>&
                     [&](int a, int b) { return reach(a) > reach(b); });
   order.resize(keep);
   if (uavs >= 1) order.insert(order.begin(), 1);
-  for (int k : order) {
-    Points q = nodes;
-    q.col(1).swap(q.col(k));
-    std::vector<Link> renumbered = links;
-    for (Link& l : renumbered) {
-      l.i = l.i == k ? 1 : l.i == 1 ? k : l.i;
-      l.j = l.j == k ? 1 : l.j == 1 ? k : l.j;
-    }
-    if (const auto frame = relative_frame(q, kFrameTolerance))
-      out.heading_rad[static_cast<std::size_t>(k - 1)] = heading_bound_rad(frame->to_relative(q), renumbered, model, options);
-  }
+  for (int k : order)
+    out.heading_rad[static_cast<std::size_t>(k - 1)] = heading_bound_with_reference(nodes, links, model, k, options);
   return out;
 }
 
 }  // namespace
+
+double heading_bound_with_reference(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                                    int k, const CrlbOptions& options) {
+  Points q = nodes;
+  q.col(1).swap(q.col(k));
+  std::vector<Link> renumbered = links;
+  for (Link& l : renumbered) {
+    l.i = l.i == k ? 1 : l.i == 1 ? k : l.i;
+    l.j = l.j == k ? 1 : l.j == 1 ? k : l.j;
+  }
+  const auto frame = relative_frame(q, kFrameTolerance);
+  return frame ? heading_bound_rad(frame->to_relative(q), renumbered, model, options) : kInfinity;
+}
 
 int ReferenceHeadings::best() const {
   double least = kInfinity;

@@ -82,7 +82,10 @@ class DenseNormal {
   /// ½ Σ ‖r‖² at y; JᵀJ kept, Jᵀr into g.
   double assemble(const std::vector<Term>& terms, const Points& y, Eigen::VectorXd& g) {
     h_.setZero();
-    return assemble_normal_equations<D>(terms, gauge_, y, [&](const Term& t, const Sq& a, const V& b) { add(t, a, b, g); });
+    return assemble_normal_equations<D>(terms, gauge_, y, [&](const Term& t, const Sq& a, const V& b) {
+      add_block(t, a);
+      add_gradient<D>(t, b, gauge_, g);
+    });
   }
   bool finite() const { return h_.allFinite(); }
   /// JᵀJ + μ diag(JᵀJ) (diag clamped) factored; false where it is not definite.
@@ -97,23 +100,13 @@ class DenseNormal {
   double quadratic(const Eigen::VectorXd& delta) const { return delta.dot(h_ * delta); }
 
  private:
-  /// The term's blocks into h_ and g.
-  void add(const Term& t, const Sq& a, const V& b, Eigen::VectorXd& g) {
+  /// The term's [A −A; −A A] into h_.
+  void add_block(const Term& t, const Sq& a) {
     const int fi = gauge_.free[t.i], fj = gauge_.free[t.j], oi = gauge_.offset[t.i], oj = gauge_.offset[t.j];
-    if (fi == D) {
-      h_.template block<D, D>(oi, oi) += a;
-      g.template segment<D>(oi) += b;
-    } else if (fi > 0) {
-      h_.block(oi, oi, fi, fi) += a.topLeftCorner(fi, fi);
-      g.segment(oi, fi) += b.head(fi);
-    }
-    if (fj == D) {
-      h_.template block<D, D>(oj, oj) += a;
-      g.template segment<D>(oj) -= b;
-    } else if (fj > 0) {
-      h_.block(oj, oj, fj, fj) += a.topLeftCorner(fj, fj);
-      g.segment(oj, fj) -= b.head(fj);
-    }
+    if (fi == D) h_.template block<D, D>(oi, oi) += a;
+    else if (fi > 0) h_.block(oi, oi, fi, fi) += a.topLeftCorner(fi, fi);
+    if (fj == D) h_.template block<D, D>(oj, oj) += a;
+    else if (fj > 0) h_.block(oj, oj, fj, fj) += a.topLeftCorner(fj, fj);
     if (fi == D && fj == D) {
       h_.template block<D, D>(oi, oj) -= a;
       h_.template block<D, D>(oj, oi) -= a.transpose();

@@ -32,6 +32,15 @@ std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, 
   return out;
 }
 
+std::vector<Eigen::VectorXd> WindowStorage::minimizer(const WindowEpochs& epochs) {
+  const Eigen::Index n = epochs.front().theta.size();
+  const Eigen::VectorXd delta = step(epochs, descent(epochs));
+  std::vector<Eigen::VectorXd> out(epochs.size());
+  for (std::size_t j = 0; j < epochs.size(); ++j)
+    out[j] = epochs[j].theta + delta.segment(static_cast<Eigen::Index>(j) * n, n);
+  return out;
+}
+
 TrajectoryWindow::TrajectoryWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options,
                                    const WindowPolicy& policy, std::unique_ptr<WindowStorage> storage)
     : model_(model), obstacles_(std::move(obstacles)), options_(options), policy_(policy), storage_(std::move(storage)) {}
@@ -78,7 +87,7 @@ void TrajectoryWindow::start(const EstimatorInput& in) {
 }
 
 /// The new epoch: the prediction from the newest (the commands, the frame's turn), the dead
-/// reckoning, its links' LOS predicted; the storage adds the motion, the LOS uncertainty and
+/// reckoning while the launch reads it, its links' LOS predicted; the storage adds the motion, the LOS uncertainty and
 /// the gate; then its linearization there.
 void TrajectoryWindow::arrive(const EstimatorInput& in) {
   const WindowEpoch& last = epochs_.back();
@@ -88,7 +97,7 @@ void TrajectoryWindow::arrive(const EstimatorInput& in) {
   Eigen::MatrixXd rotation;
   e.nodes = predict_positions(last.nodes, commands, in.known, in.user_motion, &rotation);
   e.predicted = e.nodes;
-  e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
+  if (launching()) e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
   e.theta = pack(e.nodes, gauge_);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
   storage_->arrive(e, epochs_, rotation, in.frame, obstacles_);
@@ -243,21 +252,22 @@ void TrajectoryWindow::step(const EstimatorInput& in) {
   if (epochs_.empty()) start(in);
   else arrive(in);
   if (static_cast<int>(epochs_.size()) > policy_.lag) marginalize_oldest();
-  // Incremental storage, the snapshot launch over: an oldest epoch that the last step no
-  // longer moves has its final linearization, and is marginalized at once (the window
-  // shrinks where the problem is near linear).
-  const bool incremental = storage_->incremental() && !launching();
+  // Incremental storage, the launch over: an oldest epoch that the last step no longer moves
+  // has its final linearization, and is marginalized at once (the window shrinks where the
+  // problem is near linear).
+  const bool launch = launching();
+  const bool incremental = storage_->incremental() && !launch;
   if (incremental && epochs_.size() > 1 && oldest_step_ < options_.settled * storage_->rms_sigma())
     marginalize_oldest();
   oldest_step_ = kUnmeasured;
-  if (policy_.launch == WindowLaunch::snapshot && !marginalized_)
-    restart_from_reckoning(optimize(policy_.iterations));
-  else if (launch_left_ > 0)
-    launch_at_reckoning(in);
-  else if (incremental)
+  if (incremental)
     refine(policy_.iterations);
-  else
+  else if (!launch)
     optimize(policy_.iterations);
+  else if (policy_.launch == WindowLaunch::snapshot)
+    restart_from_reckoning(optimize(policy_.iterations));
+  else
+    launch_at_reckoning(in);
   storage_->keep_covariance(epochs_);
 }
 

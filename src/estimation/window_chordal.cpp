@@ -311,15 +311,6 @@ Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::Ve
   return delta;
 }
 
-std::vector<Eigen::VectorXd> ChordalStorage::minimizer(const WindowEpochs& epochs) {
-  const Eigen::Index n = gauge_.size;
-  const Eigen::VectorXd delta = step(epochs, descent(epochs));
-  std::vector<Eigen::VectorXd> out(epochs.size());
-  for (std::size_t j = 0; j < epochs.size(); ++j)
-    out[j] = epochs[j].theta + delta.segment(static_cast<Eigen::Index>(j) * n, n);
-  return out;
-}
-
 /// The newest epoch's node blocks of M⁻¹ from the last factor (the linearization before the
 /// last step, as the EKF's); M_s's selected inverse stays in joint_ for the next arrival's
 /// gate.

@@ -54,7 +54,6 @@ class ChordalStorage final : public WindowStorage {
   Eigen::VectorXd descent(const WindowEpochs& epochs) const override;
   Eigen::VectorXd step(const WindowEpochs& epochs, const Eigen::VectorXd& r) override;
   bool incremental() const override { return false; }
-  std::vector<Eigen::VectorXd> minimizer(const WindowEpochs& epochs) override;
   void marginalize_oldest(const WindowEpochs& epochs) override;
   void keep_covariance(const WindowEpochs& epochs) override;
   Eigen::MatrixXd node_covariance(int n) const override;

@@ -54,16 +54,16 @@ class WindowStorage {
   /// Whether relinearizing epoch j refactors the epochs j … newest only (the window then
   /// refines incrementally once the launch is over).
   virtual bool incremental() const = 0;
-  /// Incremental storage: the model's minimizer θ + M⁻¹ r per epoch, from the factor of the
-  /// current linearization (refactored where it changed).
-  virtual std::vector<Eigen::VectorXd> minimizer(const WindowEpochs& epochs) = 0;
+  /// The model's minimizer θ + M⁻¹ r per epoch, from the factor of the current linearization
+  /// (refactored where it changed); an incremental storage solves for it directly.
+  virtual std::vector<Eigen::VectorXd> minimizer(const WindowEpochs& epochs);
   /// Epoch 0 into the prior of epoch 1, its blocks dropped (the window then drops the epoch).
   virtual void marginalize_oldest(const WindowEpochs& epochs) = 0;
   /// The newest epoch's marginal covariance from the factor of the current linearization.
   virtual void keep_covariance(const WindowEpochs& epochs) = 0;
   /// Node n's D × D block of it (zero rows for known coordinates; zero before the first step).
   virtual Eigen::MatrixXd node_covariance(int n) const = 0;
-  /// √(tr P / n) of the newest epoch's covariance P.
+  /// √(tr P / n) of the newest epoch's covariance P (read by the incremental refinement).
   virtual double rms_sigma() const = 0;
   /// The dense P of the newest epoch; null where the storage holds blocks only.
   virtual const Eigen::MatrixXd* covariance() const = 0;

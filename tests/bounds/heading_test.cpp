@@ -18,22 +18,6 @@ SensorModel model_of(SensingModel m, double max_range_m = std::numeric_limits<do
   return SensorModel::from(s);
 }
 
-/// heading_bound_rad with UAV k numbered 1 as uavs.reference numbers it: UAVs 1 and k trade
-/// places, the frame is the one the renumbered swarm defines.
-double renumbered_bound(const Points& nodes, const std::vector<Link>& links, const SensorModel& m, int k,
-                        const CrlbOptions& o) {
-  Points q = nodes;
-  q.col(1).swap(q.col(k));
-  std::vector<Link> l = links;
-  for (Link& e : l) {
-    e.i = e.i == k ? 1 : e.i == 1 ? k : e.i;
-    e.j = e.j == k ? 1 : e.j == 1 ? k : e.j;
-  }
-  const auto frame = relative_frame(q);
-  if (!frame) return std::numeric_limits<double>::infinity();
-  return heading_bound_rad(frame->to_relative(q), l, m, o);
-}
-
 /// A jittered grid of `n` UAVs next to a user at `user` (world axes, not a relative frame).
 Points jittered_grid(int dim, int n, double spacing, unsigned seed, const Vec& user) {
   std::mt19937 rng(seed);
@@ -56,9 +40,12 @@ void expect_every_choice_matches(const Points& nodes, const SensorModel& m, Line
   const ReferenceHeadings all = heading_bounds_by_reference(nodes, links, m, o);
   ASSERT_EQ(all.heading_rad.size(), static_cast<std::size_t>(nodes.cols() - 1));
   EXPECT_TRUE(all.exhaustive);
+  // The direct evaluation with UAV 1 kept is heading_bound_rad of the frame as numbered.
+  const double as_numbered = heading_bound_rad(relative_frame(nodes)->to_relative(nodes), links, m, o);
+  EXPECT_NEAR(heading_bound_with_reference(nodes, links, m, 1, o), as_numbered, 1e-12 * as_numbered);
   int finite = 0;
   for (int k = 1; k < nodes.cols(); ++k) {
-    const double exact = renumbered_bound(nodes, links, m, k, o);
+    const double exact = heading_bound_with_reference(nodes, links, m, k, o);
     const double fast = all.heading_rad[static_cast<std::size_t>(k - 1)];
     ASSERT_TRUE(std::isfinite(exact)) << "UAV " << k;
     EXPECT_NEAR(fast, exact, tolerance * exact) << "UAV " << k;
@@ -102,10 +89,12 @@ TEST(HeadingByReference, ThreeDimensionalBearingsEvaluateTheCandidates) {
     const double h = all.heading_rad[static_cast<std::size_t>(k - 1)];
     if (!std::isfinite(h)) continue;
     ++evaluated;
-    EXPECT_NEAR(h, renumbered_bound(nodes, links, m, k, {}), 1e-12 * h) << "UAV " << k;
   }
   EXPECT_EQ(evaluated, kHeadingCandidates + 1);
   EXPECT_TRUE(std::isfinite(all.heading_rad[0]));
+  // UAV 1's is the bound of the frame as numbered.
+  EXPECT_NEAR(all.heading_rad[0], heading_bound_rad(relative_frame(nodes)->to_relative(nodes), links, m),
+              1e-12 * all.heading_rad[0]);
   // The farthest UAV is among them.
   Eigen::Index far = 0;
   nodes.rightCols(30).colwise().norm().maxCoeff(&far);
@@ -121,7 +110,7 @@ TEST(HeadingByReference, BestIsTheArgminOfTheRenumberedBounds) {
   const ReferenceHeadings all = heading_bounds_by_reference(nodes, links, m);
   int argmin = 1;
   for (int k = 2; k < nodes.cols(); ++k)
-    if (renumbered_bound(nodes, links, m, k, {}) < renumbered_bound(nodes, links, m, argmin, {})) argmin = k;
+    if (heading_bound_with_reference(nodes, links, m, k, {}) < heading_bound_with_reference(nodes, links, m, argmin, {})) argmin = k;
   EXPECT_EQ(all.best(), argmin);
   EXPECT_NE(argmin, 1);
   EXPECT_GT(all.heading_rad[0], 2.0 * all.heading_rad[static_cast<std::size_t>(argmin - 1)]);

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "estimation/ekf_information.h"
+#include "test_util.h"
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 
@@ -18,15 +19,7 @@ namespace {
 /// `n` UAVs on a jittered 5 m grid with the user at a corner, in the relative frame.
 Points grid(int n, std::uint64_t seed) {
   std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> jitter(-1.5, 1.5);
-  const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
-  Points p = Points::Zero(2, n + 1);
-  for (int k = 0; k <= n; ++k) {
-    p(0, k) = 5.0 * (k % side) + (k ? jitter(g) : 0.0);
-    p(1, k) = 5.0 * (k / side) + (k ? jitter(g) : 0.0);
-  }
-  p.colwise() -= Vec(p.col(0));
-  return relative_frame(p)->to_relative(p);
+  return test::jittered_grid(n, g, 1.5);
 }
 
 TEST(EkfInformation, BothStoragesStartAtALaunchFormationAlike) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <random>
 
+#include "estimation/paper_launch.h"
 #include "skein/bounds/posterior_crlb.h"
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/estimator.h"
@@ -91,26 +92,12 @@ TEST(EkfMonteCarlo, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
 // within 1.5× of its bound at every step; without it (launch_epochs = 0) it is several
 // times the bound from k ≈ 10 on and this test fails.
 TEST(EkfSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
-  Scenario s = paper("paper-formation-los");
-  s.simulation.estimator = EstimatorKind::ekf;
-  s.simulation.trials = 30;
-  s.simulation.steps = 300;
-  s.control.actuation_noise_m = 0.0;
-  SimulationOptions so;
-  so.estimator = [](const Scenario& sc) -> std::unique_ptr<Estimator> {
+  test::fly_paper_launch(EstimatorKind::ekf, [](const Scenario& sc) -> std::unique_ptr<Estimator> {
     EkfOptions o;
     o.solver = LinearSolver::sparse;
     o.actuation_noise_m = sc.control.actuation_noise_m;
     return std::make_unique<EkfEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
-  };
-  const SimulationResult r = simulate(s, so);
-  ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
-  double worst = 0.0;
-  for (std::size_t k = 0; k < r.bound_rmse_m.size(); ++k) {
-    EXPECT_LT(r.estimation_rmse_m[k], 1.5 * r.bound_rmse_m[k]) << "k = " << k;
-    worst = std::max(worst, r.estimation_rmse_m[k] / r.bound_rmse_m[k]);
-  }
-  RecordProperty("worst_ratio", std::to_string(worst));
+  });
 }
 
 // Told a launch formation 3 m off in every UAV, the sparse filter's first step refutes it

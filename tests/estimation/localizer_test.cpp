@@ -774,12 +774,7 @@ TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimumOnARangeLimitedSwarm) {
   for (SensingModel sm : {SensingModel::ranging, SensingModel::hybrid}) {
     SCOPED_TRACE(to_string(sm));
     std::mt19937_64 g(5);
-    std::uniform_real_distribution<double> jitter(-1.0, 1.0);
-    Points world(2, 81);
-    for (int k = 0; k <= 80; ++k)
-      world.col(k) << 5.0 * (k % 9) + (k ? jitter(g) : 0.0), 5.0 * (k / 9) + (k ? jitter(g) : 0.0);
-    world.colwise() -= Vec(world.col(0));
-    const Points nodes = relative_frame(world)->to_relative(world);
+    const Points nodes = test::jittered_grid(80, g, 1.0, 9);
     constexpr double kRange = 12.0;
     SensorModel m = model_of(sm, RangingNoise::gaussian, 1, 3.0);
     m.max_range_m = kRange;

@@ -10,9 +10,11 @@
 #include <random>
 
 #include "estimation/moving_swarm.h"
+#include "estimation/paper_launch.h"
 #include "estimation/window.h"
 #include "estimation/window_chordal.h"
 #include "jacobian_check.h"
+#include "test_util.h"
 #include "skein/bounds/posterior_crlb.h"
 #include "skein/core/frame.h"
 #include "skein/estimation/smoother.h"
@@ -150,16 +152,8 @@ Tracked track(LinearSolver solver, SensingModel m, int n, double range, int step
   int samples = 0;
   for (int t = 0; t < trials; ++t) {
     std::mt19937_64 g(100 + t), rng(7 + t), walk(9 + t);
-    std::uniform_real_distribution<double> jitter(-1.5, 1.5);
     std::normal_distribution<double> w(0.0, 0.05);
-    const int side = static_cast<int>(std::ceil(std::sqrt(n + 1.0)));
-    Points p = Points::Zero(2, n + 1);
-    for (int k = 0; k <= n; ++k) {
-      p(0, k) = 5.0 * (k % side) + (k ? jitter(g) : 0.0);
-      p(1, k) = 5.0 * (k / side) + (k ? jitter(g) : 0.0);
-    }
-    p.colwise() -= Vec(p.col(0));
-    Points truth = relative_frame(p)->to_relative(p);
+    Points truth = test::jittered_grid(n, g, 1.5);
     const RelativeFrame frame = *relative_frame(truth);
     SmootherOptions o;
     o.solver = solver;
@@ -216,26 +210,13 @@ TEST(SmootherSparseMonteCarlo, TracksAsTheDenseWindowDoesAndClaimsItsCovariance)
 // error for the whole run), the sparse path forced on its 9 UAVs: within 1.5× of the
 // posterior CRLB at every step, as the sparse EKF's launch.
 TEST(SmootherSparseMonteCarlo, ItsLaunchAtTheReckoningKeepsItNearTheBound) {
-  Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-los.yaml");
-  s.simulation.estimator = EstimatorKind::smoother;
-  s.simulation.trials = 30;
-  s.simulation.steps = 300;
-  s.control.actuation_noise_m = 0.0;
-  SimulationOptions so;
-  so.estimator = [](const Scenario& sc) -> std::unique_ptr<Estimator> {
-    SmootherOptions o;
-    o.solver = LinearSolver::sparse;
-    o.actuation_noise_m = sc.control.actuation_noise_m;
-    return std::make_unique<SmootherEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
-  };
-  const SimulationResult r = simulate(s, so);
-  ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
-  double worst = 0.0;
-  for (std::size_t k = 0; k < r.bound_rmse_m.size(); ++k) {
-    EXPECT_LT(r.estimation_rmse_m[k], 1.5 * r.bound_rmse_m[k]) << "k = " << k;
-    worst = std::max(worst, r.estimation_rmse_m[k] / r.bound_rmse_m[k]);
-  }
-  RecordProperty("worst_ratio", std::to_string(worst));
+  const SimulationResult r =
+      test::fly_paper_launch(EstimatorKind::smoother, [](const Scenario& sc) -> std::unique_ptr<Estimator> {
+        SmootherOptions o;
+        o.solver = LinearSolver::sparse;
+        o.actuation_noise_m = sc.control.actuation_noise_m;
+        return std::make_unique<SmootherEstimator>(SensorModel::from(sc.sensing), sc.obstacles, o);
+      });
   EXPECT_EQ(r.separation_violations, 0);
 }
 

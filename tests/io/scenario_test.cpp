@@ -307,15 +307,20 @@ TEST(Generators, FromTheFile) {
   EXPECT_TRUE(t.target.isApprox(grid_formation(Eigen::Vector3d::Zero(), 4.0, 20)));  // already in the frame
 }
 
+/// 40 UAVs on a grid flying to a wider grid, in `dimension` (the reference tests' scenario).
+std::string grid_of_forty(const char* dimension) {
+  return std::string("dimension: ") + dimension +
+         "\nuavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n"
+         "  target: {shape: grid, spacing: 6, columns: 8}\n";
+}
+
 // uavs.reference: K numbers UAV K of the lists 1 — its start and target swap places with
 // UAV 1's — and turns the targets about the origin so that its target lies on +x (in 3-D,
 // UAV 2's in the xy-plane). The formation keeps its shape.
 TEST(Generators, TheReferenceUavIsNumberedOne) {
   for (const char* dimension : {"2", "3"}) {
     SCOPED_TRACE(dimension);
-    const std::string grid = std::string("dimension: ") + dimension +
-                             "\nuavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n"
-                             "  target: {shape: grid, spacing: 6, columns: 8}\n";
+    const std::string grid = grid_of_forty(dimension);
     const Scenario plain = parse_scenario(grid, "<string>");
     const Scenario turned = parse_scenario(grid + "  reference: 27\n", "<string>");
     const int d = std::atoi(dimension);
@@ -366,9 +371,7 @@ TEST(Generators, AnAutoReferenceIsLeftUnresolved) {
 TEST(Generators, RenumberingIsTheKeysNumbering) {
   for (const char* dimension : {"2", "3"}) {
     SCOPED_TRACE(dimension);
-    const std::string grid = std::string("dimension: ") + dimension +
-                             "\nuavs:\n  start: {shape: grid, spacing: 5, count: 40, columns: 8}\n"
-                             "  target: {shape: grid, spacing: 6, columns: 8}\n";
+    const std::string grid = grid_of_forty(dimension);
     const Scenario plain = parse_scenario(grid, "<string>");
     const Scenario keyed = parse_scenario(grid + "  reference: 27\n", "<string>");
     const Scenario nine = parse_scenario(grid + "  reference: 9\n", "<string>");

@@ -48,6 +48,12 @@ struct ReferenceHeadings {
   int best() const;
 };
 
+/// heading_bound_rad with UAV k (1…N) numbered 1 as `uavs.reference: k` numbers it — UAVs 1
+/// and k trade places, the frame the renumbered swarm defines — evaluated directly (one
+/// factorization per k); +∞ where UAV k leaves the frame undefined.
+double heading_bound_with_reference(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
+                                    int k, const CrlbOptions& options = {});
+
 /// The bound on the frame's heading for each choice of UAV 1, from the links at D × (N+1)
 /// `nodes` (column 0 the user, column k UAV k; any axes, the bounds do not depend on them).
 ReferenceHeadings heading_bounds_by_reference(const Points& nodes, const std::vector<Link>& links,
