@@ -94,14 +94,16 @@ def test_the_ekfs_launch_is_the_smoothers_window():
     sigma_a = s.control["actuation_noise_m"]
     ekf = skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, launch_epochs=8)
     plain = skein.EkfEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, launch_epochs=0)
-    smoother = skein.SmootherEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, lag=8)
+    smoother = skein.SmootherEstimator(s.sensor_model, s.obstacles, actuation_noise_m=sigma_a, lag=8, iterations=3)
     loop = skein.ClosedLoop(s, 0, ekf)
     for e in (plain, smoother):
         e.reset(loop.truth)
     for k in range(8):
         epoch = loop.epoch
         np.testing.assert_array_equal(smoother.estimate(epoch), loop.estimate)
-        assert not np.array_equal(plain.estimate(epoch), loop.estimate)
+        # The first epoch alone is the same problem to both filters; the plain one then
+        # marginalizes it.
+        assert (k == 0) == np.array_equal(plain.estimate(epoch), loop.estimate)
         loop.step()
     with pytest.raises(ValueError, match="launch_epochs"):
         skein.EkfEstimator(s.sensor_model, s.obstacles, launch_epochs=-1)

@@ -56,17 +56,6 @@ struct ResidualForm {
   const std::vector<char>* reference_links = nullptr;
 };
 
-/// The trajectory window's form of an epoch's measurements (window.h, either storage): the
-/// exact likelihood, its cost into `cost`, the links flagged in `uncertain` in the reference
-/// form.
-inline ResidualForm window_form(double* cost, const std::vector<char>* uncertain) {
-  ResidualForm form;
-  form.likelihood = true;
-  form.cost = cost;
-  form.reference_links = uncertain;
-  return form;
-}
-
 /// One range reading's residual (range_law.h) at the distance d: the law's scoring form when
 /// `exact`, else its reference form at the reference distance (`reference_distance()`).
 template <class ReferenceDistance>

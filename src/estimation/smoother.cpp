@@ -4,9 +4,7 @@
 
 #include <stdexcept>
 
-#include "bounds/fisher.h"
 #include "estimation/window.h"
-#include "estimation/window_storage.h"
 
 namespace skein {
 
@@ -35,28 +33,20 @@ void SmootherEstimator::reset(const Points& initial) {
 /// reckoning launch and `sparse_lag`, `sparse_iterations`.
 Points SmootherEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   if (!w_) {
-    const Gauge g = Gauge::anchor_free(static_cast<int>(launch_.rows()), static_cast<int>(launch_.cols()));
-    sparse_ = takes_sparse_path(options_.solver, g.size, options_.sparse_min_parameters, in.z.links.size(),
-                                static_cast<int>(launch_.cols()));
-    WindowPolicy policy;
-    if (sparse_) {
-      policy = {options_.sparse_lag, options_.sparse_iterations, WindowLaunch::reckoning, options_.launch_epochs};
-      w_ = std::make_unique<TrajectoryWindow>(model_, obstacles_, options_, policy, make_chordal_storage(model_, options_));
-    } else {
-      policy = {options_.lag, options_.iterations, WindowLaunch::snapshot, 0};
-      w_ = std::make_unique<TrajectoryWindow>(model_, obstacles_, options_, policy, make_dense_storage(model_, options_));
-    }
+    sparse_ = takes_chordal_storage(options_.solver, options_.sparse_min_parameters, launch_, in);
+    const WindowPolicy policy =
+        sparse_ ? WindowPolicy{options_.sparse_lag, options_.sparse_iterations, WindowLaunch::reckoning,
+                               options_.launch_epochs}
+                : WindowPolicy{options_.lag, options_.iterations, WindowLaunch::snapshot, 0};
+    w_ = std::make_unique<TrajectoryWindow>(model_, obstacles_, options_, policy, sparse_);
     w_->reset(launch_);
   }
-  w_->step(in);
-  if (info) info->unobservable = w_->unobservable();
-  return w_->epochs().back().nodes;
+  return w_->estimate(in, info);
 }
 
 const Eigen::MatrixXd& SmootherEstimator::covariance() const {
   static const Eigen::MatrixXd empty;
-  const Eigen::MatrixXd* c = w_ ? w_->storage().covariance() : nullptr;
-  return c ? *c : empty;
+  return w_ ? w_->covariance() : empty;
 }
 
 Eigen::MatrixXd SmootherEstimator::node_covariance(int n) const {

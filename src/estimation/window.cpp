@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "bounds/fisher.h"
 #include "estimation/residuals.h"
 #include "estimation/window_storage.h"
 #include "skein/estimation/localizer.h"
@@ -32,6 +33,12 @@ std::vector<char> uncertain_los(const Measurements& z, const Points& predicted, 
   return out;
 }
 
+bool takes_chordal_storage(LinearSolver solver, int sparse_min_parameters, const Points& launch,
+                           const EstimatorInput& first) {
+  const Gauge g = Gauge::anchor_free(static_cast<int>(launch.rows()), static_cast<int>(launch.cols()));
+  return takes_sparse_path(solver, g.size, sparse_min_parameters, first.z.links.size(), static_cast<int>(launch.cols()));
+}
+
 std::vector<Eigen::VectorXd> WindowStorage::minimizer(const WindowEpochs& epochs) {
   const Eigen::Index n = epochs.front().theta.size();
   const Eigen::VectorXd delta = step(epochs, descent(epochs));
@@ -44,6 +51,10 @@ std::vector<Eigen::VectorXd> WindowStorage::minimizer(const WindowEpochs& epochs
 TrajectoryWindow::TrajectoryWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options,
                                    const WindowPolicy& policy, std::unique_ptr<WindowStorage> storage)
     : model_(model), obstacles_(std::move(obstacles)), options_(options), policy_(policy), storage_(std::move(storage)) {}
+TrajectoryWindow::TrajectoryWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options,
+                                   const WindowPolicy& policy, bool chordal)
+    : TrajectoryWindow(model, std::move(obstacles), options, policy,
+                       chordal ? make_chordal_storage(model, options) : make_dense_storage(model, options)) {}
 TrajectoryWindow::~TrajectoryWindow() = default;
 TrajectoryWindow::TrajectoryWindow(TrajectoryWindow&&) noexcept = default;
 TrajectoryWindow& TrajectoryWindow::operator=(TrajectoryWindow&&) noexcept = default;
@@ -100,6 +111,7 @@ void TrajectoryWindow::arrive(const EstimatorInput& in) {
   if (launching()) e.reckoned = predict_positions(last.reckoned, commands, in.known, in.user_motion);
   e.theta = pack(e.nodes, gauge_);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
+  e.exact = policy_.likelihood || launching();
   storage_->arrive(e, epochs_, rotation, in.frame, obstacles_);
   epochs_.push_back(std::move(e));
   relinearize(epochs_.size() - 1);
@@ -122,7 +134,15 @@ void TrajectoryWindow::set_stacked(const Eigen::VectorXd& theta) {
   for (std::size_t j = 0; j < epochs_.size(); ++j) set(j, theta.segment(static_cast<Eigen::Index>(j) * n, n));
 }
 
-void TrajectoryWindow::relinearize(std::size_t j) { storage_->linearize(j, epochs_[j]); }
+/// Epoch j's measurements at θ_j in the policy's form, unless they are linearized there in it
+/// already.
+void TrajectoryWindow::relinearize(std::size_t j) {
+  WindowEpoch& e = epochs_[j];
+  const bool exact = policy_.likelihood || launching();
+  if (e.exact == exact && e.at.size() == e.theta.size() && e.at == e.theta) return;
+  e.exact = exact;
+  storage_->linearize(j, e);
+}
 
 void TrajectoryWindow::relinearize_all() {
   for (std::size_t j = 0; j < epochs_.size(); ++j) relinearize(j);
@@ -190,6 +210,7 @@ void TrajectoryWindow::restart_from_reckoning(double cost) {
   set_stacked(kept);
   oldest_step_ = kept_step;
   relinearize_all();
+  storage_->step(epochs_, descent());  // the factor at the kept estimates, which keep_covariance reads
 }
 
 /// Incremental Gauss–Newton once the launch has left the window: the model's minimizer from
@@ -247,16 +268,21 @@ bool TrajectoryWindow::launching() const {
   return policy_.launch == WindowLaunch::snapshot ? !marginalized_ : launch_left_ > 0;
 }
 
+int TrajectoryWindow::current_lag() const {
+  return policy_.launch == WindowLaunch::snapshot && !marginalized_ ? std::max(policy_.lag, policy_.launch_lag)
+                                                                    : policy_.lag;
+}
+
 void TrajectoryWindow::step(const EstimatorInput& in) {
   storage_->clear_degenerate();
   if (epochs_.empty()) start(in);
   else arrive(in);
-  if (static_cast<int>(epochs_.size()) > policy_.lag) marginalize_oldest();
+  while (static_cast<int>(epochs_.size()) > current_lag()) marginalize_oldest();
   // Incremental storage, the launch over: an oldest epoch that the last step no longer moves
   // has its final linearization, and is marginalized at once (the window shrinks where the
   // problem is near linear).
   const bool launch = launching();
-  const bool incremental = storage_->incremental() && !launch;
+  const bool incremental = storage_->incremental() && !launch && policy_.lag > 1;
   if (incremental && epochs_.size() > 1 && oldest_step_ < options_.settled * storage_->rms_sigma())
     marginalize_oldest();
   oldest_step_ = kUnmeasured;
@@ -270,6 +296,20 @@ void TrajectoryWindow::step(const EstimatorInput& in) {
     launch_at_reckoning(in);
   storage_->keep_covariance(epochs_);
 }
+
+Points TrajectoryWindow::estimate(const EstimatorInput& in, EstimateInfo* info) {
+  step(in);
+  if (info) info->unobservable = unobservable();
+  return epochs_.back().nodes;
+}
+
+const Eigen::MatrixXd& TrajectoryWindow::covariance() const {
+  static const Eigen::MatrixXd empty;
+  const Eigen::MatrixXd* c = storage_->covariance();
+  return c ? *c : empty;
+}
+
+int TrajectoryWindow::pattern_choices() const { return storage_->pattern_choices(); }
 
 bool TrajectoryWindow::degenerate() const { return storage_->degenerate(); }
 

@@ -26,11 +26,12 @@
 //     window's model solved once per step (the sparse EKF's launch, ekf.h), unless the first
 //     epoch's step refutes θ⁽⁰⁾ (launch_refuted): then the first epoch starts at the snapshot
 //     ML from θ⁽⁰⁾ and Gauss–Newton follows.
-//   After the launch, a storage whose factor is incremental (a relinearized epoch j refactors
-//   j … newest only) refines: the model's minimizer, then only the epochs that moved more
-//   than `relinearize` RMS σ from their linearization point are relinearized (iSAM2's fluid
-//   relinearization), and an oldest epoch the last step no longer moved (`settled`) is
-//   marginalized early. Any other storage runs the step-controlled Gauss–Newton every epoch.
+//   After the launch, a window of L > 1 on a storage whose factor is incremental (a
+//   relinearized epoch j refactors j … newest only) refines: the model's minimizer, then
+//   only the epochs that moved more than `relinearize` RMS σ from their linearization point
+//   are relinearized (iSAM2's fluid relinearization), and an oldest epoch the last step no
+//   longer moved (`settled`) is marginalized early. Any other window (L = 1: the filter)
+//   runs the step-controlled Gauss–Newton every epoch.
 #include <Eigen/Core>
 #include <deque>
 #include <limits>
@@ -65,6 +66,9 @@ struct WindowEpoch {
   /// fitted in the reference form (residuals.h) at each linearization point, whose fixed point
   /// is unbiased whatever σ0, instead of the exact likelihood.
   std::vector<char> uncertain;
+  /// Its measurements in the exact likelihood, or every range in the reference form at
+  /// `predicted` (WindowPolicy::likelihood; set at each linearization).
+  bool exact = true;
   Eigen::VectorXd offset;    ///< c_j of the motion from the epoch before (j ≥ 1)
   // The measurements linearized at θ̄_j (H_j is the storage's).
   Eigen::VectorXd at;        ///< θ̄_j
@@ -83,10 +87,28 @@ struct WindowPolicy {
   int iterations = 2;           ///< Gauss–Newton steps per epoch ≥ 1
   WindowLaunch launch = WindowLaunch::snapshot;
   int launch_epochs = 20;       ///< reckoning: this many epochs at the reckoning
+  /// snapshot: the window's L until its first marginalization, when larger than `lag` (the
+  /// EKF's launch: the filter is the window with L = 1 after a launch of this many epochs).
+  int launch_lag = 0;
+  /// Each epoch's measurements in the exact likelihood (the smoother's). False, once the
+  /// launch is over: every range weighted at its epoch's prediction — the reference form of
+  /// residuals.h, as an EKF evaluates R(θ⁻) — the filter's, whose prior carries every past
+  /// epoch's fit: the exact likelihood's ML shortens a range by O(σ0²), and a filter, which
+  /// never refits the past, keeps that bias in its prior, where the reference form's fixed
+  /// point is unbiased.
+  bool likelihood = true;
 };
+
+/// The storage rule (takes_sparse_path, bounds/fisher.h) for a window launched at `launch`
+/// whose first epoch is `first`: the chordal storage, or the dense one.
+bool takes_chordal_storage(LinearSolver solver, int sparse_min_parameters, const Points& launch,
+                           const EstimatorInput& first);
 
 class TrajectoryWindow {
  public:
+  /// On the chordal storage (`chordal`) or the dense one.
+  TrajectoryWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options,
+                   const WindowPolicy& policy, bool chordal);
   /// `storage`: dense or chordal (make_dense_storage, make_chordal_storage).
   TrajectoryWindow(const SensorModel& model, std::vector<Box> obstacles, const SmootherOptions& options,
                    const WindowPolicy& policy, std::unique_ptr<WindowStorage> storage);
@@ -98,6 +120,13 @@ class TrajectoryWindow {
   /// One epoch: the first starts the window, the others arrive; the oldest is marginalized
   /// beyond the lag; then the launch, the refinement or Gauss–Newton (see the header).
   void step(const EstimatorInput& in);
+  /// step(), then the estimator's answer: the newest epoch's estimate, and in `info` whether
+  /// it counts as unobservable.
+  Points estimate(const EstimatorInput& in, EstimateInfo* info);
+  /// The newest epoch's dense covariance; empty where the storage holds blocks only.
+  const Eigen::MatrixXd& covariance() const;
+  /// The storage's pattern choices (WindowStorage::pattern_choices).
+  int pattern_choices() const;
 
   const WindowEpochs& epochs() const { return epochs_; }
   const Gauge& gauge() const { return gauge_; }
@@ -138,6 +167,7 @@ class TrajectoryWindow {
   void launch_at_reckoning(const EstimatorInput& in);
   void start_from_snapshot(const EstimatorInput& in);
   bool launching() const;
+  int current_lag() const;
 
   SensorModel model_;
   std::vector<Box> obstacles_;

@@ -49,6 +49,7 @@ void ChordalStorage::reset(const Gauge& gauge) {
   blocks_.clear();
   chain_ = InformationChain{};
   joint_epochs_ = 0;
+  joint_inverse_ = false;
   node_cov_.clear();
 }
 
@@ -81,13 +82,18 @@ void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::M
   else
     leave_out(e.z, off);
   e.uncertain = uncertain_los(e.z, e.nodes, spread_of(p.node), frame, boxes);
+  // The gate's normal equations are the reference form at the prediction: the epoch's
+  // linearization where that is its form, else only its verdicts.
   Eigen::SparseMatrix<double> a;
   Eigen::VectorXd b;
   std::vector<Eigen::MatrixXd> own;
-  ResidualForm form;  // the gate's verdicts only
+  ResidualForm form;
   form.strike = &e.z;
+  if (!e.exact) form.cost = &e.cost;
   const Measurements z = e.z;
-  sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, a, b, own, form);
+  sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, e.exact ? a : k.fisher,
+                          e.exact ? b : e.descent, e.exact ? own : e.own, form);
+  if (!e.exact) e.at = e.theta;
   blocks_.push_back(std::move(k));
 }
 
@@ -118,7 +124,7 @@ PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Po
 /// keep_covariance(): M_s⁻¹ from its selected inverse (0 off its pattern).
 double ChordalStorage::newest_covariance(Eigen::Index r, Eigen::Index c) const {
   const Eigen::Index base = static_cast<Eigen::Index>(newest_) * gauge_.size;
-  double x = joint_.inverse(base + r, base + c);
+  double x = window_factor().inverse(base + r, base + c);
   if (g_.cols() > 0) x += gs_.row(base + r).dot(g_.row(base + c));
   return x;
 }
@@ -137,23 +143,31 @@ void ChordalStorage::repattern(const Points& nodes, const std::vector<Link>& lin
 }
 
 void ChordalStorage::linearize(std::size_t j, WindowEpoch& e) {
-  sparse_normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher, e.descent,
-                          e.own, window_form(&e.cost, &e.uncertain));
+  sparse_normal_equations(e.nodes, epoch_reference(e), e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher,
+                          e.descent, e.own, epoch_form(e));
   e.at = e.theta;
 }
 
 /// Epoch 0's own factors — the prior and its measurements at θ̄_0 — into the prior of epoch 1
-/// (see the header).
+/// (see the header). A window of one epoch (the filter) factors on F itself: where the pattern
+/// was kept since, its last step left Λ_0⁻¹ at that step's linearization in the chain, and
+/// the estimate θ_0 is that model's minimizer (where the step was taken whole) — the EKF's
+/// posterior, taken as it is instead of refactoring at θ_0.
 void ChordalStorage::marginalize_oldest(const WindowEpochs& epochs) {
   const WindowEpoch& oldest = epochs[0];
   const WindowEpoch& next = epochs[1];
-  Eigen::VectorXd shift = oldest.descent - prior_ * (oldest.at - prior_mean_);
-  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-  if (!chain_.set_information(prior_, blocks_[0].fisher, floor, &shift))
-    fail("the oldest epoch cannot be marginalized");
-  prior_mean_ = oldest.at + shift + next.offset;
+  if (single() && joint_inverse_ && joint_choice_ == chain_.choices) {
+    prior_mean_ = oldest.theta + next.offset;
+  } else {
+    Eigen::VectorXd shift = oldest.descent - prior_ * (oldest.at - prior_mean_);
+    const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+    if (!chain_.set_information(prior_, blocks_[0].fisher, floor, &shift))
+      fail("the oldest epoch cannot be marginalized");
+    prior_mean_ = oldest.at + shift + next.offset;
+  }
   chain_.add_process_noise(sigma_, next.predicted, gauge_);
   prior_ = chain_.predicted_information(gauge_);
+  joint_inverse_ = false;
   blocks_.pop_front();
 }
 
@@ -273,7 +287,7 @@ void ChordalStorage::analyze_window(std::size_t w) {
   order.reserve(static_cast<std::size_t>(n) * w);
   for (int p : chain_.factor.ordering())
     for (std::size_t j = 0; j < w; ++j) order.push_back(static_cast<int>(static_cast<Eigen::Index>(j) * n + p));
-  if (!joint_.analyze(joint_pattern_, &order)) fail("the window's pattern cannot be analysed");
+  if (!single() && !joint_.analyze(joint_pattern_, &order)) fail("the window's pattern cannot be analysed");
   joint_epochs_ = w;
   joint_choice_ = chain_.choices;
 }
@@ -282,22 +296,24 @@ void ChordalStorage::analyze_window(std::size_t w) {
 /// definite, and S⁻¹ is left out where S is not: the step is then reported degenerate.
 Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::VectorXd& r) {
   const std::size_t w = epochs.size();
+  joint_inverse_ = false;
   analyze_window(w);
   newest_ = w - 1;
   const Eigen::SparseMatrix<double>& m = sparse_hessian(w);
-  if (!joint_.factorize(m)) {
+  SupernodalCholesky& factor = window_factor();
+  if (!factor.factorize(m)) {
     degenerate_ = true;
     const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
     Eigen::SparseMatrix<double> ridged = m;
     for (Eigen::Index k = 0; k < m.rows(); ++k) ridged.coeffRef(k, k) += floor;
-    if (!joint_.factorize(ridged)) fail("the window's information cannot be factored");
+    if (!factor.factorize(ridged)) fail("the window's information cannot be factored");
   }
-  Eigen::VectorXd delta = joint_.solve(r);
+  Eigen::VectorXd delta = factor.solve(r);
   g_.resize(r.size(), static_cast<Eigen::Index>(w) - 1);
   Eigen::MatrixXd b(r.size(), g_.cols());
   for (std::size_t j = 1; j < w; ++j) {
     b.col(static_cast<Eigen::Index>(j) - 1) = motion_direction(j, w);
-    g_.col(static_cast<Eigen::Index>(j) - 1) = joint_.solve(b.col(static_cast<Eigen::Index>(j) - 1));
+    g_.col(static_cast<Eigen::Index>(j) - 1) = factor.solve(b.col(static_cast<Eigen::Index>(j) - 1));
   }
   const Eigen::MatrixXd s = Eigen::MatrixXd::Identity(g_.cols(), g_.cols()) - b.transpose() * g_;
   Eigen::LLT<Eigen::MatrixXd> llt(s);
@@ -312,10 +328,11 @@ Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::Ve
 }
 
 /// The newest epoch's node blocks of M⁻¹ from the last factor (the linearization before the
-/// last step, as the EKF's); M_s's selected inverse stays in joint_ for the next arrival's
+/// last step, as the EKF's); M_s's selected inverse stays in window_factor() for the next arrival's
 /// gate.
 void ChordalStorage::keep_covariance(const WindowEpochs&) {
-  joint_.selected_inverse();
+  window_factor().selected_inverse();
+  joint_inverse_ = true;
   node_cov_.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::Matrix3d::Zero());
   for (int n = 0; n < gauge_.node_count(); ++n) {
     const int f = gauge_.free[n], o = gauge_.offset[n];

@@ -61,7 +61,7 @@ class ChordalStorage final : public WindowStorage {
   const Eigen::MatrixXd* covariance() const override { return nullptr; }
   Eigen::MatrixXd hessian(const WindowEpochs& epochs) const override;
 
-  int pattern_choices() const { return chain_.choices; }
+  int pattern_choices() const override { return chain_.choices; }
   // For the tests.
   const ChordalBlocks& blocks(std::size_t j) const { return blocks_[j]; }
   /// The prior of the oldest epoch: information Y (on F) and mean μ.
@@ -75,6 +75,10 @@ class ChordalStorage final : public WindowStorage {
   PredictedBlocks predicted_blocks(const Measurements& z, const Points& predicted) const;
   double newest_covariance(Eigen::Index r, Eigen::Index c) const;
   void analyze_window(std::size_t w);
+  /// A window of one epoch (`sparse_lag` 1: the filter) factors on F with the chain's analysis.
+  bool single() const { return options_.sparse_lag == 1; }
+  SupernodalCholesky& window_factor() { return single() ? chain_.factor : joint_; }
+  const SupernodalCholesky& window_factor() const { return single() ? chain_.factor : joint_; }
 
   SensorModel model_;
   SmootherOptions options_;
@@ -85,11 +89,12 @@ class ChordalStorage final : public WindowStorage {
   InformationChain chain_;              ///< F, and the marginalization's factor
   Eigen::SparseMatrix<double> prior_;   ///< Y, with F's structure
   Eigen::VectorXd prior_mean_;          ///< μ
-  SupernodalCholesky joint_;            ///< M_s's factor; its selected inverse after a step
+  SupernodalCholesky joint_;            ///< M_s's factor (window_factor()); its selected inverse after a step
   Eigen::SparseMatrix<double> joint_pattern_;
   Eigen::SparseMatrix<double> joint_matrix_;  ///< M_s, with joint_pattern_'s structure
   std::size_t joint_epochs_ = 0;        ///< the window length joint_pattern_ was built for
   int joint_choice_ = 0;                ///< and F's choice
+  bool joint_inverse_ = false;          ///< window_factor() holds the selected inverse of the last step's factor
   std::size_t newest_ = 0;              ///< the newest epoch of the last factor
   Eigen::MatrixXd g_;                   ///< G = M_s⁻¹ B of the last factor
   Eigen::MatrixXd gs_;                  ///< G S⁻¹

@@ -78,6 +78,7 @@ void DenseStorage::reset(const Gauge& gauge) {
   gauge_ = gauge;
   blocks_.clear();
   covariance_.resize(0, 0);
+  posterior_kept_ = false;
 }
 
 void DenseStorage::start(WindowEpochs& epochs) {
@@ -101,23 +102,28 @@ void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::Mat
   k.qi = process_information(k, sigma_);
   k.qi_a = times_motion(k.qi, k, gauge_);
   k.a_qi_a = times_motion(Eigen::MatrixXd(k.qi_a.transpose()), k, gauge_);
-  const Eigen::MatrixXd p_pred = transported(covariance_, k, gauge_) + process_covariance(k, sigma_);
+  predicted_covariance_ = transported(covariance_, k, gauge_) + process_covariance(k, sigma_);
+  const Eigen::MatrixXd& p_pred = predicted_covariance_;
   e.uncertain = uncertain_los(e.z, e.nodes, node_spread(p_pred, gauge_), frame, boxes);
-  // The gate's verdicts only: its normal equations (the reference form) are not the window's.
+  // The gate's normal equations are the reference form at the prediction: the epoch's
+  // linearization where that is its form, else only its verdicts.
   Eigen::MatrixXd a;
   Eigen::VectorXd b;
   std::vector<Eigen::MatrixXd> own;
   ResidualForm form;
   form.strike = &e.z;
+  if (!e.exact) form.cost = &e.cost;
   const Measurements z = e.z;
-  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, a, b, own, form);
+  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, e.exact ? a : k.fisher,
+                   e.exact ? b : e.descent, e.exact ? own : e.own, form);
+  if (!e.exact) e.at = e.theta;
   blocks_.push_back(std::move(k));
   dirty_ = std::min(dirty_, epochs.size() - 1);  // the epoch before gains Aᵀ Q⁻¹ A
 }
 
 void DenseStorage::linearize(std::size_t j, WindowEpoch& e) {
-  normal_equations(e.nodes, e.nodes, e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher, e.descent, e.own,
-                   window_form(&e.cost, &e.uncertain));
+  normal_equations(e.nodes, epoch_reference(e), e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher, e.descent,
+                   e.own, epoch_form(e));
   e.at = e.theta;
   dirty_ = std::min(dirty_, j);
 }
@@ -233,7 +239,23 @@ Eigen::MatrixXd DenseStorage::hessian(const WindowEpochs& epochs) const {
   return m;
 }
 
+/// A window of one epoch (the filter, `lag` 1) marginalizes it as the EKF predicts: its
+/// posterior — the last step's factor, kept by keep_covariance — moved, P⁻ = A P Aᵀ + Q (the
+/// gate's), the mean the motion of the estimate. Any other, through its block of the factor
+/// (see the header).
 void DenseStorage::marginalize_oldest(const WindowEpochs& epochs) {
+  if (posterior_kept_) {
+    Eigen::LLT<Eigen::MatrixXd> llt(predicted_covariance_);
+    if (llt.info() == Eigen::Success) {
+      prior_information_ = llt.solve(Eigen::MatrixXd::Identity(gauge_.size, gauge_.size));
+      prior_linear_ = prior_information_ * (apply_motion(blocks_[1], gauge_, epochs[0].theta) + epochs[1].offset);
+      posterior_kept_ = false;
+      blocks_.pop_front();
+      dirty_ = 0;
+      return;
+    }
+  }
+  posterior_kept_ = false;
   if (dirty_ <= 1) factor(epochs);
   const DenseBlocks& next = blocks_[1];
   Eigen::MatrixXd y = next.qi;
@@ -245,8 +267,11 @@ void DenseStorage::marginalize_oldest(const WindowEpochs& epochs) {
   dirty_ -= 1;
 }
 
+/// A window of one epoch (the filter) keeps the last step's factor (the linearization before
+/// its last step, the IEKF's covariance); any other refactors at the estimates.
 void DenseStorage::keep_covariance(const WindowEpochs& epochs) {
-  factor(epochs);
+  posterior_kept_ = options_.lag == 1 && epochs.size() == 1 && blocks_[0].lower.size() > 0;
+  if (!posterior_kept_) factor(epochs);
   covariance_ = block_inverse(epochs.size() - 1);
 }
 

@@ -83,6 +83,8 @@ class DenseStorage final : public WindowStorage {
   Eigen::MatrixXd prior_information_;  ///< Y
   Eigen::VectorXd prior_linear_;       ///< η
   Eigen::MatrixXd covariance_;         ///< the newest epoch's marginal covariance
+  Eigen::MatrixXd predicted_covariance_;  ///< P⁻ of the newest epoch at its arrival
+  bool posterior_kept_ = false;        ///< covariance_ is the one epoch's last factor (the filter's)
   std::size_t dirty_ = 0;              ///< the first block of the factor to recompute
 };
 

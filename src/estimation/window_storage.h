@@ -19,6 +19,7 @@
 #include <memory>
 #include <vector>
 
+#include "estimation/residuals.h"
 #include "estimation/window.h"
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
@@ -37,7 +38,8 @@ class WindowStorage {
   /// The motion into `e` (its `nodes`, `predicted`, `theta` and `z` set; `rotation` the
   /// frame's turn R of the prediction) from the newest of `epochs`: c_j and Q_j; then its
   /// links' LOS flags (uncertain_los) and the gate's verdicts against the predicted
-  /// covariance (gated links NaN in e.z). May leave links off its storage (NaN) and
+  /// covariance (gated links NaN in e.z); where e.exact is false, the gate's normal equations
+  /// are e's linearization (linearize()). May leave links off its storage (NaN) and
   /// relinearize `epochs` for it.
   virtual void arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::MatrixXd& rotation,
                       const RelativeFrame& frame, const std::vector<Box>& boxes) = 0;
@@ -45,6 +47,7 @@ class WindowStorage {
   virtual void linearize(std::size_t j, WindowEpoch& e) = 0;
   /// ½‖θ_0 − μ‖²_Y (up to a constant).
   virtual double prior_cost(const WindowEpochs& epochs) const = 0;
+
   /// ½‖θ_j − A_j θ_{j−1} − c_j‖²_{Q_j⁻¹} (j ≥ 1).
   virtual double motion_cost(const WindowEpochs& epochs, std::size_t j) const = 0;
   /// r = −∇m at the current estimates, stacked oldest first.
@@ -69,6 +72,9 @@ class WindowStorage {
   virtual const Eigen::MatrixXd* covariance() const = 0;
   /// M assembled dense (the tests' reference).
   virtual Eigen::MatrixXd hessian(const WindowEpochs& epochs) const = 0;
+  /// How often the storage chose its pattern (1 at the start, +1 per re-choice; 0 where it
+  /// has none).
+  virtual int pattern_choices() const { return 0; }
 
   /// Whether a factor needed a ridge since clear_degenerate().
   bool degenerate() const { return degenerate_; }
@@ -77,6 +83,19 @@ class WindowStorage {
  protected:
   bool degenerate_ = false;
 };
+
+/// Epoch e's measurement form (residuals.h) for a storage's linearization, its cost into
+/// e.cost: the exact likelihood with its `uncertain` links in the reference form at the
+/// iterate, or, where e.exact is false, every range in the reference form at
+/// epoch_reference(e), its prediction.
+inline ResidualForm epoch_form(WindowEpoch& e) {
+  ResidualForm form;
+  form.cost = &e.cost;
+  form.likelihood = e.exact;
+  if (e.exact) form.reference_links = &e.uncertain;
+  return form;
+}
+inline const Points& epoch_reference(const WindowEpoch& e) { return e.exact ? e.nodes : e.predicted; }
 
 /// Dense blocks (window_dense.h) and the chordal pattern (window_chordal.h).
 std::unique_ptr<WindowStorage> make_dense_storage(const SensorModel& model, const SmootherOptions& options);

@@ -60,9 +60,7 @@ TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
 // A weak heading: 100 UAVs from a 5 m grid whose UAV 1 is 5 m from the user (swarm-1000's
 // layout, a tenth of it), so that one snapshot fixes the frame's heading to tens of degrees
 // and UAV 1's actuation error turns the frame by 0.6° a step. Past the launch window the
-// filter must follow the heading as its bound does: it carries its prior along the turn of
-// each update (estimation/frame_turn.h); with a Cartesian prior these trials break both
-// limits. The ratio is that of the trials' RMSE, heavy-tailed over trials (a few turn the
+// filter must follow the heading as its bound does. The ratio is that of the trials' RMSE, heavy-tailed over trials (a few turn the
 // frame most), so the test holds every step under 2× and the RMS over the steps under 1.75×.
 TEST(EkfMonteCarlo, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
   Scenario s = paper("swarm-1000");

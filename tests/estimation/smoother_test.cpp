@@ -302,6 +302,7 @@ TEST(EkfLaunch, IsTheSmoothersWindowThenTheFilterTakesOver) {
     eo.actuation_noise_m = s.control.actuation_noise_m;
     SmootherOptions so;
     so.lag = kLaunch;
+    so.iterations = eo.iterations;
     so.actuation_noise_m = s.control.actuation_noise_m;
     auto ekf = std::make_unique<EkfEstimator>(model, s.obstacles, eo);
     auto smoother = std::make_unique<SmootherEstimator>(model, s.obstacles, so);
