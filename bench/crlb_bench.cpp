@@ -1,7 +1,8 @@
 // Benchmarks of the anchor-free CRLB (docs/model.md, paper eq. (13)–(17)): the Fisher
 // information of all pairs, its Cholesky factor, the κ_i blocks and ellipses and the RMSE,
 // for N UAVs on a circle (ranging, LOS). Range-limited swarms: N UAVs on a jittered 5 m grid
-// (constant density), 20 m sensing range (≈ 50 neighbours each), the dense and sparse paths.
+// (constant density), 20 m sensing range (≈ 50 neighbours each), the dense and sparse paths,
+// and the sparse path on a singular J (one UAV cut off: its pivots floored).
 // Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
@@ -47,6 +48,21 @@ void BM_CrlbRangeLimited(benchmark::State& state, skein::SensingModel m, skein::
   const skein::SensorModel sm = model(m);
   skein::CrlbOptions options;
   options.solver = solver;
+  for (auto _ : state) benchmark::DoNotOptimize(skein::anchor_free_crlb(nodes, links, sm, options).rmse_m);
+  state.counters["links"] = static_cast<double>(links.size());
+}
+
+/// The sparse path where J is singular: the last UAV moved beyond everybody's range (a
+/// second component), so its pivots fall below the floor and the pivot-floor path serves the
+/// bound.
+void BM_CrlbRangeLimitedFloored(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  skein::Points nodes = grid_nodes(n);
+  nodes.col(n).array() += 1000.0;
+  const auto links = skein::links_within(nodes, {}, 20.0);
+  const skein::SensorModel sm = model(skein::SensingModel::ranging);
+  skein::CrlbOptions options;
+  options.solver = skein::LinearSolver::sparse;
   for (auto _ : state) benchmark::DoNotOptimize(skein::anchor_free_crlb(nodes, links, sm, options).rmse_m);
   state.counters["links"] = static_cast<double>(links.size());
 }
@@ -103,6 +119,7 @@ BENCHMARK_CAPTURE(BM_CrlbRangeLimited, ranging_dense, skein::SensingModel::rangi
     ->Arg(100)->Arg(200)->Arg(400)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, skein::LinearSolver::automatic)
     ->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CrlbRangeLimitedFloored)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FactorAndSample)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
