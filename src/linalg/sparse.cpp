@@ -5,6 +5,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -126,14 +127,57 @@ struct SupernodalCholesky::Impl {
     scattered = -1;
   }
 
+  /// In-place lower Cholesky of a supernode's diagonal block b (its first pivot k1), column by
+  /// column: ρ is added to pivot k while L_kk² would fall below it (sparse.h, the pivot floor),
+  /// recorded in `ridges`. False on a non-finite pivot or one that n additions do not lift.
+  bool floored_llt(Eigen::Ref<Eigen::MatrixXd, 0, Eigen::OuterStride<>> b, int k1, double rho,
+                   std::vector<Ridge>& ridges) const {
+    const int* perm = static_cast<const int*>(factor->Perm);
+    for (Eigen::Index k = 0; k < b.rows(); ++k) {
+      double d = b(k, k) - b.row(k).head(k).squaredNorm();
+      double added = 0.0;
+      for (std::size_t t = 0; std::isfinite(d) && !(d >= rho); ++t) {
+        if (t == factor->n) return false;
+        d += rho;
+        added += rho;
+      }
+      if (!std::isfinite(d)) return false;
+      if (added > 0.0) ridges.push_back({perm[k1 + k], added});
+      b(k, k) = std::sqrt(d);
+      const Eigen::Index below = b.rows() - k - 1;
+      if (below == 0) continue;
+      b.col(k).tail(below).noalias() -= b.bottomLeftCorner(below, k) * b.row(k).head(k).transpose();
+      b.col(k).tail(below) /= b(k, k);
+    }
+    return true;
+  }
+
+  /// A (its lower triangle) into L's storage, permuted; zero elsewhere on the pattern.
+  /// Precondition: A's pattern within the factor's.
+  void load(const Eigen::SparseMatrix<double>& a) {
+    double* l = static_cast<double*>(factor->x);
+    std::fill(l, l + factor->xsize, 0.0);
+    for (int j = 0; j < a.outerSize(); ++j)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(a, j); it; ++it) {
+        if (it.row() < j) continue;
+        int p = iperm[static_cast<std::size_t>(it.row())], q = iperm[static_cast<std::size_t>(j)];
+        if (p < q) std::swap(p, q);
+        const long k = place(p, q);
+        if (k < 0) throw std::logic_error("SupernodalCholesky: an entry of A outside the factor's pattern");
+        l[k] = it.value();
+      }
+  }
+
   /// Right-looking supernodal Cholesky in L's storage from the values of A on the factor's
-  /// pattern (`values` in factor_pattern()'s order): per supernode L_SS = chol(A_SS),
-  /// L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into the later supernodes.
-  bool numeric(const double* values) {
+  /// pattern (`values` in factor_pattern()'s order; null: L's storage holds A, load()): per
+  /// supernode L_SS = chol(A_SS), L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into
+  /// the later supernodes. `ridges` given: the pivot floor ρ = `pivot_min` (floored_llt).
+  bool numeric(const double* values, double pivot_min = 0.0, std::vector<Ridge>* ridges = nullptr) {
     // Every stored lower entry is written; the diagonal blocks' upper parts are never read
     // before they are zeroed below.
     double* l = static_cast<double*>(factor->x);
-    for (std::size_t k = 0; k < layout_pos.size(); ++k) l[layout_pos[k]] = values[csc_lo[k]];
+    if (values)
+      for (std::size_t k = 0; k < layout_pos.size(); ++k) l[layout_pos[k]] = values[csc_lo[k]];
     start_sweep();
     using Stride = Eigen::OuterStride<>;
     for (int s = 0; s < nsuper(); ++s) {
@@ -142,8 +186,12 @@ struct SupernodalCholesky::Impl {
       const int r = nr - c;
       Eigen::Map<Eigen::MatrixXd, 0, Stride> ls(l + px()[s], nr, c, Stride(nr));
       Eigen::Ref<Eigen::MatrixXd, 0, Stride> top = ls.topRows(c);
-      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd, 0, Stride>> llt(top);  // in place
-      if (llt.info() != Eigen::Success) return false;
+      if (ridges) {
+        if (!floored_llt(top, super()[s], pivot_min, *ridges)) return false;
+      } else {
+        Eigen::LLT<Eigen::Ref<Eigen::MatrixXd, 0, Stride>> llt(top);  // in place
+        if (llt.info() != Eigen::Success) return false;
+      }
       ls.topRows(c).triangularView<Eigen::StrictlyUpper>().setZero();
       if (r == 0) continue;
       ls.topRows(c).triangularView<Eigen::Lower>().transpose().solveInPlace<Eigen::OnTheRight>(ls.bottomRows(r));
@@ -202,6 +250,20 @@ struct SupernodalCholesky::Impl {
 };
 
 namespace {
+/// `a` itself if compressed, else its compressed copy in `copy`.
+const Eigen::SparseMatrix<double>& compressed(const Eigen::SparseMatrix<double>& a, Eigen::SparseMatrix<double>& copy) {
+  if (a.isCompressed()) return a;
+  copy = a;
+  copy.makeCompressed();
+  return copy;
+}
+
+/// The pivot floor: max(`pivot_floor`, 1e-13 max |A_kk|).
+double pivot_minimum(const Eigen::SparseMatrix<double>& a, double pivot_floor) {
+  const double max_diagonal = a.rows() > 0 ? a.diagonal().cwiseAbs().maxCoeff() : 0.0;
+  return std::max(pivot_floor, 1e-13 * max_diagonal);
+}
+
 /// A as a CHOLMOD matrix with stype −1: CHOLMOD reads the lower triangle and ignores the
 /// upper one, so both triangles can be passed as they are (no copy). `a` must be compressed.
 cholmod_sparse sparse_view(const Eigen::SparseMatrix<double>& a) {
@@ -240,6 +302,9 @@ SupernodalCholesky::SupernodalCholesky(SupernodalCholesky&&) noexcept = default;
 SupernodalCholesky& SupernodalCholesky::operator=(SupernodalCholesky&&) noexcept = default;
 
 bool SupernodalCholesky::ok() const { return impl_->ok; }
+Eigen::Index SupernodalCholesky::size() const {
+  return impl_->factor ? static_cast<Eigen::Index>(impl_->factor->n) : 0;
+}
 bool SupernodalCholesky::reused_analysis() const { return impl_->reused; }
 
 bool SupernodalCholesky::analyze(const Eigen::SparseMatrix<double>& pattern_in, const std::vector<int>* ordering) {
@@ -249,13 +314,8 @@ bool SupernodalCholesky::analyze(const Eigen::SparseMatrix<double>& pattern_in, 
   if (pattern_in.rows() != pattern_in.cols()) throw std::invalid_argument("SupernodalCholesky: the matrix is not square");
   if (ordering && ordering->size() != static_cast<std::size_t>(pattern_in.rows()))
     throw std::invalid_argument("SupernodalCholesky::analyze: the ordering's length is not the matrix's");
-  Eigen::SparseMatrix<double> compressed;
-  const Eigen::SparseMatrix<double>* source = &pattern_in;
-  if (!pattern_in.isCompressed()) {
-    compressed = pattern_in;
-    compressed.makeCompressed();
-    source = &compressed;
-  }
+  Eigen::SparseMatrix<double> copy;
+  const Eigen::SparseMatrix<double>* source = &compressed(pattern_in, copy);
   if (m.factor) cholmod_free_factor(&m.factor, &m.common);
   m.pattern_outer.clear();
   m.pattern_inner.clear();
@@ -295,21 +355,23 @@ const Eigen::SparseMatrix<double>& SupernodalCholesky::factor_pattern() const {
   return m.fpattern;
 }
 
-bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, double pivot_floor) {
+bool SupernodalCholesky::prepare(const Eigen::SparseMatrix<double>& a, bool& on_factor_pattern) {
   Impl& m = *impl_;
-  if (a_in.rows() != a_in.cols()) throw std::invalid_argument("SupernodalCholesky: the matrix is not square");
-  const Eigen::SparseMatrix<double>* source = &a_in;
-  Eigen::SparseMatrix<double> compressed;
-  if (!a_in.isCompressed()) {
-    compressed = a_in;
-    compressed.makeCompressed();
-    source = &compressed;
-  }
-  const bool on_factor_pattern = m.factor && m.pattern_built && same_pattern(*source, m.fpattern);
-  const bool reuse = on_factor_pattern || (m.factor && same_pattern(*source, m.pattern_outer, m.pattern_inner));
-  if (!reuse && !analyze(*source)) return false;
+  if (a.rows() != a.cols()) throw std::invalid_argument("SupernodalCholesky: the matrix is not square");
+  on_factor_pattern = m.factor && m.pattern_built && same_pattern(a, m.fpattern);
+  const bool reuse = on_factor_pattern || (m.factor && same_pattern(a, m.pattern_outer, m.pattern_inner));
+  if (!reuse && !analyze(a)) return false;
   m.ok = m.inverted = false;
   m.reused = reuse;
+  return true;
+}
+
+bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, double pivot_floor) {
+  Impl& m = *impl_;
+  Eigen::SparseMatrix<double> copy;
+  const Eigen::SparseMatrix<double>* source = &compressed(a_in, copy);
+  bool on_factor_pattern = false;
+  if (!prepare(*source, on_factor_pattern)) return false;
   if (on_factor_pattern) {
     // A on the factor's own pattern: its values go straight into L's storage and the
     // factorization runs there (right-looking, supernode by supernode): no CHOLMOD transpose
@@ -320,9 +382,8 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
     if (!cholmod_factorize(&a, m.factor, &m.common)) return false;
     if (m.common.status != CHOLMOD_OK || m.factor->minor < m.factor->n) return false;
   }
-  // Every pivot L_kk² against the floor (as SparseCovariance: max(floor, 1e-13 max A_kk)).
-  const double max_diagonal = a_in.rows() > 0 ? a_in.diagonal().cwiseAbs().maxCoeff() : 0.0;
-  const double pivot_min = std::max(pivot_floor, 1e-13 * max_diagonal);
+  // Every pivot L_kk² against the floor.
+  const double pivot_min = pivot_minimum(*source, pivot_floor);
   for (int s = 0; s < m.nsuper(); ++s) {
     const int c = m.super()[s + 1] - m.super()[s];
     const int nr = m.pi()[s + 1] - m.pi()[s];
@@ -332,6 +393,20 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
       if (!(pivot * pivot >= pivot_min)) return false;
     }
   }
+  m.ok = true;
+  return true;
+}
+
+bool SupernodalCholesky::factorize_floored(const Eigen::SparseMatrix<double>& a_in, double pivot_floor,
+                                           std::vector<Ridge>& ridges) {
+  Impl& m = *impl_;
+  ridges.clear();
+  Eigen::SparseMatrix<double> copy;
+  const Eigen::SparseMatrix<double>& a = compressed(a_in, copy);
+  bool on_factor_pattern = false;
+  if (!prepare(a, on_factor_pattern)) return false;
+  m.load(a);
+  if (!m.numeric(nullptr, pivot_minimum(a, pivot_floor), &ridges)) return false;
   m.ok = true;
   return true;
 }

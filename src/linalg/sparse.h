@@ -14,8 +14,15 @@
 //   Z_RR is a dense block because R is a clique of the filled graph: every entry lies in the
 //   pattern of a later supernode, already computed. Cost Σ_s |R|²|S| + |S|³, the order of the
 //   factorization itself, in dense kernels (Eigen) — against Σ_j |L_{:,j}|² scalar operations
-//   in the simplicial form (SparseCovariance in bounds/fisher.h). The κ = J⁻¹ blocks the CRLB reports
-//   (paper eq. (16)–(17): κ_i and tr κ) are entries of Z.
+//   in the simplicial form. The κ = J⁻¹ blocks the CRLB reports (paper eq. (16)–(17): κ_i and
+//   tr κ) are entries of Z.
+//
+// The pivot floor (factorize_floored): where A is singular or nearly so, the factor of A + R,
+// R = Σ_{k ∈ K} ρ_k e_k e_kᵀ on the coordinates K whose pivots L_kk² fall below the floor ρ.
+// Adding ρ_k to A_kk changes pivot k by ρ_k and the elimination after it only through column k,
+// so the ridge is decided pivot by pivot in one pass: the factor equals that of A + R factored
+// anew. A coordinate nobody measures (A_kk = 0) gets exactly ρ; the bound recovers A⁻¹'s blocks
+// without R by Woodbury (bounds/fisher.h, RidgedCoordinates).
 //
 // The sparse information filter and the smoother's sparse window (estimation/ekf.h,
 // smoother.h; the chain in bounds/information_chain.h) also need the inverse map: from
@@ -49,9 +56,21 @@ class SupernodalCholesky {
   /// skein's own (right-looking, supernode by supernode, A's values written straight into
   /// L's storage), else CHOLMOD's. Returns false — and the factor is unusable — when A is not
   /// positive definite or a pivot L_kk² falls below max(`pivot_floor`, 1e-13 max A_kk) (the
-  /// callers' 1/σ_max² floor; they then take the exact pivot-floor path, SparseCovariance).
+  /// callers' 1/σ_max² floor; they then take the pivot-floor path, factorize_floored()).
   /// Precondition: A square, both triangles or the lower.
   bool factorize(const Eigen::SparseMatrix<double>& a, double pivot_floor = 0.0);
+  /// A diagonal entry the pivot floor raised: A's index and the amount added.
+  struct Ridge {
+    int index = 0;
+    double amount = 0.0;
+  };
+  /// Factors A + R (see the header): where pivot k's L_kk² would fall below
+  /// ρ = max(`pivot_floor`, 1e-13 max A_kk), ρ is added to that coordinate's diagonal (again
+  /// while it stays below) and the elimination goes on. `ridges`: the raised coordinates in
+  /// pivot order (empty when A passes as it is). Keeps the analysis as factorize() does; the
+  /// numeric factor is always skein's own. False — the factor unusable — on a non-finite
+  /// pivot, or one that n additions of ρ do not lift. Precondition: as factorize().
+  bool factorize_floored(const Eigen::SparseMatrix<double>& a, double pivot_floor, std::vector<Ridge>& ridges);
   /// Symbolic analysis only, of `pattern`'s structure: with METIS, or with `ordering` as given
   /// (pivot k is A's index ordering[k]; no postordering). factorize() then reuses it for a
   /// matrix of `pattern`'s structure or of factor_pattern()'s. False on a CHOLMOD failure.
@@ -61,6 +80,8 @@ class SupernodalCholesky {
   /// The factor's pattern F in A's order, both triangles, values 0 (F ⊇ A's pattern; chordal).
   const Eigen::SparseMatrix<double>& factor_pattern() const;
   bool ok() const;
+  /// The order n of the analysed matrix (0 before any analysis).
+  Eigen::Index size() const;
   /// Whether the last factorize() reused the previous symbolic analysis.
   bool reused_analysis() const;
 
@@ -101,6 +122,8 @@ class SupernodalCholesky {
 
  private:
   struct Impl;
+  /// The analysis for A (kept, or made anew); whether A lies on the factor's own pattern.
+  bool prepare(const Eigen::SparseMatrix<double>& a, bool& on_factor_pattern);
   std::unique_ptr<Impl> impl_;
 };
 

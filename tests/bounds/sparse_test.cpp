@@ -145,6 +145,75 @@ TEST(SupernodalCholesky, RefusesAnIndefiniteOrBarelyDefiniteMatrix) {
   EXPECT_FALSE(own.factorize(good, 1e6 * good.diagonal().maxCoeff()));  // every pivot below the floor
 }
 
+// The pivot floor: a singular A — a weighted graph Laplacian (one null direction, the constant,
+// per component) and a node with no entry but its zero diagonal — is factored as A + R, R the
+// floor ρ on one coordinate per null direction (the one pass equals factoring A + R anew): the
+// factor solves with A + R and its selected inverse is (A + R)⁻¹'s. On a definite A nothing is ridged; a pivot far below zero is refused.
+TEST(SupernodalCholesky, FlooredFactorIsThatOfTheRidgedMatrix) {
+  std::mt19937_64 g(11);
+  std::uniform_real_distribution<double> u(0.0, 40.0), w(0.5, 2.0);
+  const int n = 90, isolated = 37;
+  std::vector<Eigen::Vector2d> p(static_cast<std::size_t>(n));
+  for (auto& q : p) q = Eigen::Vector2d(u(g), u(g));
+  for (int k = 60; k < n; ++k) p[static_cast<std::size_t>(k)] += Eigen::Vector2d(500.0, 0.0);  // a second component
+  std::vector<Eigen::Triplet<double>> t;
+  Eigen::VectorXd degree = Eigen::VectorXd::Zero(n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < i; ++j) {
+      if (i == isolated || j == isolated) continue;
+      if ((p[static_cast<std::size_t>(i)] - p[static_cast<std::size_t>(j)]).norm() > 12.0) continue;
+      const double x = w(g);
+      t.emplace_back(i, j, -x);
+      t.emplace_back(j, i, -x);
+      degree[i] += x;
+      degree[j] += x;
+    }
+  for (int k = 0; k < n; ++k) t.emplace_back(k, k, degree[k]);
+  Eigen::SparseMatrix<double> a(n, n);
+  a.setFromTriplets(t.begin(), t.end());
+  const double floor = 1e-3;
+  SupernodalCholesky f;
+  EXPECT_FALSE(f.factorize(a, floor));
+  std::vector<SupernodalCholesky::Ridge> ridges;
+  ASSERT_TRUE(f.factorize_floored(a, floor, ridges));
+  EXPECT_TRUE(f.reused_analysis());
+  ASSERT_EQ(ridges.size(), 3u);  // the two components' constants and the isolated node
+  Eigen::SparseMatrix<double> ridged = a;
+  bool isolated_ridged = false;
+  for (const SupernodalCholesky::Ridge& r : ridges) {
+    // The isolated node's pivot is exactly 0; a constant's is 0 up to rounding, and one
+    // rounded below 0 stays below ρ after one addition.
+    if (r.index == isolated)
+      EXPECT_EQ(r.amount, floor);
+    else
+      EXPECT_TRUE(r.amount == floor || r.amount == 2.0 * floor) << r.amount;
+    ridged.coeffRef(r.index, r.index) += r.amount;
+    isolated_ridged = isolated_ridged || r.index == isolated;
+  }
+  EXPECT_TRUE(isolated_ridged);
+  const Eigen::MatrixXd inv = Eigen::MatrixXd(ridged).llt().solve(Eigen::MatrixXd::Identity(n, n));
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(n, -1.0, 2.0);
+  EXPECT_LT((f.solve(b) - inv * b).norm(), 1e-9 * (inv * b).norm());
+  f.selected_inverse();
+  double worst = 0.0;
+  for (int c = 0; c < n; ++c)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(a, c); it; ++it)
+      worst = std::max(worst, std::abs(f.inverse(it.row(), c) - inv(it.row(), c)));
+  EXPECT_LT(worst, 1e-9 * inv.cwiseAbs().maxCoeff());
+  // Definite: the plain factor, nothing ridged.
+  const Eigen::SparseMatrix<double> spd = geometric_spd(40, 2, 30.0, 10.0, 13u);
+  ASSERT_TRUE(f.factorize_floored(spd, 1e-4, ridges));
+  EXPECT_TRUE(ridges.empty());
+  const Eigen::VectorXd c = Eigen::VectorXd::LinSpaced(spd.rows(), 1.0, -1.0);
+  const Eigen::VectorXd want = Eigen::MatrixXd(spd).llt().solve(c);
+  EXPECT_LT((f.solve(c) - want).norm(), 1e-10 * want.norm());
+  // A pivot of −1 against a floor of 1e-4: n additions do not lift it.
+  Eigen::SparseMatrix<double> bad = spd;
+  bad.coeffRef(10, 10) = -1.0;
+  EXPECT_FALSE(f.factorize_floored(bad, 1e-4, ridges));
+  EXPECT_FALSE(f.ok());
+}
+
 TEST(SupernodalCholesky, CrlbOfARangeLimitedSwarmMatchesTheDensePath) {
   // The CRLB's sparse path rides on this factor: J of 150 UAVs on a jittered grid, 15 m range.
   std::mt19937_64 g(2);
