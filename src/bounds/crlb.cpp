@@ -2,14 +2,12 @@
 #include "bounds/fisher.h"
 
 #include <Eigen/Eigenvalues>
-#include <Eigen/SparseCholesky>
-#include <iostream>  // Eigen/MetisSupport uses std::cerr without including it
-#include <Eigen/MetisSupport>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "bounds/information_chain.h"
@@ -234,8 +232,9 @@ UavBound uav_bound(const Points& nodes, int n, Eigen::MatrixXd covariance, doubl
   return b;
 }
 
-/// anchor_free_crlb's sparse path: the supernodal factor's selected inverse (sparse.h) where
-/// J is positive definite above the floor, else the pivot-floor path (SparseCovariance).
+/// anchor_free_crlb's sparse path: the supernodal factor's selected inverse (sparse.h) — of J
+/// where it is positive definite above the floor, else of J with its failing pivots ridged
+/// (factorize_floored), the unfloored blocks recovered by RidgedCoordinates.
 CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                        const Gauge& gauge, const CrlbOptions& options, CrlbResult result) {
   const int dim = static_cast<int>(nodes.rows());
@@ -244,31 +243,27 @@ CrlbResult sparse_crlb(const Points& nodes, const std::vector<Link>& links, cons
   const Eigen::SparseMatrix<double> fisher =
       sparse_fisher_information(nodes, links, model, gauge, options.coincident_tolerance_m, &result.skipped_links);
   const double max_variance = options.sigma_max_m * options.sigma_max_m;
-  SupernodalCholesky supernodal;
-  std::unique_ptr<SparseCovariance> floored;
-  if (supernodal.factorize(fisher, 1.0 / max_variance)) {
-    supernodal.selected_inverse();
-  } else {
-    floored = std::make_unique<SparseCovariance>(fisher, options.sigma_max_m);
-  }
-  const bool ok = !floored || floored->ok();
-  const bool ridged = floored && (floored->bad_pivots() > 0 || !floored->ok());
-  result.positive_definite = !ridged;
-  result.floored_eigenvalues = !floored ? 0 : floored->ok() ? floored->bad_pivots() : gauge.size;
-  auto kappa = [&](int r, int c) { return floored ? (*floored)(r, c) : supernodal.inverse(r, c); };
+  SupernodalCholesky factor;
+  std::vector<SupernodalCholesky::Ridge> ridges;
+  std::optional<RidgedCoordinates> ridged;
+  bool ok = factor.factorize(fisher, 1.0 / max_variance);
+  if (!ok && (ok = factor.factorize_floored(fisher, 1.0 / max_variance, ridges))) ridged.emplace(factor, ridges);
+  if (ok) factor.selected_inverse();
+  result.positive_definite = ok && ridges.empty();
+  result.floored_eigenvalues = ok ? static_cast<int>(ridges.size()) : gauge.size;
   double trace = 0.0;
   for (int n = 2; n < count; ++n) {
     const int o = gauge.offset[n], f = gauge.free[n];
     Eigen::MatrixXd cov = Eigen::MatrixXd::Zero(dim, dim);
     if (ok) {
       for (int r = 0; r < f; ++r)
-        for (int c = 0; c <= r; ++c) cov(r, c) = cov(c, r) = kappa(o + r, o + c);
+        for (int c = 0; c <= r; ++c) cov(r, c) = cov(c, r) = factor.inverse(o + r, o + c);
     } else {
       cov.topLeftCorner(f, f).diagonal().setConstant(max_variance);
     }
     const bool observable =
-        ok && !unobservable(floored ? floored->unfloored_block(cov.topLeftCorner(f, f), o, f)
-                                    : Eigen::MatrixXd(cov.topLeftCorner(f, f)),
+        ok && !unobservable(ridged ? ridged->unfloored_block(cov.topLeftCorner(f, f), o, f)
+                                   : Eigen::MatrixXd(cov.topLeftCorner(f, f)),
                             options.sigma_max_m);
     UavBound b = uav_bound(nodes, n, std::move(cov), options.confidence_scale);
     b.observable = observable;
@@ -362,184 +357,34 @@ Eigen::SparseMatrix<double> sparse_fisher_information(const Points& nodes, const
   return fisher;
 }
 
-namespace {
-
-using SimplicialFactor = Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::MetisOrdering<int>>;
-
-/// J factored with a floor on the pivots it leaves free: a pivot that vanishes belongs to a
-/// coordinate the links leave free once the earlier ones are eliminated; that coordinate alone
-/// gets a prior 1/σ_max² (its diagonal raised to the floor) and J is factored again, until
-/// every pivot passes. A UAV cut off from the rest then gets exactly σ_max² and nothing else
-/// changes (a ridge on all of J would shift every weakly determined direction). `ridged`: J
-/// with the floor (empty when none was needed); `coordinates`: the floored ones, in the order
-/// found. False when the rounds do not end.
-bool factor_floored(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m, SimplicialFactor& ldlt,
-                    Eigen::SparseMatrix<double>& ridged, std::vector<int>& coordinates) {
-  const double floor = 1.0 / (sigma_max_m * sigma_max_m);
-  ldlt.analyzePattern(fisher);
-  ldlt.factorize(fisher);
-  const double scale = fisher.size() > 0 ? fisher.diagonal().cwiseAbs().maxCoeff() : 0.0;
-  const double pivot_min = std::max(floor, 1e-13 * scale);
-  auto raise = [&](int k) {
-    if (ridged.size() == 0) ridged = fisher;
-    ridged.coeffRef(k, k) += pivot_min;
-    coordinates.push_back(k);
-  };
-  // Coordinates without any information (a UAV nobody measures) first: their zero pivot would
-  // stop the factorization.
-  for (Eigen::Index k = 0; k < fisher.rows(); ++k)
-    if (!(fisher.coeff(k, k) >= pivot_min)) raise(static_cast<int>(k));
-  if (ridged.size() != 0) ldlt.factorize(ridged);
-  for (Eigen::Index round = 0;; ++round) {
-    const Eigen::VectorXd d = ldlt.vectorD();
-    const Eigen::VectorXi& perm = ldlt.permutationP().indices();  // θ index → pivot index
-    // On a numerical failure the factorization stopped at its first zero pivot: only the
-    // pivots before it are valid, and that one is raised.
-    Eigen::Index valid = d.size();
-    if (ldlt.info() != Eigen::Success) {
-      valid = 0;
-      while (valid < d.size() && d[valid] != 0.0) ++valid;
-    }
-    std::vector<int> bad;
-    for (Eigen::Index k = 0; k < perm.size(); ++k)
-      if (perm[k] <= valid && (perm[k] == valid || !(d[perm[k]] >= pivot_min))) bad.push_back(static_cast<int>(k));
-    if (bad.empty()) return true;
-    if (round > fisher.rows()) return false;
-    for (int k : bad) raise(k);
-    ldlt.factorize(ridged);  // the pattern is unchanged: the diagonal is structurally there
-  }
-}
-
-}  // namespace
-
-SparseCovariance::SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m,
-                                   bool selected_inverse) {
-  SimplicialFactor ldlt;
-  Eigen::SparseMatrix<double> ridged;
-  if (!factor_floored(fisher, sigma_max_m, ldlt, ridged, ridged_)) {
-    ok_ = false;
-    return;
-  }
-  std::sort(ridged_.begin(), ridged_.end());
-  ridged_.erase(std::unique(ridged_.begin(), ridged_.end()), ridged_.end());
-  bad_pivots_ = static_cast<int>(ridged_.size());
-  l_ = ldlt.matrixL().nestedExpression();
-  d_ = ldlt.vectorD();
-  perm_ = ldlt.permutationP().indices();
-  if (!selected_inverse) return;
-  if (!ridged_.empty()) prepare_woodbury(fisher, ridged);
-  takahashi();
-}
-
-void SparseCovariance::takahashi() {
-  // Takahashi's recursion on P J Pᵀ = L D Lᵀ: Z = (L D Lᵀ)⁻¹ on the pattern of L,
-  //   Z_ij = −Σ_{k ∈ S_j} L_kj Z_ik  (i ∈ S_j),   Z_jj = 1/d_j − Σ_{k ∈ S_j} L_kj Z_kj,
-  // S_j the rows of column j below the diagonal; columns from the last to the first. Every
-  // Z_ik needed lies on the pattern (S_j is a clique of the filled graph).
-  const int* lp = l_.outerIndexPtr();
-  const int* li = l_.innerIndexPtr();
-  const double* lx = l_.valuePtr();
-  const Eigen::VectorXd& d = d_;
-  const Eigen::Index n = l_.cols();
-  lp_.assign(lp, lp + n + 1);
-  li_.assign(li, li + lp[n]);
-  z_.assign(static_cast<std::size_t>(lp[n]), 0.0);
-  zdiag_.resize(n);
-  // Column j: with S_j = {i_1 < … < i_m}, Z_{i_a j} = −Σ_b L_{i_b j} Z_{i_a i_b}. Z_{i_a i_b}
-  // (a < b) is stored in column i_a, whose pattern holds every i_b of S_j after i_a; so one scan
-  // of each column i_a (up to i_m), with a marker of S_j's rows, serves both Z_{i_a i_b} and
-  // Z_{i_b i_a} — no searching.
-  std::vector<int> where(static_cast<std::size_t>(n), -1);  // row → its position in S_j
-  std::vector<double> acc;
-  for (Eigen::Index j = n - 1; j >= 0; --j) {
-    const int begin = lp[j], end = lp[j + 1], m = end - begin;
-    acc.assign(static_cast<std::size_t>(m), 0.0);
-    for (int a = 0; a < m; ++a) where[static_cast<std::size_t>(li[begin + a])] = a;
-    const int last_row = m > 0 ? li[end - 1] : -1;
-    for (int a = 0; a < m; ++a) {
-      const int ia = li[begin + a];
-      const double la = lx[begin + a];
-      acc[static_cast<std::size_t>(a)] += la * zdiag_[ia];
-      for (int p = lp[ia]; p < lp[ia + 1]; ++p) {
-        const int r = li[p];
-        if (r > last_row) break;
-        const int b = where[static_cast<std::size_t>(r)];
-        if (b < 0) continue;
-        const double z = z_[static_cast<std::size_t>(p)];
-        acc[static_cast<std::size_t>(a)] += lx[begin + b] * z;
-        acc[static_cast<std::size_t>(b)] += la * z;
-      }
-    }
-    double diag = 1.0 / d[j];
-    for (int a = 0; a < m; ++a) {
-      where[static_cast<std::size_t>(li[begin + a])] = -1;
-      z_[static_cast<std::size_t>(begin + a)] = -acc[static_cast<std::size_t>(a)];
-      diag += lx[begin + a] * acc[static_cast<std::size_t>(a)];
-    }
-    zdiag_[j] = diag;
-  }
-}
-
-Eigen::VectorXd SparseCovariance::solve(const Eigen::VectorXd& b) const {
-  Eigen::VectorXd y(b.size());
-  for (Eigen::Index k = 0; k < b.size(); ++k) y[perm_[k]] = b[k];
-  l_.triangularView<Eigen::UnitLower>().solveInPlace(y);
-  y = y.cwiseQuotient(d_);
-  l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
-  Eigen::VectorXd x(b.size());
-  for (Eigen::Index k = 0; k < b.size(); ++k) x[k] = y[perm_[k]];
-  return x;
-}
-
-// J = (J + R) − E_K diag(ρ) E_Kᵀ, so J⁻¹ = κ + X M⁻¹ Xᵀ with X = κ E_K and M = diag(1/ρ) − X_K
-// (Woodbury). M = U diag(μ) Uᵀ; μ held above 1e-10 max(1/ρ): a direction J leaves free
-// (μ = 0 in exact arithmetic) gets a variance of order 1e10 σ_max².
-void SparseCovariance::prepare_woodbury(const Eigen::SparseMatrix<double>& fisher,
-                                        const Eigen::SparseMatrix<double>& ridged) {
-  const Eigen::Index m = static_cast<Eigen::Index>(ridged_.size());
-  Eigen::MatrixXd x(fisher.rows(), m);
+RidgedCoordinates::RidgedCoordinates(const SupernodalCholesky& floored,
+                                     const std::vector<SupernodalCholesky::Ridge>& ridges) {
+  const Eigen::Index m = static_cast<Eigen::Index>(ridges.size());
+  if (m == 0) return;
+  const Eigen::Index n = floored.size();
+  Eigen::MatrixXd x(n, m);
   Eigen::VectorXd inverse_rho(m);
+  std::vector<int> ridged(static_cast<std::size_t>(m));
   for (Eigen::Index c = 0; c < m; ++c) {
-    const int k = ridged_[static_cast<std::size_t>(c)];
-    inverse_rho[c] = 1.0 / (ridged.coeff(k, k) - fisher.coeff(k, k));
-    x.col(c) = solve(Eigen::VectorXd::Unit(fisher.rows(), k));
+    const SupernodalCholesky::Ridge& r = ridges[static_cast<std::size_t>(c)];
+    ridged[static_cast<std::size_t>(c)] = r.index;
+    inverse_rho[c] = 1.0 / r.amount;
+    x.col(c) = floored.solve(Eigen::VectorXd::Unit(n, r.index));  // X = κ E_K
   }
-  Eigen::MatrixXd mm = -Eigen::MatrixXd(x(ridged_, Eigen::all));
+  Eigen::MatrixXd mm = -Eigen::MatrixXd(x(ridged, Eigen::all));
   mm = 0.5 * (mm + mm.transpose()).eval();
-  mm.diagonal() += inverse_rho;
+  mm.diagonal() += inverse_rho;  // M = diag(1/ρ) − X_K
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(mm);
   const double tiny = 1e-10 * inverse_rho.maxCoeff();
-  woodbury_x_ = x * eig.eigenvectors();
-  woodbury_inverse_mu_ = eig.eigenvalues().unaryExpr([tiny](double mu) { return 1.0 / (mu >= tiny ? mu : tiny); });
+  x_ = x * eig.eigenvectors();
+  inverse_mu_ = eig.eigenvalues().unaryExpr([tiny](double mu) { return 1.0 / (mu >= tiny ? mu : tiny); });
 }
 
-Eigen::MatrixXd SparseCovariance::unfloored_block(const Eigen::MatrixXd& floored_block, int first, int size) const {
-  if (woodbury_x_.cols() == 0) return floored_block;
-  const auto xs = woodbury_x_.middleRows(first, size);
-  return floored_block + xs * woodbury_inverse_mu_.asDiagonal() * xs.transpose();
+Eigen::MatrixXd RidgedCoordinates::unfloored_block(const Eigen::MatrixXd& floored_block, int first, int size) const {
+  if (x_.cols() == 0) return floored_block;
+  const auto xs = x_.middleRows(first, size);
+  return floored_block + xs * inverse_mu_.asDiagonal() * xs.transpose();
 }
-
-double SparseCovariance::permuted(int r, int c) const {
-  if (r == c) return zdiag_[r];
-  if (r < c) std::swap(r, c);  // the lower triangle: row r of column c
-  const auto first = li_.begin() + lp_[static_cast<std::size_t>(c)];
-  const auto last = li_.begin() + lp_[static_cast<std::size_t>(c) + 1];
-  const auto it = std::lower_bound(first, last, r);
-  if (it == last || *it != r) return 0.0;  // off the pattern (not needed by the recursion)
-  return z_[static_cast<std::size_t>(it - li_.begin())];
-}
-
-double SparseCovariance::operator()(int r, int c) const { return permuted(perm_[r], perm_[c]); }
-
-Eigen::VectorXd SparseCovariance::sample(const Eigen::VectorXd& standard_normal) const {
-  Eigen::VectorXd y = standard_normal.cwiseQuotient(d_.cwiseSqrt());
-  l_.transpose().triangularView<Eigen::UnitUpper>().solveInPlace(y);
-  Eigen::VectorXd omega(y.size());
-  for (Eigen::Index k = 0; k < y.size(); ++k) omega[k] = y[perm_[k]];
-  return omega;
-}
-
-bool SparseCovariance::ridged(int k) const { return std::binary_search(ridged_.begin(), ridged_.end(), k); }
 
 void invert_lower_triangular(Eigen::Ref<Eigen::MatrixXd> lower) {
   const Eigen::Index n = lower.rows();

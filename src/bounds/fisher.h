@@ -1,14 +1,16 @@
 #pragma once
 // Internal machinery of the bound (not installed): the sparse Fisher information of
 // range-limited swarms, and the factorizations of J that serve the bound and the sampling of
-// ω ~ N(0, κ) — the dense FisherFactor, the simplicial SparseCovariance with its pivot floor,
-// the recursive triangular inverse. The mathematics is that of skein/bounds/crlb.h.
+// ω ~ N(0, κ) — the dense FisherFactor with its eigenvalue floor, the recovery of J⁻¹'s blocks
+// from the sparse path's pivot floor (the factor itself: linalg/sparse.h), the recursive
+// triangular inverse. The mathematics is that of skein/bounds/crlb.h.
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <memory>
 #include <vector>
 
+#include "linalg/sparse.h"
 #include "skein/bounds/crlb.h"
 
 namespace skein {
@@ -51,53 +53,24 @@ void fisher_information(const Points& nodes, const std::vector<Link>& links, con
                         const Gauge& gauge, double coincident_tolerance_m, Eigen::MatrixXd& fisher,
                         int* skipped_out = nullptr);
 
-/// Selected inverse of a sparse J: P J Pᵀ = L D Lᵀ (Eigen's SimplicialLDLT; P a METIS nested
-/// dissection, which for a geometric graph fills far less than AMD),
-/// then Takahashi's recursion for Z = J⁻¹ on the pattern of L — O(Σ_j |L_{:,j}|²), not n³.
-/// Entries of κ = J⁻¹ are available wherever J (or its fill) is non-zero, in particular every
-/// D × D block κ_i (so tr κ). Where J is not positive definite (a pivot below
-/// max(1/σ_max², 1e-13 max J_kk)), the coordinates whose pivots vanish get that floor added to
-/// their diagonal and J is factored again — the sparse counterpart of the dense path's
-/// eigenvalue floor; ridged(k) tells which (bad_pivots() how many).
-class SparseCovariance {
+/// The sparse path's ridged coordinates (SupernodalCholesky::factorize_floored: J + R factored,
+/// R = E_K diag(ρ) E_Kᵀ on the coordinates K whose pivots fell below the floor), kept to recover
+/// J⁻¹'s blocks without the floor from κ = (J + R)⁻¹. J = (J + R) − E_K diag(ρ) E_Kᵀ, so by
+/// Woodbury J⁻¹ = κ + X M⁻¹ Xᵀ with X = κ E_K (one solve each) and M = diag(1/ρ) − X_K;
+/// M = U diag(μ) Uᵀ, μ held above 1e-10 max(1/ρ): a direction J leaves free (μ = 0 in exact
+/// arithmetic) gets a variance of order 1e10 σ_max², far above σ_max² (the sparse counterpart
+/// of FlooredDirections).
+class RidgedCoordinates {
  public:
-  /// `selected_inverse` false: factor only (for sample(); operator() and trace() unavailable).
-  SparseCovariance(const Eigen::SparseMatrix<double>& fisher, double sigma_max_m, bool selected_inverse = true);
-  bool ok() const { return ok_; }
-  /// ω ~ N(0, κ) from a standard normal n (length of θ): ω = Pᵀ L⁻ᵀ D^{-1/2} n.
-  Eigen::VectorXd sample(const Eigen::VectorXd& standard_normal) const;
-  int bad_pivots() const { return bad_pivots_; }
-  /// Whether θ coordinate k had its pivot floored.
-  bool ridged(int k) const;
-  /// κ_rc, r and c in θ's order; 0 off the factor's pattern (then κ_rc is not computed).
-  double operator()(int r, int c) const;
-  /// [J⁻¹] on θ's entries [first, first + size) without the pivot floor, from `floored_block`
-  /// (the same block of this factor's κ = (J + R)⁻¹, R the floor added on the ridged
-  /// diagonal): by Woodbury, J⁻¹ = κ + X (R⁻¹ − X_K)⁻¹ Xᵀ with X = κ E_K the ridged
-  /// coordinates' columns (one solve each); a direction J leaves free gets a variance of
-  /// 1e10 σ_max², far above σ_max². Needs the selected inverse.
+  /// From the floored factor — before its selected inverse, which overwrites it — and the
+  /// ridges it reports.
+  RidgedCoordinates(const SupernodalCholesky& floored, const std::vector<SupernodalCholesky::Ridge>& ridges);
+  /// [J⁻¹] on θ's entries [first, first + size), from `floored_block`, the same block of κ.
   Eigen::MatrixXd unfloored_block(const Eigen::MatrixXd& floored_block, int first, int size) const;
 
  private:
-  double permuted(int r, int c) const;
-  /// (J + R)⁻¹ b with the factor.
-  Eigen::VectorXd solve(const Eigen::VectorXd& b) const;
-  void prepare_woodbury(const Eigen::SparseMatrix<double>& fisher, const Eigen::SparseMatrix<double>& ridged);
-  /// The selected inverse z_, zdiag_ of the factor l_, d_ (Takahashi's recursion).
-  void takahashi();
-
-  bool ok_ = true;
-  int bad_pivots_ = 0;
-  std::vector<int> ridged_;
-  Eigen::SparseMatrix<double> l_;  ///< strictly lower L (unit diagonal implied)
-  Eigen::VectorXd d_;
-  std::vector<int> lp_, li_;
-  std::vector<double> z_;
-  Eigen::VectorXd zdiag_;
-  Eigen::VectorXi perm_;
-  /// The Woodbury term of unfloored_block(): X U with M = R⁻¹ − X_K = U diag(μ) Uᵀ, and 1/μ.
-  Eigen::MatrixXd woodbury_x_;
-  Eigen::VectorXd woodbury_inverse_mu_;
+  Eigen::MatrixXd x_;            ///< X U
+  Eigen::VectorXd inverse_mu_;   ///< 1/μ
 };
 
 /// J's floored eigenpairs, kept to recover J⁻¹'s blocks without the floor from the floored

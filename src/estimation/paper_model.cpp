@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCore>
 #include <utility>
+#include <vector>
 
 #include "bounds/fisher.h"
 #include "linalg/sparse.h"
@@ -51,14 +52,17 @@ void PaperModel::draw(const Points& truth, const RelativeFrame& frame, std::mt19
     const Eigen::SparseMatrix<double> fisher =
         sparse_fisher_information(previous_, links_, model_, gauge_, options_.min_link_m);
     // The supernodal factor keeps its analysis while J's pattern is unchanged (no pair crossed
-    // the range); below the floor or indefinite: the exact pivot-floor path.
+    // the range); below the floor or indefinite: the same factor with the failing pivots
+    // ridged (the pivot floor, linalg/sparse.h).
     if (!sparse_) sparse_ = std::make_unique<SupernodalCholesky>();
-    if (sparse_->factorize(fisher, 1.0 / (sigma_max * sigma_max))) {
+    const double floor = 1.0 / (sigma_max * sigma_max);
+    if (sparse_->factorize(fisher, floor)) {
       omega_ = sparse_->sample(noise_);
     } else {
-      const SparseCovariance factor(fisher, sigma_max, false);
+      std::vector<SupernodalCholesky::Ridge> ridges;
       definite = false;
-      omega_ = factor.ok() ? factor.sample(noise_) : Eigen::VectorXd(sigma_max * noise_);
+      omega_ = sparse_->factorize_floored(fisher, floor, ridges) ? sparse_->sample(noise_)
+                                                                  : Eigen::VectorXd(sigma_max * noise_);
     }
   } else {
     if (!dense_) dense_ = std::make_unique<FisherFactor>();

@@ -11,6 +11,7 @@
 #include <numbers>
 #include <random>
 
+#include "linalg/sparse.h"
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
 #include "test_util.h"
@@ -476,7 +477,7 @@ TEST(CrlbNumerics, EllipseOfAKnownCovariance) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Range-limited swarms: the sparse path (sparse LDLᵀ + selected inverse) gives the dense
+// Range-limited swarms: the sparse path (supernodal Cholesky + selected inverse) gives the dense
 // path's bound — every κ_i, the RMSE, the unobservable set — 2-D and 3-D, every model.
 
 /// A range-limited swarm: user at the origin, `uavs` UAVs on a jittered grid of `spacing`
@@ -633,8 +634,89 @@ TEST(CrlbUnobservable, UnflooredBlockIsTheInverseOfJ) {
   EXPECT_TRUE(unobservable(k, 1e9));
 }
 
+// The unfloored blocks of the sparse path (RidgedCoordinates: Woodbury on the ridged pivots)
+// are those of J⁻¹ itself, as the dense path's are (FlooredDirections). σ_max is halved until
+// a pivot of this short-baseline frame falls below the floor while J stays invertible: the
+// floored blocks then differ from J⁻¹'s, the unfloored ones agree. Then a UAV cut off from the
+// rest (J singular): its two coordinates alone are ridged, by exactly the floor; its unfloored
+// variance is ≈ 1e10 σ_max², and every other UAV's block that of J⁻¹ without it.
+TEST(CrlbUnobservable, SparseUnflooredBlocksAreTheInverseOfJ) {
+  std::mt19937_64 g(47);
+  const Points nodes = grid_swarm(2, 150, 4.0, g);
+  const Gauge gauge = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
+  const SensorModel model = model_of(SensingModel::ranging);
+  const auto fisher = sparse_fisher_information(nodes, links_within(nodes, {}, 10.0), model, gauge);
+  const Eigen::MatrixXd dense_fisher(fisher);
+  const Eigen::MatrixXd inverse = dense_fisher.llt().solve(Eigen::MatrixXd::Identity(gauge.size, gauge.size));
+  double sigma_max = std::sqrt(inverse.diagonal().maxCoeff());
+  SupernodalCholesky factor;
+  for (int k = 0; k < 30 && factor.factorize(fisher, 1.0 / (sigma_max * sigma_max)); ++k) sigma_max /= 2.0;
+  const double floor = 1.0 / (sigma_max * sigma_max);
+  std::vector<SupernodalCholesky::Ridge> ridges;
+  ASSERT_TRUE(factor.factorize_floored(fisher, floor, ridges));
+  ASSERT_GT(ridges.size(), 0u);
+  ASSERT_LT(ridges.size(), static_cast<std::size_t>(gauge.size / 4));
+  for (const SupernodalCholesky::Ridge& r : ridges) EXPECT_EQ(r.amount, floor) << r.index;
+  const RidgedCoordinates ridged(factor, ridges);
+  factor.selected_inverse();
+  const FisherFactor dense(dense_fisher, sigma_max);
+  ASSERT_FALSE(dense.positive_definite());
+  const Eigen::MatrixXd r = dense.covariance_factor();
+  int moved = 0;
+  for (int n = 2; n < gauge.node_count(); ++n) {
+    const int o = gauge.offset[n], f = gauge.free[n];
+    Eigen::MatrixXd floored(f, f);
+    for (int a = 0; a < f; ++a)
+      for (int b = 0; b < f; ++b) floored(a, b) = factor.inverse(o + a, o + b);
+    const Eigen::MatrixXd want = inverse.block(o, o, f, f);
+    if (test::relative_error(floored, want) > 1e-3) ++moved;
+    EXPECT_LT(test::relative_error(ridged.unfloored_block(floored, o, f), want), 1e-6) << "UAV " << n;
+    EXPECT_LT(test::relative_error(dense.floored_directions().unfloored_block(r, o, f), want), 1e-6) << "UAV " << n;
+  }
+  EXPECT_GT(moved, 0);
+
+  Points cut = nodes;
+  cut.col(77) << 500.0, 500.0;
+  const auto singular = sparse_fisher_information(cut, links_within(cut, {}, 10.0), model, gauge);
+  const double sigma = 100.0;
+  SupernodalCholesky cut_factor;
+  ASSERT_FALSE(cut_factor.factorize(singular, 1.0 / (sigma * sigma)));
+  ASSERT_TRUE(cut_factor.factorize_floored(singular, 1.0 / (sigma * sigma), ridges));
+  std::vector<int> ridged_indices;
+  for (const SupernodalCholesky::Ridge& k : ridges) {
+    ridged_indices.push_back(k.index);
+    EXPECT_EQ(k.amount, 1.0 / (sigma * sigma));
+  }
+  std::sort(ridged_indices.begin(), ridged_indices.end());
+  EXPECT_EQ(ridged_indices, (std::vector<int>{gauge.offset[77], gauge.offset[77] + 1}));
+  const RidgedCoordinates cut_ridged(cut_factor, ridges);
+  cut_factor.selected_inverse();
+  std::vector<int> kept;  // θ without UAV 77's coordinates
+  for (int k = 0; k < gauge.size; ++k)
+    if (k != gauge.offset[77] && k != gauge.offset[77] + 1) kept.push_back(k);
+  const Eigen::MatrixXd reduced = Eigen::MatrixXd(singular)(kept, kept);
+  const Eigen::MatrixXd reduced_inverse = reduced.llt().solve(Eigen::MatrixXd::Identity(reduced.rows(), reduced.rows()));
+  for (int n = 2; n < gauge.node_count(); ++n) {
+    const int o = gauge.offset[n];
+    Eigen::Matrix2d floored;
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b) floored(a, b) = cut_factor.inverse(o + a, o + b);
+    const Eigen::MatrixXd unfloored = cut_ridged.unfloored_block(floored, o, 2);
+    ASSERT_TRUE(unfloored.allFinite()) << "UAV " << n;
+    if (n == 77) {
+      const double widest = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(unfloored).eigenvalues().maxCoeff();
+      EXPECT_GT(widest, 1e9 * sigma * sigma);
+      EXPECT_LT(widest, 1e11 * sigma * sigma);
+      continue;
+    }
+    const int k = o - (n > 77 ? 2 : 0);  // its place in the reduced θ
+    EXPECT_LT(test::relative_error(unfloored, reduced_inverse.block(k, k, 2, 2)), 1e-8) << "UAV " << n;
+  }
+}
+
 // Samples through the sparse factor have covariance κ (Monte Carlo against the selected
-// inverse: every κ_i block within 4 %, 40 000 draws), also with a floored (cut-off) UAV.
+// inverse: every κ_i block within 4 %, 40 000 draws), also with a floored (cut-off) UAV: the
+// paper model's draw on the pivot-floor path (factorize_floored, then sample()).
 TEST(CrlbSparseMonteCarlo, SamplesHaveCovarianceKappa) {
   std::mt19937_64 g(53);
   Points nodes = grid_swarm(2, 40, 4.0, g);
@@ -642,10 +724,12 @@ TEST(CrlbSparseMonteCarlo, SamplesHaveCovarianceKappa) {
   const auto links = links_within(nodes, {}, 9.0);
   const Gauge gauge = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
   const auto fisher = sparse_fisher_information(nodes, links, model_of(SensingModel::ranging), gauge);
-  const SparseCovariance kappa(fisher, 100.0);
-  const SparseCovariance factor_only(fisher, 100.0, false);
-  ASSERT_TRUE(kappa.ok());
-  ASSERT_GT(kappa.bad_pivots(), 0);
+  SupernodalCholesky kappa, factor_only;
+  std::vector<SupernodalCholesky::Ridge> ridges;
+  ASSERT_TRUE(factor_only.factorize_floored(fisher, 1.0 / (100.0 * 100.0), ridges));
+  ASSERT_TRUE(kappa.factorize_floored(fisher, 1.0 / (100.0 * 100.0), ridges));
+  ASSERT_GT(ridges.size(), 0u);
+  kappa.selected_inverse();
   std::normal_distribution<double> n01;
   const int draws = 40000;
   Eigen::MatrixXd second = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
@@ -660,7 +744,7 @@ TEST(CrlbSparseMonteCarlo, SamplesHaveCovarianceKappa) {
     const int o = gauge.offset[u];
     Eigen::Matrix2d want, got = second.block(o, o, 2, 2);
     for (int r = 0; r < 2; ++r)
-      for (int c = 0; c < 2; ++c) want(r, c) = kappa(o + r, o + c);
+      for (int c = 0; c < 2; ++c) want(r, c) = kappa.inverse(o + r, o + c);
     EXPECT_LT((got - want).norm(), 0.04 * want.norm()) << "UAV " << u;
   }
 }

@@ -35,9 +35,9 @@ namespace skein {
 /// CRLB, the EKF and the smoother. `dense`: a dense matrix and its Cholesky (n³/3). `sparse`
 /// (range-limited swarms): the supernodal Cholesky factor with a METIS ordering and its
 /// selected inverse (src/linalg/sparse.h), κ only on the factor's pattern, which holds every
-/// κ_i and the diagonal for tr κ (where J is not definite above the floor, the bound's
-/// pivot-floor path SparseCovariance); the trackers keep their information on a chordal
-/// pattern. `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at most a
+/// κ_i and the diagonal for tr κ (where J is not definite above the floor, the same factor
+/// with its failing pivots ridged: the pivot floor); the trackers keep their information on a
+/// chordal pattern. `automatic`: sparse when θ has ≥ `sparse_min_parameters` entries and at most a
 /// quarter of the pairs measure, the one rule of every user (takes_sparse_path in
 /// src/bounds/fisher.h; bench/crlb_bench compares the two paths).
 enum class LinearSolver { automatic, dense, sparse };
