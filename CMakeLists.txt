@@ -23,14 +23,9 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
-# METIS (Debian libmetis-dev): the nested-dissection ordering of the sparse CRLB's factor.
-find_path(METIS_INCLUDE_DIR metis.h)
-find_library(METIS_LIBRARY metis)
-if(NOT METIS_INCLUDE_DIR OR NOT METIS_LIBRARY)
-  message(FATAL_ERROR "METIS not found: install Debian's libmetis-dev (scripts/setup.sh does)")
-endif()
 # CHOLMOD (Debian libsuitesparse-dev): the supernodal factor of the sparse bound, the paper
-# model's draw and the sparse filter and smoother.
+# model's draw and the sparse filter and smoother, with its METIS nested-dissection ordering
+# (CHOLMOD links METIS itself).
 find_path(CHOLMOD_INCLUDE_DIR suitesparse/cholmod.h)
 find_library(CHOLMOD_LIBRARY cholmod)
 if(NOT CHOLMOD_INCLUDE_DIR OR NOT CHOLMOD_LIBRARY)
@@ -79,9 +74,9 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp ${PROJECT_
                             ${PROJECT_SOURCE_DIR}/src/io/yaml_document.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU>:-Wno-dangling-pointer>)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
-                      nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY} ${METIS_LIBRARY})
+                      nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
-target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${METIS_INCLUDE_DIR} ${CHOLMOD_INCLUDE_DIR})
+target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
 
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})

@@ -4,7 +4,7 @@
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
-  libeigen3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libmetis-dev libsuitesparse-dev
+  libeigen3-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev libsuitesparse-dev
   # An optimised single-threaded BLAS for CHOLMOD's supernodal factor (the alternatives system
   # prefers it to the reference BLAS / generic ATLAS; serial: the simulator runs trials in
   # parallel itself).
