@@ -56,7 +56,7 @@ skein::SensorModel model(skein::SensingModel m, skein::RangingNoise noise = skei
 }
 
 void run(benchmark::State& state, const skein::Points& nodes, const skein::SensorModel& sm,
-         skein::LocalizerOptions::Solver solver = skein::LocalizerOptions::Solver::automatic) {
+         skein::LinearSolver solver = skein::LinearSolver::automatic) {
   const auto links = skein::all_links(nodes, {});
   std::mt19937_64 rng(7);
   std::vector<skein::Measurements> draws;
@@ -92,7 +92,7 @@ void BM_MlRangingCircle(benchmark::State& state) {
 void BM_MlRangingCircleSparse(benchmark::State& state) {
   run(state, circle_nodes(static_cast<int>(state.range(0))),
       model(skein::SensingModel::ranging, skein::RangingNoise::gaussian, divisor(state)),
-      skein::LocalizerOptions::Solver::sparse);
+      skein::LinearSolver::sparse);
 }
 void BM_MlRangingSquare(benchmark::State& state) {
   run(state, square_nodes(static_cast<int>(state.range(0)), 3),

@@ -292,9 +292,9 @@ LmSummary run_lm(const Problem& p, Points& x) {
 }  // namespace
 
 Solve::Solve(const Problem& p, const Points& init) : p_(p), x_(init) {
-  const LocalizerOptions::Solver solver = p.options.solver;
-  sparse_ = solver == LocalizerOptions::Solver::sparse ||
-            (solver == LocalizerOptions::Solver::automatic && p.gauge.size > p.options.dense_max_unknowns);
+  const LinearSolver solver = p.options.solver;
+  sparse_ = solver == LinearSolver::sparse ||
+            (solver == LinearSolver::automatic && p.gauge.size > p.options.dense_max_unknowns);
 }
 
 Solve::~Solve() = default;

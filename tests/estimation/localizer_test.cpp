@@ -725,9 +725,9 @@ std::pair<LocalizerResult, LocalizerResult> both_storages(const Measurements& z,
                                                           LocalizerOptions o) {
   o.function_tolerance = 1e-14;
   o.max_iterations = 500;
-  o.solver = LocalizerOptions::Solver::dense;
+  o.solver = LinearSolver::dense;
   LocalizerResult dense = localize_ml(z, m, o);
-  o.solver = LocalizerOptions::Solver::sparse;
+  o.solver = LinearSolver::sparse;
   return {std::move(dense), localize_ml(z, m, o)};
 }
 

@@ -79,9 +79,9 @@ struct LocalizerOptions {
   /// links' pattern, factored by the supernodal sparse Cholesky (large range-limited swarms);
   /// `automatic`: dense up to `dense_max_unknowns` unknowns (length of θ), sparse above. One
   /// loop, the same residuals, step control and stop tests; they agree to the solver
-  /// tolerance (tested).
-  enum class Solver { automatic, dense, sparse };
-  Solver solver = Solver::automatic;
+  /// tolerance (tested). (The enum of the bound and the trackers, crlb.h; the localizer's
+  /// `automatic` rule is its own: the LM's normal equations are JᵀJ, not a covariance.)
+  LinearSolver solver = LinearSolver::automatic;
   int dense_max_unknowns = 400;
   /// LM stops when the relative cost decrease falls below this (as Ceres' function_tolerance).
   double function_tolerance = 1e-5;
