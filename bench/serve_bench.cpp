@@ -1,8 +1,11 @@
 // Benchmark of skein serve's reply latency (sim/session.h): one epoch request → its reply,
-// parse + conversion + EKF + controller + JSON, in process (Session::handle) and through
-// ZeroMQ REQ/REP over tcp://127.0.0.1 (the server loop in a thread), at N = 9 (the paper's
-// formation scenario) and N = 100 (a 100-UAV circle, every pair measuring). The swarm flies
-// on the replies' steps between iterations (not timed). Figures: docs/benchmarks.md.
+// parse + conversion + estimator + controller + JSON, in process (Session::handle) and
+// through ZeroMQ REQ/REP over tcp://127.0.0.1 (the server loop in a thread), at N = 9 and
+// N = 100 (a circle, every pair measuring; the EKF), and in a shipped scenario's flight
+// (BM_ServeReplyFlight/<scenario>/<estimator>: swarm-1000 with the EKF and the smoother).
+// Every one past its estimator's launch: the first launch_epochs + 10 replies run untimed.
+// The swarm flies on the replies' steps between iterations (not timed). Figures:
+// docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <fmt/format.h>
@@ -12,9 +15,12 @@
 #include <thread>
 #include <zmq.hpp>
 
+#include "skein/estimation/ekf.h"
+#include "skein/estimation/smoother.h"
 #include "skein/io/protocol.h"
 #include "skein/io/readings.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/session.h"
 #include "skein/sim/swarm.h"
 
@@ -57,11 +63,11 @@ void fly(skein::Swarm& swarm, const std::string& reply) {
   swarm.move(u);
 }
 
-void BM_ServeReply(benchmark::State& state) {
-  const skein::Scenario s = scenario(static_cast<int>(state.range(0)));
+/// Session::handle timed per reply after `untimed` replies.
+void time_replies(benchmark::State& state, const skein::Scenario& s, int untimed) {
   skein::Session session(s);
   skein::Swarm swarm(s, 0);
-  fly(swarm, session.handle(next_message(swarm, s.control.dt)));  // initialization (snapshot ML), not timed
+  for (int k = 0; k < untimed; ++k) fly(swarm, session.handle(next_message(swarm, s.control.dt)));
   for (auto _ : state) {
     state.PauseTiming();
     const std::string request = next_message(swarm, s.control.dt);
@@ -71,6 +77,23 @@ void BM_ServeReply(benchmark::State& state) {
     fly(swarm, reply);
     state.ResumeTiming();
   }
+}
+
+/// The circle's replies past the EKF's launch (its first launch_epochs epochs, the window's).
+constexpr int kCircleUntimed = skein::EkfOptions{}.launch_epochs + 10;
+
+void BM_ServeReply(benchmark::State& state) {
+  time_replies(state, scenario(static_cast<int>(state.range(0))), kCircleUntimed);
+}
+
+void BM_ServeReplyFlight(benchmark::State& state, const std::string& name, skein::EstimatorKind estimator) {
+  const std::string file = std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml";
+  skein::Scenario s = skein::load_scenario(file);
+  skein::resolve_reference(s, file);
+  s.simulation.estimator = estimator;
+  const int launch = estimator == skein::EstimatorKind::smoother ? skein::SmootherOptions{}.launch_epochs
+                                                                 : skein::EkfOptions{}.launch_epochs;
+  time_replies(state, s, launch + 10);
 }
 
 void BM_ServeReplyZmq(benchmark::State& state) {
@@ -97,7 +120,7 @@ void BM_ServeReplyZmq(benchmark::State& state) {
     return reply.to_string();
   };
   skein::Swarm swarm(s, 0);
-  fly(swarm, ask(next_message(swarm, s.control.dt)));
+  for (int k = 0; k < kCircleUntimed; ++k) fly(swarm, ask(next_message(swarm, s.control.dt)));
   for (auto _ : state) {
     state.PauseTiming();
     const std::string request = next_message(swarm, s.control.dt);
@@ -112,6 +135,10 @@ void BM_ServeReplyZmq(benchmark::State& state) {
 }
 
 BENCHMARK(BM_ServeReply)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_ServeReplyFlight, swarm-1000/ekf, "swarm-1000", skein::EstimatorKind::ekf)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ServeReplyFlight, swarm-1000/smoother, "swarm-1000", skein::EstimatorKind::smoother)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ServeReplyZmq)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
