@@ -49,6 +49,8 @@ void ChordalStorage::reset(const Gauge& gauge) {
   blocks_.clear();
   chain_ = InformationChain{};
   joint_epochs_ = 0;
+  next_prior_set_ = false;
+  newest_in_chain_ = false;
   joint_inverse_ = false;
   node_cov_.clear();
 }
@@ -120,9 +122,11 @@ PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Po
   return p;
 }
 
-/// Entry (r, c) of θ of the newest epoch's marginal covariance M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ, after
-/// keep_covariance(): M_s⁻¹ from its selected inverse (0 off its pattern).
+/// Entry (r, c) of θ of the newest epoch's marginal covariance after keep_covariance() (0 off
+/// its pattern): the forward pass's (chain_), or M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ of a window of one
+/// epoch from M_s's selected inverse.
 double ChordalStorage::newest_covariance(Eigen::Index r, Eigen::Index c) const {
+  if (newest_in_chain_) return chain_.factor.inverse(r, c);
   const Eigen::Index base = static_cast<Eigen::Index>(newest_) * gauge_.size;
   double x = window_factor().inverse(base + r, base + c);
   if (g_.cols() > 0) x += gs_.row(base + r).dot(g_.row(base + c));
@@ -146,6 +150,7 @@ void ChordalStorage::linearize(std::size_t j, WindowEpoch& e) {
   sparse_normal_equations(e.nodes, epoch_reference(e), e.z, model_, gauge_, kNoGate, nullptr, blocks_[j].fisher,
                           e.descent, e.own, epoch_form(e));
   e.at = e.theta;
+  if (j == 0) next_prior_set_ = false;  // forward_pass carried the old linearization
 }
 
 /// Epoch 0's own factors — the prior and its measurements at θ̄_0 — into the prior of epoch 1
@@ -153,22 +158,44 @@ void ChordalStorage::linearize(std::size_t j, WindowEpoch& e) {
 /// was kept since, its last step left Λ_0⁻¹ at that step's linearization in the chain, and
 /// the estimate θ_0 is that model's minimizer (where the step was taken whole) — the EKF's
 /// posterior, taken as it is instead of refactoring at θ_0.
+/// Where the last keep_covariance() marginalized epoch 0 in its forward pass and the pattern
+/// was kept since, that prior is taken as it is.
 void ChordalStorage::marginalize_oldest(const WindowEpochs& epochs) {
   const WindowEpoch& oldest = epochs[0];
   const WindowEpoch& next = epochs[1];
-  if (single() && joint_inverse_ && joint_choice_ == chain_.choices) {
+  if (next_prior_set_ && next_choice_ == chain_.choices) {
+    prior_ = std::move(next_prior_);
+    prior_mean_ = std::move(next_mean_);
+  } else if (single() && joint_inverse_ && joint_choice_ == chain_.choices) {
     prior_mean_ = oldest.theta + next.offset;
+    carry_noise(next, prior_);
   } else {
-    Eigen::VectorXd shift = oldest.descent - prior_ * (oldest.at - prior_mean_);
-    const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
-    if (!chain_.set_information(prior_, blocks_[0].fisher, floor, &shift))
-      fail("the oldest epoch cannot be marginalized");
-    prior_mean_ = oldest.at + shift + next.offset;
+    carry(oldest, next, blocks_[0].fisher, prior_, prior_mean_, prior_, prior_mean_);
   }
-  chain_.add_process_noise(sigma_, next.predicted, gauge_);
-  prior_ = chain_.predicted_information(gauge_);
+  next_prior_set_ = false;
   joint_inverse_ = false;
   blocks_.pop_front();
+}
+
+/// The prior (y, mu) of `e` with e's own measurements (H = `fisher`) into the prior
+/// (y_next, mu_next) of `next` (which may be y and mu): Λ = y + H on F, mean
+/// e.at + Λ⁻¹ (b̄ − y (e.at − mu)) moved by next's offset, then carry_noise. Leaves Λ⁻¹'s
+/// selected inverse plus Q in chain_.
+void ChordalStorage::carry(const WindowEpoch& e, const WindowEpoch& next, const Eigen::SparseMatrix<double>& fisher,
+                           const Eigen::SparseMatrix<double>& y, const Eigen::VectorXd& mu,
+                           Eigen::SparseMatrix<double>& y_next, Eigen::VectorXd& mu_next) {
+  Eigen::VectorXd shift = e.descent - y * (e.at - mu);
+  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+  if (!chain_.set_information(y, fisher, floor, &shift)) fail("the oldest epoch cannot be marginalized");
+  mu_next = e.at + shift + next.offset;
+  carry_noise(next, y_next);
+}
+
+/// The chain's covariance plus the process noise Q into `next`, and its information on F
+/// (the maximum-determinant completion) into y.
+void ChordalStorage::carry_noise(const WindowEpoch& next, Eigen::SparseMatrix<double>& y) {
+  chain_.add_process_noise(sigma_, next.predicted, gauge_);
+  y = chain_.predicted_information(gauge_);
 }
 
 double ChordalStorage::prior_cost(const WindowEpochs& epochs) const {
@@ -330,15 +357,43 @@ Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::Ve
 /// The newest epoch's node blocks of M⁻¹ from the last factor (the linearization before the
 /// last step, as the EKF's); M_s's selected inverse stays in window_factor() for the next arrival's
 /// gate.
-void ChordalStorage::keep_covariance(const WindowEpochs&) {
-  window_factor().selected_inverse();
-  joint_inverse_ = true;
+void ChordalStorage::keep_covariance(const WindowEpochs& epochs) {
+  newest_in_chain_ = epochs.size() > 1;
+  if (newest_in_chain_) forward_pass(epochs);
+  else {
+    window_factor().selected_inverse();
+    joint_inverse_ = true;
+  }
   node_cov_.assign(static_cast<std::size_t>(gauge_.node_count()), Eigen::Matrix3d::Zero());
   for (int n = 0; n < gauge_.node_count(); ++n) {
     const int f = gauge_.free[n], o = gauge_.offset[n];
     for (int r = 0; r < f; ++r)
       for (int c = 0; c < f; ++c) node_cov_[n](r, c) = newest_covariance(o + r, o + c);
   }
+}
+
+/// The newest epoch's marginal covariance of a window of w > 1 epochs by the forward
+/// (filtering) pass: each epoch j < w − 1 with its measurements carried into the prior of
+/// j + 1 (carry), the first of them kept for the next marginalize_oldest(); then the newest's
+/// own information, Y_{w−1} + H_{w−1}, factored on F and its selected inverse left in chain_.
+/// Of a linear chain the newest epoch's marginal is its filtered posterior; each carried prior
+/// is the completion on F, whose covariance is exact on F.
+void ChordalStorage::forward_pass(const WindowEpochs& epochs) {
+  carry(epochs[0], epochs[1], blocks_[0].fisher, prior_, prior_mean_, next_prior_, next_mean_);
+  next_prior_set_ = true;
+  next_choice_ = chain_.choices;
+  const Eigen::SparseMatrix<double>* y = &next_prior_;
+  const Eigen::VectorXd* mu = &next_mean_;
+  Eigen::SparseMatrix<double> later;
+  Eigen::VectorXd later_mean;
+  for (std::size_t j = 1; j + 1 < epochs.size(); ++j) {
+    carry(epochs[j], epochs[j + 1], blocks_[j].fisher, *y, *mu, later, later_mean);
+    y = &later;
+    mu = &later_mean;
+  }
+  const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
+  if (!chain_.set_information(*y, blocks_[epochs.size() - 1].fisher, floor))
+    fail("the newest epoch's information cannot be factored");
 }
 
 double ChordalStorage::rms_sigma() const {

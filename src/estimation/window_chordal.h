@@ -16,12 +16,18 @@
 //   diagonal block, −I/σ² on the couplings — and B's column j the rank-one direction of motion
 //   j, W_jᵀ u_j (u_j on epoch j, −u_j on epoch j−1). By Woodbury, with G = M_s⁻¹ B and
 //   S = I − Bᵀ G (definite with M),
-//     M⁻¹ r = M_s⁻¹ r + G S⁻¹ Gᵀ r,     M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ:
+//     M⁻¹ r = M_s⁻¹ r + G S⁻¹ Gᵀ r:
 //   one sparse factor of M_s per Gauss–Newton step (its analysis kept while F and the window's
-//   length are), w − 1 more solves, and the newest epoch's covariance blocks (the gate's and
-//   node_covariance()) from M_s's selected inverse plus the rank-(w−1) term. The factor is
-//   of the whole window, so the storage is not incremental: every step relinearizes every
-//   epoch, and the window is kept short (`sparse_lag`).
+//   length are) and w − 1 more solves. The factor is of the whole window, so the storage is
+//   not incremental: every step relinearizes every epoch, and the window is kept short
+//   (`sparse_lag`).
+//   The newest epoch's covariance blocks (the gate's and node_covariance()): of a linear chain
+//   the newest epoch's marginal is its filtered posterior, so a forward pass carries each
+//   older epoch into the prior of the next as the marginalization does (the completion on F)
+//   and factors the newest's own information Y_{w−1} + H_{w−1} on F — one epoch's factor and
+//   selected inverse per older epoch and one more, where the joint factor's selected inverse
+//   costs about w³ one epoch's. Its first carry is the next step's marginalization, kept for
+//   it. A window of one epoch takes M_s's selected inverse.
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <deque>
@@ -75,6 +81,11 @@ class ChordalStorage final : public WindowStorage {
   PredictedBlocks predicted_blocks(const Measurements& z, const Points& predicted) const;
   double newest_covariance(Eigen::Index r, Eigen::Index c) const;
   void analyze_window(std::size_t w);
+  void carry(const WindowEpoch& e, const WindowEpoch& next, const Eigen::SparseMatrix<double>& fisher,
+             const Eigen::SparseMatrix<double>& y, const Eigen::VectorXd& mu, Eigen::SparseMatrix<double>& y_next,
+             Eigen::VectorXd& mu_next);
+  void carry_noise(const WindowEpoch& next, Eigen::SparseMatrix<double>& y);
+  void forward_pass(const WindowEpochs& epochs);
   /// A window of one epoch (`sparse_lag` 1: the filter) factors on F with the chain's analysis.
   bool single() const { return options_.sparse_lag == 1; }
   SupernodalCholesky& window_factor() { return single() ? chain_.factor : joint_; }
@@ -94,6 +105,11 @@ class ChordalStorage final : public WindowStorage {
   Eigen::SparseMatrix<double> joint_matrix_;  ///< M_s, with joint_pattern_'s structure
   std::size_t joint_epochs_ = 0;        ///< the window length joint_pattern_ was built for
   int joint_choice_ = 0;                ///< and F's choice
+  bool newest_in_chain_ = false;        ///< the newest epoch's covariance is chain_'s (forward_pass)
+  Eigen::SparseMatrix<double> next_prior_;  ///< epoch 1's prior from forward_pass, for marginalize_oldest
+  Eigen::VectorXd next_mean_;
+  bool next_prior_set_ = false;
+  int next_choice_ = 0;                 ///< the pattern it is on
   bool joint_inverse_ = false;          ///< window_factor() holds the selected inverse of the last step's factor
   std::size_t newest_ = 0;              ///< the newest epoch of the last factor
   Eigen::MatrixXd g_;                   ///< G = M_s⁻¹ B of the last factor
