@@ -11,7 +11,8 @@ namespace skein {
 int normal_equations(const Points& nodes, const Points& reference, const Measurements& z, const SensorModel& model,
                      const Gauge& gauge, double gate, const Eigen::MatrixXd* p_pred, Eigen::MatrixXd& a,
                      Eigen::VectorXd& b, std::vector<Eigen::MatrixXd>& info, const ResidualForm& form) {
-  a.setZero(gauge.size, gauge.size);
+  if (form.verdicts_only) a.resize(0, 0);
+  else a.setZero(gauge.size, gauge.size);
   b.setZero(gauge.size);
   info.assign(static_cast<std::size_t>(gauge.node_count()), Eigen::MatrixXd::Zero(nodes.rows(), nodes.rows()));
   auto run = [&]<int D>(std::integral_constant<int, D>) {
@@ -27,6 +28,7 @@ int normal_equations(const Points& nodes, const Points& reference, const Measure
       return s;
     };
     auto sink = [&](int i, int j, const M& gg) {
+      if (form.verdicts_only) return;
       const int oi = gauge.offset[i], fi = gauge.free[i], oj = gauge.offset[j], fj = gauge.free[j];
       if (fi > 0) a.block(oi, oi, fi, fi) += gg.topLeftCorner(fi, fi);
       if (fj > 0) a.block(oj, oj, fj, fj) += gg.topLeftCorner(fj, fj);
@@ -60,9 +62,12 @@ int sparse_normal_equations(const Points& nodes, const Points& reference, const 
       if (fi > 0 && fj > 0) s -= 2.0 * g.head(fi).dot(p_pred->cross[l].topLeftCorner(fi, fj) * g.head(fj));
       return s;
     };
-    auto sink = [&](int i, int j, const M& gg) { blocks.push_back({i, j, gg}); };
+    auto sink = [&](int i, int j, const M& gg) {
+      if (!form.verdicts_only) blocks.push_back({i, j, gg});
+    };
     const int gated = accumulate_residuals<D>(nodes, reference, z, model, gauge, gate, spread, sink, b, info, form);
-    a = assemble_link_information<D>(blocks, gauge);
+    if (form.verdicts_only) a = Eigen::SparseMatrix<double>(gauge.size, gauge.size);
+    else a = assemble_link_information<D>(blocks, gauge);
     return gated;
   };
   return nodes.rows() == 2 ? run(std::integral_constant<int, 2>{}) : run(std::integral_constant<int, 3>{});

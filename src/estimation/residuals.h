@@ -47,6 +47,8 @@ struct ResidualForm {
   double* cost = nullptr;
   /// Each gated residual's entry is set NaN here (the same links as `z`): the verdict kept.
   Measurements* strike = nullptr;
+  /// The gate's verdicts (and b, the own blocks, the cost) without Hᵀ H: `a` is left empty.
+  bool verdicts_only = false;
   /// With `likelihood`: the links (by index, entries ≠ 0) kept in the reference form. The
   /// exact likelihood reads d through its σ0 d variance, so a wrong σ0 biases it: a NLOS range
   /// taken as LOS (σ0 = 0.37 for 0.64) is fitted 21 % long, a LOS one taken as NLOS 15 % short

@@ -91,6 +91,7 @@ void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::M
   std::vector<Eigen::MatrixXd> own;
   ResidualForm form;
   form.strike = &e.z;
+  form.verdicts_only = e.exact;
   if (!e.exact) form.cost = &e.cost;
   const Measurements z = e.z;
   sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, e.exact ? a : k.fisher,

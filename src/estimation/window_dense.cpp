@@ -112,6 +112,7 @@ void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::Mat
   std::vector<Eigen::MatrixXd> own;
   ResidualForm form;
   form.strike = &e.z;
+  form.verdicts_only = e.exact;
   if (!e.exact) form.cost = &e.cost;
   const Measurements z = e.z;
   normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, e.exact ? a : k.fisher,
