@@ -90,8 +90,8 @@ void DenseStorage::start(WindowEpochs& epochs) {
   dirty_ = 0;
 }
 
-/// Its motion blocks, its LOS flags and its gate verdicts against the predicted spread
-/// (P⁻ = A P Aᵀ + Q).
+/// Its motion (the information of Q made on first use, motion()), its LOS flags and its gate
+/// verdicts against the predicted spread (P⁻ = A P Aᵀ + Q).
 void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::MatrixXd& rotation,
                           const RelativeFrame& frame, const std::vector<Box>& boxes) {
   DenseBlocks k;
@@ -99,9 +99,6 @@ void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::Mat
   k.v = rotation_direction(e.nodes, gauge_);
   k.d1 = std::max(1e-3, e.nodes.col(1).norm());
   e.offset = e.theta - apply_motion(k, gauge_, epochs.back().theta);
-  k.qi = process_information(k, sigma_);
-  k.qi_a = times_motion(k.qi, k, gauge_);
-  k.a_qi_a = times_motion(Eigen::MatrixXd(k.qi_a.transpose()), k, gauge_);
   predicted_covariance_ = transported(covariance_, k, gauge_) + process_covariance(k, sigma_);
   const Eigen::MatrixXd& p_pred = predicted_covariance_;
   e.uncertain = uncertain_los(e.z, e.nodes, node_spread(p_pred, gauge_), frame, boxes);
@@ -129,9 +126,21 @@ void DenseStorage::linearize(std::size_t j, WindowEpoch& e) {
   dirty_ = std::min(dirty_, j);
 }
 
+const DenseBlocks::Information& DenseStorage::motion(std::size_t j) const {
+  const DenseBlocks& k = blocks_[j];
+  if (!k.information) {
+    DenseBlocks::Information i;
+    i.qi = process_information(k, sigma_);
+    i.qi_a = times_motion(i.qi, k, gauge_);
+    i.a_qi_a = times_motion(Eigen::MatrixXd(i.qi_a.transpose()), k, gauge_);
+    k.information = std::move(i);
+  }
+  return *k.information;
+}
+
 Eigen::MatrixXd DenseStorage::diagonal(std::size_t j) const {
-  Eigen::MatrixXd m = blocks_[j].fisher + (j == 0 ? prior_information_ : blocks_[j].qi);
-  if (j + 1 < blocks_.size()) m += blocks_[j + 1].a_qi_a;
+  Eigen::MatrixXd m = blocks_[j].fisher + (j == 0 ? prior_information_ : motion(j).qi);
+  if (j + 1 < blocks_.size()) m += motion(j + 1).a_qi_a;
   return m;
 }
 
@@ -141,8 +150,8 @@ Eigen::VectorXd DenseStorage::rhs(const WindowEpochs& epochs, std::size_t j) con
   Eigen::VectorXd b = e.descent;
   b.noalias() += blocks_[j].fisher * e.at;
   if (j == 0) b += prior_linear_;
-  else b.noalias() += blocks_[j].qi * e.offset;
-  if (j + 1 < epochs.size()) b.noalias() -= blocks_[j + 1].qi_a.transpose() * epochs[j + 1].offset;
+  else b.noalias() += motion(j).qi * e.offset;
+  if (j + 1 < epochs.size()) b.noalias() -= motion(j + 1).qi_a.transpose() * epochs[j + 1].offset;
   return b;
 }
 
@@ -155,7 +164,7 @@ void DenseStorage::factor(const WindowEpochs& epochs) {
     Eigen::VectorXd b = rhs(epochs, j);
     if (j > 0) {
       const DenseBlocks& before = blocks_[j - 1];
-      e.x = before.lower.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd(-e.qi_a.transpose()));
+      e.x = before.lower.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd(-motion(j).qi_a.transpose()));
       s.selfadjointView<Eigen::Lower>().rankUpdate(e.x.transpose(), -1.0);  // LLT reads the lower triangle
       b.noalias() -= e.x.transpose() * before.y;
     }
@@ -210,7 +219,7 @@ double DenseStorage::prior_cost(const WindowEpochs& epochs) const {
 
 double DenseStorage::motion_cost(const WindowEpochs& epochs, std::size_t j) const {
   const Eigen::VectorXd m = epochs[j].theta - apply_motion(blocks_[j], gauge_, epochs[j - 1].theta) - epochs[j].offset;
-  return 0.5 * m.dot(blocks_[j].qi * m);
+  return 0.5 * m.dot(motion(j).qi * m);
 }
 
 Eigen::VectorXd DenseStorage::descent(const WindowEpochs& epochs) const {
@@ -220,8 +229,8 @@ Eigen::VectorXd DenseStorage::descent(const WindowEpochs& epochs) const {
   for (std::size_t j = 0; j < w; ++j) {
     Eigen::VectorXd r = rhs(epochs, j);
     r.noalias() -= diagonal(j) * epochs[j].theta;
-    if (j > 0) r.noalias() += blocks_[j].qi_a * epochs[j - 1].theta;
-    if (j + 1 < w) r.noalias() += blocks_[j + 1].qi_a.transpose() * epochs[j + 1].theta;
+    if (j > 0) r.noalias() += motion(j).qi_a * epochs[j - 1].theta;
+    if (j + 1 < w) r.noalias() += motion(j + 1).qi_a.transpose() * epochs[j + 1].theta;
     out.segment(static_cast<Eigen::Index>(j) * n, n) = r;
   }
   return out;
@@ -234,8 +243,8 @@ Eigen::MatrixXd DenseStorage::hessian(const WindowEpochs& epochs) const {
   for (Eigen::Index j = 0; j < w; ++j) {
     m.block(j * n, j * n, n, n) = diagonal(static_cast<std::size_t>(j));
     if (j == 0) continue;
-    m.block(j * n, (j - 1) * n, n, n) = -blocks_[static_cast<std::size_t>(j)].qi_a;
-    m.block((j - 1) * n, j * n, n, n) = -blocks_[static_cast<std::size_t>(j)].qi_a.transpose();
+    m.block(j * n, (j - 1) * n, n, n) = -motion(static_cast<std::size_t>(j)).qi_a;
+    m.block((j - 1) * n, j * n, n, n) = -motion(static_cast<std::size_t>(j)).qi_a.transpose();
   }
   return m;
 }
@@ -259,10 +268,10 @@ void DenseStorage::marginalize_oldest(const WindowEpochs& epochs) {
   posterior_kept_ = false;
   if (dirty_ <= 1) factor(epochs);
   const DenseBlocks& next = blocks_[1];
-  Eigen::MatrixXd y = next.qi;
+  Eigen::MatrixXd y = motion(1).qi;
   y.noalias() -= next.x.transpose() * next.x;
   prior_information_ = 0.5 * (y + y.transpose());
-  prior_linear_ = next.qi * epochs[1].offset;
+  prior_linear_ = motion(1).qi * epochs[1].offset;
   prior_linear_.noalias() -= next.x.transpose() * blocks_[0].y;
   blocks_.pop_front();
   dirty_ -= 1;

@@ -19,6 +19,7 @@
 //   The gate's predicted covariance is P⁻ = A P Aᵀ + Q from the newest epoch's P.
 #include <Eigen/Core>
 #include <deque>
+#include <optional>
 #include <vector>
 
 #include "estimation/window_storage.h"
@@ -31,7 +32,12 @@ struct DenseBlocks {
   Eigen::MatrixXd rotation;  ///< R (D × D)
   Eigen::VectorXd v;         ///< the frame's rotation direction (bounds/information_chain.h)
   double d1 = 1.0;
-  Eigen::MatrixXd qi, qi_a, a_qi_a;  ///< Q⁻¹, Q⁻¹ A, Aᵀ Q⁻¹ A
+  /// Q⁻¹, Q⁻¹ A, Aᵀ Q⁻¹ A, made on first use (DenseStorage::motion): a filter's window
+  /// marginalizes the epoch before from its covariance and never reads them.
+  struct Information {
+    Eigen::MatrixXd qi, qi_a, a_qi_a;
+  };
+  mutable std::optional<Information> information;
   Eigen::MatrixXd fisher;    ///< H_j
   // Its block of the factor.
   Eigen::MatrixXd lower;     ///< L_j: S_j = L_j L_jᵀ
@@ -72,6 +78,7 @@ class DenseStorage final : public WindowStorage {
   Eigen::MatrixXd block_inverse(std::size_t j) const;
 
  private:
+  const DenseBlocks::Information& motion(std::size_t j) const;         ///< block j's, made once
   Eigen::MatrixXd diagonal(std::size_t j) const;                       ///< M_jj
   Eigen::VectorXd rhs(const WindowEpochs& epochs, std::size_t j) const;  ///< b_j
 
