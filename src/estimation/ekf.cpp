@@ -50,9 +50,13 @@ void EkfEstimator::reset(const Points& initial) {
 Points EkfEstimator::estimate(const EstimatorInput& in, EstimateInfo* info) {
   if (!w_) {
     sparse_ = takes_chordal_storage(options_.solver, options_.sparse_min_parameters, launch_, in);
-    WindowPolicy policy{1, options_.iterations, WindowLaunch::snapshot, 0, options_.launch_epochs, false};
-    if (sparse_ && options_.launch_epochs > 0) policy = {1, options_.iterations, WindowLaunch::reckoning,
-                                                         options_.launch_epochs, 0, false};
+    const bool reckoning = sparse_ && options_.launch_epochs > 0;
+    const WindowPolicy policy{.lag = 1,
+                              .iterations = options_.iterations,
+                              .launch = reckoning ? WindowLaunch::reckoning : WindowLaunch::snapshot,
+                              .launch_epochs = reckoning ? options_.launch_epochs : 0,
+                              .launch_lag = reckoning ? 0 : options_.launch_epochs,
+                              .likelihood = false};
     w_ = std::make_unique<TrajectoryWindow>(model_, obstacles_, window_options(options_), policy, sparse_);
     w_->reset(launch_);
   }

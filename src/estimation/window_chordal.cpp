@@ -84,19 +84,9 @@ void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::M
   else
     leave_out(e.z, off);
   e.uncertain = uncertain_los(e.z, e.nodes, spread_of(p.node), frame, boxes);
-  // The gate's normal equations are the reference form at the prediction: the epoch's
-  // linearization where that is its form, else only its verdicts.
-  Eigen::SparseMatrix<double> a;
-  Eigen::VectorXd b;
-  std::vector<Eigen::MatrixXd> own;
-  ResidualForm form;
-  form.strike = &e.z;
-  form.verdicts_only = e.exact;
-  if (!e.exact) form.cost = &e.cost;
   const Measurements z = e.z;
-  sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, e.exact ? a : k.fisher,
-                          e.exact ? b : e.descent, e.exact ? own : e.own, form);
-  if (!e.exact) e.at = e.theta;
+  sparse_normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p, k.fisher, e.descent, e.own,
+                          arrival_form(e));
   blocks_.push_back(std::move(k));
 }
 
@@ -124,14 +114,10 @@ PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Po
 }
 
 /// Entry (r, c) of θ of the newest epoch's marginal covariance after keep_covariance() (0 off
-/// its pattern): the forward pass's (chain_), or M⁻¹ = M_s⁻¹ + G S⁻¹ Gᵀ of a window of one
-/// epoch from M_s's selected inverse.
+/// its pattern): the forward pass's (chain_), or, for a window of one epoch (no motion, so
+/// M = M_s), M_s's selected inverse.
 double ChordalStorage::newest_covariance(Eigen::Index r, Eigen::Index c) const {
-  if (newest_in_chain_) return chain_.factor.inverse(r, c);
-  const Eigen::Index base = static_cast<Eigen::Index>(newest_) * gauge_.size;
-  double x = window_factor().inverse(base + r, base + c);
-  if (g_.cols() > 0) x += gs_.row(base + r).dot(g_.row(base + c));
-  return x;
+  return (newest_in_chain_ ? chain_.factor : window_factor()).inverse(r, c);
 }
 
 /// F chosen again at `nodes` for `links`: the prior moved onto it through the selected
@@ -326,7 +312,6 @@ Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::Ve
   const std::size_t w = epochs.size();
   joint_inverse_ = false;
   analyze_window(w);
-  newest_ = w - 1;
   const Eigen::SparseMatrix<double>& m = sparse_hessian(w);
   SupernodalCholesky& factor = window_factor();
   if (!factor.factorize(m)) {
@@ -337,21 +322,21 @@ Eigen::VectorXd ChordalStorage::step(const WindowEpochs& epochs, const Eigen::Ve
     if (!factor.factorize(ridged)) fail("the window's information cannot be factored");
   }
   Eigen::VectorXd delta = factor.solve(r);
-  g_.resize(r.size(), static_cast<Eigen::Index>(w) - 1);
-  Eigen::MatrixXd b(r.size(), g_.cols());
+  if (w == 1) return delta;
+  const auto motions = static_cast<Eigen::Index>(w) - 1;
+  Eigen::MatrixXd b(r.size(), motions), g(r.size(), motions);  // B and G = M_s⁻¹ B
   for (std::size_t j = 1; j < w; ++j) {
     b.col(static_cast<Eigen::Index>(j) - 1) = motion_direction(j, w);
-    g_.col(static_cast<Eigen::Index>(j) - 1) = factor.solve(b.col(static_cast<Eigen::Index>(j) - 1));
+    g.col(static_cast<Eigen::Index>(j) - 1) = factor.solve(b.col(static_cast<Eigen::Index>(j) - 1));
   }
-  const Eigen::MatrixXd s = Eigen::MatrixXd::Identity(g_.cols(), g_.cols()) - b.transpose() * g_;
+  const Eigen::MatrixXd s = Eigen::MatrixXd::Identity(motions, motions) - b.transpose() * g;
   Eigen::LLT<Eigen::MatrixXd> llt(s);
-  if (g_.cols() > 0 && llt.info() != Eigen::Success) {
+  if (llt.info() != Eigen::Success) {
     degenerate_ = true;
-    g_.resize(r.size(), 0);
+    return delta;
   }
-  gs_ = g_.cols() > 0 ? Eigen::MatrixXd(g_ * llt.solve(Eigen::MatrixXd::Identity(s.rows(), s.cols())))
-                      : Eigen::MatrixXd(0, 0);
-  if (g_.cols() > 0) delta += gs_ * (g_.transpose() * r);
+  const Eigen::MatrixXd gs = g * llt.solve(Eigen::MatrixXd::Identity(motions, motions));  // G S⁻¹
+  delta += gs * (g.transpose() * r);
   return delta;
 }
 

@@ -111,9 +111,6 @@ class ChordalStorage final : public WindowStorage {
   bool next_prior_set_ = false;
   int next_choice_ = 0;                 ///< the pattern it is on
   bool joint_inverse_ = false;          ///< window_factor() holds the selected inverse of the last step's factor
-  std::size_t newest_ = 0;              ///< the newest epoch of the last factor
-  Eigen::MatrixXd g_;                   ///< G = M_s⁻¹ B of the last factor
-  Eigen::MatrixXd gs_;                  ///< G S⁻¹
   std::vector<Eigen::Matrix3d> node_cov_;  ///< the newest epoch's node blocks of M⁻¹
 };
 

@@ -100,21 +100,10 @@ void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::Mat
   k.d1 = std::max(1e-3, e.nodes.col(1).norm());
   e.offset = e.theta - apply_motion(k, gauge_, epochs.back().theta);
   predicted_covariance_ = transported(covariance_, k, gauge_) + process_covariance(k, sigma_);
-  const Eigen::MatrixXd& p_pred = predicted_covariance_;
-  e.uncertain = uncertain_los(e.z, e.nodes, node_spread(p_pred, gauge_), frame, boxes);
-  // The gate's normal equations are the reference form at the prediction: the epoch's
-  // linearization where that is its form, else only its verdicts.
-  Eigen::MatrixXd a;
-  Eigen::VectorXd b;
-  std::vector<Eigen::MatrixXd> own;
-  ResidualForm form;
-  form.strike = &e.z;
-  form.verdicts_only = e.exact;
-  if (!e.exact) form.cost = &e.cost;
+  e.uncertain = uncertain_los(e.z, e.nodes, node_spread(predicted_covariance_, gauge_), frame, boxes);
   const Measurements z = e.z;
-  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &p_pred, e.exact ? a : k.fisher,
-                   e.exact ? b : e.descent, e.exact ? own : e.own, form);
-  if (!e.exact) e.at = e.theta;
+  normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &predicted_covariance_, k.fisher,
+                   e.descent, e.own, arrival_form(e));
   blocks_.push_back(std::move(k));
   dirty_ = std::min(dirty_, epochs.size() - 1);  // the epoch before gains Aᵀ Q⁻¹ A
 }

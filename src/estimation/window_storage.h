@@ -97,6 +97,20 @@ inline ResidualForm epoch_form(WindowEpoch& e) {
 }
 inline const Points& epoch_reference(const WindowEpoch& e) { return e.exact ? e.nodes : e.predicted; }
 
+/// The gate's form at e's arrival, the reference form at its prediction: the verdicts struck
+/// into e.z, and, where that is e's form (e.exact false), its linearization there (e.at set,
+/// the cost collected); otherwise no Hᵀ H is assembled, and linearize() writes the epoch's own.
+inline ResidualForm arrival_form(WindowEpoch& e) {
+  ResidualForm form;
+  form.strike = &e.z;
+  form.verdicts_only = e.exact;
+  if (!e.exact) {
+    form.cost = &e.cost;
+    e.at = e.theta;
+  }
+  return form;
+}
+
 /// Dense blocks (window_dense.h) and the chordal pattern (window_chordal.h).
 std::unique_ptr<WindowStorage> make_dense_storage(const SensorModel& model, const SmootherOptions& options);
 std::unique_ptr<WindowStorage> make_chordal_storage(const SensorModel& model, const SmootherOptions& options);
