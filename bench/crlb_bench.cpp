@@ -2,7 +2,8 @@
 // information of all pairs, its Cholesky factor, the κ_i blocks and ellipses and the RMSE,
 // for N UAVs on a circle (ranging, LOS). Range-limited swarms: N UAVs on a jittered 5 m grid
 // (constant density), 20 m sensing range (≈ 50 neighbours each), the dense and sparse paths,
-// and the sparse path on a singular J (one UAV cut off: its pivots floored).
+// and the sparse path on a singular J (one UAV cut off: its pivots floored). The numeric
+// sparse factorization alone, skein's against CHOLMOD's on the same analysis.
 // Figures and targets: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
@@ -15,6 +16,9 @@
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/io/scenario.h"
+#include "linalg/sparse.h"
+
+#include <suitesparse/cholmod.h>
 
 namespace {
 
@@ -108,6 +112,63 @@ void BM_FactorAndSample(benchmark::State& state) {
   }
 }
 
+/// The range-limited J of `epochs` epochs of a random walk, as the smoother's window holds it:
+/// J + I/σ² on each epoch's diagonal block, −I/σ² between consecutive epochs (σ = 0.05 m).
+Eigen::SparseMatrix<double> window_information(int n, int epochs) {
+  const skein::Points nodes = grid_nodes(n);
+  const skein::Gauge gauge = skein::Gauge::anchor_free(2, n + 1);
+  const Eigen::SparseMatrix<double> j =
+      skein::sparse_fisher_information(nodes, skein::links_within(nodes, {}, 20.0), model(skein::SensingModel::ranging), gauge);
+  const double q = 1.0 / (0.05 * 0.05);
+  std::vector<Eigen::Triplet<double>> t;
+  for (int e = 0; e < epochs; ++e) {
+    const int o = e * gauge.size;
+    for (int c = 0; c < j.outerSize(); ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(j, c); it; ++it) t.emplace_back(o + it.row(), o + c, it.value());
+    for (int k = 0; k < gauge.size; ++k) {
+      t.emplace_back(o + k, o + k, q * ((e > 0) + (e + 1 < epochs)) + 1e-4);
+      if (e > 0) t.emplace_back(o + k, o - gauge.size + k, -q), t.emplace_back(o - gauge.size + k, o + k, -q);
+    }
+  }
+  Eigen::SparseMatrix<double> m(gauge.size * epochs, gauge.size * epochs);
+  m.setFromTriplets(t.begin(), t.end());
+  return m;
+}
+
+/// One numeric factorization, the analysis kept: skein's SupernodalCholesky::factorize
+/// against cholmod_factorize (CHOLMOD's own, on its own analysis of the same matrix) — why
+/// skein keeps its own numeric factor (linalg/sparse.h).
+void BM_SparseFactorize(benchmark::State& state, bool cholmod) {
+  const Eigen::SparseMatrix<double> m = window_information(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  if (!cholmod) {
+    skein::SupernodalCholesky f;
+    if (!f.analyze(m)) state.SkipWithError("analysis failed");
+    for (auto _ : state) benchmark::DoNotOptimize(f.factorize(m));
+    return;
+  }
+  cholmod_common c;
+  cholmod_start(&c);
+  c.supernodal = CHOLMOD_SUPERNODAL;
+  c.nmethods = 1;
+  c.method[0].ordering = CHOLMOD_METIS;
+  cholmod_sparse a{};
+  a.nrow = a.ncol = static_cast<std::size_t>(m.rows());
+  a.nzmax = static_cast<std::size_t>(m.nonZeros());
+  a.p = const_cast<int*>(m.outerIndexPtr());
+  a.i = const_cast<int*>(m.innerIndexPtr());
+  a.x = const_cast<double*>(m.valuePtr());
+  a.stype = -1;
+  a.itype = CHOLMOD_INT;
+  a.xtype = CHOLMOD_REAL;
+  a.dtype = CHOLMOD_DOUBLE;
+  a.sorted = a.packed = 1;
+  cholmod_factor* l = cholmod_analyze(&a, &c);
+  for (auto _ : state) benchmark::DoNotOptimize(cholmod_factorize(&a, l, &c));
+  if (c.status != CHOLMOD_OK) state.SkipWithError("CHOLMOD failed");
+  cholmod_free_factor(&l, &c);
+  cholmod_finish(&c);
+}
+
 BENCHMARK_CAPTURE(BM_Crlb, ranging, skein::SensingModel::ranging)->Arg(9)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, bearing, skein::SensingModel::bearing)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Crlb, hybrid, skein::SensingModel::hybrid)->Arg(100)->Unit(benchmark::kMillisecond);
@@ -122,6 +183,8 @@ BENCHMARK_CAPTURE(BM_CrlbRangeLimited, bearing, skein::SensingModel::bearing, sk
 BENCHMARK(BM_CrlbRangeLimitedFloored)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_LinksWithin)->Arg(1000)->Arg(10000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FisherOnly)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SparseFactorize, skein, false)->Args({1000, 1})->Args({1000, 2})->Args({10000, 1})->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SparseFactorize, cholmod, true)->Args({1000, 1})->Args({1000, 2})->Args({10000, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FactorAndSample)->Arg(100)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -18,6 +18,7 @@ struct SupernodalCholesky::Impl {
   std::vector<int> pattern_outer, pattern_inner;  ///< the analysed lower triangle's pattern
   std::vector<int> col_super;                      ///< pivot column → its supernode
   std::vector<int> iperm;                          ///< A's index → pivot index
+  std::vector<long> load_pos;  ///< per stored entry of the analysed pattern: its place in L's storage (−1: upper)
   bool ok = false, reused = false, inverted = false;
   // The factor's pattern in A's order (built on demand): per stored lower entry of L, its
   // place in L's storage and in the pattern's values (the entry and its transpose).
@@ -152,32 +153,44 @@ struct SupernodalCholesky::Impl {
     return true;
   }
 
-  /// A (its lower triangle) into L's storage, permuted; zero elsewhere on the pattern.
-  /// Precondition: A's pattern within the factor's.
-  void load(const Eigen::SparseMatrix<double>& a) {
-    double* l = static_cast<double*>(factor->x);
-    std::fill(l, l + factor->xsize, 0.0);
+  /// Each stored entry of `a` (the analysed pattern): its place in L's storage, permuted;
+  /// −1 above the diagonal.
+  void map_load(const Eigen::SparseMatrix<double>& a) {
+    load_pos.assign(static_cast<std::size_t>(a.nonZeros()), -1);
     for (int j = 0; j < a.outerSize(); ++j)
-      for (Eigen::SparseMatrix<double>::InnerIterator it(a, j); it; ++it) {
-        if (it.row() < j) continue;
-        int p = iperm[static_cast<std::size_t>(it.row())], q = iperm[static_cast<std::size_t>(j)];
+      for (int e = a.outerIndexPtr()[j]; e < a.outerIndexPtr()[j + 1]; ++e) {
+        const int row = a.innerIndexPtr()[e];
+        if (row < j) continue;
+        int p = iperm[static_cast<std::size_t>(row)], q = iperm[static_cast<std::size_t>(j)];
         if (p < q) std::swap(p, q);
-        const long k = place(p, q);
-        if (k < 0) throw std::logic_error("SupernodalCholesky: an entry of A outside the factor's pattern");
-        l[k] = it.value();
+        load_pos[static_cast<std::size_t>(e)] = place(p, q);
+        if (load_pos[static_cast<std::size_t>(e)] < 0)
+          throw std::logic_error("SupernodalCholesky: an entry of A outside the factor's pattern");
       }
   }
 
-  /// Right-looking supernodal Cholesky in L's storage from the values of A on the factor's
-  /// pattern (`values` in factor_pattern()'s order; null: L's storage holds A, load()): per
-  /// supernode L_SS = chol(A_SS), L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into
-  /// the later supernodes. `ridges` given: the pivot floor ρ = `pivot_min` (floored_llt).
-  bool numeric(const double* values, double pivot_min = 0.0, std::vector<Ridge>* ridges = nullptr) {
-    // Every stored lower entry is written; the diagonal blocks' upper parts are never read
-    // before they are zeroed below.
+  /// A (its lower triangle) into L's storage, permuted; zero elsewhere on the pattern. On the
+  /// factor's own pattern every stored entry of L is one of A's (no zeroing); on the analysed
+  /// pattern A's entries are scattered by load_pos. Precondition: A has one of the two.
+  void load(const Eigen::SparseMatrix<double>& a, bool on_factor_pattern) {
     double* l = static_cast<double*>(factor->x);
-    if (values)
+    const double* values = a.valuePtr();
+    if (on_factor_pattern) {
       for (std::size_t k = 0; k < layout_pos.size(); ++k) l[layout_pos[k]] = values[csc_lo[k]];
+      return;
+    }
+    if (load_pos.size() != static_cast<std::size_t>(a.nonZeros())) map_load(a);
+    std::fill(l, l + factor->xsize, 0.0);
+    for (std::size_t e = 0; e < load_pos.size(); ++e)
+      if (load_pos[e] >= 0) l[load_pos[e]] = values[e];
+  }
+
+  /// Right-looking supernodal Cholesky in L's storage, which holds A (load()): per supernode
+  /// L_SS = chol(A_SS), L_RS = A_RS L_SS⁻ᵀ, then A_RR −= L_RS L_RSᵀ scattered into the later
+  /// supernodes. `ridges` given: the pivot floor ρ = `pivot_min` (floored_llt).
+  bool numeric(double pivot_min = 0.0, std::vector<Ridge>* ridges = nullptr) {
+    // The diagonal blocks' upper parts are never read before they are zeroed below.
+    double* l = static_cast<double*>(factor->x);
     start_sweep();
     using Stride = Eigen::OuterStride<>;
     for (int s = 0; s < nsuper(); ++s) {
@@ -319,6 +332,7 @@ bool SupernodalCholesky::analyze(const Eigen::SparseMatrix<double>& pattern_in, 
   if (m.factor) cholmod_free_factor(&m.factor, &m.common);
   m.pattern_outer.clear();
   m.pattern_inner.clear();
+  m.load_pos.clear();
   cholmod_sparse a = sparse_view(*source);
   if (ordering) {
     m.common.method[0].ordering = CHOLMOD_GIVEN;
@@ -372,16 +386,8 @@ bool SupernodalCholesky::factorize(const Eigen::SparseMatrix<double>& a_in, doub
   const Eigen::SparseMatrix<double>* source = &compressed(a_in, copy);
   bool on_factor_pattern = false;
   if (!prepare(*source, on_factor_pattern)) return false;
-  if (on_factor_pattern) {
-    // A on the factor's own pattern: its values go straight into L's storage and the
-    // factorization runs there (right-looking, supernode by supernode): no CHOLMOD transpose
-    // and scatter of A.
-    if (!m.numeric(source->valuePtr())) return false;
-  } else {
-    cholmod_sparse a = sparse_view(*source);
-    if (!cholmod_factorize(&a, m.factor, &m.common)) return false;
-    if (m.common.status != CHOLMOD_OK || m.factor->minor < m.factor->n) return false;
-  }
+  m.load(*source, on_factor_pattern);
+  if (!m.numeric()) return false;
   // Every pivot L_kk² against the floor.
   const double pivot_min = pivot_minimum(*source, pivot_floor);
   for (int s = 0; s < m.nsuper(); ++s) {
@@ -405,8 +411,8 @@ bool SupernodalCholesky::factorize_floored(const Eigen::SparseMatrix<double>& a_
   const Eigen::SparseMatrix<double>& a = compressed(a_in, copy);
   bool on_factor_pattern = false;
   if (!prepare(a, on_factor_pattern)) return false;
-  m.load(a);
-  if (!m.numeric(nullptr, pivot_minimum(a, pivot_floor), &ridges)) return false;
+  m.load(a, on_factor_pattern);
+  if (!m.numeric(pivot_minimum(a, pivot_floor), &ridges)) return false;
   m.ok = true;
   return true;
 }

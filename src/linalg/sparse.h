@@ -2,10 +2,14 @@
 // selected inverse, for the Fisher information of range-limited swarms (bounds/crlb.h) and
 // the paper model's draw around the truth (estimation/paper_model.h).
 //
-//   P A Pᵀ = L Lᵀ        CHOLMOD's supernodal factor, P a METIS nested-dissection ordering;
-//                        consecutive columns with one row pattern form a supernode s, stored
-//                        as a dense (|S| + |R|) × |S| block [L_SS; L_RS] (S its columns, R the
-//                        rows below them).
+//   P A Pᵀ = L Lᵀ        the supernodal factor in CHOLMOD's layout, P a METIS nested-dissection
+//                        ordering; consecutive columns with one row pattern form a supernode s,
+//                        stored as a dense (|S| + |R|) × |S| block [L_SS; L_RS] (S its columns,
+//                        R the rows below them). CHOLMOD analyses (ordering, supernodes) and
+//                        solves; the numeric factor is skein's own, right-looking, supernode by
+//                        supernode in dense kernels, A's values scattered into L's storage by a
+//                        map kept with the analysis: CHOLMOD's factorize transposes A on every
+//                        call and synchronizes OpenMP threads (BM_SparseFactorize, bench/crlb_bench.cpp).
 //   Z = (P A Pᵀ)⁻¹ on the pattern of L — the selected inverse, by the block form of
 //   Takahashi's recursion, supernodes from the last to the first:
 //     U    = L_RS L_SS⁻¹
@@ -52,9 +56,8 @@ class SupernodalCholesky {
 
   /// Factors the symmetric A (its lower triangle is read; the upper one, if stored, is
   /// ignored). The symbolic analysis (ordering, supernodes) is kept while A's stored pattern
-  /// equals the last one analysed, or equals factor_pattern() — then the numeric factor is
-  /// skein's own (right-looking, supernode by supernode, A's values written straight into
-  /// L's storage), else CHOLMOD's. Returns false — and the factor is unusable — when A is not
+  /// equals the last one analysed, or equals factor_pattern() (then every entry of L's
+  /// storage is one of A's: nothing to zero). Returns false — and the factor is unusable — when A is not
   /// positive definite or a pivot L_kk² falls below max(`pivot_floor`, 1e-13 max A_kk) (the
   /// callers' 1/σ_max² floor; they then take the pivot-floor path, factorize_floored()).
   /// Precondition: A square, both triangles or the lower.
