@@ -54,8 +54,11 @@ def epoch_message(k, dt, world, hello, noise, rng):
                 continue
             # Row (b, a): the direction from b toward a is Δ = p_a − p_b.
             if sensing in ("ranging", "hybrid"):
-                v = noise["range_sigma0"] * rng.standard_normal()
-                z = d * math.exp(v) if noise["range_law"] == "lognormal" else d * (1.0 + v)
+                n01 = rng.standard_normal()
+                if noise["range_law"] == "lognormal":
+                    z = d * math.exp(noise["range_sigma0"] * n01)
+                else:  # σ(d) = σ_m + σ0 d (RSS: σ_m = 0)
+                    z = d + (noise.get("range_sigma_m", 0.0) + noise["range_sigma0"] * d) * n01
                 if z > 0.0:
                     readings.append([b, a, "range_m", z, None])
             if sensing in ("bearing", "hybrid"):

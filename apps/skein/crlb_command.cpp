@@ -75,8 +75,11 @@ Command add_crlb_command(CLI::App& app) {
     const double heading = heading_bound_rad(nodes, links, model, options);
     const nlohmann::json j = crlb_json(r, model, heading);
     if (args->json != "-") {
-      fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}), {} links ({} NLOS)\n", s.name, s.uav_count(),
-                 to_string(model.model), model.xi, to_string(model.noise), links.size(),
+      const range_law::Spread& los = model.range_los;
+      fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}{}), {} links ({} NLOS)\n", s.name, s.uav_count(),
+                 to_string(model.model), model.xi, to_string(model.noise),
+                 model.ranging() ? fmt::format(", LOS range σ(d) = {:g} m + {:g}·d", los.sigma_m, los.relative) : "",
+                 links.size(),
                  std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; }));
       fmt::print("relative frame: user at the origin, UAV 1 at {} (known{})\n", vec_string(nodes.col(1)),
                  s.reference_rule == ReferenceRule::automatic

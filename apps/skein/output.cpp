@@ -74,6 +74,10 @@ nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, dou
   j["model"] = to_string(model.model);
   j["xi"] = model.xi;
   j["noise"] = to_string(model.noise);
+  if (model.ranging()) {
+    auto spread = [](const range_law::Spread& s) { return nlohmann::json{{"sigma_m", s.sigma_m}, {"relative", s.relative}}; };
+    j["range_spread"] = {{"los", spread(model.range_los)}, {"nlos", spread(model.range_nlos)}};
+  }
   j["frame"] = "relative";
   j["rmse_m"] = result.rmse_m;
   j["heading_deg"] = std::isfinite(heading_rad) ? nlohmann::json(heading_rad * 180.0 / std::numbers::pi) : nlohmann::json();

@@ -83,11 +83,18 @@ py::dict sensing_dict(const Sensing& s) {
   py::dict d;
   d["model"] = to_string(s.model);
   py::dict r;
-  r["sigma_sh_db"] = s.ranging.sigma_sh_db;
-  r["path_loss_exponent"] = s.ranging.path_loss_exponent;
-  r["nlos_bias_db"] = s.ranging.nlos_bias_db;
+  r["law"] = to_string(s.ranging.law);
   r["noise"] = to_string(s.ranging.noise);
-  r["reference_power_dbm"] = s.ranging.reference_power_dbm ? py::cast(*s.ranging.reference_power_dbm) : py::none();
+  if (s.ranging.law == RangingLaw::rss) {
+    r["sigma_sh_db"] = s.ranging.sigma_sh_db;
+    r["path_loss_exponent"] = s.ranging.path_loss_exponent;
+    r["nlos_bias_db"] = s.ranging.nlos_bias_db;
+    r["reference_power_dbm"] = s.ranging.reference_power_dbm ? py::cast(*s.ranging.reference_power_dbm) : py::none();
+  } else {
+    r["sigma_m"] = s.ranging.sigma_m;
+    r["sigma_per_m"] = s.ranging.sigma_per_m;
+    r["nlos_sigma_m"] = s.ranging.nlos_sigma_m.value_or(s.ranging.sigma_m);
+  }
   d["ranging"] = r;
   py::dict b;
   b["sigma_deg"] = s.bearing.sigma_deg;
@@ -147,14 +154,20 @@ void bind_frame(py::module_& m) {
 
 void bind_sensor_model(py::module_& m) {
   py::class_<SensorModel>(m, "SensorModel",
-                          "The numbers of the sensing model (sensing/measurement.h): σ0 on LOS and NLOS links, "
-                          "σ0_b, ξ and the sensing range.")
+                          "The numbers of the sensing model (sensing/measurement.h): a range's spread "
+                          "σ(d) = σ_m + σ0 d on LOS and NLOS links, σ0_b, ξ and the sensing range.")
       .def_property_readonly("model", [](const SensorModel& s) { return to_string(s.model); },
                              "'ranging', 'bearing' or 'hybrid'.")
       .def_property_readonly("noise", [](const SensorModel& s) { return to_string(s.noise); },
                              "'gaussian' or 'lognormal' (the ranging law).")
-      .def_readonly("sigma0_los", &SensorModel::sigma0_los, "σ0 on LOS links [-].")
-      .def_readonly("sigma0_nlos", &SensorModel::sigma0_nlos, "σ0 on NLOS links [-].")
+      .def_property_readonly("sigma0_los", [](const SensorModel& s) { return s.range_los.relative; },
+                             "σ0 on LOS links [-]: the spread's part proportional to d (RSS's σ0 of eq. (11)).")
+      .def_property_readonly("sigma0_nlos", [](const SensorModel& s) { return s.range_nlos.relative; },
+                             "σ0 on NLOS links [-].")
+      .def_property_readonly("sigma_m_los", [](const SensorModel& s) { return s.range_los.sigma_m; },
+                             "σ_m on LOS links [m]: the spread's constant part (0 under the RSS law).")
+      .def_property_readonly("sigma_m_nlos", [](const SensorModel& s) { return s.range_nlos.sigma_m; },
+                             "σ_m on NLOS links [m].")
       .def_readonly("sigma_bearing_rad", &SensorModel::sigma_bearing_rad, "σ0_b [rad].")
       .def_readonly("xi", &SensorModel::xi, "ξ of the Fisher information (0 or 1).")
       .def_readonly("max_range_m", &SensorModel::max_range_m, "Sensing range [m] (inf: every pair measures).");

@@ -201,10 +201,9 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
     }
     M info = M::Zero();
     if (model.ranging()) {
-      // A gᵀg with g = ∂d/∂p_i = Δᵀ/d (observation.h's range) and A = (1 + 2ξσ0²)/(σ0 d)²
-      // (erratum 1, range_law.h), evaluated as (A/d²) ΔΔᵀ: no square root, one division per link.
-      const double s0 = model.sigma0(link.los);
-      const double a = range_law::information(d2, s0, model.xi);
+      // A gᵀg with g = ∂d/∂p_i = Δᵀ/d (observation.h's range) and A = (1 + 2ξσ_r²)/σ(d)²
+      // (erratum 1, range_law.h), evaluated as (A/d²) ΔΔᵀ: one division per link.
+      const double a = range_law::information(d2, model.spread(link.los), model.xi);
       info.noalias() += (a / d2) * delta * delta.transpose();
     }
     if (model.bearing() && link.los && bearing_defined(delta, tolerance)) {

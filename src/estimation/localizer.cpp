@@ -214,8 +214,10 @@ Usable validate(const Measurements& z, const SensorModel& model, int dimension, 
 
 void check_model(const SensorModel& model) {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-  if (model.ranging() && !(positive(model.sigma0_los) && positive(model.sigma0_nlos)))
-    throw std::invalid_argument("localize_ml: the ranging σ0 (LOS and NLOS) must be finite and > 0");
+  if (model.ranging() && !(range_law::valid(model.range_los, model.noise) && range_law::valid(model.range_nlos, model.noise)))
+    throw std::invalid_argument(
+        "localize_ml: the ranging spread σ(d) = σ_m + σ_r d (LOS and NLOS) must have finite σ_m, σ_r ≥ 0, not both 0 "
+        "(σ_m = 0 under the lognormal law)");
   if (model.bearing() && !positive(model.sigma_bearing_rad))
     throw std::invalid_argument("localize_ml: the bearing σ0_b must be finite and > 0");
 }

@@ -95,7 +95,7 @@ class LinkCost final : public LinkResidualBlock {
   /// The range residuals at distance d (u = ∂d/∂Δ) and their rows of g, Huber on the first.
   void range_part(double d, const J& u, double* residuals, G& g) const {
     std::array<double, R> dr{};
-    L::least_squares(data_.z, data_.log_z, d, data_.sigma0,
+    L::least_squares(data_.z, data_.log_scale, d, data_.spread,
                      [this](double r, double& k) { return huber(r, data_.huber, k); }, residuals, dr.data());
     for (int k = 0; k < R; ++k) g.row(k) = dr[static_cast<std::size_t>(k)] * u;
   }
@@ -147,8 +147,8 @@ LinkData link_data(const Measurements& z, std::size_t l, const SensorModel& mode
   if (model.ranging() && usable.range[l]) {
     data.range_law = model.noise;
     data.z = z.range[e];
-    data.log_z = std::log(data.z);
-    data.sigma0 = model.sigma0(link.los);
+    data.spread = model.spread(link.los);
+    data.log_scale = range_law::visit(model.noise, [&](auto law) { return law.log_scale(data.z, data.spread); });
     data.huber = options.robust ? options.robust_scale : 0.0;
   }
   if (model.bearing() && usable.bearing[l]) {

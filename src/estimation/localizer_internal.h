@@ -88,8 +88,8 @@ constexpr int kMaxResiduals = 4;
 struct LinkData {
   std::optional<RangingNoise> range_law;  ///< the law of its range (range_law.h); none: no usable range
   double z = 1.0;  ///< range [m]
-  double log_z = 0.0;
-  double sigma0 = 1.0;
+  double log_scale = 0.0;        ///< the law's log_scale(z) (range_law.h)
+  range_law::Spread spread{0.0, 1.0};
   double huber = 0.0;  ///< Huber scale in σ units, 0 = off
   bool bearing = false;
   std::array<double, 2> angle{};  ///< azimuth (, elevation) [rad]

@@ -9,11 +9,11 @@
 namespace skein {
 
 std::optional<std::string> snapshot_ml_caveat(const SensorModel& model) {
-  if (model.model != SensingModel::ranging || !(model.sigma0_los > kSnapshotMlMaxSigma0)) return std::nullopt;
+  if (model.model != SensingModel::ranging || !(model.range_los.relative > kSnapshotMlMaxSigma0)) return std::nullopt;
   return fmt::format(
       "range-only sensing with σ0 = {:.2f} (above {:.2f}): the snapshot ML folds and the formation does not "
       "converge at this noise (docs/model.md, \"Estimation\"); estimator ekf or smoother tracks it",
-      model.sigma0_los, kSnapshotMlMaxSigma0);
+      model.range_los.relative, kSnapshotMlMaxSigma0);
 }
 
 MlEstimator::MlEstimator(const SensorModel& model, std::vector<Box> obstacles, const MlOptions& options)

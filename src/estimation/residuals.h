@@ -61,7 +61,7 @@ struct ResidualForm {
 /// One range reading's residual (range_law.h) at the distance d: the law's scoring form when
 /// `exact`, else its reference form at the reference distance (`reference_distance()`).
 template <class ReferenceDistance>
-range_law::Residual range_residual(double zr, double d, double s0, RangingNoise noise, bool exact,
+range_law::Residual range_residual(double zr, double d, const range_law::Spread& s0, RangingNoise noise, bool exact,
                                    const ReferenceDistance& reference_distance) {
   return range_law::visit(noise, [&](auto law) {
     return exact ? law.scoring(zr, d, s0) : law.reference(zr, d, s0, std::max(1e-9, reference_distance()));
@@ -110,7 +110,7 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
       const double zr = z.range[e];
       if (is_range_reading(zr, model.noise)) {
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
-        const range_law::Residual rr = range_residual(zr, d, model.sigma0(link.los), model.noise, exact, [&] {
+        const range_law::Residual rr = range_residual(zr, d, model.spread(link.los), model.noise, exact, [&] {
           return (reference.col(link.i) - reference.col(link.j)).norm();
         });
         add(l, 0, link.i, link.j, V(rr.dr_dd * jacobian.transpose()), rr.r, rr.half_square ? 0.5 * rr.r * rr.r : rr.cost);

@@ -244,6 +244,7 @@ std::string write_hello_reply(const HelloReply& r) {
   j["obstacles"] = std::move(boxes);
   j["max_range_m"] = std::isfinite(r.max_range_m) ? Json(r.max_range_m) : Json(nullptr);
   j["noise"] = Json{{"range_sigma0", r.range_sigma0},
+                    {"range_sigma_m", r.range_sigma_m},
                     {"range_law", r.range_noise},
                     {"bearing_sigma_rad", r.bearing_sigma_rad},
                     {"actuation_m", r.actuation_noise_m}};

@@ -77,6 +77,7 @@ ReadingsModel ReadingsModel::from(const Scenario& s) {
   m.reference_power_dbm = s.sensing.ranging.reference_power_dbm;
   m.path_loss_exponent = s.sensing.ranging.path_loss_exponent;
   m.noise = s.sensing.ranging.noise;
+  m.law = s.sensing.ranging.law;
   const Points world = s.with_user(s.start);
   const std::optional<RelativeFrame> frame = relative_frame(world);
   if (!frame) throw InputError(s.name, "uavs.start", "the launch formation defines no relative frame");
@@ -338,6 +339,9 @@ std::optional<ReadingProblem> checked_value(const Reading& r, const ReadingsMode
         return problem(index, "value", fmt::format("expected a {} greater than 0, got {}", kind, r.value));
       return std::nullopt;
     case ReadingKind::rss_dbm: {
+      if (m.law == RangingLaw::additive)
+        return problem(index, "kind",
+                       "an rss_dbm reading, but sensing.ranging.law is additive (time of flight): expected range_m");
       if (!m.reference_power_dbm)
         return problem(index, "kind",
                        "an rss_dbm reading needs the scenario's calibration: expected "

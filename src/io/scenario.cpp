@@ -20,6 +20,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -349,6 +350,7 @@ class Reader {
   Points generated(const YAML::Node& n, const std::string& key, const std::string& kind, int dim, const Vec& user,
                    int count) const;
   void sensing(const YAML::Node& n, Sensing& out) const;
+  void ranging(const YAML::Node& n, RangingParams& out) const;
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
   void header(const YAML::Node& root, Scenario& s) const;   ///< version, name, dimension
@@ -621,28 +623,7 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
     out.model = parse_sensing_model(text(m, "sensing.model", "a sensing model (ranging|bearing|hybrid)"), source_,
                                     "sensing.model");
   }
-  if (const YAML::Node r = n["ranging"]) {
-    const std::string rk = "sensing.ranging";
-    check_map(r, rk, {"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm"},
-              "the ranging parameters");
-    if (const YAML::Node v = r["sigma_sh_db"]) {
-      out.ranging.sigma_sh_db = positive(v, child_key(rk, "sigma_sh_db"), "a shadowing standard deviation in dB");
-    }
-    if (const YAML::Node v = r["path_loss_exponent"]) {
-      out.ranging.path_loss_exponent = positive(v, child_key(rk, "path_loss_exponent"), "a path-loss exponent");
-    }
-    if (const YAML::Node v = r["nlos_bias_db"]) {
-      out.ranging.nlos_bias_db = non_negative(v, child_key(rk, "nlos_bias_db"), "an NLOS bias in dB");
-    }
-    if (const YAML::Node v = r["reference_power_dbm"]) {
-      out.ranging.reference_power_dbm =
-          number(v, child_key(rk, "reference_power_dbm"), "a received power at 1 m in dBm");
-    }
-    if (const YAML::Node v = r["noise"]) {
-      out.ranging.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"),
-                                              source_, child_key(rk, "noise"));
-    }
-  }
+  if (const YAML::Node r = n["ranging"]) ranging(r, out.ranging);
   if (const YAML::Node b = n["bearing"]) {
     const std::string bk = "sensing.bearing";
     check_map(b, bk, {"sigma_deg"}, "the bearing parameters");
@@ -661,6 +642,49 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
     if (d != 0.0 && d != 1.0) fail(v, "sensing.xi", fmt::format("expected 0 or 1, got {}", v.Scalar()));
     out.xi = d == 1.0 ? 1 : 0;
   }
+}
+
+/// `sensing.ranging`: the keys of its law (rss, the default, or additive), each checked.
+void Reader::ranging(const YAML::Node& r, RangingParams& out) const {
+  const std::string rk = "sensing.ranging";
+  check_map(r, rk,
+            {"law", "sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm", "sigma_m",
+             "sigma_per_m", "nlos_sigma_m"},
+            "the ranging parameters");
+  if (const YAML::Node v = r["law"])
+    out.law = parse_enum(text(v, child_key(rk, "law"), "a ranging law (rss|additive)"),
+                         {RangingLaw::rss, RangingLaw::additive}, source_, child_key(rk, "law"));
+  const bool rss = out.law == RangingLaw::rss;
+  const std::vector<std::string> rss_keys{"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "reference_power_dbm"};
+  const std::vector<std::string> additive_keys{"sigma_m", "sigma_per_m", "nlos_sigma_m"};
+  for (const std::string& k : rss ? additive_keys : rss_keys)
+    if (r[k])
+      fail(r[k], child_key(rk, k),
+           fmt::format("a key of the {} law, but sensing.ranging.law is {} (its keys: {}, noise)", rss ? "additive" : "rss",
+                       to_string(out.law), fmt::join(rss ? rss_keys : additive_keys, ", ")));
+  if (const YAML::Node v = r["sigma_sh_db"])
+    out.sigma_sh_db = positive(v, child_key(rk, "sigma_sh_db"), "a shadowing standard deviation in dB");
+  if (const YAML::Node v = r["path_loss_exponent"])
+    out.path_loss_exponent = positive(v, child_key(rk, "path_loss_exponent"), "a path-loss exponent");
+  if (const YAML::Node v = r["nlos_bias_db"])
+    out.nlos_bias_db = non_negative(v, child_key(rk, "nlos_bias_db"), "an NLOS bias in dB");
+  if (const YAML::Node v = r["reference_power_dbm"])
+    out.reference_power_dbm = number(v, child_key(rk, "reference_power_dbm"), "a received power at 1 m in dBm");
+  if (const YAML::Node v = r["sigma_m"])
+    out.sigma_m = non_negative(v, child_key(rk, "sigma_m"), "a range standard deviation in m");
+  if (const YAML::Node v = r["sigma_per_m"])
+    out.sigma_per_m = non_negative(v, child_key(rk, "sigma_per_m"), "the standard deviation's growth per metre");
+  if (const YAML::Node v = r["nlos_sigma_m"])
+    out.nlos_sigma_m = non_negative(v, child_key(rk, "nlos_sigma_m"), "an NLOS range standard deviation in m");
+  if (const YAML::Node v = r["noise"]) {
+    out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"), source_,
+                                    child_key(rk, "noise"));
+    if (!rss && out.noise != RangingNoise::gaussian)
+      fail(v, child_key(rk, "noise"), "expected gaussian under sensing.ranging.law additive (z = d + v in metres)");
+  }
+  if (!rss && !(out.sigma_per_m > 0.0 || (out.sigma_m > 0.0 && out.nlos_sigma_m.value_or(out.sigma_m) > 0.0)))
+    fail(r, child_key(rk, out.sigma_m > 0.0 ? "nlos_sigma_m" : "sigma_m"),
+         "expected a spread σ(d) = sigma_m + sigma_per_m·d greater than 0 at every distance (LOS and NLOS)");
 }
 
 void Reader::control(const YAML::Node& n, ControlParams& out) const {

@@ -15,6 +15,14 @@ const char* to_string(SensingModel m) {
   return "?";
 }
 
+const char* to_string(RangingLaw law) {
+  switch (law) {
+    case RangingLaw::rss: return "rss";
+    case RangingLaw::additive: return "additive";
+  }
+  return "?";
+}
+
 const char* to_string(RangingNoise n) {
   switch (n) {
     case RangingNoise::gaussian: return "gaussian";
@@ -35,8 +43,8 @@ SensorModel SensorModel::from(const Sensing& s) {
   SensorModel m;
   m.model = s.model;
   m.noise = s.ranging.noise;
-  m.sigma0_los = ranging_sigma0(s.ranging, true);
-  m.sigma0_nlos = ranging_sigma0(s.ranging, false);
+  m.range_los = ranging_spread(s.ranging, true);
+  m.range_nlos = ranging_spread(s.ranging, false);
   m.sigma_bearing_rad = s.bearing.sigma_deg * std::numbers::pi / 180.0;
   m.xi = s.xi;
   m.max_range_m = s.max_range_m;
@@ -45,6 +53,11 @@ SensorModel SensorModel::from(const Sensing& s) {
 
 double ranging_sigma0(const RangingParams& p, bool los) {
   return std::log(10.0) / (10.0 * p.path_loss_exponent) * (p.sigma_sh_db + (los ? 0.0 : p.nlos_bias_db));
+}
+
+range_law::Spread ranging_spread(const RangingParams& p, bool los) {
+  if (p.law == RangingLaw::rss) return {0.0, ranging_sigma0(p, los)};
+  return {los ? p.sigma_m : p.nlos_sigma_m.value_or(p.sigma_m), p.sigma_per_m};
 }
 
 std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles) {
@@ -119,9 +132,9 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
     const auto delta = nodes.col(link.i) - nodes.col(link.j);
     if (model.ranging()) {
       const double d = range(delta);
-      const double s0 = model.sigma0(link.los);
+      const range_law::Spread& s = model.spread(link.los);
       const double n = normal(rng);
-      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s0, n); });
+      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n); });
     }
     if (model.bearing()) {
       const Eigen::Matrix<double, D - 1, 1> phi = bearing(V(delta));
@@ -152,8 +165,8 @@ double log_likelihood_d(const Measurements& z, const Points& nodes, const Sensor
     if (d < kCoincident) continue;
     if (model.ranging() && z.range.size() > 0) {
       double dlnf_dd = 0.0;
-      const double s0 = model.sigma0(link.los);
-      total += range_law::visit(model.noise, [&](auto law) { return law.log_density(z.range[e], d, s0, dlnf_dd); });
+      const range_law::Spread& s = model.spread(link.los);
+      total += range_law::visit(model.noise, [&](auto law) { return law.log_density(z.range[e], d, s, dlnf_dd); });
       if (gradient_out) add_gradient(link, dlnf_dd * range_jacobian);
     }
     if (model.bearing() && z.bearing.size() > 0) {

@@ -101,7 +101,8 @@ struct Session::State {
     r.obstacles = scenario.obstacles;
     r.max_range_m = scenario.sensing.max_range_m;
     const SensorModel model = SensorModel::from(scenario.sensing);
-    r.range_sigma0 = model.sigma0_los;
+    r.range_sigma0 = model.range_los.relative;
+    r.range_sigma_m = model.range_los.sigma_m;
     r.range_noise = to_string(model.noise);
     r.bearing_sigma_rad = model.sigma_bearing_rad;
     r.actuation_noise_m = scenario.control.actuation_noise_m;

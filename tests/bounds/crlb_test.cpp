@@ -136,7 +136,7 @@ TEST(CrlbErrataMonteCarlo, PrintedCoefficientAndMismatchedXiFailTheScoreTest) {
   mc /= samples;
   const Eigen::MatrixXd j1 = fisher_information(nodes, links, exact, gauge);
   const Eigen::MatrixXd j0 = fisher_information(nodes, links, mismatched, gauge);
-  const double s0 = exact.sigma0_los;
+  const double s0 = exact.range_los.relative;
   const Eigen::MatrixXd printed = j0 * (1.0 + 2.0 * s0);  // (1 + 2ξσ0)/σ² with ξ = 1
   EXPECT_LT(test::relative_error(mc, j1), 0.02);
   EXPECT_GT(test::relative_error(mc, j0), 0.15);
@@ -277,7 +277,7 @@ TEST(CrlbPaper, ModelAwarenessAndSymmetry) {
   const CrlbResult rb = anchor_free_crlb(nodes, links, model_of(SensingModel::bearing));
   EXPECT_LT(r1.rmse_m, r0.rmse_m);
   // κ(ξ=1) = κ(ξ=0)/(1 + 2σ0²) exactly, so the RMSE ratio is √(1 + 2σ0²).
-  const double s0 = model_of(SensingModel::ranging).sigma0_los;
+  const double s0 = model_of(SensingModel::ranging).range_los.relative;
   EXPECT_NEAR(r0.rmse_m / r1.rmse_m, std::sqrt(1.0 + 2.0 * s0 * s0), 1e-10);
   for (const CrlbResult* r : {&r0, &r1, &rb}) {
     ASSERT_EQ(r->uavs.size(), 8u);

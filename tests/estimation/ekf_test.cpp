@@ -5,6 +5,7 @@
 #include <cmath>
 #include <random>
 
+#include "estimation/bound_ratio.h"
 #include "estimation/paper_launch.h"
 #include "skein/bounds/posterior_crlb.h"
 #include "skein/estimation/ekf.h"
@@ -42,19 +43,20 @@ TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
     s.simulation.estimator = EstimatorKind::ekf;
     s.simulation.trials = 60;
     s.simulation.steps = 700;
+    SCOPED_TRACE(to_string(m));
     const SimulationResult r = simulate(s);
-    ASSERT_EQ(r.bound_rmse_m.size(), r.estimation_rmse_m.size());
-    double worst_low = 1e9, worst_high = 0.0;
-    for (std::size_t k = 300; k < r.bound_rmse_m.size(); k += 10) {
-      const double est = r.estimation_rmse_m[k], se = r.estimation_rmse_se_m[k], bound = r.bound_rmse_m[k];
-      EXPECT_GT(est + 3.0 * se, bound) << to_string(m) << " k = " << k;
-      EXPECT_LT(est, 1.5 * bound) << to_string(m) << " k = " << k;
-      worst_low = std::min(worst_low, est / bound);
-      worst_high = std::max(worst_high, est / bound);
-    }
-    RecordProperty(std::string("ratio_range_") + to_string(m), fmt_ratio(worst_low, worst_high));
+    const test::BoundRatio ratio = test::expect_near_the_bound(r, 300, 1.5);
+    RecordProperty(std::string("ratio_range_") + to_string(m), fmt_ratio(ratio.low, ratio.high));
     EXPECT_EQ(r.separation_violations, 0);
   }
+}
+
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight): the same bounds.
+TEST(EkfMonteCarlo, TimeOfFlightRmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
+  const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::ekf, 500));
+  const test::BoundRatio ratio = test::expect_near_the_bound(r, 100, 1.5);
+  RecordProperty("ratio_range", fmt_ratio(ratio.low, ratio.high));
+  EXPECT_EQ(r.separation_violations, 0);
 }
 
 // A weak heading: 100 UAVs from a 5 m grid whose UAV 1 is 5 m from the user (swarm-1000's

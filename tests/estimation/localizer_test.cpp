@@ -22,12 +22,21 @@ namespace {
 constexpr double kPi = std::numbers::pi;
 
 /// The paper's sensing (σ_sh = 3.4 dB, α = 2, σ0_b = 10°), every σ divided by `divisor`.
-SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1, double divisor = 1.0) {
+/// The time-of-flight spread of these tests, at the paper's noise level: σ(d) = 1 m + 1 % of
+/// d on LOS links (1.45 m at the circle's 45 m), 2 m on NLOS ones.
+constexpr double kTofSigmaM = 1.0, kTofSigmaPerM = 0.01, kTofNlosSigmaM = 2.0;
+
+SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1, double divisor = 1.0,
+                     RangingLaw law = RangingLaw::rss) {
   Sensing s;
   s.model = m;
+  s.ranging.law = law;
   s.ranging.noise = noise;
   s.ranging.sigma_sh_db /= divisor;
   s.ranging.nlos_bias_db /= divisor;
+  s.ranging.sigma_m = kTofSigmaM / divisor;
+  s.ranging.sigma_per_m = kTofSigmaPerM / divisor;
+  s.ranging.nlos_sigma_m = kTofNlosSigmaM / divisor;
   s.bearing.sigma_deg /= divisor;
   s.xi = xi;
   return SensorModel::from(s);
@@ -121,6 +130,7 @@ struct JacobianCase {
   SensingModel model;
   RangingNoise noise;
   int dim;
+  RangingLaw law = RangingLaw::rss;
 };
 void PrintTo(const JacobianCase& c, std::ostream* os) { *os << c.name; }
 
@@ -147,7 +157,7 @@ TEST_P(LocalizerJacobian, AnalyticMatchesCentralDifferences) {
   std::normal_distribution<double> n01(0.0, 1.0);
   int checked = 0;
   for (int trial = 0; trial < 60; ++trial) {
-    const SensorModel m = model_of(c.model, c.noise);
+    const SensorModel m = model_of(c.model, c.noise, 1, 1.0, c.law);
     Points p = test::random_nodes(c.dim, 2, g, 30.0, 1.0);
     // Near-degenerate draws: a 1 cm link, and (3-D) a nearly vertical one.
     if (trial % 6 == 1) p.col(1) = p.col(0) + 0.01 * Vec::Unit(c.dim, 0);
@@ -157,7 +167,11 @@ TEST_P(LocalizerJacobian, AnalyticMatchesCentralDifferences) {
     // Measurements off the geometry, into every branch: small residuals, the robust tails
     // (several σ) and, for the gaussian pair, the log-term's continuation (z > 10 d).
     const double spread = trial % 3 == 0 ? 0.3 : (trial % 3 == 1 ? 3.0 : 8.0);
-    if (m.ranging()) z.range[0] *= std::exp(spread * m.sigma0_los * n01(g)) * (trial % 10 == 9 ? 30.0 : 1.0);
+    if (m.ranging()) {
+      // σ(d)/d, at most ½ (the 1 cm link's σ_m / d would put z at 0 or ∞).
+      const double relative = std::min(0.5, m.range_los.relative + m.range_los.sigma_m / z.range[0]);
+      z.range[0] *= std::exp(spread * relative * n01(g)) * (trial % 10 == 9 ? 30.0 : 1.0);
+    }
     if (m.bearing())
       for (Eigen::Index a = 0; a < z.bearing.rows(); ++a) {
         const double v = z.bearing(a, 0) + spread * m.sigma_bearing_rad * n01(g);
@@ -186,7 +200,9 @@ INSTANTIATE_TEST_SUITE_P(
                       JacobianCase{"hybrid_gaussian_2d", SensingModel::hybrid, RangingNoise::gaussian, 2},
                       JacobianCase{"gaussian_3d", SensingModel::ranging, RangingNoise::gaussian, 3},
                       JacobianCase{"bearing_3d", SensingModel::bearing, RangingNoise::gaussian, 3},
-                      JacobianCase{"hybrid_lognormal_3d", SensingModel::hybrid, RangingNoise::lognormal, 3}),
+                      JacobianCase{"hybrid_lognormal_3d", SensingModel::hybrid, RangingNoise::lognormal, 3},
+                      JacobianCase{"time_of_flight_2d", SensingModel::ranging, RangingNoise::gaussian, 2, RangingLaw::additive},
+                      JacobianCase{"time_of_flight_3d", SensingModel::hybrid, RangingNoise::gaussian, 3, RangingLaw::additive}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // ½‖r‖² is −ln f up to a constant (robust losses off): differences between two positions
@@ -197,9 +213,11 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
   o.robust = false;
   for (int dim : {2, 3})
     for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid})
-      for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::lognormal})
+      for (auto [noise, law] : {std::pair{RangingNoise::gaussian, RangingLaw::rss},
+                                std::pair{RangingNoise::lognormal, RangingLaw::rss},
+                                std::pair{RangingNoise::gaussian, RangingLaw::additive}})
         for (bool los : {true, false}) {
-          const SensorModel m = model_of(sm, noise);
+          const SensorModel m = model_of(sm, noise, 1, 1.0, law);
           const Points p = test::random_nodes(dim, 2, g, 30.0, 3.0);
           const std::vector<Link> links{{0, 1, los}};
           const Measurements z = measure(p, links, m, g);
@@ -211,7 +229,7 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
           q.col(0) += 2.0 * Vec::Random(dim);
           const double want = -(log_likelihood(z, q, m) - log_likelihood(z, p, m));
           EXPECT_NEAR(cost(q) - cost(p), want, 1e-9 * std::max(1.0, std::abs(want)))
-              << dim << "D " << to_string(sm) << " " << to_string(noise) << " los " << los;
+              << dim << "D " << to_string(sm) << " " << to_string(noise) << " " << to_string(law) << " los " << los;
         }
 }
 
@@ -369,6 +387,7 @@ struct EfficiencyCase {
   SensingModel model;
   RangingNoise noise;
   int xi;  ///< the exact bound: ξ = 1 for the gaussian law, ξ = 0 for the lognormal one
+  RangingLaw law = RangingLaw::rss;
 };
 void PrintTo(const EfficiencyCase& c, std::ostream* os) { *os << c.name; }
 
@@ -378,7 +397,7 @@ class LocalizerMonteCarlo : public ::testing::TestWithParam<EfficiencyCase> {
   static double ratio(const EfficiencyCase& c, double divisor, int trials, int* unconverged) {
     const Points nodes = c.geometry == 0 ? paper_nodes(9) : random_geometry(static_cast<std::uint64_t>(c.geometry));
     const auto links = all_links(nodes, {});
-    const SensorModel m = model_of(c.model, c.noise, c.xi, divisor);
+    const SensorModel m = model_of(c.model, c.noise, c.xi, divisor, c.law);
     const int count = static_cast<int>(nodes.cols());
     const double nu = count - 2.0;
     std::mt19937_64 rng(1000 + static_cast<std::uint64_t>(c.geometry));
@@ -438,7 +457,10 @@ INSTANTIATE_TEST_SUITE_P(
         EfficiencyCase{"random3_gaussian", 3, SensingModel::ranging, RangingNoise::gaussian, 1},
         EfficiencyCase{"random3_lognormal", 3, SensingModel::ranging, RangingNoise::lognormal, 0},
         EfficiencyCase{"random3_bearing", 3, SensingModel::bearing, RangingNoise::gaussian, 1},
-        EfficiencyCase{"random3_hybrid", 3, SensingModel::hybrid, RangingNoise::gaussian, 1}),
+        EfficiencyCase{"random3_hybrid", 3, SensingModel::hybrid, RangingNoise::gaussian, 1},
+        EfficiencyCase{"circle_time_of_flight", 0, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive},
+        EfficiencyCase{"random1_time_of_flight", 1, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive},
+        EfficiencyCase{"random2_time_of_flight", 2, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // The frame's heading: the turn ψ̂ of UAVs 2…N about the user that best carries the ML

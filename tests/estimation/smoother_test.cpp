@@ -6,6 +6,7 @@
 #include <limits>
 #include <random>
 
+#include "estimation/bound_ratio.h"
 #include "estimation/residuals.h"
 #include "skein/bounds/crlb.h"
 #include "skein/estimation/ekf.h"
@@ -227,7 +228,7 @@ TEST(ResidualsMonteCarlo, ExactLikelihoodIsBiasedByAWrongSigmaAndTheReferenceFor
   sensing.ranging.path_loss_exponent = 2.5;
   const SensorModel model = SensorModel::from(sensing);
   for (bool truly_los : {true, false}) {
-    const double sigma = model.sigma0(truly_los), s = model.sigma0(!truly_los);  // flagged the other way
+    const double sigma = model.spread(truly_los).relative, s = model.spread(!truly_los).relative;  // flagged the other way
     const double expected = (-1.0 + std::sqrt(1.0 + 4.0 * s * s * (1.0 + sigma * sigma))) / (2.0 * s * s);
     SCOPED_TRACE(truly_los ? "LOS taken as NLOS" : "NLOS taken as LOS");
     const double se = 20.0 * sigma / std::sqrt(20000.0);  // the mean's standard error [m]
@@ -375,17 +376,18 @@ TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
       s.simulation.trials = 40;
       s.simulation.steps = 300;
       const SimulationResult r = simulate(s);
-      double worst = 0.0;
-      for (std::size_t k = 20; k < r.bound_rmse_m.size(); k += 10) {
-        const double est = r.estimation_rmse_m[k], se = r.estimation_rmse_se_m[k], bound = r.bound_rmse_m[k];
-        EXPECT_GT(est + 3.0 * se, bound) << "k = " << k;
-        EXPECT_LT(est, 1.3 * bound) << "k = " << k;
-        worst = std::max(worst, est / bound);
-      }
+      const double worst = test::expect_near_the_bound(r, 20, 1.3).high;
       RecordProperty("worst_ratio_" + std::string(to_string(m)) + "_" + std::to_string(sigma_a), std::to_string(worst));
       EXPECT_EQ(r.separation_violations, 0);
     }
   }
+}
+
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight): the same bound.
+TEST(SmootherMonteCarlo, TimeOfFlightRmseWithinOnePointThreeOfThePosteriorCrlb) {
+  const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::smoother, 300));
+  RecordProperty("worst_ratio", std::to_string(test::expect_near_the_bound(r, 20, 1.3).high));
+  EXPECT_EQ(r.separation_violations, 0);
 }
 
 }  // namespace

@@ -405,6 +405,27 @@ TEST(Generators, RenumberingIsTheKeysNumbering) {
   EXPECT_EQ(s.target, before.target);
 }
 
+// Time-of-flight ranging: the spread's keys read, the NLOS σ_m defaulting to the LOS one, and
+// the sensor model's spread σ(d) = σ_m + σ₁ d on LOS and NLOS links.
+TEST(ScenarioRanging, AdditiveLawReadsItsSpread) {
+  const std::string start = "uavs:\n  start: [[2, 0], [2, -2], [2, 2]]\nsensing:\n  ranging: ";
+  const Scenario s = parse_scenario(start + "{law: additive, sigma_m: 0.12, sigma_per_m: 0.004}\n", "<string>");
+  EXPECT_EQ(s.sensing.ranging.law, RangingLaw::additive);
+  const SensorModel m = SensorModel::from(s.sensing);
+  EXPECT_EQ(m.range_los.sigma_m, 0.12);
+  EXPECT_EQ(m.range_los.relative, 0.004);
+  EXPECT_EQ(m.range_nlos.sigma_m, 0.12);
+  EXPECT_DOUBLE_EQ(m.range_los.at(10.0), 0.16);
+  const Scenario t = parse_scenario(start + "{law: additive, sigma_m: 0.1, nlos_sigma_m: 0.4}\n", "<string>");
+  const SensorModel n = SensorModel::from(t.sensing);
+  EXPECT_EQ(n.range_nlos.sigma_m, 0.4);
+  EXPECT_EQ(n.range_los.relative, 0.0);
+  // The RSS law's spread is σ0 d: no constant part.
+  const SensorModel rss = SensorModel::from(parse_scenario(start + "{sigma_sh_db: 3.4}\n", "<string>").sensing);
+  EXPECT_EQ(rss.range_los.sigma_m, 0.0);
+  EXPECT_NEAR(rss.range_los.relative, 0.3914, 5e-5);
+}
+
 TEST(ScenarioDefaults, OnlyStartGiven) {
   const Scenario s = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\n", "some/dir/minimal.yaml");
   EXPECT_EQ(s.name, "minimal");
@@ -419,6 +440,7 @@ TEST(ScenarioDefaults, OnlyStartGiven) {
   EXPECT_EQ(s.sensing.ranging.path_loss_exponent, 2.0);
   EXPECT_EQ(s.sensing.ranging.nlos_bias_db, 3.0);
   EXPECT_EQ(s.sensing.ranging.noise, RangingNoise::gaussian);
+  EXPECT_EQ(s.sensing.ranging.law, RangingLaw::rss);
   EXPECT_EQ(s.sensing.bearing.sigma_deg, 10.0);
   EXPECT_EQ(s.sensing.xi, 1);
   EXPECT_EQ(s.control.speed, 1.0);

@@ -120,7 +120,7 @@ TEST(MeasurementMonteCarlo, NoiseLawsHaveTheirMoments) {
     }
     const double mean = s1 / samples, var = s2 / samples - mean * mean;
     const double expect_mean = noise == RangingNoise::gaussian ? 20.0 : std::log(20.0);
-    const double expect_sd = noise == RangingNoise::gaussian ? m.sigma0_los * 20.0 : m.sigma0_los;
+    const double expect_sd = noise == RangingNoise::gaussian ? m.range_los.relative * 20.0 : m.range_los.relative;
     EXPECT_NEAR(mean, expect_mean, 5.0 * expect_sd / std::sqrt(samples));
     EXPECT_NEAR(std::sqrt(var) / expect_sd, 1.0, 0.01);
   }

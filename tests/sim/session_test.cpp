@@ -243,7 +243,7 @@ TEST(Session, HelloDescribesTheFlight) {
   EXPECT_EQ(h.at("policy"), "guarded");
   EXPECT_TRUE(h.at("last_k").is_null());
   EXPECT_EQ(h.at("launch").size(), 10u);
-  EXPECT_EQ(h.at("noise").at("range_sigma0"), SensorModel::from(q.s.sensing).sigma0_los);
+  EXPECT_EQ(h.at("noise").at("range_sigma0"), SensorModel::from(q.s.sensing).range_los.relative);
   EXPECT_EQ(h.at("noise").at("actuation_m"), q.s.control.actuation_noise_m);
 }
 

@@ -323,7 +323,7 @@ TEST(ClosedLoopMonteCarlo, FliesWithAnEstimatorOfTheCaller) {
   Scenario s = paper("paper-formation-los");
   s.simulation.steps = 800;
   s.simulation.trials = 6;
-  const double sigma0 = SensorModel::from(s.sensing).sigma0(true);
+  const double sigma0 = SensorModel::from(s.sensing).range_los.relative;
   SimulationOptions with_ranges, dead_reckoning;
   with_ranges.estimator = [&](const Scenario&) { return std::make_unique<RangeTracker>(sigma0, 1.0); };
   dead_reckoning.estimator = [&](const Scenario&) { return std::make_unique<RangeTracker>(sigma0, 1.0, true); };

@@ -77,9 +77,11 @@ struct HelloReply {
   Points targets;   ///< D × N targets θ* in the relative frame
   std::vector<Box> obstacles;  ///< in the map
   double max_range_m = 0.0;    ///< sensing range (+∞: every pair; written as null)
-  /// The scenario's noise, for a simulated client: σ0 of a LOS range (gaussian: of z/d,
-  /// lognormal: of ln z) and its law, σ0_b of a LOS bearing [rad], σ_a per step and axis [m].
+  /// The scenario's noise, for a simulated client: a LOS range's spread σ(d) = σ_m + σ0 d
+  /// (range_sigma_m, range_sigma0; lognormal: σ0 of ln z, σ_m = 0) and its law, σ0_b of a LOS
+  /// bearing [rad], σ_a per step and axis [m].
   double range_sigma0 = 0.0;
+  double range_sigma_m = 0.0;
   std::string range_noise;
   double bearing_sigma_rad = 0.0;
   double actuation_noise_m = 0.0;

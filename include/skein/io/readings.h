@@ -111,6 +111,7 @@ struct ReadingsModel {
   std::optional<double> reference_power_dbm;  ///< P₀ [dBm at 1 m]; rss_dbm is refused without it
   double path_loss_exponent = 2.0;    ///< α
   RangingNoise noise = RangingNoise::gaussian;  ///< lognormal: a range must be > 0
+  RangingLaw law = RangingLaw::rss;             ///< additive (time of flight): no rss_dbm
   double launch_baseline_m = 0.0;     ///< d₁ of the launch formation
   RelativeFrame launch_frame;         ///< the frame of the launch formation (the world's pose)
 

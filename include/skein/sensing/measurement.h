@@ -11,6 +11,11 @@
 //                   ln f = −ln(√(2π) σ0 d) − (z − d)² / (2 σ0² d²)
 //       lognormal   z = d · exp(σ0 n), n ~ N(0, 1)    (physical RSS: ln z ~ N(ln d, σ0²))
 //                   ln f = −ln(√(2π) σ0 z) − (ln z − ln d)² / (2 σ0²)
+//   ranging (time of flight, `law: additive`: UWB two-way ranging)
+//                   z = d + v,        v ~ N(0, σ(d)²), σ(d) = σ_m + σ_1 d  [m]
+//                   (σ_m, σ_1 on LOS links; the NLOS σ_m on NLOS links)
+//   Both ranging laws are range_law.h's with the link's spread σ(d) = σ_m + σ_r d: RSS σ_m = 0,
+//   σ_r = σ0; time of flight σ_r = σ_1.
 //   bearing (AOA)   2-D: z = wrap(φ + v), v ~ N(0, σ0_b²), wrap to (−π, π]
 //                   3-D: azimuth as above and elevation ε, each + v
 //                   NLOS: z ~ U(0, 2π) (an outlier, wrapped), ln f = −ln 2π per angle
@@ -44,8 +49,17 @@ inline bool is_range_reading(double z, RangingNoise noise) {
 }
 const char* to_string(SensingModel m);
 
-/// `sensing.ranging`: RSS ranging, σ0 = ln10/(10 α) (σ_sh + (1 − p_ij) σ_b).
+/// `sensing.ranging.law`: how the range's spread is given.
+enum class RangingLaw {
+  rss,       ///< received signal strength: σ0 from σ_sh, α and σ_b (eq. (11)), relative to d
+  additive,  ///< time of flight: σ(d) = σ_m + σ_1 d in metres, the gaussian noise law
+};
+const char* to_string(RangingLaw law);
+
+/// `sensing.ranging`: RSS ranging, σ0 = ln10/(10 α) (σ_sh + (1 − p_ij) σ_b), or time-of-flight
+/// ranging with σ(d) = σ_m + σ_1 d.
 struct RangingParams {
+  RangingLaw law = RangingLaw::rss;
   double sigma_sh_db = 3.4;          ///< shadowing σ_sh [dB], > 0
   double path_loss_exponent = 2.0;   ///< α [-], > 0
   double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
@@ -53,6 +67,10 @@ struct RangingParams {
   /// P₀ [dBm]: the received power at 1 m, which turns a logged RSS reading into a range
   /// (io/readings.h); empty when the scenario gives none.
   std::optional<double> reference_power_dbm;
+  // law: additive
+  double sigma_m = 0.1;                 ///< σ_m [m] on LOS links, ≥ 0 (σ_m + σ_1 > 0)
+  double sigma_per_m = 0.0;             ///< σ_1 [-], ≥ 0: the spread's growth per metre of distance
+  std::optional<double> nlos_sigma_m;   ///< σ_m on NLOS links [m] (σ_m when empty)
 };
 
 /// `sensing.bearing`: AOA, z = atan2(Δy, Δx) + v, v ~ N(0, σ0_b²).
@@ -76,8 +94,8 @@ struct Sensing {
 struct SensorModel {
   SensingModel model = SensingModel::ranging;
   RangingNoise noise = RangingNoise::gaussian;
-  double sigma0_los = 0.0;         ///< σ0 on LOS links [-] (std of ln z, or of z/d)
-  double sigma0_nlos = 0.0;        ///< σ0 on NLOS links [-]
+  range_law::Spread range_los;     ///< σ(d) of a range on LOS links (RSS: σ_m = 0, σ_r = σ0)
+  range_law::Spread range_nlos;    ///< on NLOS links
   double sigma_bearing_rad = 0.0;  ///< σ0_b [rad]
   int xi = 1;                      ///< ξ of the Fisher information (docs/model.md, "The anchor-free bound")
   /// Sensing range [m]: pairs farther apart do not measure (+∞: every pair).
@@ -87,11 +105,13 @@ struct SensorModel {
   static SensorModel from(const Sensing& sensing);
   bool ranging() const { return model != SensingModel::bearing; }
   bool bearing() const { return model != SensingModel::ranging; }
-  double sigma0(bool los) const { return los ? sigma0_los : sigma0_nlos; }
+  const range_law::Spread& spread(bool los) const { return los ? range_los : range_nlos; }
 };
 
 /// σ0 = ln10/(10 α) (σ_sh + (1 − p) σ_b), paper eq. (11).
 double ranging_sigma0(const RangingParams& params, bool los);
+/// The spread σ(d) of a range under `params`' law on a LOS or NLOS link.
+range_law::Spread ranging_spread(const RangingParams& params, bool los);
 
 /// A measured pair, i < j node indices (0 = user), with its LOS flag.
 struct Link {

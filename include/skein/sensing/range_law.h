@@ -6,14 +6,17 @@
 // take a law's numbers from here; a new law is one more struct below (and its case in
 // visit()), with its tests.
 //
-// For a link at distance d with the law's σ0 (eq. (11)) and a standard normal n:
-//   gaussian   z = d + σ0 d n                 ln f = −ln(√(2π) σ0 d) − (z − d)² / (2 σ0² d²)
-//              F(d) = (1/σ0² + 2) / d²         (1/σ0²: the mean; 2/d²: the variance's slope)
-//   lognormal  z = d exp(σ0 n)               ln f = −ln(√(2π) σ0 z) − (ln z − ln d)² / (2 σ0²)
-//              F(d) = 1 / (σ0 d)²
-// The bound's A = (1 + 2ξσ0²) / (σ0 d)² (docs/model.md, "The anchor-free bound") is F of the
-// gaussian law for ξ = 1 and of the lognormal law for ξ = 0; ξ is the user's model of the
-// variance, not the law's, so both laws take it as given.
+// Each link's spread is σ(d) = σ_m + σ_r d (Spread): the paper's RSS law has σ_m = 0 and
+// σ_r = σ0 of eq. (11); time-of-flight ranging (UWB two-way ranging, `law: additive`) has a
+// spread in metres, σ_m > 0 and σ_r ≥ 0. For a link at distance d and a standard normal n:
+//   gaussian   z = d + σ(d) n                 ln f = −ln(√(2π) σ(d)) − (z − d)² / (2 σ(d)²)
+//              F(d) = (1 + 2 σ_r²) / σ(d)²     (1: the mean; 2 σ_r²: the variance's slope)
+//   lognormal  z = d exp(σ_r n)              ln f = −ln(√(2π) σ_r z) − (ln z − ln d)² / (2 σ_r²)
+//              F(d) = 1 / (σ_r d)²            (σ_m = 0)
+// The bound's A = (1 + 2ξσ_r²) / σ(d)² (docs/model.md, "The anchor-free bound"; with the RSS
+// spread (1 + 2ξσ0²) / (σ0 d)²) is F of the gaussian law for ξ = 1 and of the lognormal law
+// for ξ = 0; ξ is the user's model of the variance, not the law's, so both laws take it as
+// given.
 //
 // The residual forms, each as a whitened residual r(d) with ∂r/∂d (the link's row of the
 // Gauss–Newton Jacobian is ∂r/∂d · ∂d/∂p_i, observation.h) and its cost (−ln f up to a
@@ -22,12 +25,14 @@
 //                ∂r/∂d = √F(d) — the Gauss–Newton step is the scoring step, and ½ r² is not
 //                the cost: −ln f is (the windows' step control reads it);
 //   reference    gaussian: σ taken at a reference distance d_ref (an EKF's R(θ⁻)),
-//                r = (z − d) / (σ0 d_ref); lognormal: its scoring form;
+//                r = (z − d) / σ(d_ref); lognormal: its scoring form;
 //   least squares  −ln f = ½ Σ_k r_k² + const exactly (the localizer's Levenberg–Marquardt):
-//                gaussian r_0 = (z − d)/(σ0 d) and the log-determinant term
-//                r_1 = √(2 ln(d/z) + c), c = 2 ln 10, real for d > z/10 and continued
-//                linearly in ln d below r_1² = a0 (no statistical weight there); lognormal
-//                r_0 = (ln z − ln d)/σ0. A robust loss (the localizer's Huber) acts on r_0.
+//                gaussian r_0 = (z − d)/σ(d) and the log-determinant term
+//                r_1 = √(2 ln(σ(d)/σ(z⁺)) + c), c = 2 ln 10, z⁺ = max(z, 10⁻³ m), real for
+//                σ(d) > σ(z⁺)/10 and continued linearly in ln σ below r_1² = a0 (no
+//                statistical weight there; constant where σ_r = 0); lognormal
+//                r_0 = (ln z − ln d)/σ_r. A robust loss (the localizer's Huber) acts on r_0.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
@@ -42,6 +47,21 @@ const char* to_string(RangingNoise n);
 
 namespace range_law {
 
+/// One link's spread σ(d) = sigma_m + relative · d (see the header).
+struct Spread {
+  double sigma_m = 0.0;   ///< σ_m [m]: the part that does not grow with the distance
+  double relative = 0.0;  ///< σ_r [-]: the part proportional to d (RSS's σ0; the lognormal law's σ of ln z)
+  double at(double d) const { return sigma_m + relative * d; }
+};
+
+/// Whether `s` is a spread of `noise`'s law: σ_m and σ_r finite and ≥ 0, not both 0; σ_m = 0
+/// under the lognormal law.
+inline bool valid(const Spread& s, RangingNoise noise) {
+  const bool finite = std::isfinite(s.sigma_m) && std::isfinite(s.relative);
+  const bool lognormal_ok = noise != RangingNoise::lognormal || (s.sigma_m == 0.0 && s.relative > 0.0);
+  return finite && s.sigma_m >= 0.0 && s.relative >= 0.0 && s.sigma_m + s.relative > 0.0 && lognormal_ok;
+}
+
 /// One residual of a range at distance d: r, ∂r/∂d and its cost (−ln f up to a constant):
 /// ½ r² where `half_square` (the caller squares r into its own sum), else `cost`.
 struct Residual {
@@ -50,87 +70,103 @@ struct Residual {
 };
 
 /// The least-squares form's constants (see the header).
-inline constexpr double kLogOffset = 2.0 * std::numbers::ln10;  ///< c of r_1² = 2 ln(d/z) + c
+inline constexpr double kLogOffset = 2.0 * std::numbers::ln10;  ///< c of r_1² = 2 ln(σ(d)/σ(z⁺)) + c
 inline constexpr double kLogFloor = 0.25;                        ///< a0: r_1 continues linearly below
+inline constexpr double kLeastReading = 1e-3;                    ///< z⁺'s floor [m]
 
-/// z = d + v, v ~ N(0, (σ0 d)²), paper eq. (8), (10).
+/// z = d + v, v ~ N(0, σ(d)²), paper eq. (8), (10).
 struct Gaussian {
   static constexpr int kLeastSquares = 2;  ///< residuals of the least-squares form
   static constexpr int kExactXi = 1;       ///< the ξ for which information() is its F
   /// Whether z is a range it draws: it has density on the whole line.
   static bool is_reading(double z) { return std::isfinite(z); }
-  static double draw(double d, double s0, double n) { return d + s0 * d * n; }
+  static double draw(double d, const Spread& s, double n) { return d + s.at(d) * n; }
   /// ln f(z | d), and ∂ln f/∂d.
-  static double log_density(double z, double d, double s0, double& dlnf_dd) {
+  static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
     const double r = z - d;
-    const double s2 = s0 * s0 * d * d;
-    dlnf_dd = -1.0 / d + r / s2 + r * r / (s2 * d);
-    return -0.5 * std::log(2.0 * std::numbers::pi) - std::log(s0 * d) - r * r / (2.0 * s2);
+    const double sd = s.at(d);
+    const double s2 = sd * sd;
+    dlnf_dd = -s.relative / sd + r / s2 + r * r * s.relative / (s2 * sd);
+    return -0.5 * std::log(2.0 * std::numbers::pi) - std::log(sd) - r * r / (2.0 * s2);
   }
-  static Residual scoring(double z, double d, double s0) {
+  static Residual scoring(double z, double d, const Spread& s) {
     Residual out;
-    const double root = std::sqrt((1.0 / (s0 * s0) + 2.0) / (d * d));  // √F
-    out.r = (-(z - d) * z / (s0 * s0 * d * d * d) + 1.0 / d) / root;    // ∂(−ln f)/∂d / √F
+    const double sd = s.at(d);
+    const double r = z - d;
+    const double root = std::sqrt(1.0 + 2.0 * s.relative * s.relative) / sd;  // √F
+    out.r = (s.relative / sd - r / (sd * sd) - r * r * s.relative / (sd * sd * sd)) / root;  // ∂(−ln f)/∂d / √F
     out.dr_dd = root;
-    out.cost = (z - d) * (z - d) / (2.0 * s0 * s0 * d * d) + std::log(d);
+    out.cost = r * r / (2.0 * sd * sd) + std::log(sd);
     out.half_square = false;
     return out;
   }
-  static Residual reference(double z, double d, double s0, double d_ref) {
+  static Residual reference(double z, double d, const Spread& s, double d_ref) {
     Residual out;
-    out.r = (z - d) / (s0 * d_ref);
-    out.dr_dd = -1.0 / (s0 * d_ref);
+    out.r = (z - d) / s.at(d_ref);
+    out.dr_dd = -1.0 / s.at(d_ref);
     return out;
   }
+  /// ln σ(z⁺), the least-squares form's constant for the reading z (see the header).
+  static double log_scale(double z, const Spread& s) { return std::log(s.at(std::max(z, kLeastReading))); }
   /// The least-squares residuals into r[0], r[1] and ∂r/∂d into dr[0], dr[1]; `robust`
-  /// (r, k) → r̃ with k = dr̃/dr acts on r[0].
+  /// (r, k) → r̃ with k = dr̃/dr acts on r[0]. `log_scale`: log_scale(z, s).
   template <class Robust>
-  static void least_squares(double z, double log_z, double d, double s0, const Robust& robust, double* r,
+  static void least_squares(double z, double log_scale, double d, const Spread& s, const Robust& robust, double* r,
                             double* dr) {
     double k = 1.0;
-    r[0] = robust((z - d) / (s0 * d), k);
-    dr[0] = -k * z / (s0 * d * d);
-    const double a = 2.0 * (std::log(d) - log_z) + kLogOffset;
+    const double sd = s.at(d);
+    r[0] = robust((z - d) / sd, k);
+    dr[0] = -k * (s.sigma_m + s.relative * z) / (sd * sd);
+    const double a = 2.0 * (std::log(sd) - log_scale) + kLogOffset;
     if (a >= kLogFloor) {
       r[1] = std::sqrt(a);
-      dr[1] = 1.0 / (d * r[1]);
+      dr[1] = s.relative / (sd * r[1]);
     } else {
       const double root = std::sqrt(kLogFloor);
       r[1] = root + (a - kLogFloor) / (2.0 * root);
-      dr[1] = 1.0 / (d * root);
+      dr[1] = s.relative / (sd * root);
     }
   }
 };
 
-/// z = d exp(σ0 n): ln z ~ N(ln d, σ0²) (physical RSS).
+/// z = d exp(σ_r n): ln z ~ N(ln d, σ_r²) (physical RSS). Its spread has σ_m = 0.
 struct Lognormal {
   static constexpr int kLeastSquares = 1;
   static constexpr int kExactXi = 0;
   /// Whether z is a range it draws: z > 0 (ln z).
   static bool is_reading(double z) { return std::isfinite(z) && z > 0.0; }
-  static double draw(double d, double s0, double n) { return d * std::exp(s0 * n); }
-  static double log_density(double z, double d, double s0, double& dlnf_dd) {
+  static double draw(double d, const Spread& s, double n) { return d * std::exp(s.relative * n); }
+  static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
+    const double s0 = s.relative;
     const double r = std::log(z) - std::log(d);
     dlnf_dd = r / (s0 * s0 * d);
     return -0.5 * std::log(2.0 * std::numbers::pi) - std::log(s0 * z) - r * r / (2.0 * s0 * s0);
   }
-  static Residual scoring(double z, double d, double s0) {
+  static Residual scoring(double z, double d, const Spread& s) {
     Residual out;
-    out.r = (std::log(z) - std::log(d)) / s0;
-    out.dr_dd = -1.0 / (s0 * d);
+    out.r = (std::log(z) - std::log(d)) / s.relative;
+    out.dr_dd = -1.0 / (s.relative * d);
     return out;
   }
-  static Residual reference(double z, double d, double s0, double) { return scoring(z, d, s0); }
+  static Residual reference(double z, double d, const Spread& s, double) { return scoring(z, d, s); }
+  static double log_scale(double z, const Spread&) { return std::log(z); }
   template <class Robust>
-  static void least_squares(double, double log_z, double d, double s0, const Robust& robust, double* r, double* dr) {
+  static void least_squares(double, double log_z, double d, const Spread& s, const Robust& robust, double* r,
+                            double* dr) {
     double k = 1.0;
-    r[0] = robust((log_z - std::log(d)) / s0, k);
-    dr[0] = -k / (s0 * d);
+    r[0] = robust((log_z - std::log(d)) / s.relative, k);
+    dr[0] = -k / (s.relative * d);
   }
 };
 
-/// The bound's A = (1 + 2ξσ0²) / (σ0² d²) of a link at squared distance d2 (see the header).
-inline double information(double d2, double s0, int xi) { return (1.0 + 2.0 * xi * s0 * s0) / (s0 * s0 * d2); }
+/// The bound's A = (1 + 2ξσ_r²) / σ(d)² of a link at squared distance d2 (see the header);
+/// without σ_m no square root is taken.
+inline double information(double d2, const Spread& s, int xi) {
+  const double numerator = 1.0 + 2.0 * xi * s.relative * s.relative;
+  if (s.sigma_m == 0.0) return numerator / (s.relative * s.relative * d2);
+  const double sd = s.at(std::sqrt(d2));
+  return numerator / (sd * sd);
+}
 
 /// f(law) for the law of `noise` (Gaussian{} or Lognormal{}).
 template <class F>
