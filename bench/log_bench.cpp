@@ -28,7 +28,7 @@ std::string log_text(const Scenario& s, int epochs, long long& lines) {
   const int nodes = s.uav_count() + 1;
   Received z;
   for (int a = 0; a < nodes; ++a)
-    for (int b = a + 1; b < nodes; ++b) z.links.push_back({a, b, std::nullopt});
+    for (int b = a + 1; b < nodes; ++b) z.links.push_back({a, b, std::nullopt, std::nullopt});
   z.range.resize(static_cast<Eigen::Index>(z.links.size()));
   const Points world = s.with_user(s.start);
   const RelativeFrame frame = *relative_frame(world);

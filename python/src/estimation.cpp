@@ -1,6 +1,7 @@
 // Estimators of the closed loop (estimation/estimator.h, ekf.h, smoother.h, ml.h), the snapshot localizer
 // (estimation/localizer.h) and estimation over measurement logs (io/measurement_log.h,
 // sim/replay.h). A Python subclass of skein.Estimator is a C++ Estimator (PyEstimator below).
+#include <cmath>
 #include <pybind11/stl/filesystem.h>
 
 #include <filesystem>
@@ -119,22 +120,33 @@ void bind_inputs(py::module_& m) {
                        "One step's measurements as an estimator receives them (estimation/estimator.h): node pairs, "
                        "ranges, bearings, and the radio's own LOS verdicts where it gives them.")
       .def(py::init([](const py::object& pairs, const py::object& range, const py::object& bearing,
-                       const py::object& reported_los) {
+                       const py::object& reported_los, const py::object& range_sigma) {
              Received z;
-             for (const Link& l : links_from_arrays(pairs, py::none())) z.links.push_back({l.i, l.j, std::nullopt});
+             for (const Link& l : links_from_arrays(pairs, py::none()))
+               z.links.push_back({l.i, l.j, std::nullopt, std::nullopt});
              if (!reported_los.is_none()) {
                const auto flags = reported_los.cast<std::vector<std::optional<bool>>>();
                if (flags.size() != z.links.size()) throw py::value_error("reported_los: one entry per link expected");
                for (std::size_t l = 0; l < flags.size(); ++l) z.links[l].reported_los = flags[l];
+             }
+             if (!range_sigma.is_none()) {
+               const auto sigmas = range_sigma.cast<std::vector<std::optional<double>>>();
+               if (sigmas.size() != z.links.size()) throw py::value_error("range_sigma: one entry per link expected");
+               for (std::size_t l = 0; l < sigmas.size(); ++l) {
+                 if (sigmas[l] && !(std::isfinite(*sigmas[l]) && *sigmas[l] > 0.0))
+                   throw py::value_error("range_sigma: each entry a standard deviation in m > 0, or None");
+                 z.links[l].sigma_m = sigmas[l];
+               }
              }
              if (!range.is_none()) z.range = range.cast<Eigen::VectorXd>();
              if (!bearing.is_none()) z.bearing = bearing.cast<Eigen::MatrixXd>();
              return z;
            }),
            py::arg("links"), py::arg("range") = py::none(), py::arg("bearing") = py::none(),
-           py::arg("reported_los") = py::none(),
+           py::arg("reported_los") = py::none(), py::arg("range_sigma") = py::none(),
            "links: (L, 2) node pairs i < j; range: L ranges [m] (ranging); bearing: (D−1) × L angles [rad] "
-           "(bearing); reported_los: L entries True/False/None.")
+           "(bearing); reported_los: L entries True/False/None; range_sigma: L per-reading standard deviations "
+           "[m] or None (the gaussian law's, overriding the scenario's spread).")
       .def_property_readonly("links", [](const Received& z) { return pairs_of(z.links); }, "(L, 2) node pairs i < j.")
       .def_property_readonly(
           "reported_los",
@@ -144,6 +156,14 @@ void bind_inputs(py::module_& m) {
             return f;
           },
           "Per link the radio's LOS verdict, None when it gives none.")
+      .def_property_readonly(
+          "range_sigma",
+          [](const Received& z) {
+            std::vector<std::optional<double>> s;
+            for (const auto& l : z.links) s.push_back(l.sigma_m);
+            return s;
+          },
+          "Per link the range reading's own σ [m], None when the radio gives none.")
       .def_readonly("range", &Received::range, "Ranges per link [m]; empty without ranging.")
       .def_readonly("bearing", &Received::bearing, "(D−1) × L angles [rad]; empty without bearing.");
 

@@ -203,7 +203,7 @@ void accumulate(const Points& nodes, const std::vector<Link>& links, const Senso
     if (model.ranging()) {
       // A gᵀg with g = ∂d/∂p_i = Δᵀ/d (observation.h's range) and A = (1 + 2ξσ_r²)/σ(d)²
       // (erratum 1, range_law.h), evaluated as (A/d²) ΔΔᵀ: one division per link.
-      const double a = range_law::information(d2, model.spread(link.los), model.xi);
+      const double a = range_law::information(d2, model.spread(link), model.xi);
       info.noalias() += (a / d2) * delta * delta.transpose();
     }
     if (model.bearing() && link.los && bearing_defined(delta, tolerance)) {

@@ -147,7 +147,7 @@ LinkData link_data(const Measurements& z, std::size_t l, const SensorModel& mode
   if (model.ranging() && usable.range[l]) {
     data.range_law = model.noise;
     data.z = z.range[e];
-    data.spread = model.spread(link.los);
+    data.spread = model.spread(link);
     data.log_scale = range_law::visit(model.noise, [&](auto law) { return law.log_scale(data.z, data.spread); });
     data.huber = options.robust ? options.robust_scale : 0.0;
   }

@@ -110,7 +110,7 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
       const double zr = z.range[e];
       if (is_range_reading(zr, model.noise)) {
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
-        const range_law::Residual rr = range_residual(zr, d, model.spread(link.los), model.noise, exact, [&] {
+        const range_law::Residual rr = range_residual(zr, d, model.spread(link), model.noise, exact, [&] {
           return (reference.col(link.i) - reference.col(link.j)).norm();
         });
         add(l, 0, link.i, link.j, V(rr.dr_dd * jacobian.transpose()), rr.r, rr.half_square ? 0.5 * rr.r * rr.r : rr.cost);

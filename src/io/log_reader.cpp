@@ -86,7 +86,7 @@ namespace {
 
 using internal::LineReader;
 
-constexpr std::size_t kMeasurementFields = 7;
+constexpr std::size_t kMeasurementFields = 8;  ///< version 2's; version 1 has no sigma
 constexpr std::size_t kCommandFields = 6;
 
 /// A line's fields split at commas (at most `max` + 1 are kept: more is an error anyway).
@@ -132,25 +132,40 @@ struct LineProblem {
   std::string key, message;
 };
 
-/// Checks the version line and the header (comments and blank lines before the header
-/// allowed); throws InputError: a file that is not such a log is refused even with skip_bad.
-void read_preamble(LineReader& lines, const std::string& source, const char* version_line, const char* header,
-                   const char* what) {
+/// One version of a log: its first line and its header.
+struct LogVersion {
+  const char* version_line;
+  const char* header;
+};
+constexpr LogVersion kMeasurementVersions[] = {{kMeasurementLogVersion1Line, kMeasurementLogVersion1Header},
+                                               {kMeasurementLogVersionLine, kMeasurementLogHeader}};
+constexpr LogVersion kCommandVersions[] = {{kCommandLogVersionLine, kCommandLogHeader}};
+
+/// Checks the version line (one of `versions`, the last the newest) and its header (comments
+/// and blank lines before the header allowed); the index of the version read. Throws
+/// InputError: a file that is not such a log is refused even with skip_bad.
+template <std::size_t V>
+std::size_t read_preamble(LineReader& lines, const std::string& source, const LogVersion (&versions)[V],
+                          const char* what) {
   std::string_view line;
   const auto where = [&] { return fmt::format("{}:{}", source, lines.number()); };
+  const char* newest = versions[V - 1].version_line;
   if (!lines.next(line))
-    throw InputError(source, "", fmt::format("empty file; expected a {} log starting with `{}`", what, version_line));
-  if (line != version_line) {
-    const std::string prefix = std::string(version_line, std::strlen(version_line) - 1);  // "# skein measurements "
+    throw InputError(source, "", fmt::format("empty file; expected a {} log starting with `{}`", what, newest));
+  std::size_t v = 0;
+  while (v < V && line != versions[v].version_line) ++v;
+  if (v == V) {
+    const std::string prefix = std::string(newest, std::strlen(newest) - 1);  // "# skein measurements "
     if (line.substr(0, prefix.size()) == prefix)
       throw InputError(where(), "",
-                       fmt::format("unsupported version {} of the {} log; this skein reads `{}`",
-                                   shown(line.substr(prefix.size())), what, version_line));
-    throw InputError(where(), "", fmt::format("expected the version line `{}`, got {}", version_line, shown(line)));
+                       fmt::format("unsupported version {} of the {} log; this skein reads versions 1 to {} (`{}`)",
+                                   shown(line.substr(prefix.size())), what, V, newest));
+    throw InputError(where(), "", fmt::format("expected the version line `{}`, got {}", newest, shown(line)));
   }
+  const char* header = versions[v].header;
   while (lines.next(line)) {
     if (line.empty() || line.front() == '#') continue;
-    if (trim(line) == header) return;
+    if (trim(line) == header) return v;
     throw InputError(where(), "", fmt::format("expected the header `{}`, got {}", header, shown(line)));
   }
   throw InputError(source, "", fmt::format("the file ends before the header `{}`", header));
@@ -191,6 +206,7 @@ struct MeasurementLogReader::State {
   Reading pending_reading;
   long long pending_line = 0;
   std::vector<long long> epoch_lines;  ///< line of each reading given to the assembler this epoch
+  std::size_t fields = kMeasurementFields;  ///< the version's columns (7 in version 1)
   std::vector<ReadingProblem> incomplete;
   std::vector<std::size_t> dropped;
   long long epochs = 0;
@@ -209,9 +225,11 @@ struct MeasurementLogReader::State {
   std::optional<LineProblem> parse(std::string_view line, int& k, double& t, Reading& r) const {
     std::string_view f[kMeasurementFields + 1];
     const std::size_t n = split(line, f, kMeasurementFields);
-    if (n != kMeasurementFields && n != kMeasurementFields - 1)
-      return LineProblem{"", fmt::format("expected {} comma-separated fields ({}), got {}", kMeasurementFields,
-                                         kMeasurementLogHeader, n)};
+    if (n < 6 || n > fields)
+      return LineProblem{"", fmt::format("expected {} comma-separated fields ({}), got {}", fields,
+                                         fields == kMeasurementFields ? kMeasurementLogHeader
+                                                                      : kMeasurementLogVersion1Header,
+                                         n)};
     long long kk = 0, i = 0, j = 0;
     if (!parse_int(f[0], kk) || kk < 0 || kk > INT_MAX)
       return LineProblem{"k", fmt::format("expected an epoch number, an integer in 0..{}, got {}", INT_MAX, shown(f[0]))};
@@ -226,11 +244,19 @@ struct MeasurementLogReader::State {
       return LineProblem{"kind", fmt::format("unknown kind {}; expected one of {}", shown(f[4]), reading_kind_names())};
     if (!parse_double(f[5], r.value))
       return LineProblem{"value", fmt::format("expected a number, got {}", shown(f[5]))};
-    const std::string_view los = n == kMeasurementFields ? trim(f[6]) : std::string_view();
+    const std::string_view los = n > 6 ? trim(f[6]) : std::string_view();
     if (los.empty()) r.los.reset();
     else if (los == "1" || los == "los") r.los = true;
     else if (los == "0" || los == "nlos") r.los = false;
     else return LineProblem{"los", fmt::format("expected an empty field, 1 or los, 0 or nlos, got {}", shown(los))};
+    const std::string_view sigma = n > 7 ? trim(f[7]) : std::string_view();
+    r.sigma.reset();
+    if (!sigma.empty()) {
+      double value = 0.0;
+      if (!parse_double(sigma, value))
+        return LineProblem{"sigma", fmt::format("expected an empty field or a standard deviation in m, got {}", shown(sigma))};
+      r.sigma = value;
+    }
     k = static_cast<int>(kk);
     r.i = static_cast<int>(i);
     r.j = static_cast<int>(j);
@@ -262,7 +288,7 @@ struct MeasurementLogReader::State {
 MeasurementLogReader::MeasurementLogReader(std::istream& in, std::string source, ReadingsModel model,
                                            LogReaderOptions options)
     : state_(std::make_unique<State>(in, std::move(source), std::move(model), options)) {
-  read_preamble(*state_->lines, state_->source, kMeasurementLogVersionLine, kMeasurementLogHeader, "measurement");
+  if (read_preamble(*state_->lines, state_->source, kMeasurementVersions, "measurement") == 0) state_->fields = 7;
 }
 
 MeasurementLogReader::MeasurementLogReader(const std::filesystem::path& file, ReadingsModel model,
@@ -270,7 +296,7 @@ MeasurementLogReader::MeasurementLogReader(const std::filesystem::path& file, Re
   auto in = open_file(file);
   state_ = std::make_unique<State>(*in, file.string(), std::move(model), options);
   state_->owned = std::move(in);
-  read_preamble(*state_->lines, state_->source, kMeasurementLogVersionLine, kMeasurementLogHeader, "measurement");
+  if (read_preamble(*state_->lines, state_->source, kMeasurementVersions, "measurement") == 0) state_->fields = 7;
 }
 
 MeasurementLogReader::~MeasurementLogReader() = default;
@@ -427,7 +453,7 @@ struct CommandLogReader::State {
 CommandLogReader::CommandLogReader(std::istream& in, std::string source, int dimension, int uav_count,
                                    LogReaderOptions options)
     : state_(std::make_unique<State>(in, std::move(source), dimension, uav_count, options)) {
-  read_preamble(*state_->lines, state_->source, kCommandLogVersionLine, kCommandLogHeader, "command");
+  read_preamble(*state_->lines, state_->source, kCommandVersions, "command");
 }
 
 CommandLogReader::CommandLogReader(const std::filesystem::path& file, int dimension, int uav_count,
@@ -435,7 +461,7 @@ CommandLogReader::CommandLogReader(const std::filesystem::path& file, int dimens
   auto in = open_file(file);
   state_ = std::make_unique<State>(*in, file.string(), dimension, uav_count, options);
   state_->owned = std::move(in);
-  read_preamble(*state_->lines, state_->source, kCommandLogVersionLine, kCommandLogHeader, "command");
+  read_preamble(*state_->lines, state_->source, kCommandVersions, "command");
 }
 
 CommandLogReader::~CommandLogReader() = default;

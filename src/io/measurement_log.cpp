@@ -36,8 +36,11 @@ void MeasurementLogWriter::write(int k, double t_s, const Received& z, double ba
 void MeasurementLogWriter::write(int k, double t_s, const std::vector<Reading>& readings) {
   buffer_.clear();
   auto it = std::back_inserter(buffer_);
-  for (const Reading& r : readings)
-    fmt::format_to(it, "{},{},{},{},{},{},{}\n", k, t_s, r.i, r.j, to_string(r.kind), r.value, los_field(r.los));
+  for (const Reading& r : readings) {
+    fmt::format_to(it, "{},{},{},{},{},{},{},", k, t_s, r.i, r.j, to_string(r.kind), r.value, los_field(r.los));
+    if (r.sigma) fmt::format_to(it, "{}", *r.sigma);
+    buffer_ += '\n';
+  }
   put(out_, buffer_, "measurement");
   if (options_.flush_each_epoch) flush();
 }

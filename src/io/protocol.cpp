@@ -58,11 +58,11 @@ Vec vector_of(const Json& v, int dimension, const std::string& source, const std
   return out;
 }
 
-constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los"};
+constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sigma"};
 
 Reading reading_of(const Json& row, int uav_count, const std::string& source, const std::string& key) {
-  if (!row.is_array() || row.size() < 4 || row.size() > 5)
-    bad(source, key, fmt::format("expected a row [i, j, kind, value, los], got {}",
+  if (!row.is_array() || row.size() < 4 || row.size() > 6)
+    bad(source, key, fmt::format("expected a row [i, j, kind, value, los, sigma] (los and sigma optional), got {}",
                                  row.is_array() ? fmt::format("{} entries", row.size()) : type_name(row)));
   auto field = [&](int f) { return fmt::format("{}.{}", key, kReadingFields[f]); };
   Reading r;
@@ -82,7 +82,7 @@ Reading reading_of(const Json& row, int uav_count, const std::string& source, co
   } else {
     bad(source, field(3), fmt::format("expected a number (null for NaN), got {}", type_name(row[3])));
   }
-  if (row.size() == 5 && !row[4].is_null()) {
+  if (row.size() >= 5 && !row[4].is_null()) {
     const Json& los = row[4];
     if (los.is_boolean()) {
       r.los = los.get<bool>();
@@ -91,6 +91,10 @@ Reading reading_of(const Json& row, int uav_count, const std::string& source, co
     } else {
       bad(source, field(4), fmt::format("expected true, false, \"los\", \"nlos\" or null, got {}", shown(los)));
     }
+  }
+  if (row.size() == 6 && !row[5].is_null()) {  // its domain is the conversion's to check
+    if (!row[5].is_number()) bad(source, field(5), fmt::format("expected a number [m] or null, got {}", type_name(row[5])));
+    r.sigma = row[5].get<double>();
   }
   return r;
 }
@@ -108,7 +112,7 @@ void pose_readings(const Json& pose, int dimension, const std::string& source, s
     const Vec v = vector_of(pose[axes[a]], dimension, source, "pose." + axes[a]);
     // origin_x_m, origin_y_m, origin_z_m (and the axes alike) are consecutive kinds.
     for (int d = 0; d < dimension; ++d)
-      out.push_back({0, 0, static_cast<ReadingKind>(static_cast<int>(first[a]) + d), v[d], std::nullopt});
+      out.push_back({0, 0, static_cast<ReadingKind>(static_cast<int>(first[a]) + d), v[d], std::nullopt, std::nullopt});
   }
 }
 

@@ -93,6 +93,7 @@ struct Pair {
   int a = 0, b = 0;  ///< a < b
   std::optional<double> range, azimuth, elevation;
   std::optional<bool> los;
+  std::optional<double> sigma;        ///< its range reading's own σ [m]
   std::size_t first = 0;              ///< index of its first reading
   std::vector<std::size_t> readings;  ///< indices of its readings (for dropping)
 };
@@ -144,6 +145,7 @@ struct EpochAssembler::State {
     p.azimuth.reset();
     p.elevation.reset();
     p.los.reset();
+    p.sigma.reset();
     p.first = index;
     p.readings.clear();
     insert(a, b, static_cast<int>(used));
@@ -207,7 +209,7 @@ std::optional<double> EpochAssembler::State::write_links(std::size_t links, Rece
   for (std::size_t p = 0; p < used; ++p) {
     const Pair& pair = pairs[p];
     if (pair.first == kLeftOut) continue;
-    z.links[l] = ReceivedLink{pair.a, pair.b, pair.los};
+    z.links[l] = ReceivedLink{pair.a, pair.b, pair.los, pair.sigma};
     if (ranging) z.range[static_cast<Eigen::Index>(l)] = *pair.range;
     if (bearing) {
       z.bearing(0, static_cast<Eigen::Index>(l)) = *pair.azimuth;
@@ -420,6 +422,15 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
                    fmt::format("a {} reading, but the scenario measures ranges only (sensing.model: ranging)", kind));
   if (r.los && (is_pose(r.kind) || r.kind == ReadingKind::baseline_m))
     return problem(index, "los", fmt::format("a {} row carries no LOS flag; expected an empty los", kind));
+  if (r.sigma) {
+    if (r.kind != ReadingKind::range_m)
+      return problem(index, "sigma", fmt::format("only a range_m reading carries a sigma [m], got one on a row of kind {}", kind));
+    if (!(std::isfinite(*r.sigma) && *r.sigma > 0.0))
+      return problem(index, "sigma", fmt::format("expected a standard deviation in m greater than 0, got {}", *r.sigma));
+    if (m.noise == RangingNoise::lognormal)
+      return problem(index, "sigma",
+                     "a per-reading sigma is the gaussian law's (z ~ N(d, σ²)); sensing.ranging.noise is lognormal");
+  }
   return std::nullopt;
 }
 
@@ -473,6 +484,7 @@ std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
   if (!pair) pair = &s.new_pair(a, b, index);
   pair->*slot = value;
   if (r.los) pair->los = r.los;
+  if (r.sigma) pair->sigma = r.sigma;
   pair->readings.push_back(index);
   return std::nullopt;
 }
@@ -519,24 +531,24 @@ void epoch_readings(const Received& z, double baseline_m, const RelativeFrame& f
     const ReceivedLink& link = z.links[l];
     const auto c = static_cast<Eigen::Index>(l);
     // Row (b, a): the direction from b toward a, the internal convention as it stands.
-    if (z.range.size() > 0) out.push_back({link.j, link.i, ReadingKind::range_m, z.range[c], link.reported_los});
+    if (z.range.size() > 0) out.push_back({link.j, link.i, ReadingKind::range_m, z.range[c], link.reported_los, link.sigma_m});
     if (z.bearing.size() > 0) {
-      out.push_back({link.j, link.i, ReadingKind::azimuth_rad, z.bearing(0, c), link.reported_los});
+      out.push_back({link.j, link.i, ReadingKind::azimuth_rad, z.bearing(0, c), link.reported_los, std::nullopt});
       if (z.bearing.rows() > 1)
-        out.push_back({link.j, link.i, ReadingKind::elevation_rad, z.bearing(1, c), link.reported_los});
+        out.push_back({link.j, link.i, ReadingKind::elevation_rad, z.bearing(1, c), link.reported_los, std::nullopt});
     }
   }
-  out.push_back({0, 1, ReadingKind::baseline_m, baseline_m, std::nullopt});
+  out.push_back({0, 1, ReadingKind::baseline_m, baseline_m, std::nullopt, std::nullopt});
   const auto origin = static_cast<int>(ReadingKind::origin_x_m);
   const auto axis_x = static_cast<int>(ReadingKind::axis_x_x);
   const auto axis_y = static_cast<int>(ReadingKind::axis_y_x);
   for (Eigen::Index c = 0; c < dim; ++c)
-    out.push_back({0, 0, static_cast<ReadingKind>(origin + c), frame.origin[c], std::nullopt});
+    out.push_back({0, 0, static_cast<ReadingKind>(origin + c), frame.origin[c], std::nullopt, std::nullopt});
   for (Eigen::Index c = 0; c < dim; ++c)
-    out.push_back({0, 0, static_cast<ReadingKind>(axis_x + c), frame.rotation(0, c), std::nullopt});
+    out.push_back({0, 0, static_cast<ReadingKind>(axis_x + c), frame.rotation(0, c), std::nullopt, std::nullopt});
   if (dim == 3)
     for (Eigen::Index c = 0; c < dim; ++c)
-      out.push_back({0, 0, static_cast<ReadingKind>(axis_y + c), frame.rotation(1, c), std::nullopt});
+      out.push_back({0, 0, static_cast<ReadingKind>(axis_y + c), frame.rotation(1, c), std::nullopt, std::nullopt});
 }
 
 }  // namespace skein

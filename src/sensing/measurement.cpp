@@ -132,7 +132,7 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
     const auto delta = nodes.col(link.i) - nodes.col(link.j);
     if (model.ranging()) {
       const double d = range(delta);
-      const range_law::Spread& s = model.spread(link.los);
+      const range_law::Spread s = model.spread(link);
       const double n = normal(rng);
       z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n); });
     }
@@ -165,7 +165,7 @@ double log_likelihood_d(const Measurements& z, const Points& nodes, const Sensor
     if (d < kCoincident) continue;
     if (model.ranging() && z.range.size() > 0) {
       double dlnf_dd = 0.0;
-      const range_law::Spread& s = model.spread(link.los);
+      const range_law::Spread s = model.spread(link);
       total += range_law::visit(model.noise, [&](auto law) { return law.log_density(z.range[e], d, s, dlnf_dd); });
       if (gradient_out) add_gradient(link, dlnf_dd * range_jacobian);
     }

@@ -1,10 +1,16 @@
 #include "skein/sensing/received.h"
 
+#include <cmath>
+#include <limits>
+
 namespace skein {
 
 void receive(const Measurements& z, Received& out) {
   out.links.resize(z.links.size());
-  for (std::size_t l = 0; l < z.links.size(); ++l) out.links[l] = {z.links[l].i, z.links[l].j, std::nullopt};
+  for (std::size_t l = 0; l < z.links.size(); ++l) {
+    const Link& k = z.links[l];
+    out.links[l] = {k.i, k.j, std::nullopt, std::isnan(k.sigma_m) ? std::nullopt : std::optional<double>(k.sigma_m)};
+  }
   out.range = z.range;
   out.bearing = z.bearing;
 }
@@ -22,7 +28,7 @@ Measurements with_predicted_los(const Received& z, const Points& predicted, cons
     bool los = true;
     if (r.reported_los) los = *r.reported_los;
     else if (map) los = line_of_sight(world.col(r.i), world.col(r.j), obstacles);
-    m.links[l] = {r.i, r.j, los};
+    m.links[l] = {r.i, r.j, los, r.sigma_m.value_or(std::numeric_limits<double>::quiet_NaN())};
   }
   return m;
 }

@@ -69,7 +69,7 @@ std::vector<std::string> rows(const fs::path& file) {
 TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   const fs::path& logs = simulated_logs();
   for (const char* trial : {"trial-0000", "trial-0001"}) {
-    EXPECT_EQ(read(logs / trial / "measurements.csv").rfind("# skein measurements 1\nk,t_s,i,j,kind,value,los\n", 0), 0u);
+    EXPECT_EQ(read(logs / trial / "measurements.csv").rfind("# skein measurements 2\nk,t_s,i,j,kind,value,los,sigma\n", 0), 0u);
     EXPECT_EQ(read(logs / trial / "commands.csv").rfind("# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n", 0), 0u);
   }
   const fs::path out = fresh_dir("track");
@@ -163,7 +163,7 @@ TEST(CliLogs, BadLogLinesExitTwoWithFileLineAndWhatWasExpected) {
   };
   // Line 10 is inside epoch 0 (its 45 pairs, then the baseline and the pose).
   const std::vector<Case> cases = {
-      {"0,0,2,1,range_m\n", ":11: expected 7 comma-separated fields"},
+      {"0,0,2,1,range_m\n", ":11: expected 8 comma-separated fields"},
       {"0,0,12,1,range_m,2,\n", ":11: i: unknown node id 12: expected 0 (the user) or a UAV 1..9"},
       {"0,0,7,8,range_m,nan,\n", ":11: value: expected a finite range_m value, got nan"},
       {"0,0,2,0,range_m,2,\n", ":11: kind: duplicate pair: (0, 2) already carries a range"},

@@ -233,6 +233,37 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
         }
 }
 
+// A range's own σ (Link::sigma_m, a radio's per-reading σ) overrides the law's spread: under
+// a flat time-of-flight spread σ_m, readings that each say 2 σ_m leave the weighted least
+// squares' minimizer where it was and quadruple its covariance; one reading given a huge σ
+// drops out of the fit.
+TEST(LocalizerPerReadingSigma, OverridesTheLawsSpread) {
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.sigma_m = 0.2;
+  s.ranging.sigma_per_m = 0.0;
+  const SensorModel m = SensorModel::from(s);
+  const Points nodes = random_geometry(4);
+  const std::vector<Link> links = all_links(nodes, {});
+  std::mt19937_64 rng(3);
+  const Measurements z = measure(nodes, links, m, rng);
+  Measurements doubled = z;
+  for (Link& l : doubled.links) l.sigma_m = 0.4;
+  const LocalizerResult plain = localize_ml(z, m, problem_of(nodes, {}, &nodes));
+  const LocalizerResult own = localize_ml(doubled, m, problem_of(nodes, {}, &nodes));
+  EXPECT_LT((own.positions - plain.positions).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT(test::relative_error(own.covariance, 4.0 * plain.covariance), 1e-4);
+  // One range made 10 m long with σ = 10⁴ m: the estimate barely moves; with the law's σ it moves.
+  Measurements outlier = z, flagged = z;
+  outlier.range[3] += 10.0;
+  flagged.range[3] += 10.0;
+  flagged.links[3].sigma_m = 1e4;
+  const double moved = (localize_ml(outlier, m, problem_of(nodes, {}, &nodes)).positions - plain.positions).norm();
+  const double kept = (localize_ml(flagged, m, problem_of(nodes, {}, &nodes)).positions - plain.positions).norm();
+  EXPECT_GT(moved, 0.1);
+  EXPECT_LT(kept, 0.2 * moved);
+}
+
 // ---------------------------------------------------------------------------------------
 // 2. Classical MDS.
 

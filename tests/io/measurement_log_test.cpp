@@ -65,7 +65,7 @@ TEST(MeasurementLogReader, ReadsBackWhatTheWriterWroteBitForBit) {
     Received z;
     for (int a = 0; a <= 4; ++a)
       for (int b = a + 1; b <= 4; ++b)
-        if (rng() % 4 != 0) z.links.push_back({a, b, rng() % 2 ? std::nullopt : std::optional<bool>(rng() % 2 == 0)});
+        if (rng() % 4 != 0) z.links.push_back({a, b, rng() % 2 ? std::nullopt : std::optional<bool>(rng() % 2 == 0), std::nullopt});
     const auto l = static_cast<Eigen::Index>(z.links.size());
     z.range = Eigen::VectorXd::NullaryExpr(l, [&] { return std::exp(n01(rng)); });
     z.bearing = Eigen::MatrixXd::NullaryExpr(1, l, [&] { return std::remainder(n01(rng) * 3.0, 6.283185307179586); });
@@ -123,6 +123,42 @@ TEST(MeasurementLogReader, CommentsBlankLinesCrlfAndAMissingLosField) {
 // The (0, 1) range stands in for the baseline only when positive: a gaussian-law reading of
 // 0 m or less is kept as a range, and the epoch keeps the previous baseline (the launch's 2 m
 // here), so its frame is defined (found by the log fuzzer).
+// Version 2: a range's own σ in the sigma column reaches the estimator's input; version 1
+// (kHead) has none.
+TEST(MeasurementLogReader, VersionTwoCarriesEachRangesOwnSigma) {
+  const char* head = "# skein measurements 2\nk,t_s,i,j,kind,value,los,sigma\n";
+  const std::vector<Epoch> e = read_all(std::string(head) +
+                                        "0,0,2,1,range_m,4.5,,0.12\n"
+                                        "0,0,3,1,range_m,2.5,nlos,\n"
+                                        "0,0,3,2,range_m,2.25\n");
+  ASSERT_EQ(e.size(), 1u);
+  ASSERT_EQ(e[0].z.links.size(), 3u);
+  EXPECT_EQ(e[0].z.links[0].sigma_m, std::optional<double>(0.12));
+  EXPECT_FALSE(e[0].z.links[1].sigma_m);
+  EXPECT_FALSE(e[0].z.links[2].sigma_m);
+  EXPECT_EQ(e[0].z.links[1].reported_los, std::optional<bool>(false));
+  struct Case {
+    std::string lines, model, where, text;
+  };
+  const std::vector<Case> bad = {
+      {"0,0,2,1,range_m,1,,x\n", "ranging", "m.csv:3: sigma: ", "expected an empty field or a standard deviation"},
+      {"0,0,2,1,range_m,1,,0\n", "ranging", "m.csv:3: sigma: ", "greater than 0, got 0"},
+      {"0,0,2,1,range_m,1,,-0.1\n", "ranging", "m.csv:3: sigma: ", "greater than 0"},
+      {"0,0,2,1,range_m,1,,inf\n", "ranging", "m.csv:3: sigma: ", "greater than 0"},
+      {"0,0,2,1,azimuth_rad,1,,0.1\n", "bearing", "m.csv:3: sigma: ", "only a range_m reading carries a sigma [m], got one on a row of kind azimuth_rad"},
+      {"0,0,0,1,baseline_m,2,,0.1\n", "ranging", "m.csv:3: sigma: ", "got one on a row of kind baseline_m"},
+      {"0,0,2,1,range_m,1,,0.1,9\n", "ranging", "m.csv:3: ", "expected 8 comma-separated fields"},
+  };
+  for (const Case& c : bad) {
+    const std::string what = refusal(head + c.lines, c.model);
+    EXPECT_EQ(what.find(c.where), 0u) << what << "\n  expected at " << c.where;
+    EXPECT_NE(what.find(c.text), std::string::npos) << what << "\n  expected: " << c.text;
+  }
+  // A version-1 line has no eighth field.
+  EXPECT_NE(refusal(std::string(kHead) + "0,0,2,1,range_m,1,,0.1\n").find("m.csv:3: expected 7 comma-separated fields"),
+            std::string::npos);
+}
+
 TEST(MeasurementLogReader, ANonPositiveRangeToUavOneKeepsThePreviousBaseline) {
   const std::vector<Epoch> e = read_all(std::string(kHead) +
                                         "0,0,1,0,range_m,0,\n"
@@ -138,9 +174,14 @@ TEST(MeasurementLogReader, ANonPositiveRangeToUavOneKeepsThePreviousBaseline) {
 }
 
 TEST(MeasurementLogReader, RefusesAFileThatIsNotALogOfThisVersion) {
-  EXPECT_NE(refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 1`"),
+  EXPECT_NE(refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 2`"),
             std::string::npos);
-  EXPECT_NE(refusal("# skein measurements 2\nk,t_s,i,j,kind,value,los\n").find("m.csv:1: unsupported version `2`"),
+  EXPECT_NE(refusal("# skein measurements 3\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:1: unsupported version `3`"),
+            std::string::npos);
+  // Each version with its own header: version 1 has no sigma column, version 2 has it.
+  EXPECT_NE(refusal("# skein measurements 2\nk,t_s,i,j,kind,value,los\n").find("m.csv:2: expected the header"),
+            std::string::npos);
+  EXPECT_NE(refusal("# skein measurements 1\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:2: expected the header"),
             std::string::npos);
   EXPECT_NE(refusal("k,t_s,i,j,kind,value,los\n").find("m.csv:1: expected the version line"), std::string::npos);
   EXPECT_NE(refusal("# skein measurements 1\nk,t,i,j,kind,value,los\n").find("m.csv:2: expected the header"),

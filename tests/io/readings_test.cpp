@@ -62,7 +62,7 @@ std::string refusal(const ReadingsModel& m, const std::vector<Reading>& readings
 }
 
 Reading rd(int i, int j, ReadingKind kind, double v, std::optional<bool> los = std::nullopt) {
-  return {i, j, kind, v, los};
+  return {i, j, kind, v, los, std::nullopt};
 }
 
 Reading range(int i, int j, double v, std::optional<bool> los = std::nullopt) {
@@ -335,7 +335,7 @@ Received random_received(int dimension, SensingModel model, int nodes, std::mt19
   for (int a = 0; a < nodes; ++a)
     for (int b = a + 1; b < nodes; ++b) {
       const int roll = static_cast<int>(rng() % 3);
-      z.links.push_back({a, b, roll == 0 ? std::nullopt : std::optional<bool>(roll == 1)});
+      z.links.push_back({a, b, roll == 0 ? std::nullopt : std::optional<bool>(roll == 1), std::nullopt});
     }
   const auto l = static_cast<Eigen::Index>(z.links.size());
   if (model != SensingModel::bearing) {
@@ -395,7 +395,7 @@ TEST(Readings, WriterRowsConvertBackBitForBit) {
 
 TEST(MeasurementLogWriter, WritesTheVersionHeaderAndOneRowPerReading) {
   Received z;
-  z.links = {{1, 2, std::nullopt}, {0, 3, true}};
+  z.links = {{1, 2, std::nullopt, std::nullopt}, {0, 3, true, 0.25}};
   z.range = (Eigen::VectorXd(2) << 4.021283716, 0.1).finished();
   RelativeFrame f;
   f.origin = (Vec(2) << 1.5, -2.0).finished();
@@ -404,15 +404,15 @@ TEST(MeasurementLogWriter, WritesTheVersionHeaderAndOneRowPerReading) {
   MeasurementLogWriter w(out);
   w.write(7, 0.7, z, 2.0, f);
   EXPECT_EQ(out.str(),
-            "# skein measurements 1\n"
-            "k,t_s,i,j,kind,value,los\n"
-            "7,0.7,2,1,range_m,4.021283716,\n"
-            "7,0.7,3,0,range_m,0.1,1\n"
-            "7,0.7,0,1,baseline_m,2,\n"
-            "7,0.7,0,0,origin_x_m,1.5,\n"
-            "7,0.7,0,0,origin_y_m,-2,\n"
-            "7,0.7,0,0,axis_x_x,1,\n"
-            "7,0.7,0,0,axis_x_y,0,\n");
+            "# skein measurements 2\n"
+            "k,t_s,i,j,kind,value,los,sigma\n"
+            "7,0.7,2,1,range_m,4.021283716,,\n"
+            "7,0.7,3,0,range_m,0.1,1,0.25\n"
+            "7,0.7,0,1,baseline_m,2,,\n"
+            "7,0.7,0,0,origin_x_m,1.5,,\n"
+            "7,0.7,0,0,origin_y_m,-2,,\n"
+            "7,0.7,0,0,axis_x_x,1,,\n"
+            "7,0.7,0,0,axis_x_y,0,,\n");
 }
 
 TEST(CommandLogWriter, WritesTheUserStepFirstAndEmptyDzIn2D) {

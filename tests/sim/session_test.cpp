@@ -129,6 +129,8 @@ TEST(Session, MalformedMessagesGetAnErrorNamingTheField) {
       {row({2, 1.5, "range_m", 3.0}), ".j: expected an integer, got 1.5"},
       {row({2, 1, "range_m", "3"}), ".value: expected a number (null for NaN), got string"},
       {row({2, 1, "range_m", 3.0, "maybe"}), ".los: expected true, false"},
+      {row({2, 1, "range_m", 3.0, nullptr, "wide"}), ".sigma: expected a number [m] or null, got string"},
+      {row({2, 1, "range_m", 3.0, nullptr, 0.1, 7}), "expected a row [i, j, kind, value, los, sigma]"},
       {with("user_motion", Json::array({0.1})), "message k=0: user_motion: expected an array of 2 numbers"},
       {with("proximity", Json::array({Json::array({10, 0.0, 0.0})})), "message k=0: proximity[0].id: expected an integer in [0, 9]"},
       {with("proximity", Json::array({Json::array({1, 0.0, 0.0}), Json::array({1, 0.0, 0.0})})), "proximity[1].id: node 1 given twice"},
@@ -154,14 +156,18 @@ TEST(Session, BadReadingsAreLeftOutAndNamed) {
   m["readings"].push_back({4, 1, "range_m", -2.0, nullptr});   // negative
   m["readings"].push_back({5, 1, "rss_dbm", -60.0, nullptr});  // no calibration in the scenario
   m["readings"].push_back(m["readings"][0]);                    // duplicate pair
+  m["readings"].push_back({6, 1, "range_m", 3.0, nullptr, -0.1}); // a σ ≤ 0
+  m["readings"].push_back({0, 1, "baseline_m", 2.0, nullptr, 0.1}); // a σ off a range
   const Json r = Json::parse(session.handle(m.dump()));
   ASSERT_EQ(r.at("type"), "estimate") << r.dump();
   const std::vector<std::string> warnings = r.at("warnings");
-  ASSERT_EQ(warnings.size(), 5u) << r.dump();
+  ASSERT_EQ(warnings.size(), 7u) << r.dump();
   for (std::size_t w = 0; w < warnings.size(); ++w)
     EXPECT_NE(warnings[w].find("message k=0: readings[" + std::to_string(rows + w) + "]"), std::string::npos)
         << warnings[w];
-  EXPECT_EQ(session.counters().dropped_readings, 5);
+  EXPECT_NE(warnings[5].find(".sigma: expected a standard deviation in m greater than 0"), std::string::npos);
+  EXPECT_NE(warnings[6].find(".sigma: only a range_m reading carries a sigma"), std::string::npos);
+  EXPECT_EQ(session.counters().dropped_readings, 7);
   for (const Json& u : r.at("uavs"))
     for (const Json& x : u.at("position")) EXPECT_TRUE(std::isfinite(x.get<double>()));
 }

@@ -36,9 +36,13 @@
 
 namespace skein {
 
-/// The first line of each log and the header that follows it.
-inline constexpr const char* kMeasurementLogVersionLine = "# skein measurements 1";
-inline constexpr const char* kMeasurementLogHeader = "k,t_s,i,j,kind,value,los";
+/// The first line of each log and the header that follows it, as the writers write them.
+/// Version 2 of the measurement log adds the `sigma` column (a range's own σ [m]); the
+/// readers read version 1 too.
+inline constexpr const char* kMeasurementLogVersionLine = "# skein measurements 2";
+inline constexpr const char* kMeasurementLogHeader = "k,t_s,i,j,kind,value,los,sigma";
+inline constexpr const char* kMeasurementLogVersion1Line = "# skein measurements 1";
+inline constexpr const char* kMeasurementLogVersion1Header = "k,t_s,i,j,kind,value,los";
 inline constexpr const char* kCommandLogVersionLine = "# skein commands 1";
 inline constexpr const char* kCommandLogHeader = "k,t_s,uav,dx_m,dy_m,dz_m";
 

@@ -14,6 +14,8 @@
 //                    x-axis (the user's baseline toward UAV 1)
 //   elevation_deg/rad (3-D) the elevation from i toward j, in [−π/2, π/2] (a reading may lie
 //                    in [−π, π]: the AOA model's NLOS outliers are uniform on the circle)
+//                    with an optional per-reading σ [m] (Reading::sigma), which overrides the
+//                    scenario's spread for it (the gaussian law's z ~ N(d, σ²))
 //   baseline_m       on the pair (0, 1): the user's distance to UAV 1, which fixes the known
 //                    node at (d₁, 0[, 0]) of the relative frame (core/frame.h)
 //   origin_*_m, axis_x_*, axis_y_* on (0, 0): the frame's pose in the obstacle map (the user's
@@ -83,6 +85,10 @@ struct Reading {
   ReadingKind kind = ReadingKind::range_m;
   double value = 0.0;
   std::optional<bool> los;  ///< the radio's own LOS (true) / NLOS (false) verdict, if it gives one
+  /// A range_m reading's own standard deviation [m], if the radio gives one: it overrides the
+  /// scenario's ranging law for this reading (a gaussian z ~ N(d, σ²); refused under the
+  /// lognormal law).
+  std::optional<double> sigma;
 };
 
 /// One epoch as an estimator takes it (sim/replay.h: estimator_input), owned.

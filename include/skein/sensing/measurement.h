@@ -106,6 +106,9 @@ struct SensorModel {
   bool ranging() const { return model != SensingModel::bearing; }
   bool bearing() const { return model != SensingModel::ranging; }
   const range_law::Spread& spread(bool los) const { return los ? range_los : range_nlos; }
+  /// The spread of `link`'s range: its reading's own σ where the radio gives one (a constant
+  /// spread in metres, the gaussian law's), else the law's on its LOS or NLOS link.
+  range_law::Spread spread(const struct Link& link) const;
 };
 
 /// σ0 = ln10/(10 α) (σ_sh + (1 − p) σ_b), paper eq. (11).
@@ -118,7 +121,14 @@ struct Link {
   int i = 0;
   int j = 0;
   bool los = true;
+  /// The range reading's own standard deviation [m], as a radio reports it per reading (the
+  /// gaussian law's; it overrides the sensing model's spread for this link); NaN: none.
+  double sigma_m = std::numeric_limits<double>::quiet_NaN();
 };
+
+inline range_law::Spread SensorModel::spread(const Link& link) const {
+  return std::isnan(link.sigma_m) ? spread(link.los) : range_law::Spread{link.sigma_m, 0.0};
+}
 
 /// Every pair i < j of the D × M `nodes`, each with its LOS flag against `obstacles`.
 std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles);

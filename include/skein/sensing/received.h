@@ -24,6 +24,8 @@ struct ReceivedLink {
   /// The radio's own LOS (true) / NLOS (false) verdict, when it reports one; empty for a
   /// simulated radio (the estimator predicts the flag).
   std::optional<bool> reported_los;
+  /// The range reading's own standard deviation [m] when the radio gives one (Link::sigma_m).
+  std::optional<double> sigma_m;
 };
 
 /// One step's measurements as an estimator receives them: Measurements without the truth's
