@@ -272,7 +272,11 @@ LocalizerResult localize_ml(const Measurements& z, const SensorModel& model, con
   check_model(model);
   check_points(options.prior, options.dimension, options.node_count, "prior");
   check_points(options.initial, options.dimension, options.node_count, "initial");
-  Problem p(z, model, options);
+  if (!model.range_offset_m.empty() && model.range_offset_m.size() != static_cast<std::size_t>(options.node_count))
+    throw std::invalid_argument("localize_ml: the ranging offsets must give one per node");
+  Measurements corrected;  // every stage reads d + v: the ranges less their known offsets
+  if (!model.range_offset_m.empty()) corrected = without_offsets(z, model);
+  Problem p(model.range_offset_m.empty() ? z : corrected, model, options);
   const bool have_initial = options.initial && options.initial->allFinite();
 
   const Points init = start_stage(p, have_initial);

@@ -184,10 +184,11 @@ LinkResiduals link_residuals(const Measurements& z, std::size_t link, const Sens
   localizer::check_model(model);
   int nodes = 3;
   for (const Link& l : z.links) nodes = std::max({nodes, l.i + 1, l.j + 1});
-  const localizer::Usable usable = localizer::validate(z, model, dim, nodes);
+  const Measurements corrected = without_offsets(z, model);  // as localize_ml reads it
+  const localizer::Usable usable = localizer::validate(corrected, model, dim, nodes);
   LinkResiduals out;
   const std::unique_ptr<localizer::LinkResidualBlock> cost =
-      localizer::make_cost(dim, localizer::link_data(z, link, model, usable, options));
+      localizer::make_cost(dim, localizer::link_data(corrected, link, model, usable, options));
   if (!cost) return out;
   const int n = cost->num_residuals();
   out.r.resize(n);

@@ -107,7 +107,7 @@ int accumulate_residuals(const Points& nodes, const Points& reference, const Mea
     const double d = range(delta, model.ranging() ? &jacobian : nullptr);
     if (!(d > 1e-9)) continue;
     if (model.ranging() && z.range.size() > 0) {
-      const double zr = z.range[e];
+      const double zr = z.range[e] - model.offset(link);
       if (is_range_reading(zr, model.noise)) {
         const bool exact = form.likelihood && !(form.reference_links && (*form.reference_links)[l]);
         const range_law::Residual rr = range_residual(zr, d, model.spread(link), model.noise, exact, [&] {

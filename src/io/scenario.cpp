@@ -349,8 +349,9 @@ class Reader {
   int generator_count(const YAML::Node& n, const std::string& key, bool is_start, int uav_count) const;
   Points generated(const YAML::Node& n, const std::string& key, const std::string& kind, int dim, const Vec& user,
                    int count) const;
-  void sensing(const YAML::Node& n, Sensing& out) const;
-  void ranging(const YAML::Node& n, RangingParams& out) const;
+  void sensing(const YAML::Node& n, Sensing& out, int uav_count) const;
+  void ranging(const YAML::Node& n, RangingParams& out, int uav_count) const;
+  std::vector<double> offsets(const YAML::Node& n, const std::string& key, int uav_count) const;
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
   void header(const YAML::Node& root, Scenario& s) const;   ///< version, name, dimension
@@ -613,7 +614,7 @@ Formation Reader::formation(const YAML::Node& n, const std::string& key, int dim
   return f;
 }
 
-void Reader::sensing(const YAML::Node& n, Sensing& out) const {
+void Reader::sensing(const YAML::Node& n, Sensing& out, int uav_count) const {
   const std::string key = "sensing";
   check_map(n, key, {"model", "ranging", "bearing", "xi", "max_range_m"}, "the sensing section");
   if (const YAML::Node v = n["max_range_m"]) {
@@ -623,7 +624,7 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
     out.model = parse_sensing_model(text(m, "sensing.model", "a sensing model (ranging|bearing|hybrid)"), source_,
                                     "sensing.model");
   }
-  if (const YAML::Node r = n["ranging"]) ranging(r, out.ranging);
+  if (const YAML::Node r = n["ranging"]) ranging(r, out.ranging, uav_count);
   if (const YAML::Node b = n["bearing"]) {
     const std::string bk = "sensing.bearing";
     check_map(b, bk, {"sigma_deg"}, "the bearing parameters");
@@ -645,18 +646,18 @@ void Reader::sensing(const YAML::Node& n, Sensing& out) const {
 }
 
 /// `sensing.ranging`: the keys of its law (rss, the default, or additive), each checked.
-void Reader::ranging(const YAML::Node& r, RangingParams& out) const {
+void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) const {
   const std::string rk = "sensing.ranging";
   check_map(r, rk,
             {"law", "sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm", "sigma_m",
-             "sigma_per_m", "nlos_sigma_m"},
+             "sigma_per_m", "nlos_sigma_m", "offsets_m"},
             "the ranging parameters");
   if (const YAML::Node v = r["law"])
     out.law = parse_enum(text(v, child_key(rk, "law"), "a ranging law (rss|additive)"),
                          {RangingLaw::rss, RangingLaw::additive}, source_, child_key(rk, "law"));
   const bool rss = out.law == RangingLaw::rss;
   const std::vector<std::string> rss_keys{"sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "reference_power_dbm"};
-  const std::vector<std::string> additive_keys{"sigma_m", "sigma_per_m", "nlos_sigma_m"};
+  const std::vector<std::string> additive_keys{"sigma_m", "sigma_per_m", "nlos_sigma_m", "offsets_m"};
   for (const std::string& k : rss ? additive_keys : rss_keys)
     if (r[k])
       fail(r[k], child_key(rk, k),
@@ -676,6 +677,7 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out) const {
     out.sigma_per_m = non_negative(v, child_key(rk, "sigma_per_m"), "the standard deviation's growth per metre");
   if (const YAML::Node v = r["nlos_sigma_m"])
     out.nlos_sigma_m = non_negative(v, child_key(rk, "nlos_sigma_m"), "an NLOS range standard deviation in m");
+  if (const YAML::Node v = r["offsets_m"]) out.offsets_m = offsets(v, child_key(rk, "offsets_m"), uav_count);
   if (const YAML::Node v = r["noise"]) {
     out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"), source_,
                                     child_key(rk, "noise"));
@@ -685,6 +687,25 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out) const {
   if (!rss && !(out.sigma_per_m > 0.0 || (out.sigma_m > 0.0 && out.nlos_sigma_m.value_or(out.sigma_m) > 0.0)))
     fail(r, child_key(rk, out.sigma_m > 0.0 ? "nlos_sigma_m" : "sigma_m"),
          "expected a spread σ(d) = sigma_m + sigma_per_m·d greater than 0 at every distance (LOS and NLOS)");
+}
+
+/// `sensing.ranging.offsets_m`: a map from node ids as listed (0 the user, k the k-th UAV of
+/// the lists) to each radio's range offset in metres; the nodes it leaves out have none.
+std::vector<double> Reader::offsets(const YAML::Node& n, const std::string& key, int uav_count) const {
+  if (!n.IsMap())
+    fail(n, key, fmt::format("expected a map from node ids (0 the user, 1..{} the UAVs as listed) to offsets in m, got {}",
+                             uav_count, describe(n)));
+  std::vector<double> out(static_cast<std::size_t>(uav_count) + 1, 0.0);
+  std::vector<bool> given(out.size(), false);
+  for (const auto& entry : n) {
+    const long long id = integer(entry.first, key, 0, uav_count,
+                                 fmt::format("a node id in [0, {}] (0 the user, the UAVs as listed)", uav_count));
+    const std::string at = fmt::format("{}.{}", key, id);
+    if (given[static_cast<std::size_t>(id)]) fail(entry.first, at, "node given twice");
+    given[static_cast<std::size_t>(id)] = true;
+    out[static_cast<std::size_t>(id)] = number(entry.second, at, "a range offset in m");
+  }
+  return out;
 }
 
 void Reader::control(const YAML::Node& n, ControlParams& out) const {
@@ -924,7 +945,7 @@ Scenario Reader::read(const YAML::Node& root) const {
   const YAML::Node uavs = root["uavs"];
   if (!uavs) fail(root, "uavs.start", "required key missing: the UAVs' start positions");
   Lists l = lists(uavs, s.dimension, s.user);
-  if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing);
+  if (const YAML::Node v = root["sensing"]) sensing(v, s.sensing, static_cast<int>(l.start.points.cols()));
   if (const YAML::Node v = root["control"]) control(v, s.control);
   if (const YAML::Node v = root["simulation"]) simulation(v, s.simulation);
 
@@ -935,6 +956,8 @@ Scenario Reader::read(const YAML::Node& root) const {
   s.start = l.start.points;
   s.target = l.target.points;
   s.reference = l.reference + 1;
+  std::vector<double>& offsets = s.sensing.ranging.offsets_m;  // per node id as flown
+  if (!offsets.empty()) std::swap(offsets[1], offsets[static_cast<std::size_t>(s.reference)]);
   validate_navigation(s, source_);
   if (l.automatic) s.reference_rule = ReferenceRule::unresolved;
   return s;
@@ -970,6 +993,8 @@ void renumber_reference(Scenario& s, int uav, const std::string& file) {
     if (k == 0) return;
     r.start.col(0).swap(r.start.col(k));
     r.target.col(0).swap(r.target.col(k));
+    std::vector<double>& offsets = r.sensing.ranging.offsets_m;
+    if (!offsets.empty()) std::swap(offsets[1], offsets[static_cast<std::size_t>(k) + 1]);
     if (!turn_into_frame(r.target))
       throw InputError(file, "uavs.reference",
                        fmt::format("UAV {}'s target and UAV {}'s lie on one line through the origin, which leaves "

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 
 namespace skein {
 
@@ -45,6 +46,7 @@ SensorModel SensorModel::from(const Sensing& s) {
   m.noise = s.ranging.noise;
   m.range_los = ranging_spread(s.ranging, true);
   m.range_nlos = ranging_spread(s.ranging, false);
+  m.range_offset_m = s.ranging.offsets_m;
   m.sigma_bearing_rad = s.bearing.sigma_deg * std::numbers::pi / 180.0;
   m.xi = s.xi;
   m.max_range_m = s.max_range_m;
@@ -134,7 +136,7 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
       const double d = range(delta);
       const range_law::Spread s = model.spread(link);
       const double n = normal(rng);
-      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n); });
+      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n); }) + model.offset(link);
     }
     if (model.bearing()) {
       const Eigen::Matrix<double, D - 1, 1> phi = bearing(V(delta));
@@ -166,7 +168,8 @@ double log_likelihood_d(const Measurements& z, const Points& nodes, const Sensor
     if (model.ranging() && z.range.size() > 0) {
       double dlnf_dd = 0.0;
       const range_law::Spread s = model.spread(link);
-      total += range_law::visit(model.noise, [&](auto law) { return law.log_density(z.range[e], d, s, dlnf_dd); });
+      const double zr = z.range[e] - model.offset(link);
+      total += range_law::visit(model.noise, [&](auto law) { return law.log_density(zr, d, s, dlnf_dd); });
       if (gradient_out) add_gradient(link, dlnf_dd * range_jacobian);
     }
     if (model.bearing() && z.bearing.size() > 0) {
@@ -189,8 +192,17 @@ double log_likelihood_d(const Measurements& z, const Points& nodes, const Sensor
 
 }  // namespace
 
+Measurements without_offsets(const Measurements& z, const SensorModel& model) {
+  Measurements out = z;
+  if (model.range_offset_m.empty() || z.range.size() == 0) return out;
+  for (std::size_t l = 0; l < z.links.size(); ++l) out.range[static_cast<Eigen::Index>(l)] -= model.offset(z.links[l]);
+  return out;
+}
+
 Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                      std::mt19937_64& rng) {
+  if (!model.range_offset_m.empty() && model.range_offset_m.size() != static_cast<std::size_t>(nodes.cols()))
+    throw std::invalid_argument("measure: the ranging offsets must give one per node");
   Measurements z;
   z.links = links;
   if (model.ranging()) z.range.resize(static_cast<Eigen::Index>(links.size()));

@@ -419,6 +419,7 @@ struct EfficiencyCase {
   RangingNoise noise;
   int xi;  ///< the exact bound: ξ = 1 for the gaussian law, ξ = 0 for the lognormal one
   RangingLaw law = RangingLaw::rss;
+  bool offsets = false;  ///< each radio's known range offset, ±0.15 m
 };
 void PrintTo(const EfficiencyCase& c, std::ostream* os) { *os << c.name; }
 
@@ -428,7 +429,9 @@ class LocalizerMonteCarlo : public ::testing::TestWithParam<EfficiencyCase> {
   static double ratio(const EfficiencyCase& c, double divisor, int trials, int* unconverged) {
     const Points nodes = c.geometry == 0 ? paper_nodes(9) : random_geometry(static_cast<std::uint64_t>(c.geometry));
     const auto links = all_links(nodes, {});
-    const SensorModel m = model_of(c.model, c.noise, c.xi, divisor, c.law);
+    SensorModel m = model_of(c.model, c.noise, c.xi, divisor, c.law);
+    if (c.offsets)
+      for (Eigen::Index n = 0; n < nodes.cols(); ++n) m.range_offset_m.push_back(n % 2 ? 0.15 : -0.15);
     const int count = static_cast<int>(nodes.cols());
     const double nu = count - 2.0;
     std::mt19937_64 rng(1000 + static_cast<std::uint64_t>(c.geometry));
@@ -491,7 +494,9 @@ INSTANTIATE_TEST_SUITE_P(
         EfficiencyCase{"random3_hybrid", 3, SensingModel::hybrid, RangingNoise::gaussian, 1},
         EfficiencyCase{"circle_time_of_flight", 0, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive},
         EfficiencyCase{"random1_time_of_flight", 1, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive},
-        EfficiencyCase{"random2_time_of_flight", 2, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive}),
+        EfficiencyCase{"random2_time_of_flight", 2, SensingModel::ranging, RangingNoise::gaussian, 1, RangingLaw::additive},
+        EfficiencyCase{"random3_time_of_flight_offsets", 3, SensingModel::ranging, RangingNoise::gaussian, 1,
+                       RangingLaw::additive, true}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // The frame's heading: the turn ψ̂ of UAVs 2…N about the user that best carries the ML

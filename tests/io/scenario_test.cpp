@@ -426,6 +426,24 @@ TEST(ScenarioRanging, AdditiveLawReadsItsSpread) {
   EXPECT_NEAR(rss.range_los.relative, 0.3914, 5e-5);
 }
 
+// Range offsets: given per node as listed, they follow their UAV when uavs.reference numbers
+// another UAV 1 (a radio's antenna delay belongs to the radio).
+TEST(ScenarioRanging, OffsetsFollowTheirUav) {
+  const std::string head = "uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\n";
+  const std::string sensing = "sensing:\n  ranging: {law: additive, sigma_m: 0.1, offsets_m: {0: 0.05, 2: -0.12, 4: 0.2}}\n";
+  const Scenario s = parse_scenario(head + sensing, "<string>");
+  EXPECT_EQ(s.sensing.ranging.offsets_m, (std::vector<double>{0.05, 0.0, -0.12, 0.0, 0.2}));
+  const Scenario t = parse_scenario(head + "  reference: 2\n" + sensing, "<string>");
+  EXPECT_EQ(t.sensing.ranging.offsets_m, (std::vector<double>{0.05, -0.12, 0.0, 0.0, 0.2}));
+  const SensorModel m = SensorModel::from(t.sensing);
+  EXPECT_DOUBLE_EQ(m.offset(Link{0, 1}), 0.05 - 0.12);
+  EXPECT_DOUBLE_EQ(m.offset(Link{2, 4}), 0.2);
+  // renumber_reference (uavs.reference: auto) moves them the same way.
+  Scenario u = s;
+  renumber_reference(u, 2, "<string>");
+  EXPECT_EQ(u.sensing.ranging.offsets_m, t.sensing.ranging.offsets_m);
+}
+
 TEST(ScenarioDefaults, OnlyStartGiven) {
   const Scenario s = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\n", "some/dir/minimal.yaml");
   EXPECT_EQ(s.name, "minimal");

@@ -160,6 +160,32 @@ TEST(Measurement, SameSeedSameMeasurements) {
   EXPECT_EQ(links.size(), 10u);
 }
 
+// Each radio's range offset o_n: a range is drawn d + v + o_i + o_j, the likelihood reads it
+// back as d + v (without_offsets, log_likelihood), and a model without offsets sees the bias.
+TEST(Measurement, RangeOffsetsAreAddedAndReadBack) {
+  std::mt19937_64 a(42), b(42), g(1);
+  const Points nodes = test::random_nodes(2, 5, g);
+  const auto links = all_links(nodes, {});
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.sigma_m = 0.1;
+  const SensorModel plain = SensorModel::from(s);
+  s.ranging.offsets_m = {0.05, -0.1, 0.2, 0.0, 0.15};  // the user and four UAVs
+  const SensorModel offset = SensorModel::from(s);
+  const Measurements za = measure(nodes, links, plain, a), zb = measure(nodes, links, offset, b);
+  for (std::size_t l = 0; l < links.size(); ++l) {
+    const double o = s.ranging.offsets_m[static_cast<std::size_t>(links[l].i)] +
+                     s.ranging.offsets_m[static_cast<std::size_t>(links[l].j)];
+    EXPECT_DOUBLE_EQ(zb.range[static_cast<Eigen::Index>(l)], za.range[static_cast<Eigen::Index>(l)] + o);
+  }
+  const Measurements back = without_offsets(zb, offset);
+  EXPECT_LT((back.range - za.range).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_NEAR(log_likelihood(zb, nodes, offset), log_likelihood(za, nodes, plain), 1e-9);
+  EXPECT_LT(log_likelihood(zb, nodes, plain), log_likelihood(za, nodes, plain) - 1.0);
+  std::mt19937_64 c(1);
+  EXPECT_THROW(measure(nodes.leftCols(3), {{0, 1}}, offset, c), std::invalid_argument);  // one offset per node
+}
+
 }  // namespace
 }  // namespace skein
 

@@ -71,6 +71,9 @@ struct RangingParams {
   double sigma_m = 0.1;                 ///< σ_m [m] on LOS links, ≥ 0 (σ_m + σ_1 > 0)
   double sigma_per_m = 0.0;             ///< σ_1 [-], ≥ 0: the spread's growth per metre of distance
   std::optional<double> nlos_sigma_m;   ///< σ_m on NLOS links [m] (σ_m when empty)
+  /// Per node id (0 the user, 1..N as flown) its radio's range offset o_n [m] (antenna
+  /// delay): a pair's reading is d + o_i + o_j + v. Empty: none.
+  std::vector<double> offsets_m;
 };
 
 /// `sensing.bearing`: AOA, z = atan2(Δy, Δx) + v, v ~ N(0, σ0_b²).
@@ -96,6 +99,7 @@ struct SensorModel {
   RangingNoise noise = RangingNoise::gaussian;
   range_law::Spread range_los;     ///< σ(d) of a range on LOS links (RSS: σ_m = 0, σ_r = σ0)
   range_law::Spread range_nlos;    ///< on NLOS links
+  std::vector<double> range_offset_m;  ///< o_n per node id (RangingParams::offsets_m); empty: none
   double sigma_bearing_rad = 0.0;  ///< σ0_b [rad]
   int xi = 1;                      ///< ξ of the Fisher information (docs/model.md, "The anchor-free bound")
   /// Sensing range [m]: pairs farther apart do not measure (+∞: every pair).
@@ -109,6 +113,8 @@ struct SensorModel {
   /// The spread of `link`'s range: its reading's own σ where the radio gives one (a constant
   /// spread in metres, the gaussian law's), else the law's on its LOS or NLOS link.
   range_law::Spread spread(const struct Link& link) const;
+  /// The known offset o_i + o_j of `link`'s range (0 without offsets).
+  double offset(const struct Link& link) const;
 };
 
 /// σ0 = ln10/(10 α) (σ_sh + (1 − p) σ_b), paper eq. (11).
@@ -128,6 +134,10 @@ struct Link {
 
 inline range_law::Spread SensorModel::spread(const Link& link) const {
   return std::isnan(link.sigma_m) ? spread(link.los) : range_law::Spread{link.sigma_m, 0.0};
+}
+inline double SensorModel::offset(const Link& link) const {
+  return range_offset_m.empty() ? 0.0 : range_offset_m[static_cast<std::size_t>(link.i)] +
+                                            range_offset_m[static_cast<std::size_t>(link.j)];
 }
 
 /// Every pair i < j of the D × M `nodes`, each with its LOS flag against `obstacles`.
@@ -152,7 +162,11 @@ struct Measurements {
   Eigen::MatrixXd bearing;  ///< (D−1) × links angles [rad] in (−π, π]; empty without bearing
 };
 
-/// Draws z for every link (paper eq. (8)). `nodes` D × M, positions in the frame in which
+/// `z` with each range less its link's known offset (SensorModel::offset): the readings the
+/// ranging law's d + v describes. `z` as it is without offsets.
+Measurements without_offsets(const Measurements& z, const SensorModel& model);
+
+/// Draws z for every link (paper eq. (8)); a range carries its link's offset. `nodes` D × M, positions in the frame in which
 /// bearings are referenced. Deterministic for a given rng state.
 Measurements measure(const Points& nodes, const std::vector<Link>& links, const SensorModel& model,
                      std::mt19937_64& rng);
