@@ -85,6 +85,7 @@ py::dict sensing_dict(const Sensing& s) {
   py::dict r;
   r["law"] = to_string(s.ranging.law);
   r["noise"] = to_string(s.ranging.noise);
+  if (s.ranging.noise == RangingNoise::student_t) r["dof"] = s.ranging.dof;
   if (s.ranging.law == RangingLaw::rss) {
     r["sigma_sh_db"] = s.ranging.sigma_sh_db;
     r["path_loss_exponent"] = s.ranging.path_loss_exponent;

@@ -247,9 +247,10 @@ Problem::Problem(const Measurements& z_, const SensorModel& model_, const Locali
     if (gauge.free[link.i] == 0 && gauge.free[link.j] == 0) continue;
     LinkData data = link_data(z, l, model, usable, options);
     data.cauchy_widening = &widening;
+    data.range_widening = &range_widening;
     std::unique_ptr<LinkResidualBlock> cost = make_cost(options.dimension, data);
     const bool ranged = model.ranging() && usable.range[l];
-    if (cost) terms.push_back({std::move(cost), link.i, link.j, ranged});
+    if (cost) terms.push_back({std::move(cost), link.i, link.j, ranged, l});
   }
 }
 

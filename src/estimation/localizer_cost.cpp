@@ -95,7 +95,12 @@ class LinkCost final : public LinkResidualBlock {
   /// The range residuals at distance d (u = ∂d/∂Δ) and their rows of g, Huber on the first.
   void range_part(double d, const J& u, double* residuals, G& g) const {
     std::array<double, R> dr{};
-    L::least_squares(data_.z, data_.log_scale, d, data_.spread,
+    range_law::Spread s = data_.spread;
+    if (data_.range_widening && *data_.range_widening != 1.0) {
+      s.sigma_m *= *data_.range_widening;
+      s.relative *= *data_.range_widening;
+    }
+    L::least_squares(data_.z, data_.log_scale, d, s,
                      [this](double r, double& k) { return huber(r, data_.huber, k); }, residuals, dr.data());
     for (int k = 0; k < R; ++k) g.row(k) = dr[static_cast<std::size_t>(k)] * u;
   }

@@ -98,6 +98,8 @@ struct LinkData {
   /// Optional multiplier of the Cauchy b, shared by all links of a solve (graduated
   /// non-convexity: wide first, then the nominal scale); null = 1.
   const double* cauchy_widening = nullptr;
+  /// The same for the range's spread (graduated non-convexity of a heavy-tailed law); null = 1.
+  const double* range_widening = nullptr;
 };
 
 /// The cost function of link `l` of `z`, from its usable measurements.
@@ -126,6 +128,7 @@ struct Term {
   std::unique_ptr<LinkResidualBlock> cost;
   int i = 0, j = 0;
   bool ranged = false;  ///< carries a range residual
+  std::size_t link = 0;  ///< its link in Problem::z
 };
 
 /// total += ½ ‖r‖² of `term` at D × M positions x, residual by residual.
@@ -155,6 +158,7 @@ struct Problem {
   Vec u1;        ///< UAV 1's position (on the x axis)
   Points known;  ///< the known nodes' positions, zero elsewhere
   double widening = 1.0;
+  double range_widening = 1.0;  ///< multiplies every range's spread (trimmed_runs in localizer_repair.cpp)
   std::vector<Term> terms;
 };
 

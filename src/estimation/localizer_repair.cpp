@@ -198,6 +198,27 @@ void graduated_robust_run(Problem& p, Solve& solve, Run& chosen, const Points& i
   keep_better(chosen, std::move(run), true);
 }
 
+/// Heavy-tailed ranges (the Student-t law), graduated non-convexity: the first run starts
+/// where every range pulls, outliers too, and the t loss — not convex — keeps the basin they
+/// chose. So LM runs again from the start with every spread widened kGncWidenings[0]× (nearly
+/// the gaussian fit), then narrowed step by step to the law's, each from the last estimate;
+/// kept when its cost at the law's spread is lower.
+void graduated_range_run(Problem& p, Solve& solve, Run& chosen, const Points& init) {
+  constexpr double kGncWidenings[] = {16.0, 8.0, 4.0, 2.0, 1.0};
+  if (!p.model.ranging() || p.model.noise != RangingNoise::student_t || p.terms.empty()) return;
+  Points x = init;
+  int iterations = 0;
+  Run run;
+  for (double w : kGncWidenings) {
+    p.range_widening = w;
+    run = solve(std::move(x));
+    iterations += run.iterations;
+    x = run.estimate;
+  }
+  run.iterations = iterations;
+  keep_better(chosen, std::move(run), true);
+}
+
 /// Whether more than a tenth of the node pairs lack a usable range.
 bool sparse_ranges(const Problem& p) {
   std::size_t ranges = 0;
@@ -232,9 +253,11 @@ void fold_repair(const Problem& p, Solve& solve, Run& chosen) {
 }  // namespace
 
 /// Stage "repair" of the first run `chosen` (from the start `init`), each candidate kept only
-/// when keep_better(): graduated robust runs, restarts of sparse range graphs, fold repair.
+/// when keep_better(): graduated robust runs (bearings, heavy-tailed ranges), restarts of
+/// sparse range graphs, fold repair.
 Run repair(Problem& p, Solve& solve, Run chosen, const Points& init, bool have_initial) {
   graduated_robust_run(p, solve, chosen, init);
+  graduated_range_run(p, solve, chosen, init);
   restarts(p, solve, chosen, have_initial);
   fold_repair(p, solve, chosen);
   return chosen;

@@ -650,7 +650,7 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) con
   const std::string rk = "sensing.ranging";
   check_map(r, rk,
             {"law", "sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm", "sigma_m",
-             "sigma_per_m", "nlos_sigma_m", "offsets_m"},
+             "sigma_per_m", "nlos_sigma_m", "offsets_m", "dof"},
             "the ranging parameters");
   if (const YAML::Node v = r["law"])
     out.law = parse_enum(text(v, child_key(rk, "law"), "a ranging law (rss|additive)"),
@@ -661,7 +661,7 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) con
   for (const std::string& k : rss ? additive_keys : rss_keys)
     if (r[k])
       fail(r[k], child_key(rk, k),
-           fmt::format("a key of the {} law, but sensing.ranging.law is {} (its keys: {}, noise)", rss ? "additive" : "rss",
+           fmt::format("a key of the {} law, but sensing.ranging.law is {} (its keys: {}, noise, dof)", rss ? "additive" : "rss",
                        to_string(out.law), fmt::join(rss ? rss_keys : additive_keys, ", ")));
   if (const YAML::Node v = r["sigma_sh_db"])
     out.sigma_sh_db = positive(v, child_key(rk, "sigma_sh_db"), "a shadowing standard deviation in dB");
@@ -679,10 +679,16 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) con
     out.nlos_sigma_m = non_negative(v, child_key(rk, "nlos_sigma_m"), "an NLOS range standard deviation in m");
   if (const YAML::Node v = r["offsets_m"]) out.offsets_m = offsets(v, child_key(rk, "offsets_m"), uav_count);
   if (const YAML::Node v = r["noise"]) {
-    out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal)"), source_,
-                                    child_key(rk, "noise"));
-    if (!rss && out.noise != RangingNoise::gaussian)
-      fail(v, child_key(rk, "noise"), "expected gaussian under sensing.ranging.law additive (z = d + v in metres)");
+    out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal|student_t)"),
+                                    source_, child_key(rk, "noise"));
+    if (!rss && out.noise == RangingNoise::lognormal)
+      fail(v, child_key(rk, "noise"),
+           "expected gaussian or student_t under sensing.ranging.law additive (z = d + v in metres)");
+  }
+  if (const YAML::Node v = r["dof"]) {
+    if (out.noise != RangingNoise::student_t)
+      fail(v, child_key(rk, "dof"), "the Student-t law's degrees of freedom, but sensing.ranging.noise is not student_t");
+    out.dof = positive(v, child_key(rk, "dof"), "the Student-t law's degrees of freedom ν");
   }
   if (!rss && !(out.sigma_per_m > 0.0 || (out.sigma_m > 0.0 && out.nlos_sigma_m.value_or(out.sigma_m) > 0.0)))
     fail(r, child_key(rk, out.sigma_m > 0.0 ? "nlos_sigma_m" : "sigma_m"),

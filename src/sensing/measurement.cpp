@@ -28,6 +28,7 @@ const char* to_string(RangingNoise n) {
   switch (n) {
     case RangingNoise::gaussian: return "gaussian";
     case RangingNoise::lognormal: return "lognormal";
+    case RangingNoise::student_t: return "student_t";
   }
   return "?";
 }
@@ -58,8 +59,9 @@ double ranging_sigma0(const RangingParams& p, bool los) {
 }
 
 range_law::Spread ranging_spread(const RangingParams& p, bool los) {
-  if (p.law == RangingLaw::rss) return {0.0, ranging_sigma0(p, los)};
-  return {los ? p.sigma_m : p.nlos_sigma_m.value_or(p.sigma_m), p.sigma_per_m};
+  const double dof = p.noise == RangingNoise::student_t ? p.dof : std::numeric_limits<double>::infinity();
+  if (p.law == RangingLaw::rss) return {0.0, ranging_sigma0(p, los), dof};
+  return {los ? p.sigma_m : p.nlos_sigma_m.value_or(p.sigma_m), p.sigma_per_m, dof};
 }
 
 std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles) {
@@ -136,7 +138,7 @@ void measure_d(const Points& nodes, const SensorModel& model, std::mt19937_64& r
       const double d = range(delta);
       const range_law::Spread s = model.spread(link);
       const double n = normal(rng);
-      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n); }) + model.offset(link);
+      z.range[e] = range_law::visit(model.noise, [&](auto law) { return law.draw(d, s, n, rng); }) + model.offset(link);
     }
     if (model.bearing()) {
       const Eigen::Matrix<double, D - 1, 1> phi = bearing(V(delta));

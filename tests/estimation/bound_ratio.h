@@ -38,11 +38,14 @@ inline BoundRatio expect_near_the_bound(const SimulationResult& r, std::size_t f
 /// The paper's LOS task (ranges only, σ_a = 0.05 m) with time-of-flight ranging (`law:
 /// additive`, σ(d) = 0.25 m + 0.5 % of d, each radio's known range offset ±0.15 m), 200
 /// trials of `kind`: a tracker at its bound, where the ratio's Monte Carlo spread decides.
-inline Scenario paper_time_of_flight(EstimatorKind kind, int steps) {
+/// `noise`: gaussian, or student_t with ν = 4 (heavy tails).
+inline Scenario paper_time_of_flight(EstimatorKind kind, int steps, RangingNoise noise = RangingNoise::gaussian) {
   Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-los.yaml");
   s.sensing.ranging.law = RangingLaw::additive;
   s.sensing.ranging.sigma_m = 0.25;
   s.sensing.ranging.sigma_per_m = 0.005;
+  s.sensing.ranging.noise = noise;
+  s.sensing.ranging.dof = 4.0;
   s.sensing.ranging.offsets_m.resize(static_cast<std::size_t>(s.uav_count()) + 1);
   for (std::size_t n = 0; n < s.sensing.ranging.offsets_m.size(); ++n)
     s.sensing.ranging.offsets_m[n] = n % 2 ? 0.15 : -0.15;

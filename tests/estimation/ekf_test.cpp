@@ -51,12 +51,16 @@ TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
   }
 }
 
-// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight): the same bounds.
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
+// (Student-t): the same bounds.
 TEST(EkfMonteCarlo, TimeOfFlightRmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
-  const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::ekf, 500));
-  const test::BoundRatio ratio = test::expect_near_the_bound(r, 100, 1.5);
-  RecordProperty("ratio_range", fmt_ratio(ratio.low, ratio.high));
-  EXPECT_EQ(r.separation_violations, 0);
+  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
+    SCOPED_TRACE(to_string(noise));
+    const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::ekf, 500, noise));
+    const test::BoundRatio ratio = test::expect_near_the_bound(r, 100, 1.5);
+    RecordProperty(std::string("ratio_range_") + to_string(noise), fmt_ratio(ratio.low, ratio.high));
+    EXPECT_EQ(r.separation_violations, 0);
+  }
 }
 
 // A weak heading: 100 UAVs from a 5 m grid whose UAV 1 is 5 m from the user (swarm-1000's

@@ -202,7 +202,9 @@ INSTANTIATE_TEST_SUITE_P(
                       JacobianCase{"bearing_3d", SensingModel::bearing, RangingNoise::gaussian, 3},
                       JacobianCase{"hybrid_lognormal_3d", SensingModel::hybrid, RangingNoise::lognormal, 3},
                       JacobianCase{"time_of_flight_2d", SensingModel::ranging, RangingNoise::gaussian, 2, RangingLaw::additive},
-                      JacobianCase{"time_of_flight_3d", SensingModel::hybrid, RangingNoise::gaussian, 3, RangingLaw::additive}),
+                      JacobianCase{"time_of_flight_3d", SensingModel::hybrid, RangingNoise::gaussian, 3, RangingLaw::additive},
+                      JacobianCase{"student_t_2d", SensingModel::ranging, RangingNoise::student_t, 2, RangingLaw::additive},
+                      JacobianCase{"student_t_rss_3d", SensingModel::hybrid, RangingNoise::student_t, 3}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // ½‖r‖² is −ln f up to a constant (robust losses off): differences between two positions
@@ -215,7 +217,9 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
     for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid})
       for (auto [noise, law] : {std::pair{RangingNoise::gaussian, RangingLaw::rss},
                                 std::pair{RangingNoise::lognormal, RangingLaw::rss},
-                                std::pair{RangingNoise::gaussian, RangingLaw::additive}})
+                                std::pair{RangingNoise::gaussian, RangingLaw::additive},
+                                std::pair{RangingNoise::student_t, RangingLaw::additive},
+                                std::pair{RangingNoise::student_t, RangingLaw::rss}})
         for (bool los : {true, false}) {
           const SensorModel m = model_of(sm, noise, 1, 1.0, law);
           const Points p = test::random_nodes(dim, 2, g, 30.0, 3.0);
@@ -498,6 +502,71 @@ INSTANTIATE_TEST_SUITE_P(
         EfficiencyCase{"random3_time_of_flight_offsets", 3, SensingModel::ranging, RangingNoise::gaussian, 1,
                        RangingLaw::additive, true}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// Heavy tails (Student-t, ν = 4, time of flight): the ML's small-sample excess over the CRLB
+// — the t location's own (a scalar t₄ location from 5 draws: RMSE 1.07× its bound, from 100:
+// 1.02×) — shrinks as each UAV's links grow: 8 UAVs (8 links each) against 24.
+TEST(LocalizerMonteCarlo, StudentTMlApproachesItsCrlbAsTheLinksGrow) {
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.noise = RangingNoise::student_t;
+  s.ranging.sigma_m = 1.0;
+  s.ranging.sigma_per_m = 0.01;
+  const SensorModel m = SensorModel::from(s);
+  double ratio[2] = {0.0, 0.0};
+  for (int c = 0; c < 2; ++c) {
+    const Points nodes = random_geometry(5, 2, c == 0 ? 8 : 24);
+    const auto links = all_links(nodes, {});
+    std::mt19937_64 rng(77);
+    double sum = 0.0;
+    constexpr int kTrials = 1000;
+    for (int t = 0; t < kTrials; ++t) {
+      const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
+      sum += squared_error(r.positions, nodes) / (static_cast<double>(nodes.cols()) - 2.0);
+    }
+    ratio[c] = std::sqrt(sum / kTrials) / anchor_free_crlb(nodes, links, m).rmse_m;
+  }
+  std::cout << "[ efficiency ] student_t: RMSE/CRLB " << ratio[0] << " (8 UAVs), " << ratio[1] << " (24 UAVs)\n";
+  EXPECT_LT(ratio[0], 1.2);   // a scalar t₄ location from ~4 draws per coordinate: 1.08×
+  EXPECT_LT(ratio[1], 1.05);
+  EXPECT_LT(ratio[1], ratio[0]);
+  EXPECT_GT(ratio[1], 0.95);
+}
+
+// Outliers: 20 % of the ranges carry a positive NLOS excess of 1–5 m (σ = 0.2 m otherwise).
+// The Student-t law (ν = 4), with its graduated start (localizer_repair.cpp), follows them
+// less than the gaussian law does — but not to the truth's error: a symmetric t₄ at σ = 0.2 m
+// still weighs a 5–25 σ excess, and in some draws its ML itself lies metres off (the start
+// from the truth ends there too). The positive-excess law is what these outliers need.
+TEST(LocalizerRobust, StudentTFollowsTwentyPercentOutliersLessThanTheGaussianLaw) {
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.sigma_m = 0.2;
+  const SensorModel gaussian = SensorModel::from(s);
+  s.ranging.noise = RangingNoise::student_t;
+  s.ranging.dof = 4;
+  const SensorModel heavy = SensorModel::from(s);
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> excess(1.0, 5.0), unit(0.0, 1.0);
+  double sum_heavy = 0.0, sum_gaussian = 0.0;
+  constexpr int kTrials = 50;
+  for (int t = 0; t < kTrials; ++t) {
+    const Points nodes = random_geometry(100 + static_cast<std::uint64_t>(t));
+    const auto links = all_links(nodes, {});
+    Measurements z = measure(nodes, links, gaussian, rng);
+    for (Eigen::Index l = 0; l < z.range.size(); ++l)
+      if (unit(rng) < 0.2) z.range[l] += excess(rng);
+    const double nu = static_cast<double>(nodes.cols()) - 2.0;
+    auto error = [&](const SensorModel& m) {
+      return std::sqrt(squared_error(localize_ml(z, m, problem_of(nodes, no_covariance(), &nodes)).positions, nodes) / nu);
+    };
+    sum_heavy += error(heavy);
+    sum_gaussian += error(gaussian);
+  }
+  std::cout << "[ robust ] 20 % outliers: mean RMSE student_t " << sum_heavy / kTrials << " m, gaussian "
+            << sum_gaussian / kTrials << " m\n";
+  EXPECT_LT(sum_heavy, 0.85 * sum_gaussian);
+}
 
 // The frame's heading: the turn ψ̂ of UAVs 2…N about the user that best carries the ML
 // estimate onto the truth spreads as heading_bound_rad says (the CRLB of a linear function of

@@ -383,11 +383,16 @@ TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
   }
 }
 
-// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight): the same bound.
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
+// (Student-t): the same bound.
 TEST(SmootherMonteCarlo, TimeOfFlightRmseWithinOnePointThreeOfThePosteriorCrlb) {
-  const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::smoother, 300));
-  RecordProperty("worst_ratio", std::to_string(test::expect_near_the_bound(r, 20, 1.3).high));
-  EXPECT_EQ(r.separation_violations, 0);
+  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
+    SCOPED_TRACE(to_string(noise));
+    const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::smoother, 300, noise));
+    RecordProperty(std::string("worst_ratio_") + to_string(noise),
+                   std::to_string(test::expect_near_the_bound(r, 20, 1.3).high));
+    EXPECT_EQ(r.separation_violations, 0);
+  }
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "jacobian_check.h"
@@ -15,21 +16,23 @@ namespace skein {
 namespace {
 
 /// A law with one spread.
-template <class L, double SigmaM, double Relative>
+template <class L, double SigmaM, double Relative, double Dof = std::numeric_limits<double>::infinity()>
 struct Case {
   using Law = L;
-  static constexpr range_law::Spread kSpread{SigmaM, Relative};
+  static constexpr range_law::Spread kSpread{SigmaM, Relative, Dof};
 };
 using RssGaussian = Case<range_law::Gaussian, 0.0, 0.39>;  // the paper's LOS σ0
 using RssLognormal = Case<range_law::Lognormal, 0.0, 0.39>;
 using TimeOfFlight = Case<range_law::Gaussian, 0.1, 0.02>;  // UWB: 0.1 m and 2 % of d
 using TimeOfFlightFlat = Case<range_law::Gaussian, 0.25, 0.0>;
+using HeavyTailed = Case<range_law::StudentT, 0.1, 0.02, 4.0>;  // NLOS and multipath: ν = 4
+using HeavyTailedRss = Case<range_law::StudentT, 0.0, 0.39, 3.0>;
 
 template <class C>
 class RangeLaw : public ::testing::Test {};
 template <class C>
 class RangeLawMonteCarlo : public ::testing::Test {};
-using Cases = ::testing::Types<RssGaussian, RssLognormal, TimeOfFlight, TimeOfFlightFlat>;
+using Cases = ::testing::Types<RssGaussian, RssLognormal, TimeOfFlight, TimeOfFlightFlat, HeavyTailed, HeavyTailedRss>;
 TYPED_TEST_SUITE(RangeLaw, Cases);
 TYPED_TEST_SUITE(RangeLawMonteCarlo, Cases);
 
@@ -75,17 +78,29 @@ TYPED_TEST(RangeLaw, ScoringIsTheGradientOverTheRootOfFisher) {
   }
 }
 
-// The reference form: its residual's derivative numerically, and its cost ½ r².
+// The reference form: a residual with its derivative (numerically) and cost ½ r² — or, where
+// the law's likelihood is no least squares (Student-t), a scoring form with σ frozen at d_ref:
+// r ∂r/∂d the slope of its cost, (∂r/∂d)² the Fisher information of the frozen spread.
 TYPED_TEST(RangeLaw, ReferenceFormHasItsDerivative) {
   using Law = typename TypeParam::Law;
   constexpr range_law::Spread kS = TypeParam::kSpread;
   const double d_ref = 4.0;
+  const range_law::Spread frozen{kS.at(d_ref), 0.0, kS.dof};
   for (double d : {1.5, 3.9, 6.0}) {
     const range_law::Residual r = Law::reference(kZ, d, kS, d_ref);
-    auto f = [&](const Eigen::Matrix<double, 1, 1>& x) { return Law::reference(kZ, x[0], kS, d_ref).r; };
-    EXPECT_TRUE(test::jacobian_matches(f, Eigen::Matrix<double, 1, 1>(d), Eigen::Matrix<double, 1, 1>(r.dr_dd),
-                                       {.absolute = 1e-8, .relative = 1e-6}));
-    EXPECT_TRUE(r.half_square);
+    const bool residual = r.half_square;
+    auto f = [&](const Eigen::Matrix<double, 1, 1>& x) {
+      const range_law::Residual q = Law::reference(kZ, x[0], kS, d_ref);
+      return residual ? q.r : q.cost;
+    };
+    EXPECT_TRUE(test::jacobian_matches(f, Eigen::Matrix<double, 1, 1>(d),
+                                       Eigen::Matrix<double, 1, 1>(residual ? r.dr_dd : r.r * r.dr_dd),
+                                       {.absolute = 1e-8, .relative = 1e-6}))
+        << "d = " << d;
+    if (!residual) {
+      const double fisher = range_law::information(d * d, frozen, Law::kExactXi);
+      EXPECT_NEAR(r.dr_dd * r.dr_dd, fisher, 1e-12 * fisher);
+    }
   }
 }
 
@@ -146,7 +161,7 @@ TYPED_TEST(RangeLawMonteCarlo, ScoreHasZeroMeanAndFisherVariance) {
   for (double d : {2.0, 8.0}) {
     double sum = 0.0, sum2 = 0.0, sum4 = 0.0;
     for (int k = 0; k < kDraws; ++k) {
-      const double z = Law::draw(d, kS, normal(rng));
+      const double z = Law::draw(d, kS, normal(rng), rng);
       ASSERT_TRUE(Law::is_reading(z)) << z;
       double s = 0.0;
       Law::log_density(z, d, kS, s);

@@ -15,7 +15,8 @@
 //                   z = d + v,        v ~ N(0, σ(d)²), σ(d) = σ_m + σ_1 d  [m]
 //                   (σ_m, σ_1 on LOS links; the NLOS σ_m on NLOS links)
 //   Both ranging laws are range_law.h's with the link's spread σ(d) = σ_m + σ_r d: RSS σ_m = 0,
-//   σ_r = σ0; time of flight σ_r = σ_1.
+//   σ_r = σ0; time of flight σ_r = σ_1. `noise: student_t` replaces the gaussian n by a
+//   Student-t variate of ν degrees of freedom (heavy tails: NLOS excess, multipath).
 //   bearing (AOA)   2-D: z = wrap(φ + v), v ~ N(0, σ0_b²), wrap to (−π, π]
 //                   3-D: azimuth as above and elevation ε, each + v
 //                   NLOS: z ~ U(0, 2π) (an outlier, wrapped), ln f = −ln 2π per angle
@@ -64,6 +65,7 @@ struct RangingParams {
   double path_loss_exponent = 2.0;   ///< α [-], > 0
   double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
   RangingNoise noise = RangingNoise::gaussian;  ///< law of the range error
+  double dof = 4.0;  ///< ν of noise: student_t, > 0 (heavier tails the smaller)
   /// P₀ [dBm]: the received power at 1 m, which turns a logged RSS reading into a range
   /// (io/readings.h); empty when the scenario gives none.
   std::optional<double> reference_power_dbm;
@@ -133,7 +135,8 @@ struct Link {
 };
 
 inline range_law::Spread SensorModel::spread(const Link& link) const {
-  return std::isnan(link.sigma_m) ? spread(link.los) : range_law::Spread{link.sigma_m, 0.0};
+  const range_law::Spread& law = spread(link.los);
+  return std::isnan(link.sigma_m) ? law : range_law::Spread{link.sigma_m, 0.0, law.dof};
 }
 inline double SensorModel::offset(const Link& link) const {
   return range_offset_m.empty() ? 0.0 : range_offset_m[static_cast<std::size_t>(link.i)] +

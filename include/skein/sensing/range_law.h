@@ -13,10 +13,13 @@
 //              F(d) = (1 + 2 σ_r²) / σ(d)²     (1: the mean; 2 σ_r²: the variance's slope)
 //   lognormal  z = d exp(σ_r n)              ln f = −ln(√(2π) σ_r z) − (ln z − ln d)² / (2 σ_r²)
 //              F(d) = 1 / (σ_r d)²            (σ_m = 0)
+//   student_t  z = d + σ(d) t, t ~ t_ν        ln f = c_ν − ln σ(d) − (ν+1)/2 · ln(1 + r²/ν),
+//              (heavy tails: NLOS, multipath)  r = (z − d)/σ(d)
+//              F(d) = ((ν+1) + 2ν σ_r²) / ((ν+3) σ(d)²)   (→ the gaussian's as ν → ∞)
 // The bound's A = (1 + 2ξσ_r²) / σ(d)² (docs/model.md, "The anchor-free bound"; with the RSS
 // spread (1 + 2ξσ0²) / (σ0 d)²) is F of the gaussian law for ξ = 1 and of the lognormal law
 // for ξ = 0; ξ is the user's model of the variance, not the law's, so both laws take it as
-// given.
+// given. The Student-t law's is ((ν+1) + 2ξν σ_r²) / ((ν+3) σ(d)²).
 //
 // The residual forms, each as a whitened residual r(d) with ∂r/∂d (the link's row of the
 // Gauss–Newton Jacobian is ∂r/∂d · ∂d/∂p_i, observation.h) and its cost (−ln f up to a
@@ -25,24 +28,29 @@
 //                ∂r/∂d = √F(d) — the Gauss–Newton step is the scoring step, and ½ r² is not
 //                the cost: −ln f is (the windows' step control reads it);
 //   reference    gaussian: σ taken at a reference distance d_ref (an EKF's R(θ⁻)),
-//                r = (z − d) / σ(d_ref); lognormal: its scoring form;
+//                r = (z − d) / σ(d_ref); lognormal: its scoring form; Student-t: its
+//                scoring form with σ taken at d_ref;
 //   least squares  −ln f = ½ Σ_k r_k² + const exactly (the localizer's Levenberg–Marquardt):
 //                gaussian r_0 = (z − d)/σ(d) and the log-determinant term
 //                r_1 = √(2 ln(σ(d)/σ(z⁺)) + c), c = 2 ln 10, z⁺ = max(z, 10⁻³ m), real for
 //                σ(d) > σ(z⁺)/10 and continued linearly in ln σ below r_1² = a0 (no
 //                statistical weight there; constant where σ_r = 0); lognormal
-//                r_0 = (ln z − ln d)/σ_r. A robust loss (the localizer's Huber) acts on r_0.
+//                r_0 = (ln z − ln d)/σ_r; Student-t r_0 = sign(r) √((ν+1) ln(1 + r²/ν)) and the
+//                gaussian's r_1. A robust loss (the localizer's Huber) acts on r_0.
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
+#include <random>
 #include <numbers>
 
 namespace skein {
 
 /// The law of the range error (`sensing.ranging.noise`).
-enum class RangingNoise { gaussian, lognormal };
+enum class RangingNoise { gaussian, lognormal, student_t };
 /// Every law, in the order the scenario reader lists them.
-inline constexpr std::array<RangingNoise, 2> kRangingNoises{RangingNoise::gaussian, RangingNoise::lognormal};
+inline constexpr std::array<RangingNoise, 3> kRangingNoises{RangingNoise::gaussian, RangingNoise::lognormal,
+                                                            RangingNoise::student_t};
 const char* to_string(RangingNoise n);
 
 namespace range_law {
@@ -51,6 +59,7 @@ namespace range_law {
 struct Spread {
   double sigma_m = 0.0;   ///< σ_m [m]: the part that does not grow with the distance
   double relative = 0.0;  ///< σ_r [-]: the part proportional to d (RSS's σ0; the lognormal law's σ of ln z)
+  double dof = std::numeric_limits<double>::infinity();  ///< ν of the Student-t law (the others ignore it)
   double at(double d) const { return sigma_m + relative * d; }
 };
 
@@ -59,7 +68,8 @@ struct Spread {
 inline bool valid(const Spread& s, RangingNoise noise) {
   const bool finite = std::isfinite(s.sigma_m) && std::isfinite(s.relative);
   const bool lognormal_ok = noise != RangingNoise::lognormal || (s.sigma_m == 0.0 && s.relative > 0.0);
-  return finite && s.sigma_m >= 0.0 && s.relative >= 0.0 && s.sigma_m + s.relative > 0.0 && lognormal_ok;
+  const bool dof_ok = noise != RangingNoise::student_t || (s.dof > 0.0 && std::isfinite(s.dof));
+  return finite && s.sigma_m >= 0.0 && s.relative >= 0.0 && s.sigma_m + s.relative > 0.0 && lognormal_ok && dof_ok;
 }
 
 /// One residual of a range at distance d: r, ∂r/∂d and its cost (−ln f up to a constant):
@@ -80,7 +90,11 @@ struct Gaussian {
   static constexpr int kExactXi = 1;       ///< the ξ for which information() is its F
   /// Whether z is a range it draws: it has density on the whole line.
   static bool is_reading(double z) { return std::isfinite(z); }
-  static double draw(double d, const Spread& s, double n) { return d + s.at(d) * n; }
+  /// z from the standard normal n (`rng` for laws that need more than n).
+  template <class Rng>
+  static double draw(double d, const Spread& s, double n, Rng&) {
+    return d + s.at(d) * n;
+  }
   /// ln f(z | d), and ∂ln f/∂d.
   static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
     const double r = z - d;
@@ -135,7 +149,10 @@ struct Lognormal {
   static constexpr int kExactXi = 0;
   /// Whether z is a range it draws: z > 0 (ln z).
   static bool is_reading(double z) { return std::isfinite(z) && z > 0.0; }
-  static double draw(double d, const Spread& s, double n) { return d * std::exp(s.relative * n); }
+  template <class Rng>
+  static double draw(double d, const Spread& s, double n, Rng&) {
+    return d * std::exp(s.relative * n);
+  }
   static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
     const double s0 = s.relative;
     const double r = std::log(z) - std::log(d);
@@ -159,9 +176,72 @@ struct Lognormal {
   }
 };
 
+/// The Student-t law's ln(1 + r²/ν).
+inline double student_log_term(double r, double nu) { return std::log1p(r * r / nu); }
+
+/// z = d + σ(d) t, t ~ t_ν (the spread's dof): heavy tails for NLOS and multipath.
+struct StudentT {
+  static constexpr int kLeastSquares = 2;
+  static constexpr int kExactXi = 1;
+  static bool is_reading(double z) { return std::isfinite(z); }
+  /// t = n / √(χ²_ν / ν): n the standard normal given, χ² drawn from `rng`.
+  template <class Rng>
+  static double draw(double d, const Spread& s, double n, Rng& rng) {
+    std::gamma_distribution<double> chi2(0.5 * s.dof, 2.0);
+    return d + s.at(d) * n / std::sqrt(chi2(rng) / s.dof);
+  }
+  static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
+    const double nu = s.dof, sd = s.at(d), r = (z - d) / sd;
+    dlnf_dd = (nu + 1.0) * r * (1.0 + r * s.relative) / ((nu + r * r) * sd) - s.relative / sd;
+    const double c = std::lgamma(0.5 * (nu + 1.0)) - std::lgamma(0.5 * nu) - 0.5 * std::log(nu * std::numbers::pi);
+    return c - std::log(sd) - 0.5 * (nu + 1.0) * student_log_term(r, nu);
+  }
+  static double fisher(double sd, const Spread& s) {
+    const double nu = s.dof;
+    return ((nu + 1.0) + 2.0 * nu * s.relative * s.relative) / ((nu + 3.0) * sd * sd);
+  }
+  static Residual scoring(double z, double d, const Spread& s) {
+    double slope = 0.0;
+    log_density(z, d, s, slope);
+    const double sd = s.at(d), root = std::sqrt(fisher(sd, s));
+    Residual out;
+    out.r = -slope / root;
+    out.dr_dd = root;
+    out.cost = std::log(sd) + 0.5 * (s.dof + 1.0) * student_log_term((z - d) / sd, s.dof);
+    out.half_square = false;
+    return out;
+  }
+  /// The scoring form with σ frozen at d_ref (σ_r's pull on d left out, as the gaussian's).
+  static Residual reference(double z, double d, const Spread& s, double d_ref) {
+    const Spread frozen{s.at(d_ref), 0.0, s.dof};
+    return scoring(z, d, frozen);
+  }
+  static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
+  template <class Robust>
+  static void least_squares(double z, double log_scale, double d, const Spread& s, const Robust& robust, double* r,
+                            double* dr) {
+    const double nu = s.dof, sd = s.at(d), u = (z - d) / sd;
+    const double du_dd = -(s.sigma_m + s.relative * z) / (sd * sd);
+    const double r0 = std::copysign(std::sqrt((nu + 1.0) * student_log_term(u, nu)), u);
+    // ∂r_0/∂u = (ν+1) u / ((ν + u²) r_0), √((ν+1)/ν) at u = 0.
+    const double dr0_du = std::abs(u) < 1e-8 ? std::sqrt((nu + 1.0) / nu) : (nu + 1.0) * u / ((nu + u * u) * r0);
+    double k = 1.0;
+    r[0] = robust(r0, k);
+    dr[0] = k * dr0_du * du_dd;
+    double unused[2], log_det[2];
+    Gaussian::least_squares(z, log_scale, d, s, [](double x, double& kk) { kk = 1.0; return x; }, unused, log_det);
+    r[1] = unused[1];
+    dr[1] = log_det[1];
+  }
+};
+
 /// The bound's A = (1 + 2ξσ_r²) / σ(d)² of a link at squared distance d2 (see the header);
-/// without σ_m no square root is taken.
+/// without σ_m no square root is taken. A finite dof: the Student-t law's.
 inline double information(double d2, const Spread& s, int xi) {
+  if (std::isfinite(s.dof)) {
+    const double sd = s.at(std::sqrt(d2)), nu = s.dof;
+    return ((nu + 1.0) + 2.0 * xi * nu * s.relative * s.relative) / ((nu + 3.0) * sd * sd);
+  }
   const double numerator = 1.0 + 2.0 * xi * s.relative * s.relative;
   if (s.sigma_m == 0.0) return numerator / (s.relative * s.relative * d2);
   const double sd = s.at(std::sqrt(d2));
@@ -174,6 +254,8 @@ decltype(auto) visit(RangingNoise noise, F&& f) {
   switch (noise) {
     case RangingNoise::lognormal:
       return f(Lognormal{});
+    case RangingNoise::student_t:
+      return f(StudentT{});
     case RangingNoise::gaussian:
       break;
   }
