@@ -515,7 +515,7 @@ std::vector<Box> Reader::obstacles(const YAML::Node& n, int dim) const {
 Formation Reader::listed(const YAML::Node& n, const std::string& key, int dim, bool is_start, int uav_count) const {
   const std::string_view role = is_start ? "start" : "target";
   const auto count = static_cast<long long>(n.size());
-  if (is_start && count < 3) fail(n, key, fmt::format("expected at least 3 UAVs, got {}", count));
+  if (is_start && count < 2) fail(n, key, fmt::format("expected at least 2 UAVs, got {}", count));
   if (is_start && count > kMaxUavs) fail(n, key, fmt::format("expected at most {} UAVs, got {}", kMaxUavs, count));
   if (!is_start && count != uav_count) {
     fail(n, key, fmt::format("expected {} target positions, one per UAV of uavs.start, got {}", uav_count, count));
@@ -555,7 +555,7 @@ int Reader::generator_count(const YAML::Node& n, const std::string& key, bool is
   const YAML::Node count_node = n["count"];
   if (is_start) {
     if (!count_node) fail(n, child_key(key, "count"), "required key missing: the number of UAVs (an integer ≥ 3)");
-    return static_cast<int>(integer(count_node, child_key(key, "count"), 3, kMaxUavs));
+    return static_cast<int>(integer(count_node, child_key(key, "count"), 2, kMaxUavs));
   }
   if (count_node) {
     const long long c = integer(count_node, child_key(key, "count"), 0, std::numeric_limits<long long>::max());

@@ -1,6 +1,7 @@
 #include "skein/sim/simulator.h"
 
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <Eigen/Cholesky>
 
@@ -43,6 +44,31 @@ TEST(Simulator, BitIdenticalWhateverTheThreadCount) {
     Scenario other = s;
     other.simulation.seed = 2;
     EXPECT_NE(simulate(other, one).rmse_m, a.rmse_m);
+  }
+}
+
+// The smallest swarm, two UAVs (a pair of robots beside the user), in 2-D and 3-D: every
+// estimator flies it; the trackers stay within 1.5× their posterior bound and the formation
+// is reached.
+TEST(SimulatorMonteCarlo, TwoUavsFlyInTwoAndThreeDimensions) {
+  for (int dim : {2, 3}) {
+    SCOPED_TRACE(std::to_string(dim) + "-D");
+    const std::string xyz = dim == 2 ? "" : ", 1";
+    const std::string yaml = fmt::format(
+        "dimension: {0}\nuser: [0, 0{1}]\nuavs:\n  start: [[3, 0{1}], [2, 2{1}]]\n  target: [[10, 0{2}], [5, 8{2}]]\n"
+        "sensing: {{ranging: {{law: additive, sigma_m: 0.1}}}}\nsimulation: {{steps: 200, trials: 40}}\n",
+        dim, xyz, dim == 2 ? "" : ", 0");
+    Scenario s = parse_scenario(yaml, "<two>");
+    for (EstimatorKind e : {EstimatorKind::paper, EstimatorKind::ml, EstimatorKind::ekf, EstimatorKind::smoother}) {
+      SCOPED_TRACE(to_string(e));
+      s.simulation.estimator = e;
+      const SimulationResult r = simulate(s);
+      EXPECT_EQ(r.not_converged_trials, 0);
+      EXPECT_EQ(r.separation_violations, 0);
+      if (!r.bound_rmse_m.empty()) {
+        EXPECT_LT(r.estimation_rmse_m.back(), 1.5 * r.bound_rmse_m.back());
+      }
+    }
   }
 }
 

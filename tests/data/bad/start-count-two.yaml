@@ -1,4 +1,0 @@
-# expect-key: uavs.start.count
-# expect-text: integer in [3,
-uavs:
-  start: {shape: circle, radius: 10, count: 2}
