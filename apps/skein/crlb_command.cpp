@@ -105,8 +105,8 @@ Command add_crlb_command(CLI::App& app) {
       else
         fmt::print("frame heading: unbounded (the links leave some UAV free)\n");
       if (!r.unobservable.empty())
-        fmt::print("unobservable UAVs: {} (J floored at 1/sigma_max^2 in {} direction(s))\n",
-                   fmt::join(r.unobservable, ", "), r.floored_eigenvalues);
+        fmt::print("unobservable UAVs {} (J floored at 1/sigma_max^2 in {} direction(s))\n", id_summary(r.unobservable),
+                   r.floored_eigenvalues);
       if (r.skipped_links > 0) fmt::print("{} link(s) between coincident nodes carry no information\n", r.skipped_links);
     }
     if (args->json == "-") {

@@ -69,6 +69,25 @@ ReferenceChoice check_reference(Scenario& s, const std::string& file) {
   return c;
 }
 
+std::string id_summary(std::vector<int> ids, std::size_t runs) {
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::string out = fmt::format("{}:", ids.size());
+  std::size_t shown = 0, total = 0;
+  for (std::size_t a = 0; a < ids.size();) {
+    std::size_t b = a;
+    while (b + 1 < ids.size() && ids[b + 1] == ids[b] + 1) ++b;
+    if (shown < runs) {
+      out += fmt::format("{} {}", shown ? "," : "", a == b ? fmt::format("{}", ids[a]) : fmt::format("{}–{}", ids[a], ids[b]));
+      ++shown;
+    }
+    ++total;
+    a = b + 1;
+  }
+  if (total > shown) out += fmt::format(", … and {} more run{}", total - shown, total - shown == 1 ? "" : "s");
+  return out;
+}
+
 nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad) {
   nlohmann::json j;
   j["model"] = to_string(model.model);

@@ -35,6 +35,10 @@ ReferenceChoice check_reference(Scenario& scenario, const std::string& file);
 /// (heading_bound_rad), null in the JSON when infinite.
 nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad);
 
+/// Node ids for a person to read at any swarm size: their count and runs of consecutive ids,
+/// the first `runs` of them ("12: 3–9, 15, 200–203"; "9012: 2–9, 11, … and 840 more runs").
+std::string id_summary(std::vector<int> ids, std::size_t runs = 8);
+
 /// Runs the plotting script `skein_plot.py FIGURE ARGS…` with Debian's python3 (override with
 /// SKEIN_PYTHON); throws std::runtime_error when it fails. The script is the installed
 /// `<prefix>/share/skein/skein_plot.py` beside the executable's `<prefix>/bin`, else the source

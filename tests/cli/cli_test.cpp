@@ -1,5 +1,6 @@
 // End-to-end tests of the `skein` command line: exit codes, JSON, reproduce's outputs and
 // its all-or-nothing rule.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -110,6 +111,27 @@ TEST(Cli, CrlbReportsConnectivityOfARangeLimitedSwarm) {
   const CliRun table = run("crlb " + file);
   EXPECT_NE(table.out.find("in 2 components"), std::string::npos) << table.out;
   EXPECT_NE(table.out.find("frame heading: unbounded"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("unobservable UAVs 1: 6 (J floored"), std::string::npos) << table.out;
+}
+
+// Many unobservable UAVs read as a count and runs of ids, the first few: the odd UAVs on a
+// 3 m grid by the user, every even one alone, 1 km off and 100 m from the next.
+TEST(Cli, CrlbSummarizesManyUnobservableUavs) {
+  std::string start = "[[3, 0]";
+  for (int k = 2; k <= 24; ++k) {
+    const int near = (k - 1) / 2;  // the odd UAVs 1, 3, 5, …: grid places 0, 1, 2, …
+    start += k % 2 ? fmt::format(", [{}, {}]", 3 * (1 + near % 4), 3 * (near / 4)) : fmt::format(", [{}, 1000]", 100 * k);
+  }
+  const fs::path dir = fresh_dir("unobservable");
+  fs::create_directories(dir);
+  const fs::path file = dir / "line.yaml";
+  std::ofstream(file) << "uavs:\n  start: " << start << "]\nsensing: {max_range_m: 12}\n";
+  const CliRun r = run("crlb " + file.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("unobservable UAVs 12: 2, 4, 6, 8, 10, 12, 14, 16, … and 4 more runs (J floored"),
+            std::string::npos)
+      << r.out;
+  fs::remove_all(dir);
 }
 
 std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
