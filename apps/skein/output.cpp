@@ -1,5 +1,7 @@
 #include "output.h"
 
+#include "skein/estimation/ml.h"
+
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -67,6 +69,16 @@ ReferenceChoice check_reference(Scenario& s, const std::string& file) {
   const ReferenceChoice c = resolve_reference(s, file);
   if (const auto warning = reference_warning(c)) fmt::print(stderr, "{}: warning: {}\n", file, *warning);
   return c;
+}
+
+void warn_of_the_model(const Scenario& s, const std::string& file, EstimatorKind estimator) {
+  const SensorModel model = SensorModel::from(s.sensing);
+  std::vector<std::string> caveats;
+  if (estimator == EstimatorKind::ml)
+    if (auto c = snapshot_ml_caveat(model)) caveats.push_back(std::move(*c));
+  if (estimator == EstimatorKind::ml || estimator == EstimatorKind::smoother)
+    if (auto c = range_shortening_caveat(model)) caveats.push_back(std::move(*c));
+  for (const std::string& c : caveats) fmt::print(stderr, "{}: warning: {}\n", file, c);
 }
 
 std::string id_summary(std::vector<int> ids, std::size_t runs) {

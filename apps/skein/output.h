@@ -35,6 +35,10 @@ ReferenceChoice check_reference(Scenario& scenario, const std::string& file);
 /// (heading_bound_rad), null in the JSON when infinite.
 nlohmann::json crlb_json(const CrlbResult& result, const SensorModel& model, double heading_rad);
 
+/// The model's caveats for `estimator` on stderr, each "FILE: warning: …": the snapshot ML's
+/// noise limit (ml), the exact likelihood's range shortening (ml, smoother).
+void warn_of_the_model(const Scenario& s, const std::string& file, EstimatorKind estimator);
+
 /// Node ids for a person to read at any swarm size: their count and runs of consecutive ids,
 /// the first `runs` of them ("12: 3–9, 15, 200–203"; "9012: 2–9, 11, … and 840 more runs").
 std::string id_summary(std::vector<int> ids, std::size_t runs = 8);

@@ -31,6 +31,7 @@ int serve(const ServeArgs& a) {
   if (!a.policy.empty()) s.control.policy = parse_control_policy(a.policy, "--policy", "--policy");
   if (!a.estimator.empty()) s.simulation.estimator = parse_estimator(a.estimator, "--estimator", "--estimator");
   if (s.simulation.estimator == EstimatorKind::paper) s.simulation.estimator = EstimatorKind::ekf;
+  warn_of_the_model(s, a.scenario, s.simulation.estimator);
   SessionOptions options;
   if (!a.log_dir.empty()) options.log_dir = a.log_dir;
   Session session(s, nullptr, options);

@@ -93,10 +93,8 @@ Scenario simulated_scenario(const SimulateArgs& a) {
     throw InputError("--log", "",
                      "the paper's estimation model draws no measurements to log; expected an estimator of the "
                      "measurements (simulation.estimator or --estimator: ml, ekf or smoother)");
-  if (s.simulation.estimator == EstimatorKind::ml)
-    if (const auto caveat = snapshot_ml_caveat(SensorModel::from(s.sensing)))
-      fmt::print(stderr, "{}: warning: {}\n", a.scenario, *caveat);
   check_reference(s, a.scenario);
+  warn_of_the_model(s, a.scenario, s.simulation.estimator);
   return s;
 }
 

@@ -91,6 +91,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
     Scenario s = load_scenario(a->scenario);
     check_reference(s, a->scenario);
     if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
+    warn_of_the_model(s, a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;
     MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);

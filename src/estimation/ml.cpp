@@ -16,6 +16,18 @@ std::optional<std::string> snapshot_ml_caveat(const SensorModel& model) {
       model.range_los.relative, kSnapshotMlMaxSigma0);
 }
 
+std::optional<std::string> range_shortening_caveat(const SensorModel& model) {
+  const range_law::Spread& s = model.range_los;
+  if (!model.ranging() || model.noise != RangingNoise::gaussian || s.sigma_m != 0.0) return std::nullopt;
+  const double factor = 2.0 / (1.0 + std::sqrt(1.0 + 4.0 * s.relative * s.relative));
+  if (!(factor < kRangeShorteningMin)) return std::nullopt;
+  return fmt::format(
+      "the gaussian ranging law with σ0 = {:.2f} reads every range short in its exact likelihood: a lone range's ML "
+      "is 2z / (1 + √(1 + 4σ0²)) = {:.2f} z (docs/model.md); the EKF's reference form is unbiased, and "
+      "sensing.ranging.noise: lognormal is the physical RSS law",
+      s.relative, factor);
+}
+
 MlEstimator::MlEstimator(const SensorModel& model, std::vector<Box> obstacles, const MlOptions& options)
     : model_(model), obstacles_(std::move(obstacles)), options_(options) {}
 

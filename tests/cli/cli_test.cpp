@@ -270,15 +270,26 @@ TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
   const CliRun bearing = run(base + " --model bearing");
   ASSERT_EQ(bearing.code, 0) << bearing.out;
   EXPECT_EQ(bearing.out.find("warning"), std::string::npos) << bearing.out;
-  const CliRun tracker = run("simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
-                             out.string() + " --estimator smoother");
-  ASSERT_EQ(tracker.code, 0) << tracker.out;
-  EXPECT_EQ(tracker.out.find("warning"), std::string::npos) << tracker.out;
+  // The exact likelihood's range shortening: the ML's and the smoother's caveat, not the EKF's.
+  const std::string shortening = "warning: the gaussian ranging law with σ0 = 0.39 reads every range short";
+  EXPECT_NE(noisy.out.find(shortening + " in its exact likelihood: a lone range's ML is 2z / (1 + √(1 + 4σ0²)) = 0.88 z"),
+            std::string::npos)
+      << noisy.out;
+  const std::string tracking = "simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
+                               out.string() + " --estimator ";
+  const CliRun smoother = run(tracking + "smoother");
+  ASSERT_EQ(smoother.code, 0) << smoother.out;
+  EXPECT_NE(smoother.out.find(shortening), std::string::npos) << smoother.out;
+  EXPECT_EQ(smoother.out.find("σ0 = 0.39 (above 0.15)"), std::string::npos) << smoother.out;
+  const CliRun ekf = run(tracking + "ekf");
+  ASSERT_EQ(ekf.code, 0) << ekf.out;
+  EXPECT_EQ(ekf.out.find("warning"), std::string::npos) << ekf.out;
   fs::remove_all(out);
 }
 
 // `--estimator smoother` on a swarm past the EKF's sparse crossover takes the sparse window
-// (estimation/smoother.h) and flies it without a warning, as the EKF does.
+// (estimation/smoother.h) and flies it as the EKF does; its one warning is the exact
+// likelihood's range shortening at the paper's σ0 (the EKF's reference form has none).
 TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
   const fs::path dir = fresh_dir("smoother-large");
   fs::create_directories(dir);
@@ -290,7 +301,13 @@ TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
     SCOPED_TRACE(estimator);
     const CliRun r = run(base + " --estimator " + estimator);
     ASSERT_EQ(r.code, 0) << r.out;
-    EXPECT_EQ(r.out.find("warning"), std::string::npos) << r.out;
+    const std::size_t warning = r.out.find("warning");
+    if (std::string(estimator) == "ekf") {
+      EXPECT_EQ(warning, std::string::npos) << r.out;
+    } else {
+      EXPECT_EQ(r.out.find("warning: the gaussian ranging law with σ0 = 0.39 reads every range short"), warning) << r.out;
+      EXPECT_EQ(r.out.find("warning", warning + 1), std::string::npos) << r.out;
+    }
     EXPECT_TRUE(fs::exists(dir / "out" / "summary.json")) << r.out;
   }
   fs::remove_all(dir);

@@ -117,6 +117,10 @@ TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
                        (logs / "trial-0000" / "commands.csv").string() + " --scenario " + kScenario + " --out " +
                        out.string());
   ASSERT_EQ(r.code, 0) << r.out;
+  // The snapshot ML's caveats, as simulate gives them (paper-formation-nlos: σ0 = 0.39).
+  EXPECT_NE(r.out.find("warning: range-only sensing with σ0 = 0.39 (above 0.15)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("warning: the gaussian ranging law with σ0 = 0.39 reads every range short"), std::string::npos)
+      << r.out;
   const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
   EXPECT_EQ(j["estimator"], "ml");
   EXPECT_GT(fs::file_size(out / "estimates.png"), 10000u);

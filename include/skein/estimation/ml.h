@@ -33,6 +33,16 @@ inline constexpr double kSnapshotMlMaxSigma0 = 0.15;
 /// kSnapshotMlMaxSigma0), as a sentence naming σ0 and the trackers; empty otherwise.
 std::optional<std::string> snapshot_ml_caveat(const SensorModel& model);
 
+/// The shortest lone range's ML, as a fraction of its reading, at which the exact likelihood
+/// of the gaussian RSS law passes without a caveat (σ0 ≈ 0.14).
+inline constexpr double kRangeShorteningMin = 0.98;
+
+/// Why the exact likelihood of `model` reads ranges short (the gaussian law with σ = σ0 d: a
+/// lone range's ML is 2z / (1 + √(1 + 4σ0²)), docs/model.md), as a sentence naming the factor
+/// and the unbiased alternatives, when that factor falls below kRangeShorteningMin; empty
+/// otherwise. It concerns the estimators of the exact likelihood: ml and smoother.
+std::optional<std::string> range_shortening_caveat(const SensorModel& model);
+
 class MlEstimator final : public Estimator {
  public:
   MlEstimator(const SensorModel& model, std::vector<Box> obstacles, const MlOptions& options = {});
