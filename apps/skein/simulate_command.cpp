@@ -148,6 +148,10 @@ void print_simulation(const Scenario& s, const SimulationResult& r) {
   fmt::print("estimator {}: final estimation RMSE {:.3f} m", to_string(s.simulation.estimator),
              r.estimation_rmse_m.back());
   if (!r.bound_rmse_m.empty()) fmt::print(" (posterior CRLB {:.3f} m)", r.bound_rmse_m.back());
+  if (!r.nees.empty() && r.nees_dof.back() > 0.0) {
+    const double half = 1.96 * std::sqrt(2.0 / r.nees_dof.back());
+    fmt::print("; NEES per coordinate {:.3f} (χ² 95 % band {:.3f}–{:.3f})", r.nees.back(), 1.0 - half, 1.0 + half);
+  }
   fmt::print("\n");
 }
 

@@ -1,5 +1,6 @@
 #include "skein/sim/simulator.h"
 
+#include <Eigen/Cholesky>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -10,6 +11,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <utility>
 #include <random>
 #include <thread>
 
@@ -56,6 +58,34 @@ void record_step(const ClosedLoop& loop, const double* err2, const SimulationOpt
 
 }  // namespace
 
+/// Σ_{i≥2} e_iᵀ P_i⁻¹ e_i over each UAV's free coordinates (its covariance's positive
+/// diagonal) and their count; (0, 0) when the estimator gives no covariance.
+std::pair<double, int> nees_of(const ClosedLoop& loop) {
+  const int n = loop.scenario().uav_count();
+  double nees = 0.0;
+  int dof = 0;
+  for (int i = 2; i <= n; ++i) {
+    const Eigen::MatrixXd p = loop.node_covariance(i);
+    if (p.size() == 0) return {0.0, 0};
+    std::vector<Eigen::Index> free;
+    for (Eigen::Index c = 0; c < p.rows(); ++c)
+      if (p(c, c) > 0.0) free.push_back(c);
+    if (free.empty()) continue;
+    const auto f = static_cast<Eigen::Index>(free.size());
+    Eigen::MatrixXd pf(f, f);
+    Eigen::VectorXd e(f);
+    for (Eigen::Index a = 0; a < f; ++a) {
+      e[a] = loop.estimate()(free[a], i) - loop.truth()(free[a], i);
+      for (Eigen::Index b = 0; b < f; ++b) pf(a, b) = p(free[a], free[b]);
+    }
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(pf);
+    if (ldlt.info() != Eigen::Success) continue;
+    nees += e.dot(ldlt.solve(e));
+    dof += static_cast<int>(f);
+  }
+  return {nees, dof};
+}
+
 TrialRecord run_trial(const Scenario& s, int trial, const SimulationOptions& options, bool record) {
   const int n = s.uav_count();
   const int steps = s.simulation.steps;
@@ -70,6 +100,11 @@ TrialRecord run_trial(const Scenario& s, int trial, const SimulationOptions& opt
     const int k = loop.k();
     const StepMetrics m = step_metrics(loop, out.err2.data() + static_cast<std::size_t>(k) * n);
     out.est2[k] = m.estimation_error2;
+    if (const auto [nees, dof] = nees_of(loop); dof > 0) {
+      if (out.nees.empty()) out.nees.assign(static_cast<std::size_t>(steps + 1), 0.0), out.nees_dof = out.nees;
+      out.nees[k] = nees;
+      out.nees_dof[k] = dof;
+    }
     if (loop.bound_trace() >= 0.0) {
       if (out.bound.empty()) out.bound.assign(static_cast<std::size_t>(steps + 1), 0.0);
       out.bound[k] = loop.bound_trace() / unknown;
@@ -264,6 +299,13 @@ void TrialReducer::merge(TrialRecord& t) {
     if (sum_bound_.empty()) sum_bound_.assign(t.bound.size(), 0.0);
     for (std::size_t k = 0; k < sum_bound_.size(); ++k) sum_bound_[k] += t.bound[k];
   }
+  if (!t.nees.empty()) {
+    if (sum_nees_.empty()) sum_nees_.assign(t.nees.size(), 0.0), sum_nees_dof_ = sum_nees_;
+    for (std::size_t k = 0; k < sum_nees_.size(); ++k) {
+      sum_nees_[k] += t.nees[k];
+      sum_nees_dof_[k] += t.nees_dof[k];
+    }
+  }
   r_.min_separation_m = std::min(r_.min_separation_m, t.min_separation_m);
   r_.separation_violations += t.separation_violations;
   r_.min_clearance_m = std::min(r_.min_clearance_m, t.min_clearance_m);
@@ -304,6 +346,9 @@ SimulationResult TrialReducer::finish() {
     r.estimation_rmse_se_m[k] = mse > 0.0 ? std::sqrt(var / trials_) / (2.0 * std::sqrt(mse)) : 0.0;
   }
   for (double b : sum_bound_) r.bound_rmse_m.push_back(std::sqrt(b / trials_));
+  for (std::size_t k = 0; k < sum_nees_.size(); ++k)
+    r.nees.push_back(sum_nees_dof_[k] > 0.0 ? sum_nees_[k] / sum_nees_dof_[k] : 0.0);
+  r.nees_dof = sum_nees_dof_;
   return r;
 }
 

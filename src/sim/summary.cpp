@@ -23,6 +23,10 @@ std::string simulation_summary_json(const Scenario& s, const SimulationResult& r
   j["estimation_rmse_m"] = r.estimation_rmse_m;
   j["final_estimation_rmse_m"] = r.estimation_rmse_m.empty() ? 0.0 : r.estimation_rmse_m.back();
   if (!r.bound_rmse_m.empty()) j["pcrlb_rmse_m"] = r.bound_rmse_m;
+  if (!r.nees.empty()) {
+    j["nees"] = r.nees;
+    j["nees_dof"] = r.nees_dof;
+  }
   j["actuation_noise_m"] = s.control.actuation_noise_m;
   j["min_separation_m"] = r.min_separation_m;
   j["separation_violations"] = r.separation_violations;

@@ -35,6 +35,15 @@ inline BoundRatio expect_near_the_bound(const SimulationResult& r, std::size_t f
   return out;
 }
 
+/// The mean over the steps from `from` on of the NEES per coordinate (SimulationResult::nees).
+inline double mean_nees(const SimulationResult& r, std::size_t from) {
+  EXPECT_EQ(r.nees.size(), r.estimation_rmse_m.size());
+  double sum = 0.0;
+  std::size_t count = 0;
+  for (std::size_t k = from; k < r.nees.size(); ++k, ++count) sum += r.nees[k];
+  return count ? sum / static_cast<double>(count) : 0.0;
+}
+
 /// The paper's LOS task (ranges only, σ_a = 0.05 m) with time-of-flight ranging (`law:
 /// additive`, σ(d) = 0.25 m + 0.5 % of d, each radio's known range offset ±0.15 m), 200
 /// trials of `kind`: a tracker at its bound, where the ratio's Monte Carlo spread decides.

@@ -52,12 +52,13 @@ TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
 }
 
 // Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
-// (Student-t): the same bounds.
+// (Student-t): the same bounds, and a NEES per coordinate within 10 % of 1.
 TEST(EkfMonteCarlo, TimeOfFlightRmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
   for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
     SCOPED_TRACE(to_string(noise));
     const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::ekf, 500, noise));
     const test::BoundRatio ratio = test::expect_near_the_bound(r, 100, 1.5);
+    EXPECT_NEAR(test::mean_nees(r, 100), 1.0, 0.1);  // the covariance it claims is its error's
     RecordProperty(std::string("ratio_range_") + to_string(noise), fmt_ratio(ratio.low, ratio.high));
     EXPECT_EQ(r.separation_violations, 0);
   }

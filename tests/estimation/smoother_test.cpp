@@ -384,11 +384,12 @@ TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
 }
 
 // Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
-// (Student-t): the same bound.
+// (Student-t): the same bound, and a NEES per coordinate within 10 % of 1.
 TEST(SmootherMonteCarlo, TimeOfFlightRmseWithinOnePointThreeOfThePosteriorCrlb) {
   for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
     SCOPED_TRACE(to_string(noise));
     const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::smoother, 300, noise));
+    EXPECT_NEAR(test::mean_nees(r, 20), 1.0, 0.1);  // the covariance it claims is its error's
     RecordProperty(std::string("worst_ratio_") + to_string(noise),
                    std::to_string(test::expect_near_the_bound(r, 20, 1.3).high));
     EXPECT_EQ(r.separation_violations, 0);

@@ -91,6 +91,12 @@ struct SimulationResult {
   std::vector<double> estimation_rmse_se_m;
   /// √( (1/N_MC) Σ_m tr J_k⁻¹ / N_u ): the posterior CRLB (`ekf` with simulation.bound); empty if none.
   std::vector<double> bound_rmse_m;
+  /// Per step the NEES per coordinate, Σ_m Σ_{i≥2} e_iᵀ P_i⁻¹ e_i / Σ_m Σ_{i≥2} f_i (f_i UAV i's
+  /// free coordinates): 1 where the claimed covariances are the errors'; its χ² 95 % band is
+  /// 1 ± 1.96 √(2 / nees_dof[k]) (0 with nees_dof 0 at a step where no UAV has a covariance).
+  /// Empty when the estimator gives no covariance.
+  std::vector<double> nees;
+  std::vector<double> nees_dof;  ///< per step Σ_m Σ_{i≥2} f_i, the χ²'s degrees of freedom
   double final_rmse_m = 0.0;           ///< RMSE⁽ᴷ⁾
   double min_separation_m = 0.0;       ///< over all trials and steps (UAV pairs)
   long separation_violations = 0;      ///< steps (summed over trials) with some d_ij < d_S
@@ -117,6 +123,10 @@ struct TrialRecord {
   std::vector<double> err2;   ///< (K+1) × N, row-major in k: ‖θ_i − θ*_i‖² per step and UAV
   std::vector<double> est2;   ///< K+1: (1/N_u) Σ_{i≥2} ‖θ̂_i − θ_i‖²
   std::vector<double> bound;  ///< K+1: tr J_k⁻¹ / N_u; empty when the posterior CRLB does not run
+  /// K+1: Σ_{i≥2} e_iᵀ P_i⁻¹ e_i (the NEES of UAVs 2…N against the estimator's node
+  /// covariances, over their free coordinates) and the count of those coordinates; empty when
+  /// the estimator gives no covariance.
+  std::vector<double> nees, nees_dof;
   double min_separation_m = std::numeric_limits<double>::infinity();
   long separation_violations = 0;
   double min_clearance_m = std::numeric_limits<double>::infinity();
@@ -152,7 +162,7 @@ class TrialReducer {
 
   int n_ = 0, steps_ = 0, trials_ = 0, next_ = 0;
   SimulationResult r_;
-  std::vector<double> sum_err2_, sum_est2_, sum_est4_, sum_bound_;
+  std::vector<double> sum_err2_, sum_est2_, sum_est4_, sum_bound_, sum_nees_, sum_nees_dof_;
   std::vector<std::unique_ptr<TrialRecord>> pending_;  ///< received, not yet merged
 };
 
