@@ -88,7 +88,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
         ->check(CLI::PositiveNumber);
   }
   return [a, ml, name]() -> int {
-    Scenario s = load_scenario(a->scenario);
+    Scenario s = load_scenario(a->scenario, ScenarioUse::replay);
     check_reference(s, a->scenario);
     if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
     warn_of_the_model(s, a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);

@@ -75,7 +75,8 @@ void TrajectoryWindow::start(const EstimatorInput& in) {
   e.reckoned.col(1) = in.known.col(1);
   e.z = with_predicted_los(in.z, e.reckoned, in.frame, obstacles_);
   std::vector<double> spread(static_cast<std::size_t>(gauge_.node_count()), options_.sigma_max_m);
-  if (policy_.launch == WindowLaunch::snapshot) {
+  // No launch formation (a replay without one): the snapshot ML from its own start.
+  if (policy_.launch == WindowLaunch::snapshot || !launch_.allFinite()) {
     const LocalizerResult r = localize_ml(e.z, model_, LocalizerOptions::starting_at(e.reckoned, in.known.col(1)));
     e.nodes = r.positions;
     for (int n = 0; n < gauge_.node_count(); ++n) {

@@ -304,6 +304,7 @@ MeasurementLogReader::MeasurementLogReader(MeasurementLogReader&&) noexcept = de
 MeasurementLogReader& MeasurementLogReader::operator=(MeasurementLogReader&&) noexcept = default;
 
 const SkippedLines& MeasurementLogReader::skipped() const { return state_->skipped; }
+const std::string& MeasurementLogReader::source() const { return state_->source; }
 long long MeasurementLogReader::lines() const { return state_->lines->number(); }
 long long MeasurementLogReader::epochs() const { return state_->epochs; }
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <unordered_map>
 
@@ -78,6 +79,12 @@ ReadingsModel ReadingsModel::from(const Scenario& s) {
   m.path_loss_exponent = s.sensing.ranging.path_loss_exponent;
   m.noise = s.sensing.ranging.noise;
   m.law = s.sensing.ranging.law;
+  if (!s.launch_known) {  // a replay without a launch: the map is the frame, the log gives d₁
+    m.launch_frame.origin = Vec::Zero(s.dimension);
+    m.launch_frame.rotation = Eigen::MatrixXd::Identity(s.dimension, s.dimension);
+    m.launch_baseline_m = std::numeric_limits<double>::quiet_NaN();
+    return m;
+  }
   const Points world = s.with_user(s.start);
   const std::optional<RelativeFrame> frame = relative_frame(world);
   if (!frame) throw InputError(s.name, "uavs.start", "the launch formation defines no relative frame");

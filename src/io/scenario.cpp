@@ -304,7 +304,7 @@ bool turn_into_frame(Points& target) {
 /// Reads one scenario document. Holds only the source name; every error goes through fail().
 class Reader {
  public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
+  explicit Reader(std::string source, ScenarioUse use = ScenarioUse::flight) : source_(std::move(source)), use_(use) {}
 
   Scenario read(const YAML::Node& root) const;
 
@@ -314,6 +314,7 @@ class Reader {
     Formation start, target;
     int reference = 0;
     bool automatic = false;  ///< `reference: auto`: the lists' order kept (resolve_reference)
+    bool launch = true;      ///< start is a launch formation (not replay's uavs.count)
   };
 
   [[noreturn]] void fail(const YAML::Mark& mark, const std::string& key, const std::string& message) const {
@@ -349,6 +350,7 @@ class Reader {
   int generator_count(const YAML::Node& n, const std::string& key, bool is_start, int uav_count) const;
   Points generated(const YAML::Node& n, const std::string& key, const std::string& kind, int dim, const Vec& user,
                    int count) const;
+  Lists counted(const YAML::Node& uavs, int dim) const;
   void sensing(const YAML::Node& n, Sensing& out, int uav_count) const;
   void ranging(const YAML::Node& n, RangingParams& out, int uav_count) const;
   std::vector<double> offsets(const YAML::Node& n, const std::string& key, int uav_count) const;
@@ -375,6 +377,7 @@ class Reader {
                      std::string_view what) const;
 
   std::string source_;
+  ScenarioUse use_;
 };
 
 void Reader::check_map(const YAML::Node& n, const std::string& key, Keys allowed, std::string_view what) const {
@@ -864,10 +867,35 @@ void Reader::user(const YAML::Node& v, Scenario& s) const {
   s.user = s.user_path.waypoints.front();
 }
 
+/// Replay's `uavs: {count: N}`: the swarm's size without a launch formation (start and targets
+/// D × N zeros, UAV 1 as numbered in the log).
+Reader::Lists Reader::counted(const YAML::Node& uavs, int dim) const {
+  for (const char* key : {"start", "target", "reference"})
+    if (uavs[key])
+      fail(uavs[key], child_key("uavs", key),
+           "uavs.count stands for a swarm without a launch formation; expected uavs.start instead of uavs.count");
+  Lists l;
+  const int n = static_cast<int>(integer(uavs["count"], "uavs.count", 2, kMaxUavs));
+  l.start.points = Points::Zero(dim, n);
+  l.target.points = Points::Zero(dim, n);
+  l.start.marks.assign(static_cast<std::size_t>(n), uavs.Mark());
+  l.target.marks = l.start.marks;
+  l.launch = false;
+  return l;
+}
+
 Reader::Lists Reader::lists(const YAML::Node& uavs, int dim, const Vec& user) const {
-  check_map(uavs, "uavs", {"start", "target", "reference"}, "the uavs section");
+  const bool replay = use_ == ScenarioUse::replay;
+  if (replay)
+    check_map(uavs, "uavs", {"start", "count", "target", "reference"}, "the uavs section");
+  else
+    check_map(uavs, "uavs", {"start", "target", "reference"}, "the uavs section");
   const YAML::Node start_node = uavs["start"];
-  if (!start_node) fail(uavs, "uavs.start", "required key missing: the UAVs' start positions");
+  if (replay && uavs["count"]) return counted(uavs, dim);
+  if (!start_node)
+    fail(uavs, "uavs.start",
+         replay ? "required key missing: the UAVs' start positions, or their count (uavs.count) for a replay"
+                : "required key missing: the UAVs' start positions");
   Lists l;
   l.start = formation(start_node, "uavs.start", dim, user, true, 0);
   const int n = static_cast<int>(l.start.points.cols());
@@ -958,13 +986,16 @@ Scenario Reader::read(const YAML::Node& root) const {
   // Cross-field rules.
   check_link_memory(s, l.start.points, root["sensing"]);
   check_user(root, s);
-  check_lists(l, s, uavs);
+  const bool flight = use_ == ScenarioUse::flight;
+  if (flight) check_lists(l, s, uavs);
+  else number_first(l.start, l.target, l.reference, uavs["reference"]);  // the log's numbering
+  s.launch_known = l.launch;
   s.start = l.start.points;
   s.target = l.target.points;
   s.reference = l.reference + 1;
   std::vector<double>& offsets = s.sensing.ranging.offsets_m;  // per node id as flown
   if (!offsets.empty()) std::swap(offsets[1], offsets[static_cast<std::size_t>(s.reference)]);
-  validate_navigation(s, source_);
+  if (flight) validate_navigation(s, source_);
   if (l.automatic) s.reference_rule = ReferenceRule::unresolved;
   return s;
 }
@@ -974,10 +1005,10 @@ Scenario Reader::read(const YAML::Node& root) const {
 // ---------------------------------------------------------------------------------------
 // Entry points.
 
-Scenario parse_scenario(const std::string& yaml_text, const std::string& source) {
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source, ScenarioUse use) {
   const YAML::Node root = load_yaml_document(yaml_text, source);
   try {
-    return Reader(source).read(root);
+    return Reader(source, use).read(root);
   } catch (const YAML::Exception& e) {
     // Never reached by a well-formed reader; kept so that no yaml-cpp exception escapes.
     throw InputError(source, "", fmt::format("unexpected YAML error: {}", e.what()));
@@ -1015,8 +1046,8 @@ void renumber_reference(Scenario& s, int uav, const std::string& file) {
   s = std::move(r);
 }
 
-Scenario load_scenario(const std::filesystem::path& file) {
-  return parse_scenario(read_input_file(file, "a scenario file"), file.string());
+Scenario load_scenario(const std::filesystem::path& file, ScenarioUse use) {
+  return parse_scenario(read_input_file(file, "a scenario file"), file.string(), use);
 }
 
 }  // namespace skein

@@ -4,10 +4,12 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <stdexcept>
 
+#include "skein/core/error.h"
 #include "skein/core/frame.h"
 #include "skein/bounds/crlb.h"
 #include "skein/estimation/estimator.h"
@@ -51,9 +53,14 @@ namespace {
 /// `estimator` over the log's epochs (see the header); `crlb`: the CRLB at each estimate.
 ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, MeasurementLogReader& log,
                      CommandLogReader* commands, const std::function<void(const EpochEstimate&)>& on_epoch) {
-  // Started as ClosedLoop starts it: the launch formation in the launch frame.
-  const Points world = s.with_user(s.start);
-  estimator.reset(relative_frame(world)->to_relative(world));
+  // Started as ClosedLoop starts it: the launch formation in the launch frame; without one
+  // (a replay scenario's uavs.count) at nothing, so that the first epoch is the snapshot ML.
+  if (s.launch_known) {
+    const Points world = s.with_user(s.start);
+    estimator.reset(relative_frame(world)->to_relative(world));
+  } else {
+    estimator.reset(Points::Constant(s.dimension, s.uav_count() + 1, std::numeric_limits<double>::quiet_NaN()));
+  }
   const SensorModel model = SensorModel::from(s.sensing);
   const int n = s.uav_count();
   ReplaySummary summary;
@@ -77,6 +84,11 @@ ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, Measure
         epoch.commands = Points::Zero(s.dimension, n);
       }
     }
+    if (!(epoch.baseline_m > 0.0))
+      throw InputError(log.source(), "",
+                       fmt::format("epoch k = {} gives no baseline (baseline_m, or a (0, 1) range) and the scenario "
+                                   "no launch formation (uavs.start) to take it from",
+                                   epoch.k));
     EstimateInfo info;
     out.estimate = estimator.estimate(estimator_input(epoch), &info);
     if (!out.estimate.allFinite())

@@ -2,6 +2,8 @@
 // bad input — refused with exit 2 naming file:line and what was expected, or skipped and
 // counted with --skip-bad, never a NaN in an estimate.
 #include <gtest/gtest.h>
+
+#include <map>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -84,6 +86,61 @@ TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   EXPECT_EQ(est.size(), 41u * 9u);
   for (const std::string& row : est) EXPECT_EQ(row.find("nan"), std::string::npos) << row;
   fs::remove_all(out);
+}
+
+/// Per (k, uav) the (x, y) of an estimates.csv.
+std::map<std::pair<int, int>, std::pair<double, double>> positions(const fs::path& file) {
+  std::map<std::pair<int, int>, std::pair<double, double>> out;
+  for (const std::string& row : rows(file)) {
+    std::istringstream in(row);
+    std::string k, t, uav, x, y;
+    std::getline(in, k, ',');
+    std::getline(in, t, ',');
+    std::getline(in, uav, ',');
+    std::getline(in, x, ',');
+    std::getline(in, y, ',');
+    out[{std::stoi(k), std::stoi(uav)}] = {std::stod(x), std::stod(y)};
+  }
+  return out;
+}
+
+// A replay needs only the sensing: `uavs: {count: N}` for a launch formation, and no control
+// rule checked (a safety distance the launch grid breaks). Without the launch the first epoch
+// is the snapshot ML, whose ranges leave the frame's mirror image open: the track follows
+// the launch-started one's mirror image from a few epochs on. The same file does not fly.
+TEST(CliLogs, TrackReplaysWithTheSensingAloneUpToTheMirror) {
+  const fs::path& logs = simulated_logs();
+  const fs::path d = fresh_dir("count-only");
+  fs::create_directories(d);
+  const fs::path scenario = d / "count.yaml";
+  std::ofstream(scenario) << "uavs: {count: 9}\nobstacles: [{min: [-26, 4], max: [-20, 12]}, {min: [12, 6], max: [18, 12]}]\n"
+                             "sensing: {model: ranging}\ncontrol: {safety_distance: 50}\n";
+  const std::string log = (logs / "trial-0000" / "measurements.csv").string();
+  const CliRun count = run("track " + log + " --scenario " + scenario.string() + " --out " + (d / "count").string());
+  ASSERT_EQ(count.code, 0) << count.out;
+  const CliRun full = run("track " + log + " --scenario " + kScenario + " --out " + (d / "full").string());
+  ASSERT_EQ(full.code, 0) << full.out;
+  const auto a = positions(d / "count" / "estimates.csv"), b = positions(d / "full" / "estimates.csv");
+  for (int k = 10; k <= 40; k += 10) {
+    double sum = 0.0;
+    for (int u = 2; u <= 9; ++u) {
+      const auto [x, y] = a.at({k, u});
+      const auto [fx, fy] = b.at({k, u});
+      sum += (x - fx) * (x - fx) + (y + fy) * (y + fy);
+    }
+    EXPECT_LT(std::sqrt(sum / 8.0), 0.2) << "k = " << k;
+  }
+  const CliRun flight = run("simulate " + scenario.string() + " --trials 1 --steps 1 --no-plots --out " + (d / "sim").string());
+  EXPECT_EQ(flight.code, 2);
+  EXPECT_NE(flight.out.find("uavs.count: unknown key"), std::string::npos) << flight.out;
+  // A log with no baseline in its first epoch: there is no launch to take it from.
+  const fs::path bare = d / "bare.csv";
+  std::ofstream(bare) << "# skein measurements 2\nk,t_s,i,j,kind,value,los,sigma\n0,0,2,1,range_m,3,,\n0,0,3,1,range_m,3,,\n"
+                         "0,0,3,2,range_m,3,,\n";
+  const CliRun none = run("localize " + bare.string() + " --scenario " + scenario.string() + " --out " + (d / "bare").string());
+  EXPECT_EQ(none.code, 2);
+  EXPECT_NE(none.out.find("bare.csv: epoch k = 0 gives no baseline"), std::string::npos) << none.out;
+  fs::remove_all(d);
 }
 
 // A scenario with uavs.reference logs and reads its UAVs in its own numbering, and `track`

@@ -444,6 +444,26 @@ TEST(ScenarioRanging, OffsetsFollowTheirUav) {
   EXPECT_EQ(u.sensing.ranging.offsets_m, t.sensing.ranging.offsets_m);
 }
 
+// Read for a replay, a scenario needs no launch formation (uavs.count) and no navigation rule
+// holds: starts closer than the safety distance pass; read for a flight, they do not.
+TEST(ScenarioReplay, NeedsOnlyTheSwarmsSizeAndItsSensing) {
+  const Scenario s = parse_scenario("uavs: {count: 4}\nsensing: {model: ranging}\n", "<replay>", ScenarioUse::replay);
+  EXPECT_EQ(s.uav_count(), 4);
+  EXPECT_FALSE(s.launch_known);
+  EXPECT_THROW(parse_scenario("uavs: {count: 4}\n", "<flight>"), InputError);
+  const std::string close = "uavs:\n  start: [[0.3, 0], [0.3, 0.32], [0.6, 0]]\ncontrol: {safety_distance: 0.5}\n";
+  EXPECT_TRUE(parse_scenario(close, "<replay>", ScenarioUse::replay).launch_known);
+  EXPECT_THROW(parse_scenario(close, "<flight>"), InputError);
+  try {
+    parse_scenario("uavs: {count: 4, start: [[2, 0], [2, 2], [4, 0], [4, 2]]}\n", "<replay>", ScenarioUse::replay);
+    ADD_FAILURE() << "count and start together";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("uavs.start: uavs.count stands for a swarm without a launch formation"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(ScenarioDefaults, OnlyStartGiven) {
   const Scenario s = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\n", "some/dir/minimal.yaml");
   EXPECT_EQ(s.name, "minimal");

@@ -118,6 +118,7 @@ class MeasurementLogReader {
   /// the end of the log.
   bool next(Epoch& out);
   const SkippedLines& skipped() const;
+  const std::string& source() const;  ///< the name errors give the log
   long long lines() const;   ///< lines read so far
   long long epochs() const;  ///< epochs returned so far
 

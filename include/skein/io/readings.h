@@ -118,7 +118,7 @@ struct ReadingsModel {
   double path_loss_exponent = 2.0;    ///< α
   RangingNoise noise = RangingNoise::gaussian;  ///< lognormal: a range must be > 0
   RangingLaw law = RangingLaw::rss;             ///< additive (time of flight): no rss_dbm
-  double launch_baseline_m = 0.0;     ///< d₁ of the launch formation
+  double launch_baseline_m = 0.0;     ///< d₁ of the launch formation (NaN without one: the log must give it)
   RelativeFrame launch_frame;         ///< the frame of the launch formation (the world's pose)
 
   /// From a scenario (validated: its launch frame exists).

@@ -89,7 +89,7 @@ struct Scenario {
   int dimension = 2;                ///< `dimension` D ∈ {2, 3}; default 2
   Vec user;                         ///< `user`, D-vector [m] (a walking user: its start); default the origin
   UserPath user_path;               ///< `user: {path, speed}`; empty for a static user
-  Points start;                     ///< `uavs.start`, D × N [m], column i−1 is UAV i; required
+  Points start;                     ///< `uavs.start`, D × N [m], column i−1 is UAV i; required (but see launch_known)
   Points target;                    ///< `uavs.target`, D × N [m]; default {shape: circle, radius: 45}
   std::vector<Box> obstacles;       ///< `obstacles`; default none
   Sensing sensing;
@@ -101,6 +101,10 @@ struct Scenario {
   /// `uavs.reference: auto` (resolve_reference, sim/reference.h, numbers the UAV it chooses)
   /// or not; the simulator and the session refuse an unresolved one.
   ReferenceRule reference_rule = ReferenceRule::given;
+  /// Whether `start` is a launch formation. A scenario read for replay may give only
+  /// `uavs.count` (ScenarioUse::replay): then start is D × N zeros, and the estimators start
+  /// from the snapshot ML.
+  bool launch_known = true;
 
   int uav_count() const { return static_cast<int>(start.cols()); }
   /// D × (N+1) matrix: column 0 the user, columns 1..N the UAVs at `positions` (D × N).
@@ -124,9 +128,16 @@ inline constexpr double kMaxLinkListBytes = 2.0 * 1024 * 1024 * 1024;
 /// unresolved (the UAVs as listed): its choice needs the launch's Fisher information, which is
 /// not the reader's to build (its cost stays O(N log N)); resolve_reference (sim/reference.h)
 /// makes it.
-Scenario load_scenario(const std::filesystem::path& file);
+/// What a scenario is read for: a flight (simulate, serve, crlb: every rule between the
+/// launch, the targets, the obstacles and the control), or a replay of logged measurements
+/// (localize, track): only the sensing, the obstacles and the swarm's size are needed —
+/// `uavs.count` may stand in for `uavs.start`, and the navigation rules (start spacing against
+/// control.safety_distance, targets, the frame of the targets) are not checked.
+enum class ScenarioUse { flight, replay };
+
+Scenario load_scenario(const std::filesystem::path& file, ScenarioUse use = ScenarioUse::flight);
 /// Same, from text; `source` names it in errors (a file name, or "<string>").
-Scenario parse_scenario(const std::string& yaml_text, const std::string& source);
+Scenario parse_scenario(const std::string& yaml_text, const std::string& source, ScenarioUse use = ScenarioUse::flight);
 
 /// Numbers UAV `uav` of the lists (1…N) 1, as `uavs.reference: uav` would: the scenario back
 /// in the lists' order (undoing `reference`), then the start and target of UAV `uav` and UAV
