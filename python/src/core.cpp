@@ -183,6 +183,8 @@ void bind_scenario(py::module_& m) {
       .def_property_readonly("uav_count", &Scenario::uav_count, "N, the number of UAVs.")
       .def_readonly("user", &Scenario::user, "The user's (start) position in the world, a D-vector [m].")
       .def_readonly("start", &Scenario::start, "D × N start positions in the world, column i−1 UAV i [m].")
+      .def_readonly("launch_known", &Scenario::launch_known,
+                    "Whether start is a launch formation (False for a replay scenario's uavs.count: zeros).")
       .def_readonly("target", &Scenario::target, "D × N target formation in the relative frame [m].")
       .def_property_readonly("obstacles", [](const Scenario& s) { return boxes_to_list(s.obstacles); },
                              "The boxes, a list of (min, max) D-vectors in the world [m].")
@@ -217,22 +219,23 @@ void bind_scenario(py::module_& m) {
       });
   m.def(
       "load_scenario",
-      [](const std::filesystem::path& path) {
-        Scenario s = load_scenario(path);
+      [](const std::filesystem::path& path, bool replay) {
+        Scenario s = load_scenario(path, replay ? ScenarioUse::replay : ScenarioUse::flight);
         resolve_reference(s, path.string());
         return s;
       },
-      py::arg("path"),
-      "Reads and validates a scenario file (YAML), `uavs.reference: auto` resolved. Raises InputError naming the "
-      "file, the key and what was expected.");
+      py::arg("path"), py::arg("replay") = false,
+      "Reads and validates a scenario file (YAML), `uavs.reference: auto` resolved. `replay`: read for a replay of "
+      "logged measurements (uavs.count in place of uavs.start, no navigation rule checked; docs/scenario-format.md). "
+      "Raises InputError naming the file, the key and what was expected.");
   m.def(
       "parse_scenario",
-      [](const std::string& text, const std::string& source) {
-        Scenario s = parse_scenario(text, source);
+      [](const std::string& text, const std::string& source, bool replay) {
+        Scenario s = parse_scenario(text, source, replay ? ScenarioUse::replay : ScenarioUse::flight);
         resolve_reference(s, source);
         return s;
       },
-      py::arg("text"), py::arg("source") = "<string>",
+      py::arg("text"), py::arg("source") = "<string>", py::arg("replay") = false,
       "Reads and validates a scenario from YAML (or JSON) text, `uavs.reference: auto` resolved; `source` names it "
       "in errors. Raises InputError.");
 }

@@ -49,6 +49,14 @@ def test_load_scenario_reads_the_paper_scenario():
     assert s.sensor_model.model == "ranging"
 
 
+def test_a_replay_scenario_needs_only_the_swarm_size():
+    s = skein.parse_scenario("uavs: {count: 3}\nsensing: {ranging: {law: additive, sigma_m: 0.1}}\n", replay=True)
+    assert s.uav_count == 3 and not s.launch_known
+    assert s.sensing["ranging"]["law"] == "additive"
+    with pytest.raises(skein.InputError, match="uavs.count"):
+        skein.parse_scenario("uavs: {count: 3}\n")
+
+
 def test_a_dict_gives_the_scenario_of_the_file():
     f = skein.load_scenario(SCENARIOS / "paper-formation-los.yaml")
     d = skein.scenario_from_dict(paper_dict())
