@@ -210,6 +210,13 @@ void bind_simulation(py::module_& m) {
       .def_property_readonly(
           "bound_rmse_m", [](py::object self) { return view(self.cast<Simulation&>().result.bound_rmse_m, self); },
           "The posterior CRLB per step [m]; empty unless it ran (ekf with simulation.bound).")
+      .def_property_readonly(
+          "nees", [](py::object self) { return view(self.cast<Simulation&>().result.nees, self); },
+          "The NEES per coordinate of UAVs 2…N per step (1: the claimed covariance is the error's); empty when "
+          "the estimator gives no covariance.")
+      .def_property_readonly(
+          "nees_dof", [](py::object self) { return view(self.cast<Simulation&>().result.nees_dof, self); },
+          "Per step the coordinates the NEES sums over (the χ²'s degrees of freedom).")
       .def_property_readonly("final_rmse_m", [](const Simulation& s) { return s.result.final_rmse_m; }, "RMSE⁽ᴷ⁾ [m].")
       .def_property_readonly("min_separation_m", [](const Simulation& s) { return s.result.min_separation_m; },
                              "Smallest UAV separation over all trials and steps [m].")
