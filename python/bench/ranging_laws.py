@@ -1,7 +1,8 @@
 """The trackers under the ranging laws of real radios (docs/model.md, "Measurement models"):
 time-of-flight ranging (σ(d) = 0.25 m + 0.5 % of d) on the paper's LOS formation task, plain,
 with each radio's known offset (±0.15 m) and with heavy tails (Student-t, ν = 4), against the
-posterior CRLB of the same law, and the NEES per coordinate of the covariance each claims.
+posterior CRLB of the same law, and the NEES per coordinate of the covariance each claims;
+then the shipped scenarios/uwb-indoor.yaml as it stands (its own steps, --trials trials).
 Run from the repository with the bindings built:
 
     PYTHONPATH=build/python python3 python/bench/ranging_laws.py [--trials 100] [--steps 600]
@@ -35,6 +36,16 @@ def case_scenario(estimator, ranging):
     return skein.parse_scenario(text, f"paper-formation-los ({ranging})")
 
 
+def row(name, est, r):
+    """One table row of a simulation."""
+    e, b = np.asarray(r.estimation_rmse_m), np.asarray(r.bound_rmse_m)
+    nees, dof = np.asarray(r.nees), np.asarray(r.nees_dof)
+    ratio = (e / b)[20:]
+    half = 1.96 * math.sqrt(2.0 / dof[-1])
+    return (f"| {name} | {est} | {e[-1]:.3f} / {b[-1]:.3f} | {ratio.max():.2f} | {math.sqrt((ratio ** 2).mean()):.2f} | "
+            f"{nees[-1]:.3f} ({1 - half:.3f}–{1 + half:.3f}) | {nees[20:].mean():.3f} |")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=100)
@@ -45,12 +56,11 @@ def main():
     for name, ranging in CASES.items():
         for est in ("ekf", "smoother"):
             r = skein.simulate(case_scenario(est, ranging), trials=a.trials, steps=a.steps, record_trajectory=False)
-            e, b = np.asarray(r.estimation_rmse_m), np.asarray(r.bound_rmse_m)
-            nees, dof = np.asarray(r.nees), np.asarray(r.nees_dof)
-            ratio = (e / b)[20:]
-            half = 1.96 * math.sqrt(2.0 / dof[-1])
-            print(f"| {name} | {est} | {e[-1]:.3f} / {b[-1]:.3f} | {ratio.max():.2f} | {math.sqrt((ratio ** 2).mean()):.2f} | "
-                  f"{nees[-1]:.3f} ({1 - half:.3f}–{1 + half:.3f}) | {nees[20:].mean():.3f} |", flush=True)
+            print(row(name, est, r), flush=True)
+    for est in ("ekf", "smoother"):
+        text = (SCENARIOS / "uwb-indoor.yaml").read_text().replace("estimator: ekf", f"estimator: {est}")
+        r = skein.simulate(skein.parse_scenario(text, "uwb-indoor"), trials=a.trials, record_trajectory=False)
+        print(row("uwb-indoor (as shipped)", est, r), flush=True)
 
 
 if __name__ == "__main__":
