@@ -13,6 +13,7 @@
 #include "sim/near_obstacle_formations.h"
 #include "skein/core/error.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/reference.h"
 #include "skein/sim/simulator.h"
 
 namespace skein {
@@ -107,6 +108,7 @@ TEST(NearObstaclesMonteCarlo, EstimatorsConvergeWhereThePaperModelDoesOnTheShipp
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
     if (entry.path().extension() != ".yaml" || entry.path().stem() == "swarm-1000") continue;
     Scenario s = load_scenario(entry.path());
+    resolve_reference(s, entry.path().string());  // uavs.reference: auto, as the CLI flies it
     s.simulation.trials = 4;
     ++flown;
     const Tally p = fly(s, EstimatorKind::paper);
