@@ -60,16 +60,30 @@ Vec vector_of(const Json& v, int dimension, const std::string& source, const std
 
 constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sigma"};
 
-Reading reading_of(const Json& row, int uav_count, const std::string& source, const std::string& key) {
+/// Row `index` of an epoch's readings. Its key ("readings[4].kind") is made only for an error:
+/// a large swarm's epoch holds tens of thousands of rows.
+Reading reading_of(const Json& row, int uav_count, const std::string& source, std::size_t index) {
+  auto key = [&] { return fmt::format("readings[{}]", index); };
   if (!row.is_array() || row.size() < 4 || row.size() > 6)
-    bad(source, key, fmt::format("expected a row [i, j, kind, value, los, sigma] (los and sigma optional), got {}",
-                                 row.is_array() ? fmt::format("{} entries", row.size()) : type_name(row)));
-  auto field = [&](int f) { return fmt::format("{}.{}", key, kReadingFields[f]); };
+    bad(source, key(), fmt::format("expected a row [i, j, kind, value, los, sigma] (los and sigma optional), got {}",
+                                   row.is_array() ? fmt::format("{} entries", row.size()) : type_name(row)));
+  auto field = [&](int f) { return fmt::format("{}.{}", key(), kReadingFields[f]); };
   Reading r;
   // Ids outside 0..N are the conversion's to report; only an integer is required here.
   const long long wide = std::numeric_limits<int>::max();
-  r.i = integer(row[0], source, field(0), -wide, wide);
-  r.j = integer(row[1], source, field(1), -wide, wide);
+  auto id = [&](int f) {
+    const Json& v = row[static_cast<std::size_t>(f)];
+    if (v.is_number_unsigned()) {
+      const unsigned long long x = v.get<unsigned long long>();
+      if (x <= static_cast<unsigned long long>(wide)) return static_cast<int>(x);
+    } else if (v.is_number_integer()) {
+      const long long x = v.get<long long>();
+      if (x >= -wide) return static_cast<int>(x);
+    }
+    return integer(v, source, field(f), -wide, wide);  // the common checks and their messages
+  };
+  r.i = id(0);
+  r.j = id(1);
   (void)uav_count;
   if (!row[2].is_string()) bad(source, field(2), fmt::format("expected a kind name, got {}", type_name(row[2])));
   const std::optional<ReadingKind> kind = parse_reading_kind(row[2].get_ref<const std::string&>());
@@ -133,7 +147,7 @@ EpochMessage epoch_of(const Json& m, int dimension, int uav_count) {
   if (!rows.is_array()) bad(source, "readings", fmt::format("expected an array, got {}", type_name(rows)));
   e.readings.reserve(rows.size());
   for (std::size_t r = 0; r < rows.size(); ++r)
-    e.readings.push_back(reading_of(rows[r], uav_count, source, fmt::format("readings[{}]", r)));
+    e.readings.push_back(reading_of(rows[r], uav_count, source, r));
   e.reading_rows = e.readings.size();
   if (m.contains("pose")) pose_readings(m["pose"], dimension, source, e.readings);
   if (m.contains("user_motion")) e.user_motion = vector_of(m["user_motion"], dimension, source, "user_motion");
