@@ -15,18 +15,19 @@
 namespace skein {
 namespace {
 
-/// A law with one spread.
-template <class L, double SigmaM, double Relative, double Dof = std::numeric_limits<double>::infinity()>
-struct Case {
-  using Law = L;
-  static constexpr range_law::Spread kSpread{SigmaM, Relative, Dof};
-};
-using RssGaussian = Case<range_law::Gaussian, 0.0, 0.39>;  // the paper's LOS σ0
-using RssLognormal = Case<range_law::Lognormal, 0.0, 0.39>;
-using TimeOfFlight = Case<range_law::Gaussian, 0.1, 0.02>;  // UWB: 0.1 m and 2 % of d
-using TimeOfFlightFlat = Case<range_law::Gaussian, 0.25, 0.0>;
-using HeavyTailed = Case<range_law::StudentT, 0.1, 0.02, 4.0>;  // NLOS and multipath: ν = 4
-using HeavyTailedRss = Case<range_law::StudentT, 0.0, 0.39, 3.0>;
+/// A law with one spread (a struct per case: clang takes no double template argument).
+#define SKEIN_RANGE_CASE(NAME, LAW, ...)                      \
+  struct NAME {                                               \
+    using Law = range_law::LAW;                               \
+    static constexpr range_law::Spread kSpread{__VA_ARGS__};  \
+  }
+SKEIN_RANGE_CASE(RssGaussian, Gaussian, 0.0, 0.39);  // the paper's LOS σ0
+SKEIN_RANGE_CASE(RssLognormal, Lognormal, 0.0, 0.39);
+SKEIN_RANGE_CASE(TimeOfFlight, Gaussian, 0.1, 0.02);  // UWB: 0.1 m and 2 % of d
+SKEIN_RANGE_CASE(TimeOfFlightFlat, Gaussian, 0.25, 0.0);
+SKEIN_RANGE_CASE(HeavyTailed, StudentT, 0.1, 0.02, 4.0);  // NLOS and multipath: ν = 4
+SKEIN_RANGE_CASE(HeavyTailedRss, StudentT, 0.0, 0.39, 3.0);
+#undef SKEIN_RANGE_CASE
 
 template <class C>
 class RangeLaw : public ::testing::Test {};
