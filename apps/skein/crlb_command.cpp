@@ -34,6 +34,49 @@ std::string vec_string(const Vec& v) {
 
 }  // namespace
 
+namespace {
+
+/// The table of `skein crlb`: the scenario and its links, each UAV's bound, the RMSE, the
+/// heading's bound and the unobservable UAVs.
+void print_crlb(const Scenario& s, const SensorModel& model, const Points& nodes, const std::vector<Link>& links,
+                const CrlbResult& r, double heading) {
+    const range_law::Spread& los = model.range_los;
+    fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}{}), {} links ({} NLOS)\n", s.name, s.uav_count(),
+               to_string(model.model), model.xi, to_string(model.noise),
+               model.ranging() ? fmt::format(", LOS range σ(d) = {:g} m + {:g}·d", los.sigma_m, los.relative) : "",
+               links.size(),
+               std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; }));
+    fmt::print("relative frame: user at the origin, UAV 1 at {} (known{})\n", vec_string(nodes.col(1)),
+               s.reference_rule == ReferenceRule::automatic
+                   ? fmt::format("; uavs.reference: auto numbers UAV {} of the lists 1", s.reference)
+                   : std::string());
+    if (std::isfinite(model.max_range_m))
+      fmt::print("sensing range {} m: measurement graph {}\n", model.max_range_m,
+                 r.components == 1 ? std::string("connected")
+                                   : fmt::format("in {} components (user's and {} cut off)", r.components,
+                                                 r.components - 1));
+    const bool three = nodes.rows() == 3;
+    fmt::print("{:>4}  {:>22}  {:>9}  {:>9}  {}{:>10}  {:>10}  {:>9}\n", "UAV", "position [m]", "sigma_x", "sigma_y",
+               three ? fmt::format("{:>9}  ", "sigma_z") : "", "semi-major", "semi-minor", "angle");
+    for (const UavBound& b : r.uavs) {
+      fmt::print("{:>4}  {:>22}  {:>9.3f}  {:>9.3f}  {}{:>10.3f}  {:>10.3f}  {:>8.1f}°{}\n", b.id,
+                 vec_string(b.position), std::sqrt(b.covariance(0, 0)), std::sqrt(b.covariance(1, 1)),
+                 three ? fmt::format("{:>9.3f}  ", std::sqrt(b.covariance(2, 2))) : "", b.ellipse.semi_major_m,
+                 b.ellipse.semi_minor_m, b.ellipse.angle_deg, b.observable ? "" : "  UNOBSERVABLE");
+    }
+    fmt::print("RMSE = {:.4f} m\n", r.rmse_m);
+    if (std::isfinite(heading))
+      fmt::print("frame heading = {:.3g}° (1σ: the turn of UAVs 2…N about the user)\n", heading * 180.0 / std::numbers::pi);
+    else
+      fmt::print("frame heading: unbounded (the links leave some UAV free)\n");
+    if (!r.unobservable.empty())
+      fmt::print("unobservable UAVs {} (J floored at 1/sigma_max^2 in {} direction(s))\n", id_summary(r.unobservable),
+                 r.floored_eigenvalues);
+    if (r.skipped_links > 0) fmt::print("{} link(s) between coincident nodes carry no information\n", r.skipped_links);
+}
+
+}  // namespace
+
 Command add_crlb_command(CLI::App& app) {
   auto args = std::make_shared<CrlbArgs>();
   CLI::App* cmd = app.add_subcommand(
@@ -74,41 +117,7 @@ Command add_crlb_command(CLI::App& app) {
     const CrlbResult r = anchor_free_crlb(nodes, links, model, options);
     const double heading = heading_bound_rad(nodes, links, model, options);
     const nlohmann::json j = crlb_json(r, model, heading);
-    if (args->json != "-") {
-      const range_law::Spread& los = model.range_los;
-      fmt::print("scenario {}: {} UAVs, model {} (xi = {}, {}{}), {} links ({} NLOS)\n", s.name, s.uav_count(),
-                 to_string(model.model), model.xi, to_string(model.noise),
-                 model.ranging() ? fmt::format(", LOS range σ(d) = {:g} m + {:g}·d", los.sigma_m, los.relative) : "",
-                 links.size(),
-                 std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; }));
-      fmt::print("relative frame: user at the origin, UAV 1 at {} (known{})\n", vec_string(nodes.col(1)),
-                 s.reference_rule == ReferenceRule::automatic
-                     ? fmt::format("; uavs.reference: auto numbers UAV {} of the lists 1", s.reference)
-                     : std::string());
-      if (std::isfinite(model.max_range_m))
-        fmt::print("sensing range {} m: measurement graph {}\n", model.max_range_m,
-                   r.components == 1 ? std::string("connected")
-                                     : fmt::format("in {} components (user's and {} cut off)", r.components,
-                                                   r.components - 1));
-      const bool three = nodes.rows() == 3;
-      fmt::print("{:>4}  {:>22}  {:>9}  {:>9}  {}{:>10}  {:>10}  {:>9}\n", "UAV", "position [m]", "sigma_x", "sigma_y",
-                 three ? fmt::format("{:>9}  ", "sigma_z") : "", "semi-major", "semi-minor", "angle");
-      for (const UavBound& b : r.uavs) {
-        fmt::print("{:>4}  {:>22}  {:>9.3f}  {:>9.3f}  {}{:>10.3f}  {:>10.3f}  {:>8.1f}°{}\n", b.id,
-                   vec_string(b.position), std::sqrt(b.covariance(0, 0)), std::sqrt(b.covariance(1, 1)),
-                   three ? fmt::format("{:>9.3f}  ", std::sqrt(b.covariance(2, 2))) : "", b.ellipse.semi_major_m,
-                   b.ellipse.semi_minor_m, b.ellipse.angle_deg, b.observable ? "" : "  UNOBSERVABLE");
-      }
-      fmt::print("RMSE = {:.4f} m\n", r.rmse_m);
-      if (std::isfinite(heading))
-        fmt::print("frame heading = {:.3g}° (1σ: the turn of UAVs 2…N about the user)\n", heading * 180.0 / std::numbers::pi);
-      else
-        fmt::print("frame heading: unbounded (the links leave some UAV free)\n");
-      if (!r.unobservable.empty())
-        fmt::print("unobservable UAVs {} (J floored at 1/sigma_max^2 in {} direction(s))\n", id_summary(r.unobservable),
-                   r.floored_eigenvalues);
-      if (r.skipped_links > 0) fmt::print("{} link(s) between coincident nodes carry no information\n", r.skipped_links);
-    }
+    if (args->json != "-") print_crlb(s, model, nodes, links, r, heading);
     if (args->json == "-") {
       std::cout << j.dump(2) << "\n";
     } else if (!args->json.empty()) {

@@ -59,6 +59,16 @@ nlohmann::json skipped_json(const SkippedLines& s) {
   return {{"count", s.count}, {"reasons", s.reasons}};
 }
 
+/// The scenario of a replay (sensing, obstacles, the swarm's size), its reference resolved and
+/// its caveats for `estimator` given.
+Scenario replay_scenario(const std::string& file, EstimatorKind estimator) {
+  Scenario s = load_scenario(file, ScenarioUse::replay);
+  check_reference(s, file);
+  if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", file, *caveat);
+  warn_of_the_model(s, file, estimator);
+  return s;
+}
+
 }  // namespace
 
 Command add_replay_command(CLI::App& app, bool ml) {
@@ -88,10 +98,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
         ->check(CLI::PositiveNumber);
   }
   return [a, ml, name]() -> int {
-    Scenario s = load_scenario(a->scenario, ScenarioUse::replay);
-    check_reference(s, a->scenario);
-    if (const auto caveat = renumbering_caveat(s)) fmt::print(stderr, "{}: warning: {}\n", a->scenario, *caveat);
-    warn_of_the_model(s, a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
+    const Scenario s = replay_scenario(a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;
     MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <exception>
 #include <atomic>
 #include <chrono>
@@ -67,18 +68,18 @@ std::pair<double, int> nees_of(const ClosedLoop& loop) {
   for (int i = 2; i <= n; ++i) {
     const Eigen::MatrixXd p = loop.node_covariance(i);
     if (p.size() == 0) return {0.0, 0};
-    std::vector<Eigen::Index> free;
+    std::array<Eigen::Index, 3> free{};
+    Eigen::Index f = 0;
     for (Eigen::Index c = 0; c < p.rows(); ++c)
-      if (p(c, c) > 0.0) free.push_back(c);
-    if (free.empty()) continue;
-    const auto f = static_cast<Eigen::Index>(free.size());
-    Eigen::MatrixXd pf(f, f);
-    Eigen::VectorXd e(f);
+      if (p(c, c) > 0.0) free[static_cast<std::size_t>(f++)] = c;
+    if (f == 0) continue;
+    Eigen::Matrix3d pf = Eigen::Matrix3d::Identity();  // the free block, padded (fixed size: no allocation)
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
     for (Eigen::Index a = 0; a < f; ++a) {
       e[a] = loop.estimate()(free[a], i) - loop.truth()(free[a], i);
       for (Eigen::Index b = 0; b < f; ++b) pf(a, b) = p(free[a], free[b]);
     }
-    const Eigen::LDLT<Eigen::MatrixXd> ldlt(pf);
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(pf);
     if (ldlt.info() != Eigen::Success) continue;
     nees += e.dot(ldlt.solve(e));
     dof += static_cast<int>(f);

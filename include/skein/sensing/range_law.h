@@ -131,14 +131,18 @@ struct Gaussian {
     const double sd = s.at(d);
     r[0] = robust((z - d) / sd, k);
     dr[0] = -k * (s.sigma_m + s.relative * z) / (sd * sd);
+    log_determinant(log_scale, sd, s, r[1], dr[1]);
+  }
+  /// The least-squares form's log-determinant residual r_1 at σ(d) = sd (see the header), and ∂r_1/∂d.
+  static void log_determinant(double log_scale, double sd, const Spread& s, double& r1, double& dr1) {
     const double a = 2.0 * (std::log(sd) - log_scale) + kLogOffset;
     if (a >= kLogFloor) {
-      r[1] = std::sqrt(a);
-      dr[1] = s.relative / (sd * r[1]);
+      r1 = std::sqrt(a);
+      dr1 = s.relative / (sd * r1);
     } else {
       const double root = std::sqrt(kLogFloor);
-      r[1] = root + (a - kLogFloor) / (2.0 * root);
-      dr[1] = s.relative / (sd * root);
+      r1 = root + (a - kLogFloor) / (2.0 * root);
+      dr1 = s.relative / (sd * root);
     }
   }
 };
@@ -228,10 +232,7 @@ struct StudentT {
     double k = 1.0;
     r[0] = robust(r0, k);
     dr[0] = k * dr0_du * du_dd;
-    double unused[2], log_det[2];
-    Gaussian::least_squares(z, log_scale, d, s, [](double x, double& kk) { kk = 1.0; return x; }, unused, log_det);
-    r[1] = unused[1];
-    dr[1] = log_det[1];
+    Gaussian::log_determinant(log_scale, sd, s, r[1], dr[1]);
   }
 };
 
