@@ -66,6 +66,19 @@ if(SKEIN_SANITIZE)
   target_link_options(skein_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+# Build speed: with SKEIN_UNITY, each of skein's own targets compiles its sources in batches of
+# SKEIN_UNITY_BATCH as one translation unit each, so that the headers and the inline code they
+# share are parsed and optimized once per batch rather than once per source. A source with its
+# own compile options is compiled alone (CMake's rule). A batch shares one anonymous namespace:
+# the file-local names of a target's sources are distinct (a clash is a compile error).
+option(SKEIN_UNITY "Compile each target's sources in unity batches" ON)
+set(SKEIN_UNITY_BATCH 6 CACHE STRING "Sources per unity batch (SKEIN_UNITY)")
+function(skein_build_speed target)
+  if(SKEIN_UNITY)
+    set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE ${SKEIN_UNITY_BATCH})
+  endif()
+endfunction()
+
 file(GLOB_RECURSE SKEIN_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 add_library(skein ${SKEIN_SOURCES})
 add_library(skein::skein ALIAS skein)
@@ -77,10 +90,12 @@ target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTE
                       nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
 target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
+skein_build_speed(skein)
 
 file(GLOB SKEIN_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/skein/*.cpp)
 add_executable(skein_cli ${SKEIN_CLI_SOURCES})
 set_target_properties(skein_cli PROPERTIES OUTPUT_NAME skein)
+skein_build_speed(skein_cli)
 target_link_libraries(skein_cli PRIVATE skein::skein skein_options CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json
                       PkgConfig::SKEIN_ZMQ)
 target_compile_definitions(skein_cli PRIVATE SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -16,17 +16,14 @@
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/io/scenario.h"
+#include "bench_nodes.h"
 #include "linalg/sparse.h"
 
 #include <suitesparse/cholmod.h>
 
 namespace {
 
-skein::Points circle_nodes(int n) {
-  skein::Points p = skein::Points::Zero(2, n + 1);
-  p.rightCols(n) = skein::circle_formation(Eigen::Vector2d::Zero(), 45.0, n);
-  return p;
-}
+using skein_bench::circle_nodes;
 
 skein::SensorModel model(skein::SensingModel m) {
   skein::Sensing s;

@@ -12,14 +12,11 @@
 #include "skein/estimation/localizer.h"
 #include "estimation/localizer_internal.h"
 #include "skein/io/scenario.h"
+#include "bench_nodes.h"
 
 namespace {
 
-skein::Points circle_nodes(int n) {
-  skein::Points p = skein::Points::Zero(2, n + 1);
-  p.rightCols(n) = skein::circle_formation(Eigen::Vector2d::Zero(), 45.0, n);
-  return p;
-}
+using skein_bench::circle_nodes;
 
 /// User at the origin, N UAVs uniform in a square of side ≈ 10 √N m (constant density),
 /// at least 2 m apart, put in the relative frame by rotating UAV 1 onto +x.

@@ -2,7 +2,8 @@
 // parse + conversion + estimator + controller + JSON, in process (Session::handle) and
 // through ZeroMQ REQ/REP over tcp://127.0.0.1 (the server loop in a thread), at N = 9 and
 // N = 100 (a circle, every pair measuring; the EKF), and in a shipped scenario's flight
-// (BM_ServeReplyFlight/<scenario>/<estimator>: swarm-1000 with the EKF and the smoother).
+// (BM_ServeReplyFlight/<scenario>/<estimator>: swarm-1000 with the EKF and the smoother), and
+// the message parser alone on a swarm-1000 epoch (BM_ParseEpochMessage).
 // Every one past its estimator's launch: the first launch_epochs + 10 replies run untimed.
 // The swarm flies on the replies' steps between iterations (not timed). Figures:
 // docs/benchmarks.md.
@@ -96,6 +97,20 @@ void BM_ServeReplyFlight(benchmark::State& state, const std::string& name, skein
   time_replies(state, s, launch + 10);
 }
 
+/// The message parser alone on a swarm-1000 epoch at its start (every reading a row).
+void BM_ParseEpochMessage(benchmark::State& state) {
+  const std::string file = std::string(SKEIN_SOURCE_DIR) + "/scenarios/swarm-1000.yaml";
+  skein::Scenario s = skein::load_scenario(file);
+  skein::resolve_reference(s, file);
+  skein::Swarm swarm(s, 0);
+  const std::string request = next_message(swarm, s.control.dt);
+  const int n = s.uav_count();
+  std::size_t rows = 0;
+  for (auto _ : state) rows = skein::parse_message(request, s.dimension, n).epoch.reading_rows;
+  state.counters["rows"] = static_cast<double>(rows);
+  state.counters["MB"] = static_cast<double>(request.size()) / 1e6;
+}
+
 void BM_ServeReplyZmq(benchmark::State& state) {
   const skein::Scenario s = scenario(static_cast<int>(state.range(0)));
   zmq::context_t context(1);
@@ -139,6 +154,7 @@ BENCHMARK_CAPTURE(BM_ServeReplyFlight, swarm-1000/ekf, "swarm-1000", skein::Esti
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ServeReplyFlight, swarm-1000/smoother, "swarm-1000", skein::EstimatorKind::smoother)
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ParseEpochMessage)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ServeReplyZmq)->Arg(9)->Arg(100)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

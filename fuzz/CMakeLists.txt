@@ -10,9 +10,10 @@ endif()
 set(SKEIN_FUZZ_SANITIZERS address,undefined)
 file(GLOB SKEIN_READER_SOURCES CONFIGURE_DEPENDS
      ${PROJECT_SOURCE_DIR}/src/io/*.cpp ${PROJECT_SOURCE_DIR}/src/core/*.cpp
-     ${PROJECT_SOURCE_DIR}/src/sensing/*.cpp ${PROJECT_SOURCE_DIR}/src/control/*.cpp)
+     ${PROJECT_SOURCE_DIR}/src/sensing/*.cpp)
 add_library(skein_fuzz_reader STATIC ${SKEIN_READER_SOURCES})
 target_include_directories(skein_fuzz_reader PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
+skein_build_speed(skein_fuzz_reader)
 target_compile_options(skein_fuzz_reader PRIVATE -fsanitize=fuzzer-no-link,${SKEIN_FUZZ_SANITIZERS}
                        -fno-sanitize-recover=all -fno-omit-frame-pointer)
 # The neighbour searches' sort compares millions of cells for a large swarm: comparison

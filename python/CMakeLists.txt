@@ -28,6 +28,7 @@ pybind11_add_module(skein_python MODULE NO_EXTRAS ${SKEIN_PYTHON_SOURCES})
 set_target_properties(skein_python PROPERTIES OUTPUT_NAME _skein
                       LIBRARY_OUTPUT_DIRECTORY ${SKEIN_PYTHON_BUILD_DIR}/skein)
 target_link_libraries(skein_python PRIVATE skein::skein skein_options)
+skein_build_speed(skein_python)
 # A static libskein (BUILD_SHARED_LIBS=OFF) goes into the shared extension: position-independent.
 set_target_properties(skein PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_definitions(skein_python PRIVATE SKEIN_VERSION="${PROJECT_VERSION}")

@@ -8,6 +8,7 @@ target_link_libraries(skein_tests PRIVATE skein::skein skein_options GTest::gtes
 target_compile_definitions(skein_tests PRIVATE SKEIN_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                            SKEIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SKEIN_CLI="$<TARGET_FILE:skein_cli>")
 add_dependencies(skein_tests skein_cli)
+skein_build_speed(skein_tests)
 # Two labels: `statistical`, the Monte Carlo tests (an estimator or a bound against thousands of
 # draws, closed-loop runs over many trials, the whole reproduction), and `unit`, every other
 # test. The label comes from a naming convention, not a list: a Monte Carlo test's suite name

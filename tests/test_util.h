@@ -2,10 +2,15 @@
 // Shared helpers of the test suite: random geometries (central differences: jacobian_check.h).
 #include <Eigen/Core>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
+#include "skein/io/scenario.h"
 
 namespace skein::test {
 
@@ -36,6 +41,22 @@ inline Points jittered_grid(int n, std::mt19937_64& rng, double jitter, int colu
     p(1, k) = 5.0 * (k / side) + u(rng);
   }
   return relative_frame(p)->to_relative(p);
+}
+
+/// The path of the shipped scenario `name` (scenarios/NAME.yaml).
+inline std::string shipped_path(const std::string& name) {
+  return std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml";
+}
+
+/// The shipped scenario `name`, read.
+inline Scenario load_shipped(const std::string& name) { return load_scenario(shipped_path(name)); }
+
+/// A file's whole text.
+inline std::string read_text(const std::filesystem::path& p) {
+  std::ifstream is(p);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
 }
 
 /// Relative Frobenius distance ‖a − b‖ / ‖b‖.

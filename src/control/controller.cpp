@@ -8,26 +8,11 @@
 
 namespace skein {
 
-const char* to_string(ControlPolicy p) {
-  switch (p) {
-    case ControlPolicy::paper: return "paper";
-    case ControlPolicy::guarded: return "guarded";
-  }
-  return "?";
-}
-namespace {
+// Named, not anonymous: Controller::Workspace holds these types (GCC's -Wsubobject-linkage).
+namespace controller_internal {
 
 /// A step or a constraint normal: D ≤ 3 entries, stored inline.
 using Step = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3, 1>;
-
-/// The small dense algebra of the projections over m constraints: stored inline up to
-/// `Max` constraints (no heap), on the heap beyond (Max = Eigen::Dynamic). The sizes stay
-/// dynamic at compile time, so Eigen runs the same kernels on both and the steps agree to the bit.
-constexpr int kInlineConstraints = 16;
-template <int Max>
-using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, Max, Max>;
-template <int Max>
-using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Max, 1>;
 
 /// One activated constraint in the form nᵀu ≥ b (guarded) with its raw g (paper).
 struct Constraint {
@@ -37,6 +22,23 @@ struct Constraint {
   bool escape = true;  ///< may start or keep the guarded deadlock escape (wall following)
 };
 using Constraints = std::vector<Constraint>;
+
+}  // namespace controller_internal
+
+namespace {
+
+using controller_internal::Constraint;
+using controller_internal::Constraints;
+using controller_internal::Step;
+
+/// The small dense algebra of the projections over m constraints: stored inline up to
+/// `Max` constraints (no heap), on the heap beyond (Max = Eigen::Dynamic). The sizes stay
+/// dynamic at compile time, so Eigen runs the same kernels on both and the steps agree to the bit.
+constexpr int kInlineConstraints = 16;
+template <int Max>
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, Max, Max>;
+template <int Max>
+using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Max, 1>;
 
 /// Moore–Penrose pseudo-inverse of a small symmetric positive semi-definite matrix.
 template <int Max>
@@ -310,7 +312,7 @@ void nominal_step(const VecRef& estimate, const VecRef& target, double step_m, E
 }
 
 struct Controller::Workspace {
-  Constraints constraints;      ///< of the UAV at hand (capacity kept: no allocation once grown)
+  controller_internal::Constraints constraints;      ///< of the UAV at hand (capacity kept: no allocation once grown)
   std::vector<int> active, bad;  ///< index sets of the projections
   Vec gradient;                  ///< an obstacle's clearance gradient
 };

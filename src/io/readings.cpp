@@ -94,8 +94,9 @@ ReadingsModel ReadingsModel::from(const Scenario& s) {
   return m;
 }
 
+// Named, not anonymous: EpochAssembler::State holds the type (GCC's -Wsubobject-linkage).
+namespace assembler_internal {
 /// One unordered pair of an epoch: its readings' values in the internal convention.
-namespace {
 struct Pair {
   int a = 0, b = 0;  ///< a < b
   std::optional<double> range, azimuth, elevation;
@@ -104,7 +105,8 @@ struct Pair {
   std::size_t first = 0;              ///< index of its first reading
   std::vector<std::size_t> readings;  ///< indices of its readings (for dropping)
 };
-}  // namespace
+}  // namespace assembler_internal
+using assembler_internal::Pair;
 
 struct EpochAssembler::State {
   ReadingsModel model;

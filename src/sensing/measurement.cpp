@@ -5,6 +5,8 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "skein/sensing/observation.h"
+
 namespace skein {
 
 const char* to_string(SensingModel m) {
@@ -34,7 +36,6 @@ const char* to_string(RangingNoise n) {
 }
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr double kCoincident = 1e-12;
 
 double ln_sqrt_two_pi() { return 0.5 * std::log(kTwoPi); }  // the angles' normalization

@@ -8,8 +8,6 @@
 namespace skein {
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
-
 template <int D>
 Vec bearing_angles_d(const Vec& pi, const Vec& pj, Eigen::MatrixXd* jacobian) {
   const Eigen::Matrix<double, D, 1> delta = pi.head<D>() - pj.head<D>();

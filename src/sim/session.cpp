@@ -14,7 +14,8 @@
 #include "skein/sim/simulator.h"
 
 namespace skein {
-namespace {
+// Named, not anonymous: Session::State holds these types (GCC's -Wsubobject-linkage).
+namespace session_internal {
 
 /// The session's log files, each written through per epoch.
 struct SessionLog {
@@ -50,7 +51,10 @@ struct PendingCommands {
   Points steps;
 };
 
-}  // namespace
+}  // namespace session_internal
+
+using session_internal::PendingCommands;
+using session_internal::SessionLog;
 
 struct Session::State {
   Scenario scenario;

@@ -49,7 +49,7 @@ std::string key_cells(const SweepConfiguration& c) {
   return row;
 }
 
-void check_sizes(const SweepPlan& plan, const std::vector<SimulationResult>& results) {
+void check_result_sizes(const SweepPlan& plan, const std::vector<SimulationResult>& results) {
   if (results.size() != plan.configurations.size())
     throw std::invalid_argument(fmt::format("sweep tables: {} results for {} configurations", results.size(),
                                             plan.configurations.size()));
@@ -197,7 +197,7 @@ SweepResult run_sweep(const std::vector<Scenario>& scenarios, const SweepOptions
 }
 
 std::string sweep_steps_csv(const SweepPlan& plan, const std::vector<SimulationResult>& results) {
-  check_sizes(plan, results);
+  check_result_sizes(plan, results);
   std::string csv = key_header(plan) + ",k,rmse_m,estimation_rmse_m,estimation_rmse_se_m,bound_rmse_m\n";
   for (std::size_t c = 0; c < results.size(); ++c) {
     const SimulationResult& r = results[c];
@@ -210,7 +210,7 @@ std::string sweep_steps_csv(const SweepPlan& plan, const std::vector<SimulationR
 }
 
 std::string sweep_summary_csv(const SweepPlan& plan, const std::vector<SimulationResult>& results) {
-  check_sizes(plan, results);
+  check_result_sizes(plan, results);
   std::string csv = key_header(plan) +
                     ",scenario_name,trials,steps,final_rmse_m,final_estimation_rmse_m,final_bound_rmse_m,min_separation_m,"
                     "separation_violations,min_clearance_m,clearance_violations,unobservable_steps,not_converged_trials\n";

@@ -19,7 +19,7 @@
 namespace skein {
 namespace {
 
-SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1) {
+SensorModel bound_model(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1) {
   Sensing s;
   s.model = m;
   s.ranging.noise = noise;
@@ -28,7 +28,7 @@ SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian
 }
 
 /// Paper-localization geometry: user at the origin, N UAVs on the 45 m circle.
-Points paper_nodes(int n) {
+Points paper_ring(int n) {
   Points p = Points::Zero(2, n + 1);
   for (int i = 1; i <= n; ++i) {
     const double a = 2.0 * std::numbers::pi * (i - 1) / n;
@@ -96,7 +96,7 @@ TEST_P(ScoreMonteCarlo, FisherMatchesScoreCovariance) {
     const auto nlos = std::count_if(links.begin(), links.end(), [](const Link& l) { return !l.los; });
     ASSERT_GT(nlos, 0) << "the obstacle should block at least one link";
   }
-  const SensorModel m = model_of(c.model, c.noise, c.xi);
+  const SensorModel m = bound_model(c.model, c.noise, c.xi);
   const Gauge gauge = Gauge::anchor_free(c.dim, static_cast<int>(nodes.cols()));
   const Eigen::MatrixXd fisher = fisher_information(nodes, links, m, gauge);
   const Eigen::MatrixXd mc = score_covariance(nodes, links, m, gauge, 200000, 7);
@@ -119,11 +119,11 @@ INSTANTIATE_TEST_SUITE_P(
 // printed eq. (16) coefficient (1 + 2ξσ0)/σ² (erratum 1).
 TEST(CrlbErrataMonteCarlo, PrintedCoefficientAndMismatchedXiFailTheScoreTest) {
   std::mt19937_64 g(3);
-  const Points nodes = paper_nodes(5);
+  const Points nodes = paper_ring(5);
   const auto links = all_links(nodes, {});
   const Gauge gauge = Gauge::anchor_free(2, 6);
-  const SensorModel exact = model_of(SensingModel::ranging, RangingNoise::gaussian, 1);
-  const SensorModel mismatched = model_of(SensingModel::ranging, RangingNoise::gaussian, 0);
+  const SensorModel exact = bound_model(SensingModel::ranging, RangingNoise::gaussian, 1);
+  const SensorModel mismatched = bound_model(SensingModel::ranging, RangingNoise::gaussian, 0);
   std::mt19937_64 rng(5);
   Eigen::MatrixXd mc = Eigen::MatrixXd::Zero(gauge.size, gauge.size);
   Points grad;
@@ -149,7 +149,7 @@ TEST(CrlbErrataMonteCarlo, PrintedCoefficientAndMismatchedXiFailTheScoreTest) {
 TEST(CrlbErrata, BearingFisherStructure) {
   Points nodes(2, 3);
   nodes << 0, 45, 30, 0, 0, 20;
-  const SensorModel m = model_of(SensingModel::bearing);
+  const SensorModel m = bound_model(SensingModel::bearing);
   const Eigen::MatrixXd j = fisher_information(nodes, all_links(nodes, {}), m, Gauge::anchor_free(2, 3));
   Eigen::Matrix2d expect = Eigen::Matrix2d::Zero();
   for (int other : {0, 1}) {
@@ -175,8 +175,8 @@ TEST(CrlbErrata, BearingEllipsesLieAcrossTheRangingOnes) {
     Points nodes = test::random_nodes(2, 3, g, 10.0, 1.0);
     nodes.col(0).setZero();
     const auto links = all_links(nodes, {});
-    const CrlbResult bearing = anchor_free_crlb(nodes, links, model_of(SensingModel::bearing));
-    const CrlbResult ranging = anchor_free_crlb(nodes, links, model_of(SensingModel::ranging));
+    const CrlbResult bearing = anchor_free_crlb(nodes, links, bound_model(SensingModel::bearing));
+    const CrlbResult ranging = anchor_free_crlb(nodes, links, bound_model(SensingModel::ranging));
     ASSERT_EQ(bearing.uavs.size(), 1u);
     // Nearly collinear draws hit the σ_max floor, which changes the shape: skip them.
     if (!bearing.unobservable.empty() || !ranging.unobservable.empty()) continue;
@@ -193,8 +193,8 @@ TEST(CrlbErrata, BearingEllipsesLieAcrossTheRangingOnes) {
   Points far(2, 3);
   far << 0, 45, 200, 0, 0, 10;
   const auto links = all_links(far, {});
-  const ErrorEllipse b = anchor_free_crlb(far, links, model_of(SensingModel::bearing)).uavs[0].ellipse;
-  const ErrorEllipse r = anchor_free_crlb(far, links, model_of(SensingModel::ranging)).uavs[0].ellipse;
+  const ErrorEllipse b = anchor_free_crlb(far, links, bound_model(SensingModel::bearing)).uavs[0].ellipse;
+  const ErrorEllipse r = anchor_free_crlb(far, links, bound_model(SensingModel::ranging)).uavs[0].ellipse;
   EXPECT_LT(std::abs(b.angle_deg), 10.0);
   EXPECT_GT(std::abs(r.angle_deg), 80.0);
 }
@@ -211,7 +211,7 @@ TEST(CrlbInvariance, RotationAndScale) {
     const Eigen::Matrix2d rot = Eigen::Rotation2Dd(0.3 + trial).toRotationMatrix();
     const auto links = all_links(nodes, {});
     for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
-      const SensorModel m = model_of(sm);
+      const SensorModel m = bound_model(sm);
       const CrlbResult base = anchor_free_crlb(nodes, links, m);
       const CrlbResult rotated = anchor_free_crlb(rot * nodes, links, m);
       const CrlbResult scaled = anchor_free_crlb(0.4 * nodes, links, m);
@@ -229,7 +229,7 @@ TEST(CrlbInvariance, RotationAndScale) {
     const Eigen::Matrix3d rot3 = Eigen::AngleAxisd(0.7 + trial, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
     const Points moved = (rot3 * world).colwise() + Eigen::Vector3d(3, -4, 5);
     const auto links3 = all_links(world, {});
-    const SensorModel m = model_of(SensingModel::ranging);
+    const SensorModel m = bound_model(SensingModel::ranging);
     const CrlbResult base = anchor_free_crlb(relative_frame(world)->to_relative(world), links3, m);
     const CrlbResult rotated = anchor_free_crlb(relative_frame(moved)->to_relative(moved), links3, m);
     const CrlbResult scaled = anchor_free_crlb(0.4 * relative_frame(world)->to_relative(world), links3, m);
@@ -270,14 +270,14 @@ TEST(CrlbInvariance, RelativeFrameUndoesARigidMotion) {
 // ---------------------------------------------------------------------------------------
 // Paper geometry (Figs. 4–5).
 TEST(CrlbPaper, ModelAwarenessAndSymmetry) {
-  const Points nodes = paper_nodes(9);
+  const Points nodes = paper_ring(9);
   const auto links = all_links(nodes, {});
-  const CrlbResult r0 = anchor_free_crlb(nodes, links, model_of(SensingModel::ranging, RangingNoise::gaussian, 0));
-  const CrlbResult r1 = anchor_free_crlb(nodes, links, model_of(SensingModel::ranging, RangingNoise::gaussian, 1));
-  const CrlbResult rb = anchor_free_crlb(nodes, links, model_of(SensingModel::bearing));
+  const CrlbResult r0 = anchor_free_crlb(nodes, links, bound_model(SensingModel::ranging, RangingNoise::gaussian, 0));
+  const CrlbResult r1 = anchor_free_crlb(nodes, links, bound_model(SensingModel::ranging, RangingNoise::gaussian, 1));
+  const CrlbResult rb = anchor_free_crlb(nodes, links, bound_model(SensingModel::bearing));
   EXPECT_LT(r1.rmse_m, r0.rmse_m);
   // κ(ξ=1) = κ(ξ=0)/(1 + 2σ0²) exactly, so the RMSE ratio is √(1 + 2σ0²).
-  const double s0 = model_of(SensingModel::ranging).range_los.relative;
+  const double s0 = bound_model(SensingModel::ranging).range_los.relative;
   EXPECT_NEAR(r0.rmse_m / r1.rmse_m, std::sqrt(1.0 + 2.0 * s0 * s0), 1e-10);
   for (const CrlbResult* r : {&r0, &r1, &rb}) {
     ASSERT_EQ(r->uavs.size(), 8u);
@@ -304,10 +304,10 @@ TEST(CrlbPaper, ModelAwarenessAndSymmetry) {
 }
 
 TEST(CrlbPaper, MatchesTheDirectInverse) {
-  const Points nodes = paper_nodes(12);
+  const Points nodes = paper_ring(12);
   const auto links = all_links(nodes, {});
   for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
-    const SensorModel m = model_of(sm);
+    const SensorModel m = bound_model(sm);
     const Gauge gauge = Gauge::anchor_free(2, 13);
     const Eigen::MatrixXd kappa = fisher_information(nodes, links, m, gauge).inverse();
     const CrlbResult r = anchor_free_crlb(nodes, links, m);
@@ -333,7 +333,7 @@ TEST(HeadingBound, IsTheTurnsVarianceUnderTheInverseFisher) {
   Points nodes = Points::Zero(2, 31);
   nodes.rightCols(30) = grid_formation(Eigen::Vector2d::Zero(), 4.0, 30, 6);
   const auto links = links_within(nodes, {}, 9.0);
-  const SensorModel m = model_of(SensingModel::ranging);
+  const SensorModel m = bound_model(SensingModel::ranging);
   const Gauge g = Gauge::anchor_free(2, 31);
   const Eigen::MatrixXd kappa = fisher_information(nodes, links, m, g).inverse();
   Eigen::VectorXd v = Eigen::VectorXd::Zero(g.size);
@@ -353,13 +353,13 @@ TEST(HeadingBound, IsTheTurnsVarianceUnderTheInverseFisher) {
 TEST(CrlbDegenerate, CollinearBearingsAreUnobservable) {
   Points nodes(2, 4);
   nodes << 0, 10, 20, 35, 0, 0, 0, 0;  // all on the x-axis: bearings say nothing about x
-  const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::bearing));
+  const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(SensingModel::bearing));
   EXPECT_FALSE(r.positive_definite);
   EXPECT_EQ(r.unobservable, (std::vector<int>{2, 3}));
   EXPECT_GE(r.floored_eigenvalues, 2);
   expect_finite(r);
   // Ranging on the same line fixes x but not y: unobservable too, for the other reason.
-  const CrlbResult rr = anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::ranging));
+  const CrlbResult rr = anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(SensingModel::ranging));
   EXPECT_EQ(rr.unobservable, (std::vector<int>{2, 3}));
   expect_finite(rr);
 }
@@ -370,7 +370,7 @@ TEST(CrlbDegenerate, UavWhoseOnlyLinkIsNlos) {
   // UAV 3 measures UAV 2 only, through an obstacle.
   const std::vector<Link> links = {{0, 1, true}, {0, 2, true}, {1, 2, true}, {2, 3, false}};
   for (SensingModel sm : {SensingModel::bearing, SensingModel::ranging, SensingModel::hybrid}) {
-    const CrlbResult r = anchor_free_crlb(nodes, links, model_of(sm));
+    const CrlbResult r = anchor_free_crlb(nodes, links, bound_model(sm));
     EXPECT_EQ(r.unobservable, (std::vector<int>{3})) << to_string(sm);
     ASSERT_EQ(r.uavs.size(), 2u);
     EXPECT_TRUE(r.uavs[0].observable);
@@ -386,22 +386,22 @@ TEST(CrlbDegenerate, UavWhoseOnlyLinkIsNlos) {
   int los3 = 0;
   for (const Link& l : links2) los3 += (l.j == 3 && l.los);
   ASSERT_EQ(los3, 1);  // only 2–3 passes the gap
-  const CrlbResult rb = anchor_free_crlb(world, links2, model_of(SensingModel::bearing));
+  const CrlbResult rb = anchor_free_crlb(world, links2, bound_model(SensingModel::bearing));
   EXPECT_EQ(rb.unobservable, (std::vector<int>{3}));
   expect_finite(rb);
 }
 
 TEST(CrlbDegenerate, CoincidentUavsAreSkippedNotNaN) {
-  Points nodes = paper_nodes(5);
+  Points nodes = paper_ring(5);
   nodes.col(3) = nodes.col(2);
   for (SensingModel sm : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
-    const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), model_of(sm));
+    const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(sm));
     EXPECT_EQ(r.skipped_links, 1);
     expect_finite(r);
   }
   // Nearly coincident (1 µm): huge but finite information, still no NaN.
   nodes.col(3) = nodes.col(2) + Vec(Eigen::Vector2d(1e-6, 0));
-  expect_finite(anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::hybrid)));
+  expect_finite(anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(SensingModel::hybrid)));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -420,11 +420,11 @@ TEST(CrlbNumerics, RecursiveTriangularInverse) {
 }
 
 TEST(CrlbNumericsMonteCarlo, SamplesThroughTheFactorHaveCovarianceKappa) {
-  const Points nodes = paper_nodes(4);
+  const Points nodes = paper_ring(4);
   const auto links = all_links(nodes, {});
   const Gauge gauge = Gauge::anchor_free(2, 5);
   for (bool force : {false, true}) {
-    const Eigen::MatrixXd fisher = fisher_information(nodes, links, model_of(SensingModel::ranging), gauge);
+    const Eigen::MatrixXd fisher = fisher_information(nodes, links, bound_model(SensingModel::ranging), gauge);
     const FisherFactor f(fisher, 100.0, force);
     EXPECT_EQ(f.positive_definite(), !force);
     const Eigen::MatrixXd kappa = fisher.inverse();
@@ -507,8 +507,8 @@ TEST(CrlbSparse, EqualsTheDensePath) {
       CrlbOptions dense_options, sparse_options;
       dense_options.solver = LinearSolver::dense;
       sparse_options.solver = LinearSolver::sparse;
-      const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
-      const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
+      const CrlbResult dense = anchor_free_crlb(nodes, links, bound_model(m), dense_options);
+      const CrlbResult sparse = anchor_free_crlb(nodes, links, bound_model(m), sparse_options);
       ASSERT_TRUE(sparse.sparse);
       ASSERT_FALSE(dense.sparse);
       ASSERT_TRUE(dense.positive_definite) << dim << "D model " << static_cast<int>(m);
@@ -543,9 +543,9 @@ TEST(CrlbSparse, CutOffUavIsUnobservable) {
   dense_options.solver = LinearSolver::dense;
   sparse_options.solver = LinearSolver::sparse;
   for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
-    const CrlbResult dense = anchor_free_crlb(nodes, links, model_of(m), dense_options);
-    const CrlbResult sparse = anchor_free_crlb(nodes, links, model_of(m), sparse_options);
-    const CrlbResult reference = anchor_free_crlb(without, links_within(without, {}, 10.0), model_of(m), dense_options);
+    const CrlbResult dense = anchor_free_crlb(nodes, links, bound_model(m), dense_options);
+    const CrlbResult sparse = anchor_free_crlb(nodes, links, bound_model(m), sparse_options);
+    const CrlbResult reference = anchor_free_crlb(without, links_within(without, {}, 10.0), bound_model(m), dense_options);
     ASSERT_TRUE(reference.positive_definite);
     EXPECT_EQ(dense.components, 2);
     EXPECT_EQ(sparse.components, 2);
@@ -583,7 +583,7 @@ TEST(CrlbUnobservable, DenseAndSparseFlagTheSameUavs) {
     CrlbOptions loose;
     loose.solver = LinearSolver::dense;
     loose.sigma_max_m = 1e6;
-    const CrlbResult exact = anchor_free_crlb(nodes, links, model_of(m), loose);
+    const CrlbResult exact = anchor_free_crlb(nodes, links, bound_model(m), loose);
     ASSERT_EQ(exact.unobservable, std::vector<int>{77}) << to_string(m);
     std::vector<double> widest;
     for (const UavBound& b : exact.uavs)
@@ -603,8 +603,8 @@ TEST(CrlbUnobservable, DenseAndSparseFlagTheSameUavs) {
       if (b.id == 77 || b.ellipse.semi_major_m > dense.sigma_max_m) want.push_back(b.id);
     ASSERT_GT(want.size(), 1u);
     ASSERT_LT(want.size(), exact.uavs.size() / 2);
-    const CrlbResult d = anchor_free_crlb(nodes, links, model_of(m), dense);
-    const CrlbResult s = anchor_free_crlb(nodes, links, model_of(m), sparse);
+    const CrlbResult d = anchor_free_crlb(nodes, links, bound_model(m), dense);
+    const CrlbResult s = anchor_free_crlb(nodes, links, bound_model(m), sparse);
     EXPECT_GT(d.floored_eigenvalues, 2) << to_string(m);  // the cut UAV's two and the heading's
     EXPECT_GT(s.floored_eigenvalues, 0) << to_string(m);
     EXPECT_EQ(d.unobservable, want) << to_string(m);
@@ -644,7 +644,7 @@ TEST(CrlbUnobservable, SparseUnflooredBlocksAreTheInverseOfJ) {
   std::mt19937_64 g(47);
   const Points nodes = grid_swarm(2, 150, 4.0, g);
   const Gauge gauge = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
-  const SensorModel model = model_of(SensingModel::ranging);
+  const SensorModel model = bound_model(SensingModel::ranging);
   const auto fisher = sparse_fisher_information(nodes, links_within(nodes, {}, 10.0), model, gauge);
   const Eigen::MatrixXd dense_fisher(fisher);
   const Eigen::MatrixXd inverse = dense_fisher.llt().solve(Eigen::MatrixXd::Identity(gauge.size, gauge.size));
@@ -723,7 +723,7 @@ TEST(CrlbSparseMonteCarlo, SamplesHaveCovarianceKappa) {
   nodes.col(17) << 300.0, 300.0;
   const auto links = links_within(nodes, {}, 9.0);
   const Gauge gauge = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
-  const auto fisher = sparse_fisher_information(nodes, links, model_of(SensingModel::ranging), gauge);
+  const auto fisher = sparse_fisher_information(nodes, links, bound_model(SensingModel::ranging), gauge);
   SupernodalCholesky kappa, factor_only;
   std::vector<SupernodalCholesky::Ridge> ridges;
   ASSERT_TRUE(factor_only.factorize_floored(fisher, 1.0 / (100.0 * 100.0), ridges));
@@ -756,11 +756,11 @@ TEST(CrlbSparse, AutomaticChoice) {
   CrlbOptions o;
   o.sparse_min_parameters = 200;
   const Points big = grid_swarm(2, 150, 4.0, g);
-  EXPECT_TRUE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging), o).sparse);
-  EXPECT_FALSE(anchor_free_crlb(big, all_links(big, {}), model_of(SensingModel::ranging), o).sparse);
-  EXPECT_FALSE(anchor_free_crlb(big, links_within(big, {}, 10.0), model_of(SensingModel::ranging)).sparse);
-  const Points small = paper_nodes(9);
-  EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), model_of(SensingModel::ranging), o).sparse);
+  EXPECT_TRUE(anchor_free_crlb(big, links_within(big, {}, 10.0), bound_model(SensingModel::ranging), o).sparse);
+  EXPECT_FALSE(anchor_free_crlb(big, all_links(big, {}), bound_model(SensingModel::ranging), o).sparse);
+  EXPECT_FALSE(anchor_free_crlb(big, links_within(big, {}, 10.0), bound_model(SensingModel::ranging)).sparse);
+  const Points small = paper_ring(9);
+  EXPECT_FALSE(anchor_free_crlb(small, links_within(small, {}, 40.0), bound_model(SensingModel::ranging), o).sparse);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -780,7 +780,7 @@ TEST(Crlb3d, CoplanarRangingIsUnobservableInZ) {
   const Points flat = coplanar_swarm(g, 8);
   Points nodes = Points::Zero(3, flat.cols());
   nodes.topRows(2) = flat;
-  const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::ranging));
+  const CrlbResult r = anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(SensingModel::ranging));
   EXPECT_FALSE(r.positive_definite);
   std::vector<int> want;
   for (int n = 3; n < nodes.cols(); ++n) want.push_back(n);
@@ -790,7 +790,7 @@ TEST(Crlb3d, CoplanarRangingIsUnobservableInZ) {
   nodes(2, 4) = 12.0;
   nodes(2, 5) = -10.0;
   nodes(2, 6) = 15.0;
-  EXPECT_TRUE(anchor_free_crlb(nodes, all_links(nodes, {}), model_of(SensingModel::ranging)).unobservable.empty());
+  EXPECT_TRUE(anchor_free_crlb(nodes, all_links(nodes, {}), bound_model(SensingModel::ranging)).unobservable.empty());
 }
 
 TEST(Crlb3d, CoplanarBearingFisherXyBlockIsThe2dFisher) {
@@ -799,7 +799,7 @@ TEST(Crlb3d, CoplanarBearingFisherXyBlockIsThe2dFisher) {
     const Points flat = coplanar_swarm(g, 7);
     Points nodes = Points::Zero(3, flat.cols());
     nodes.topRows(2) = flat;
-    const SensorModel m = model_of(SensingModel::bearing);
+    const SensorModel m = bound_model(SensingModel::bearing);
     const Gauge g3 = Gauge::anchor_free(3, static_cast<int>(nodes.cols()));
     const Gauge g2 = Gauge::anchor_free(2, static_cast<int>(nodes.cols()));
     const Eigen::MatrixXd j3 = fisher_information(nodes, all_links(nodes, {}), m, g3);

@@ -11,7 +11,7 @@
 namespace skein {
 namespace {
 
-SensorModel model_of(SensingModel m, double max_range_m = std::numeric_limits<double>::infinity()) {
+SensorModel ranged_model(SensingModel m, double max_range_m = std::numeric_limits<double>::infinity()) {
   Sensing s;
   s.model = m;
   s.max_range_m = max_range_m;
@@ -59,20 +59,20 @@ void expect_every_choice_matches(const Points& nodes, const SensorModel& m, Line
 TEST(HeadingByReference, EveryChoiceIsTheRenumberedBound) {
   for (SensingModel law : {SensingModel::ranging, SensingModel::bearing, SensingModel::hybrid}) {
     SCOPED_TRACE(to_string(law));
-    expect_every_choice_matches(jittered_grid(2, 14, 4.0, 3, Eigen::Vector2d(3.0, -2.0)), model_of(law),
+    expect_every_choice_matches(jittered_grid(2, 14, 4.0, 3, Eigen::Vector2d(3.0, -2.0)), ranged_model(law),
                                 LinearSolver::dense, 1e-7);
   }
   SCOPED_TRACE("3-D ranging");
   expect_every_choice_matches(jittered_grid(3, 14, 4.0, 5, Eigen::Vector3d(1.0, 2.0, -1.0)),
-                              model_of(SensingModel::ranging), LinearSolver::dense, 1e-7);
+                              ranged_model(SensingModel::ranging), LinearSolver::dense, 1e-7);
 }
 
 TEST(HeadingByReference, EveryChoiceOnTheSparsePath) {
   for (int dim : {2, 3}) {
     SCOPED_TRACE(dim);
     const Points nodes = jittered_grid(dim, 80, 5.0, 7, Vec::Zero(dim));
-    expect_every_choice_matches(nodes, model_of(SensingModel::ranging, 12.0), LinearSolver::sparse, 1e-6);
-    expect_every_choice_matches(nodes, model_of(SensingModel::ranging, 12.0), LinearSolver::dense, 1e-6);
+    expect_every_choice_matches(nodes, ranged_model(SensingModel::ranging, 12.0), LinearSolver::sparse, 1e-6);
+    expect_every_choice_matches(nodes, ranged_model(SensingModel::ranging, 12.0), LinearSolver::dense, 1e-6);
   }
 }
 
@@ -80,7 +80,7 @@ TEST(HeadingByReference, EveryChoiceOnTheSparsePath) {
 // only UAV 1 and the farthest UAVs are evaluated, each exactly.
 TEST(HeadingByReference, ThreeDimensionalBearingsEvaluateTheCandidates) {
   const Points nodes = jittered_grid(3, 30, 4.0, 11, Vec::Zero(3));
-  const SensorModel m = model_of(SensingModel::hybrid);
+  const SensorModel m = ranged_model(SensingModel::hybrid);
   const std::vector<Link> links = all_links(nodes, {});
   const ReferenceHeadings all = heading_bounds_by_reference(nodes, links, m);
   EXPECT_FALSE(all.exhaustive);
@@ -105,7 +105,7 @@ TEST(HeadingByReference, ThreeDimensionalBearingsEvaluateTheCandidates) {
 // the argmin of the renumbered bounds.
 TEST(HeadingByReference, BestIsTheArgminOfTheRenumberedBounds) {
   const Points nodes = jittered_grid(2, 25, 5.0, 13, Vec::Zero(2));
-  const SensorModel m = model_of(SensingModel::ranging, 9.0);
+  const SensorModel m = ranged_model(SensingModel::ranging, 9.0);
   const std::vector<Link> links = links_within(nodes, {}, m.max_range_m);
   const ReferenceHeadings all = heading_bounds_by_reference(nodes, links, m);
   int argmin = 1;
@@ -120,7 +120,7 @@ TEST(HeadingByReference, BestIsTheArgminOfTheRenumberedBounds) {
 // unbounded; a frame undefined for a choice (3-D: UAV 2 on the user–UAV k line) only that one.
 TEST(HeadingByReference, DegenerateGeometryIsUnbounded) {
   Points nodes = jittered_grid(2, 9, 4.0, 17, Vec::Zero(2));
-  const SensorModel m = model_of(SensingModel::ranging);
+  const SensorModel m = ranged_model(SensingModel::ranging);
   std::vector<Link> links;
   for (const Link& l : all_links(nodes, {}))
     if (l.i != 5 && l.j != 5) links.push_back(l);

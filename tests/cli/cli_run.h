@@ -2,8 +2,11 @@
 // Runs the `skein` command line of the build (SKEIN_CLI) for the end-to-end tests.
 #include <sys/wait.h>
 
+#include <unistd.h>
+
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 namespace skein::test {
@@ -23,6 +26,15 @@ inline CliRun run(const std::string& args, const std::string& env = "") {
   while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
   const int status = ::pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+/// An empty path under the temporary directory for this test process's outputs (removed if
+/// an earlier run left it).
+inline std::filesystem::path fresh_dir(const std::string& name) {
+  const std::filesystem::path d =
+      std::filesystem::temp_directory_path() / ("skein-test-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(d);
+  return d;
 }
 
 }  // namespace skein::test

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "cli/cli_run.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 
@@ -21,21 +22,6 @@ namespace {
 
 using skein::test::CliRun;
 using skein::test::run;
-
-std::string scenario(const std::string& name) { return std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml"; }
-
-std::string read(const fs::path& p) {
-  std::ifstream is(p);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("skein-cli-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
 
 TEST(Cli, HelpOnEveryCommand) {
   for (const std::string c : {"", "crlb ", "simulate ", "reproduce "}) {
@@ -49,13 +35,13 @@ TEST(Cli, BadArgumentsExitTwo) {
   EXPECT_EQ(run("").code, 2);
   EXPECT_EQ(run("frobnicate").code, 2);
   EXPECT_EQ(run("crlb").code, 2);
-  EXPECT_EQ(run("crlb " + scenario("paper-localization") + " --model sonar").code, 2);
-  EXPECT_EQ(run("crlb " + scenario("paper-localization") + " --xi 3").code, 2);
+  EXPECT_EQ(run("crlb " + skein::test::shipped_path("paper-localization") + " --model sonar").code, 2);
+  EXPECT_EQ(run("crlb " + skein::test::shipped_path("paper-localization") + " --xi 3").code, 2);
   EXPECT_EQ(run("reproduce --only fig99").code, 2);
 }
 
 TEST(Cli, BadScenarioExitsTwoNamingFileAndKey) {
-  const fs::path dir = fresh_dir("bad");
+  const fs::path dir = skein::test::fresh_dir("bad");
   fs::create_directories(dir);
   const fs::path f = dir / "typo.yaml";
   std::ofstream(f) << "uavs:\n  start: {shape: circle, radius: 10, count: 4}\nsensing:\n  modle: ranging\n";
@@ -70,7 +56,7 @@ TEST(Cli, BadScenarioExitsTwoNamingFileAndKey) {
 }
 
 TEST(Cli, CrlbJson) {
-  const CliRun r = run("crlb " + scenario("paper-localization") + " --json -");
+  const CliRun r = run("crlb " + skein::test::shipped_path("paper-localization") + " --json -");
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_GT(j["rmse_m"].get<double>(), 0.0);
@@ -88,9 +74,9 @@ TEST(Cli, CrlbJson) {
     EXPECT_GE(u["ellipse"]["semi_major_m"].get<double>(), u["ellipse"]["semi_minor_m"].get<double>());
   }
   // --xi 0 gives a larger bound, --model bearing another one; the table mode prints the RMSE.
-  const auto j0 = nlohmann::json::parse(run("crlb " + scenario("paper-localization") + " --xi 0 --json -").out);
+  const auto j0 = nlohmann::json::parse(run("crlb " + skein::test::shipped_path("paper-localization") + " --xi 0 --json -").out);
   EXPECT_GT(j0["rmse_m"].get<double>(), j["rmse_m"].get<double>());
-  const CliRun table = run("crlb " + scenario("paper-formation-nlos") + " --model bearing");
+  const CliRun table = run("crlb " + skein::test::shipped_path("paper-formation-nlos") + " --model bearing");
   EXPECT_EQ(table.code, 0);
   EXPECT_NE(table.out.find("RMSE ="), std::string::npos);
 }
@@ -122,7 +108,7 @@ TEST(Cli, CrlbSummarizesManyUnobservableUavs) {
     const int near = (k - 1) / 2;  // the odd UAVs 1, 3, 5, …: grid places 0, 1, 2, …
     start += k % 2 ? fmt::format(", [{}, {}]", 3 * (1 + near % 4), 3 * (near / 4)) : fmt::format(", [{}, 1000]", 100 * k);
   }
-  const fs::path dir = fresh_dir("unobservable");
+  const fs::path dir = skein::test::fresh_dir("unobservable");
   fs::create_directories(dir);
   const fs::path file = dir / "line.yaml";
   std::ofstream(file) << "uavs:\n  start: " << start << "]\nsensing: {max_range_m: 12}\n";
@@ -138,7 +124,7 @@ std::string first_line(const std::string& text) { return text.substr(0, text.fin
 
 TEST(CliMonteCarlo, ReproduceWritesEveryOutput) {
   // Every output with a few trials (the full N_MC = 100 study is `scripts/reproduce.sh`).
-  const fs::path out = fresh_dir("reproduce");
+  const fs::path out = skein::test::fresh_dir("reproduce");
   const CliRun r = run("reproduce --trials 3 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.out;
   for (const char* f : {"fig4_ellipses.csv", "fig4_ellipses.png", "fig5_rmse_vs_n.csv", "fig5_rmse_vs_n.png",
@@ -146,20 +132,20 @@ TEST(CliMonteCarlo, ReproduceWritesEveryOutput) {
                         "fig7_rmse_vs_time.csv", "fig7_rmse_vs_time.png", "fig8_ranging.csv", "fig8_bearing.csv",
                         "fig8_sensor_accuracy.png", "report.md"})
     EXPECT_TRUE(fs::exists(out / f) && fs::file_size(out / f) > 0) << f;
-  const std::string fig7 = read(out / "fig7_rmse_vs_time.csv");
+  const std::string fig7 = skein::test::read_text(out / "fig7_rmse_vs_time.csv");
   EXPECT_EQ(first_line(fig7), "k,ranging_los,bearing_los,ranging_nlos,bearing_nlos");
   EXPECT_EQ(std::count(fig7.begin(), fig7.end(), '\n'), 1 + 1201);
-  EXPECT_EQ(first_line(read(out / "fig8_ranging.csv")),
+  EXPECT_EQ(first_line(skein::test::read_text(out / "fig8_ranging.csv")),
             "k,los_0.5,nlos_0.5,los_1.5,nlos_1.5,los_2.5,nlos_2.5,los_3.5,nlos_3.5,los_4.5,nlos_4.5,los_5.5,nlos_5.5");
-  EXPECT_EQ(first_line(read(out / "fig8_bearing.csv")), "k,los_5,nlos_5,los_10,nlos_10,los_20,nlos_20,los_30,nlos_30");
-  EXPECT_EQ(first_line(read(out / "fig6_ranging_los.csv")), "k,uav,x,y,x_est,y_est,x_target,y_target");
-  const std::string fig4 = read(out / "fig4_ellipses.csv");
+  EXPECT_EQ(first_line(skein::test::read_text(out / "fig8_bearing.csv")), "k,los_5,nlos_5,los_10,nlos_10,los_20,nlos_20,los_30,nlos_30");
+  EXPECT_EQ(first_line(skein::test::read_text(out / "fig6_ranging_los.csv")), "k,uav,x,y,x_est,y_est,x_target,y_target");
+  const std::string fig4 = skein::test::read_text(out / "fig4_ellipses.csv");
   EXPECT_EQ(fig4.substr(0, fig4.find('\n')), "model,uav,x,y,semi_major_m,semi_minor_m,angle_deg");
   EXPECT_EQ(std::count(fig4.begin(), fig4.end(), '\n'), 1 + 3 * 8);
-  const std::string fig5 = read(out / "fig5_rmse_vs_n.csv");
+  const std::string fig5 = skein::test::read_text(out / "fig5_rmse_vs_n.csv");
   EXPECT_EQ(fig5.substr(0, fig5.find('\n')), "N,ranging_xi0,ranging_xi1,bearing");
   EXPECT_EQ(std::count(fig5.begin(), fig5.end(), '\n'), 1 + 18);
-  const std::string report = read(out / "report.md");
+  const std::string report = skein::test::read_text(out / "report.md");
   EXPECT_NE(report.find("§IV-A"), std::string::npos);
   EXPECT_NE(report.find("§IV-B"), std::string::npos);
   EXPECT_NE(report.find("N_MC = 3"), std::string::npos);
@@ -174,34 +160,34 @@ TEST(CliMonteCarlo, ReproduceWritesEveryOutput) {
 }
 
 TEST(CliMonteCarlo, ReproduceIsAllOrNothing) {
-  const fs::path out = fresh_dir("atomic");
+  const fs::path out = skein::test::fresh_dir("atomic");
   // A failing plotter: the run fails with exit 1 and leaves no output directory at all.
   CliRun r = run("reproduce --out " + out.string(), "SKEIN_PYTHON=/bin/false");
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_FALSE(fs::exists(out));
   // A complete earlier run is left exactly as it was by a failing one.
   ASSERT_EQ(run("reproduce --only fig4,fig5 --no-plots --out " + out.string()).code, 0);
-  const std::string before = read(out / "report.md");
+  const std::string before = skein::test::read_text(out / "report.md");
   std::ofstream(out / "keep.txt") << "mine";
   r = run("reproduce --only fig4 --out " + out.string(), "SKEIN_PYTHON=/bin/false");
   EXPECT_EQ(r.code, 1);
-  EXPECT_EQ(read(out / "report.md"), before);
-  EXPECT_EQ(read(out / "keep.txt"), "mine");
+  EXPECT_EQ(skein::test::read_text(out / "report.md"), before);
+  EXPECT_EQ(skein::test::read_text(out / "keep.txt"), "mine");
   EXPECT_FALSE(fs::exists(out / "fig4_ellipses.png"));
   // --only replaces its own files and keeps the others.
   ASSERT_EQ(run("reproduce --only fig5 --out " + out.string()).code, 0);
   EXPECT_TRUE(fs::exists(out / "fig5_rmse_vs_n.png"));
   EXPECT_TRUE(fs::exists(out / "fig4_ellipses.csv"));
-  EXPECT_EQ(read(out / "keep.txt"), "mine");
+  EXPECT_EQ(skein::test::read_text(out / "keep.txt"), "mine");
   fs::remove_all(out);
 }
 
 TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
-  const fs::path out = fresh_dir("simulate");
-  const CliRun r = run("simulate " + scenario("paper-formation-nlos") + " --trials 4 --steps 50 --threads 2 --out " +
+  const fs::path out = skein::test::fresh_dir("simulate");
+  const CliRun r = run("simulate " + skein::test::shipped_path("paper-formation-nlos") + " --trials 4 --steps 50 --threads 2 --out " +
                        out.string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  const auto j = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
   for (const char* key : {"final_rmse_m", "rmse_m", "min_separation_m", "separation_violations", "min_clearance_m",
                           "clearance_violations", "unobservable_steps", "trials", "steps", "seconds"})
     EXPECT_TRUE(j.contains(key)) << key;
@@ -210,18 +196,18 @@ TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
   EXPECT_EQ(j["rmse_m"].size(), 51u);
   EXPECT_EQ(j["policy"].get<std::string>(), "guarded");
   EXPECT_EQ(j["separation_violations"].get<int>(), 0);
-  const std::string rmse = read(out / "rmse.csv");
+  const std::string rmse = skein::test::read_text(out / "rmse.csv");
   EXPECT_EQ(first_line(rmse), "k,rmse_m");
   EXPECT_EQ(std::count(rmse.begin(), rmse.end(), '\n'), 1 + 51);
-  const std::string traj = read(out / "trajectories.csv");
+  const std::string traj = skein::test::read_text(out / "trajectories.csv");
   EXPECT_EQ(first_line(traj), "k,uav,x,y,x_est,y_est,x_target,y_target");
   EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 51 * 9);
   EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
   // The paper policy and another model from the command line.
-  const CliRun p = run("simulate " + scenario("paper-formation-los") + " --trials 2 --steps 20 --policy paper "
+  const CliRun p = run("simulate " + skein::test::shipped_path("paper-formation-los") + " --trials 2 --steps 20 --policy paper "
                        "--model bearing --no-plots --out " + out.string());
   ASSERT_EQ(p.code, 0) << p.out;
-  const auto jp = nlohmann::json::parse(read(out / "summary.json"));
+  const auto jp = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
   EXPECT_EQ(jp["policy"].get<std::string>(), "paper");
   EXPECT_EQ(jp["model"].get<std::string>(), "bearing");
   EXPECT_TRUE(jp["min_clearance_m"].is_null());  // no obstacles
@@ -231,26 +217,26 @@ TEST(Cli, SimulateWritesSummaryCsvsAndFigure) {
 // 3-D: the atrium scenario flies with every estimator; trajectories carry z and the figure
 // (a 3-D and a top view) is written.
 TEST(Cli, SimulateThreeDimensional) {
-  const fs::path out = fresh_dir("simulate-3d");
-  const CliRun r = run("simulate " + scenario("indoor-3d") + " --trials 2 --steps 120 --threads 2 --out " + out.string());
+  const fs::path out = skein::test::fresh_dir("simulate-3d");
+  const CliRun r = run("simulate " + skein::test::shipped_path("indoor-3d") + " --trials 2 --steps 120 --threads 2 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  const auto j = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
   EXPECT_EQ(j["separation_violations"].get<int>(), 0);
   EXPECT_EQ(j["clearance_violations"].get<int>(), 0);
   EXPECT_TRUE(std::isfinite(j["final_rmse_m"].get<double>()));
-  const std::string traj = read(out / "trajectories.csv");
+  const std::string traj = skein::test::read_text(out / "trajectories.csv");
   EXPECT_EQ(first_line(traj), "k,uav,x,y,z,x_est,y_est,z_est,x_target,y_target,z_target");
   EXPECT_EQ(std::count(traj.begin(), traj.end(), '\n'), 1 + 121 * 16);
   EXPECT_GT(fs::file_size(out / "trajectories.png"), 0u);
   for (const char* estimator : {"ml", "ekf"}) {
-    const CliRun e = run("simulate " + scenario("indoor-3d") + " --trials 1 --steps 40 --no-plots --estimator " +
+    const CliRun e = run("simulate " + skein::test::shipped_path("indoor-3d") + " --trials 1 --steps 40 --no-plots --estimator " +
                          estimator + " --out " + out.string());
     ASSERT_EQ(e.code, 0) << estimator << ": " << e.out;
-    const auto je = nlohmann::json::parse(read(out / "summary.json"));
+    const auto je = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
     EXPECT_TRUE(std::isfinite(je["final_estimation_rmse_m"].get<double>())) << estimator;
   }
   // Ranging only from the coplanar launch: reported unobservable in z, never a NaN.
-  const CliRun c = run("crlb " + scenario("indoor-3d") + " --model ranging --json -");
+  const CliRun c = run("crlb " + skein::test::shipped_path("indoor-3d") + " --model ranging --json -");
   ASSERT_EQ(c.code, 0) << c.out;
   const auto jc = nlohmann::json::parse(c.out);
   EXPECT_EQ(jc["unobservable"].size(), 14u);  // UAVs 3..16 (UAV 2's z is the gauge's)
@@ -261,8 +247,8 @@ TEST(Cli, SimulateThreeDimensional) {
 // `--estimator ml` on range-only sensing above the snapshot's noise limit says so when it starts
 // (estimation/ml.h); bearings, or ranging at low noise, start without it.
 TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
-  const fs::path out = fresh_dir("ml-caveat");
-  const std::string base = "simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
+  const fs::path out = skein::test::fresh_dir("ml-caveat");
+  const std::string base = "simulate " + skein::test::shipped_path("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
                            out.string() + " --estimator ml";
   const CliRun noisy = run(base);
   ASSERT_EQ(noisy.code, 0) << noisy.out;
@@ -275,7 +261,7 @@ TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
   EXPECT_NE(noisy.out.find(shortening + " in its exact likelihood: a lone range's ML is 2z / (1 + √(1 + 4σ0²)) = 0.88 z"),
             std::string::npos)
       << noisy.out;
-  const std::string tracking = "simulate " + scenario("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
+  const std::string tracking = "simulate " + skein::test::shipped_path("paper-formation-los") + " --trials 1 --steps 2 --no-plots --out " +
                                out.string() + " --estimator ";
   const CliRun smoother = run(tracking + "smoother");
   ASSERT_EQ(smoother.code, 0) << smoother.out;
@@ -291,7 +277,7 @@ TEST(Cli, SimulateWarnsThatTheSnapshotMlCannotFlyNoisyRanging) {
 // (estimation/smoother.h) and flies it as the EKF does; its one warning is the exact
 // likelihood's range shortening at the paper's σ0 (the EKF's reference form has none).
 TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
-  const fs::path dir = fresh_dir("smoother-large");
+  const fs::path dir = skein::test::fresh_dir("smoother-large");
   fs::create_directories(dir);
   const fs::path f = dir / "swarm-420.yaml";
   std::ofstream(f) << "uavs:\n  start: {shape: grid, spacing: 5, count: 420, columns: 21}\n"
@@ -318,7 +304,7 @@ TEST(Cli, SimulateFliesTheSmootherOnALargeSwarm) {
 // UAV as listed and both bounds. With `reference: auto` none warns, and crlb says which UAV
 // auto numbered 1.
 TEST(Cli, WarnsOfAUavOneThatBoundsTheHeadingPoorly) {
-  const fs::path dir = fresh_dir("reference");
+  const fs::path dir = skein::test::fresh_dir("reference");
   fs::create_directories(dir);
   const std::string grid = "uavs:\n  start: {shape: grid, spacing: 5, count: 100, columns: 10}\n"
                            "  target: {shape: grid, spacing: 6, columns: 10}\n";
@@ -354,7 +340,7 @@ TEST(Cli, WarnsOfAUavOneThatBoundsTheHeadingPoorly) {
 }
 
 TEST(Cli, SimulateRefusesAnUnsafeScenarioBeforeRunning) {
-  const fs::path dir = fresh_dir("unsafe");
+  const fs::path dir = skein::test::fresh_dir("unsafe");
   fs::create_directories(dir);
   const fs::path f = dir / "unsafe.yaml";
   std::ofstream(f) << "uavs:\n  start: [[2, 0], [2, 0.3], [4, 0]]\n";

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "cli/cli_run.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 
@@ -22,16 +23,8 @@ namespace {
 using skein::test::CliRun;
 using skein::test::run;
 
-std::string scenario(const std::string& name) { return std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml"; }
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("skein-film-test-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
-
 /// The cells of a CSV file's lines (header first).
-std::vector<std::vector<std::string>> read_csv(const fs::path& p) {
+std::vector<std::vector<std::string>> csv_cells(const fs::path& p) {
   std::ifstream is(p);
   std::vector<std::vector<std::string>> out;
   for (std::string line; std::getline(is, line);) {
@@ -80,11 +73,11 @@ int gif_frames(const fs::path& gif) {
 bool ffmpeg_on_path() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 0; }
 
 TEST(Film, SimulateAnimateWritesTheFramesTheOptionsSay) {
-  const fs::path out = fresh_dir("simulate");
-  const CliRun r = run("simulate " + scenario("paper-formation-nlos") +
+  const fs::path out = skein::test::fresh_dir("simulate");
+  const CliRun r = run("simulate " + skein::test::shipped_path("paper-formation-nlos") +
                        " --trials 1 --steps 60 --animate --animate-every 7 --no-plots --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const auto csv = read_csv(out / "flight.csv");
+  const auto csv = csv_cells(out / "flight.csv");
   ASSERT_GT(csv.size(), 1u);
   const auto& h = csv[0];
   EXPECT_EQ(h.front(), "k");
@@ -96,7 +89,7 @@ TEST(Film, SimulateAnimateWritesTheFramesTheOptionsSay) {
   EXPECT_EQ(gif_frames(out / "flight.gif"), static_cast<int>(expected.size()));
   EXPECT_EQ(fs::exists(out / "flight.mp4"), ffmpeg_on_path());
   // The last frame's formation RMSE is the 1-trial run's RMSE at K (rmse.csv, 6 decimals).
-  const auto rmse = read_csv(out / "rmse.csv");
+  const auto rmse = csv_cells(out / "rmse.csv");
   ASSERT_EQ(rmse.back()[0], "60");
   const std::size_t c = column(h, "formation_rmse_m");
   EXPECT_NEAR(std::stod(csv.back()[c]), std::stod(rmse.back()[1]), 1e-6);
@@ -111,10 +104,10 @@ TEST(Film, SimulateAnimateWritesTheFramesTheOptionsSay) {
     }
   }
   // The default: frames every ⌈K/150⌉ steps — K = 320: every 3rd, 107 frames and K.
-  const CliRun d = run("simulate " + scenario("paper-formation-nlos") +
+  const CliRun d = run("simulate " + skein::test::shipped_path("paper-formation-nlos") +
                        " --trials 1 --steps 320 --animate --no-plots --out " + out.string());
   ASSERT_EQ(d.code, 0) << d.out;
-  const std::vector<int> ks = frame_steps(read_csv(out / "flight.csv"));
+  const std::vector<int> ks = frame_steps(csv_cells(out / "flight.csv"));
   ASSERT_EQ(ks.size(), 108u);
   EXPECT_EQ(ks[1], 3);
   EXPECT_EQ(ks.back(), 320);
@@ -124,33 +117,33 @@ TEST(Film, SimulateAnimateWritesTheFramesTheOptionsSay) {
 
 // The film is part of the all-or-nothing output: when it cannot be drawn, nothing changes.
 TEST(Film, AFilmThatCannotBeDrawnPublishesNothing) {
-  const fs::path out = fresh_dir("nothing");
-  const std::string args = "simulate " + scenario("paper-formation-los") + " --trials 1 --no-plots --animate --out " +
+  const fs::path out = skein::test::fresh_dir("nothing");
+  const std::string args = "simulate " + skein::test::shipped_path("paper-formation-los") + " --trials 1 --no-plots --animate --out " +
                            out.string() + " --steps ";
   const CliRun good = run(args + "12");
   ASSERT_EQ(good.code, 0) << good.out;
-  const auto before = read_csv(out / "flight.csv");
+  const auto before = csv_cells(out / "flight.csv");
   const CliRun bad = run(args + "20", "SKEIN_PYTHON=/bin/false");
   EXPECT_NE(bad.code, 0) << bad.out;
   EXPECT_NE(bad.out.find("plotting flight failed"), std::string::npos) << bad.out;
-  EXPECT_EQ(read_csv(out / "flight.csv"), before);
-  EXPECT_EQ(read_csv(out / "rmse.csv").size(), 1u + 13u);
+  EXPECT_EQ(csv_cells(out / "flight.csv"), before);
+  EXPECT_EQ(csv_cells(out / "rmse.csv").size(), 1u + 13u);
   fs::remove_all(out);
 }
 
 TEST(Film, TrackAnimateDrawsTheLogWithoutTruth) {
-  const fs::path out = fresh_dir("track");
+  const fs::path out = skein::test::fresh_dir("track");
   const fs::path logs = out / "logs";
-  const CliRun sim = run("simulate " + scenario("corridor-walk") + " --trials 1 --steps 330 --no-plots --log " +
+  const CliRun sim = run("simulate " + skein::test::shipped_path("corridor-walk") + " --trials 1 --steps 330 --no-plots --log " +
                          logs.string() + " --out " + (out / "sim").string());
   ASSERT_EQ(sim.code, 0) << sim.out;
   const fs::path trial = logs / "trial-0000";
   const std::string common = "track " + (trial / "measurements.csv").string() + " --scenario " +
-                             scenario("corridor-walk") + " --commands " + (trial / "commands.csv").string() +
+                             skein::test::shipped_path("corridor-walk") + " --commands " + (trial / "commands.csv").string() +
                              " --no-plots --animate";
   const CliRun t = run(common + " --animate-every 50 --out " + (out / "track").string());
   ASSERT_EQ(t.code, 0) << t.out;
-  const auto csv = read_csv(out / "track" / "flight.csv");
+  const auto csv = csv_cells(out / "track" / "flight.csv");
   const std::vector<int> expected{0, 50, 100, 150, 200, 250, 300, 330};
   EXPECT_EQ(frame_steps(csv), expected);
   EXPECT_EQ(gif_frames(out / "track" / "flight.gif"), static_cast<int>(expected.size()));
@@ -167,7 +160,7 @@ TEST(Film, TrackAnimateDrawsTheLogWithoutTruth) {
   // Without --animate-every: an evenly spaced stride that keeps at most 152 frames.
   const CliRun d = run(common + " --out " + (out / "track-default").string());
   ASSERT_EQ(d.code, 0) << d.out;
-  const std::vector<int> ks = frame_steps(read_csv(out / "track-default" / "flight.csv"));
+  const std::vector<int> ks = frame_steps(csv_cells(out / "track-default" / "flight.csv"));
   ASSERT_GE(ks.size(), 3u);
   EXPECT_LE(ks.size(), 152u);
   EXPECT_EQ(ks.back(), 330);

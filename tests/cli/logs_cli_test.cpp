@@ -17,6 +17,7 @@
 #include <string>
 
 #include "cli/cli_run.h"
+#include "test_util.h"
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -28,28 +29,15 @@ using skein::test::run;
 
 const std::string kScenario = std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-nlos.yaml";
 
-std::string read(const fs::path& p) {
-  std::ifstream is(p);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
-
 void write(const fs::path& p, const std::string& text) {
   std::ofstream os(p);
   os << text;
 }
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("skein-logs-cli-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
-
 /// A simulated log of 2 trials × 40 steps (ekf), once per test binary run.
 const fs::path& simulated_logs() {
   static const fs::path dir = [] {
-    const fs::path d = fresh_dir("simulated");
+    const fs::path d = skein::test::fresh_dir("simulated");
     const CliRun r = run("simulate " + kScenario + " --estimator ekf --trials 2 --steps 40 --threads 1 --no-plots --out " +
                          (d / "out").string() + " --log " + (d / "logs").string());
     EXPECT_EQ(r.code, 0) << r.out;
@@ -60,7 +48,7 @@ const fs::path& simulated_logs() {
 
 /// The rows of a CSV file without its header.
 std::vector<std::string> rows(const fs::path& file) {
-  std::istringstream in(read(file));
+  std::istringstream in(skein::test::read_text(file));
   std::vector<std::string> out;
   std::string line;
   std::getline(in, line);
@@ -71,15 +59,15 @@ std::vector<std::string> rows(const fs::path& file) {
 TEST(CliLogs, SimulateWritesEachTrialsLogsAndTrackReadsThem) {
   const fs::path& logs = simulated_logs();
   for (const char* trial : {"trial-0000", "trial-0001"}) {
-    EXPECT_EQ(read(logs / trial / "measurements.csv").rfind("# skein measurements 2\nk,t_s,i,j,kind,value,los,sigma\n", 0), 0u);
-    EXPECT_EQ(read(logs / trial / "commands.csv").rfind("# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n", 0), 0u);
+    EXPECT_EQ(skein::test::read_text(logs / trial / "measurements.csv").rfind("# skein measurements 2\nk,t_s,i,j,kind,value,los,sigma\n", 0), 0u);
+    EXPECT_EQ(skein::test::read_text(logs / trial / "commands.csv").rfind("# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n", 0), 0u);
   }
-  const fs::path out = fresh_dir("track");
+  const fs::path out = skein::test::fresh_dir("track");
   const CliRun r = run("track " + (logs / "trial-0001" / "measurements.csv").string() + " --commands " +
                        (logs / "trial-0001" / "commands.csv").string() + " --scenario " + kScenario + " --no-plots --out " +
                        out.string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
   EXPECT_EQ(j["epochs"], 41);
   EXPECT_EQ(j["skipped_lines"]["measurements"]["count"], 0);
   const std::vector<std::string> est = rows(out / "estimates.csv");
@@ -110,7 +98,7 @@ std::map<std::pair<int, int>, std::pair<double, double>> positions(const fs::pat
 // the launch-started one's mirror image from a few epochs on. The same file does not fly.
 TEST(CliLogs, TrackReplaysWithTheSensingAloneUpToTheMirror) {
   const fs::path& logs = simulated_logs();
-  const fs::path d = fresh_dir("count-only");
+  const fs::path d = skein::test::fresh_dir("count-only");
   fs::create_directories(d);
   const fs::path scenario = d / "count.yaml";
   std::ofstream(scenario) << "uavs: {count: 9}\nobstacles: [{min: [-26, 4], max: [-20, 12]}, {min: [12, 6], max: [18, 12]}]\n"
@@ -146,9 +134,9 @@ TEST(CliLogs, TrackReplaysWithTheSensingAloneUpToTheMirror) {
 // A scenario with uavs.reference logs and reads its UAVs in its own numbering, and `track`
 // says which ids that swaps against the lists.
 TEST(CliLogs, ARenumberedScenarioTracksItsOwnLogsAndSaysSo) {
-  const fs::path d = fresh_dir("renumbered");
+  const fs::path d = skein::test::fresh_dir("renumbered");
   fs::create_directories(d);
-  std::string text = read(kScenario);
+  std::string text = skein::test::read_text(kScenario);
   const std::size_t at = text.find("uavs:\n");
   ASSERT_NE(at, std::string::npos);
   text.insert(at + 6, "  reference: 7\n");
@@ -169,7 +157,7 @@ TEST(CliLogs, ARenumberedScenarioTracksItsOwnLogsAndSaysSo) {
 
 TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
   const fs::path& logs = simulated_logs();
-  const fs::path out = fresh_dir("localize");
+  const fs::path out = skein::test::fresh_dir("localize");
   const CliRun r = run("localize " + (logs / "trial-0000" / "measurements.csv").string() + " --commands " +
                        (logs / "trial-0000" / "commands.csv").string() + " --scenario " + kScenario + " --out " +
                        out.string());
@@ -178,11 +166,11 @@ TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
   EXPECT_NE(r.out.find("warning: range-only sensing with σ0 = 0.39 (above 0.15)"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("warning: the gaussian ranging law with σ0 = 0.39 reads every range short"), std::string::npos)
       << r.out;
-  const nlohmann::json j = nlohmann::json::parse(read(out / "summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(skein::test::read_text(out / "summary.json"));
   EXPECT_EQ(j["estimator"], "ml");
   EXPECT_GT(fs::file_size(out / "estimates.png"), 10000u);
   EXPECT_EQ(j["epochs"], 41);
-  EXPECT_EQ(read(out / "estimates.csv").rfind("k,t_s,uav,x_m,y_m,cov_xx,", 0), 0u);
+  EXPECT_EQ(skein::test::read_text(out / "estimates.csv").rfind("k,t_s,uav,x_m,y_m,cov_xx,", 0), 0u);
   const std::vector<std::string> est = rows(out / "estimates.csv");
   ASSERT_EQ(est.size(), 41u * 9u);
   for (const std::string& row : est) {
@@ -195,7 +183,7 @@ TEST(CliLogs, LocalizeWritesTheEstimatesWithTheirCrlb) {
 }
 
 TEST(CliLogs, SimulateLogRefusesThePaperModelAndWritesNothing) {
-  const fs::path d = fresh_dir("paper");
+  const fs::path d = skein::test::fresh_dir("paper");
   const CliRun r = run("simulate " + kScenario + " --trials 1 --steps 3 --no-plots --out " + (d / "out").string() +
                        " --log " + (d / "logs").string());
   EXPECT_EQ(r.code, 2) << r.out;
@@ -206,7 +194,7 @@ TEST(CliLogs, SimulateLogRefusesThePaperModelAndWritesNothing) {
 
 /// trial 0's measurement log with `bad` inserted after line `after` (1-based), into `file`.
 void corrupt(const fs::path& file, std::size_t after, const std::string& bad) {
-  std::istringstream in(read(simulated_logs() / "trial-0000" / "measurements.csv"));
+  std::istringstream in(skein::test::read_text(simulated_logs() / "trial-0000" / "measurements.csv"));
   std::string text, line;
   for (std::size_t n = 1; std::getline(in, line); ++n) {
     text += line + "\n";
@@ -216,7 +204,7 @@ void corrupt(const fs::path& file, std::size_t after, const std::string& bad) {
 }
 
 TEST(CliLogs, BadLogLinesExitTwoWithFileLineAndWhatWasExpected) {
-  const fs::path d = fresh_dir("bad");
+  const fs::path d = skein::test::fresh_dir("bad");
   fs::create_directories(d);
   const fs::path log = d / "m.csv";
   struct Case {
@@ -246,13 +234,13 @@ TEST(CliLogs, BadLogLinesExitTwoWithFileLineAndWhatWasExpected) {
 }
 
 TEST(CliLogs, SkipBadSkipsAndCountsTheBadLines) {
-  const fs::path d = fresh_dir("skip");
+  const fs::path d = skein::test::fresh_dir("skip");
   fs::create_directories(d);
   const fs::path log = d / "m.csv";
   corrupt(log, 10, "0,0,2,1,range_m\n0,0,12,1,range_m,2,\n0,0,7,8,range_m,nan,\n0,0,2,0,range_m,2,\nrubbish\n");
   const CliRun r = run("track " + log.string() + " --scenario " + kScenario + " --skip-bad --no-plots --out " + (d / "out").string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(skein::test::read_text(d / "out" / "summary.json"));
   EXPECT_EQ(j["epochs"], 41);
   EXPECT_EQ(j["skipped_lines"]["measurements"]["count"], 5);
   ASSERT_EQ(j["skipped_lines"]["measurements"]["reasons"].size(), 5u);
@@ -265,14 +253,14 @@ TEST(CliLogs, SkipBadSkipsAndCountsTheBadLines) {
 // Epochs without links: the EKF carries its prediction, the epochs are reported unobservable,
 // and no estimate is a NaN.
 TEST(CliLogs, EpochsThatFixNoUavAreReportedNotNaN) {
-  const fs::path d = fresh_dir("empty");
+  const fs::path d = skein::test::fresh_dir("empty");
   fs::create_directories(d);
   std::string text = "# skein measurements 1\nk,t_s,i,j,kind,value,los\n";
   for (int k = 0; k < 5; ++k) text += std::to_string(k) + "," + std::to_string(0.1 * k) + ",0,1,baseline_m,2,\n";
   write(d / "m.csv", text);
   const CliRun r = run("track " + (d / "m.csv").string() + " --scenario " + kScenario + " --no-plots --out " + (d / "out").string());
   ASSERT_EQ(r.code, 0) << r.out;
-  const nlohmann::json j = nlohmann::json::parse(read(d / "out" / "summary.json"));
+  const nlohmann::json j = nlohmann::json::parse(skein::test::read_text(d / "out" / "summary.json"));
   EXPECT_EQ(j["epochs"], 5);
   EXPECT_EQ(j["unobservable_epochs"], 5);
   for (const std::string& row : rows(d / "out" / "estimates.csv")) {

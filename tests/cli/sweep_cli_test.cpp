@@ -26,15 +26,15 @@ using skein::test::run;
 
 const fs::path kFig8 = fs::path(SKEIN_SOURCE_DIR) / "scenarios" / "sweeps" / "fig8.yaml";
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / fmt::format("skein-sweep-{}-{}", name, ::getpid());
-  fs::remove_all(d);
+/// An empty directory for the test's outputs.
+fs::path made_dir(const std::string& name) {
+  const fs::path d = skein::test::fresh_dir("sweep-" + name);
   fs::create_directories(d);
   return d;
 }
 
 /// Rows of a CSV as column → cell maps.
-std::vector<std::map<std::string, std::string>> read_csv(const fs::path& p) {
+std::vector<std::map<std::string, std::string>> csv_rows(const fs::path& p) {
   std::ifstream in(p);
   std::string line;
   std::vector<std::string> header;
@@ -58,14 +58,14 @@ std::vector<std::map<std::string, std::string>> read_csv(const fs::path& p) {
 }
 
 TEST(SweepCli, Fig8SweepPrintsTheNumbersOfReproduce) {
-  const fs::path d = fresh_dir("fig8");
+  const fs::path d = made_dir("fig8");
   const auto sweep = run(fmt::format("sweep {} --trials 3 --no-plots --out {}", kFig8.string(), (d / "sweep").string()));
   ASSERT_EQ(sweep.code, 0) << sweep.out;
   const auto repro = run(fmt::format("reproduce --only fig8 --trials 3 --no-plots --out {}", (d / "repro").string()));
   ASSERT_EQ(repro.code, 0) << repro.out;
-  const auto steps = read_csv(d / "sweep" / "steps.csv");
-  const auto ranging = read_csv(d / "repro" / "fig8_ranging.csv");
-  const auto bearing = read_csv(d / "repro" / "fig8_bearing.csv");
+  const auto steps = csv_rows(d / "sweep" / "steps.csv");
+  const auto ranging = csv_rows(d / "repro" / "fig8_ranging.csv");
+  const auto bearing = csv_rows(d / "repro" / "fig8_bearing.csv");
   ASSERT_EQ(steps.size(), 20u * 1201u);
   int compared = 0;
   for (const auto& r : steps) {
@@ -85,7 +85,7 @@ TEST(SweepCli, Fig8SweepPrintsTheNumbersOfReproduce) {
 }
 
 TEST(SweepCli, WritesTablesAndAFigurePerSweptKey) {
-  const fs::path d = fresh_dir("figures");
+  const fs::path d = made_dir("figures");
   const fs::path file = d / "s.yaml";
   std::ofstream(file) << fmt::format(
       "scenario: {}\ntrials: 2\nset: {{simulation.steps: 30}}\n"
@@ -94,15 +94,15 @@ TEST(SweepCli, WritesTablesAndAFigurePerSweptKey) {
   const auto r = run(fmt::format("sweep {} --out {}", file.string(), (d / "out").string()));
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("s: 4 configuration(s)"), std::string::npos) << r.out;
-  EXPECT_EQ(read_csv(d / "out" / "summary.csv").size(), 4u);
-  EXPECT_EQ(read_csv(d / "out" / "steps.csv").size(), 4u * 31u);
+  EXPECT_EQ(csv_rows(d / "out" / "summary.csv").size(), 4u);
+  EXPECT_EQ(csv_rows(d / "out" / "steps.csv").size(), 4u * 31u);
   EXPECT_GT(fs::file_size(d / "out" / "sweep-sensing.ranging.sigma_sh_db.png"), 1000u);
   EXPECT_GT(fs::file_size(d / "out" / "sweep-sensing.model.png"), 1000u);
   fs::remove_all(d);
 }
 
 TEST(SweepCli, BadSweepFileIsRefusedNamingTheKey) {
-  const fs::path d = fresh_dir("bad");
+  const fs::path d = made_dir("bad");
   const fs::path file = d / "bad.yaml";
   std::ofstream(file) << "scenario: " << (fs::path(SKEIN_SOURCE_DIR) / "scenarios" / "paper-formation-los.yaml").string()
                       << "\ngrid: {control.speed: [1, -1]}\n";
@@ -114,7 +114,7 @@ TEST(SweepCli, BadSweepFileIsRefusedNamingTheKey) {
 }
 
 TEST(SweepCli, InterruptedSweepLeavesNothing) {
-  const fs::path d = fresh_dir("interrupt");
+  const fs::path d = made_dir("interrupt");
   const std::string out = (d / "out").string();
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);

@@ -29,7 +29,7 @@ struct Flight {
   int reached_at = -1;  // first step after which every UAV is on its target
 };
 
-Flight fly(Points world, const Points& targets, const std::vector<Box>& obstacles, const ControllerOptions& o,
+Flight fly_controller(Points world, const Points& targets, const std::vector<Box>& obstacles, const ControllerOptions& o,
            int steps) {
   Flight f;
   const Eigen::Index n = targets.cols();
@@ -71,7 +71,7 @@ TEST(Controller, LoneUavReachesItsTargetInCeilDistanceOverGammaStepsAndStays) {
     Points target(2, 1);
     target << 10 + 12.34 * std::cos(0.3), 12.34 * std::sin(0.3);
     const int expect = static_cast<int>(std::ceil(12.34 / 0.1 - 1e-9));  // 124
-    const Flight f = fly(world, target, {}, options(policy), expect + 50);
+    const Flight f = fly_controller(world, target, {}, options(policy), expect + 50);
     EXPECT_EQ(f.reached_at, expect) << to_string(policy);
     EXPECT_LT((f.final_positions.col(1) - target.col(0)).norm(), 1e-12);  // and stays
   }
@@ -83,11 +83,11 @@ TEST(Controller, HeadOnSwapKeepsSeparationUnderGuarded) {
   Points targets(2, 2);
   targets << 20, 10, 30, 30;      // exact swap: the straight lines collide
   const ControllerOptions o = options(ControlPolicy::guarded);
-  const Flight f = fly(world, targets, {}, o, 400);
+  const Flight f = fly_controller(world, targets, {}, o, 400);
   EXPECT_GE(f.min_separation, o.safety_distance_m - 1e-9);
   EXPECT_GT(f.reached_at, 0) << "the keep-right slide resolves the head-on deadlock";
   // The printed law is reactive: it lets them dip below d_S.
-  const Flight p = fly(world, targets, {}, options(ControlPolicy::paper), 400);
+  const Flight p = fly_controller(world, targets, {}, options(ControlPolicy::paper), 400);
   EXPECT_LT(p.min_separation, 0.5);
 }
 
@@ -98,7 +98,7 @@ TEST(Controller, UavAimedAtAnObstacleFaceGoesAroundWithClearance) {
   target << 40, 0;
   const std::vector<Box> wall = {{Eigen::Vector2d(15, -4), Eigen::Vector2d(20, 4)}};  // straight in the way
   const ControllerOptions o = options(ControlPolicy::guarded);
-  const Flight f = fly(world, target, wall, o, 1500);
+  const Flight f = fly_controller(world, target, wall, o, 1500);
   EXPECT_GE(f.min_clearance, o.obstacle_distance_m - 1e-9);
   EXPECT_GT(f.reached_at, 0) << "final " << f.final_positions.col(1).transpose();
 }

@@ -15,13 +15,10 @@
 #include "skein/core/frame.h"
 #include "skein/sensing/measurement.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
-
-Scenario paper(const std::string& name) {
-  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
-}
 
 std::string fmt_ratio(double lo, double hi) { return std::to_string(lo) + ".." + std::to_string(hi); }
 
@@ -38,7 +35,7 @@ double mean(const std::vector<double>& v, std::size_t from, std::size_t to) {
 // over: every 10th step from k = 300 on, the swarm spreading out to the 45 m circle.
 TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
   for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
-    Scenario s = paper("paper-formation-los");  // guarded, σ_a = 0.05 m by default
+    Scenario s = test::load_shipped("paper-formation-los");  // guarded, σ_a = 0.05 m by default
     s.sensing.model = m;
     s.simulation.estimator = EstimatorKind::ekf;
     s.simulation.trials = 60;
@@ -70,7 +67,7 @@ TEST(EkfMonteCarlo, TimeOfFlightRmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt
 // filter must follow the heading as its bound does. The ratio is that of the trials' RMSE, heavy-tailed over trials (a few turn the
 // frame most), so the test holds every step under 2× and the RMS over the steps under 1.75×.
 TEST(EkfMonteCarlo, RmseNearTheBoundWhenTheFramesHeadingIsWeak) {
-  Scenario s = paper("swarm-1000");
+  Scenario s = test::load_shipped("swarm-1000");
   s.start = grid_formation(Vec::Zero(2), 5.0, 100, 10);
   s.target = grid_formation(Vec::Zero(2), 6.0, 100, 10);
   s.reference_rule = ReferenceRule::given;  // UAV 1 as listed, not the file's `auto`
@@ -352,7 +349,7 @@ TEST(EkfSparseMonteCarlo, ChoosesItsPatternAgainWhenPairsCloseIn) {
 // (the paper model). (Ranging at the paper's σ0 = 0.39 is another story: the snapshot ML is
 // 1.7–2× the bound there and biased short — see the localizer's efficiency test and the notes.)
 TEST(MlEstimatorMonteCarlo, InTheLoopTheEstimationErrorIsNearTheSnapshotBound) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.sensing.model = SensingModel::bearing;
   s.simulation.estimator = EstimatorKind::ml;
   s.simulation.trials = 10;

@@ -26,7 +26,7 @@ constexpr double kPi = std::numbers::pi;
 /// d on LOS links (1.45 m at the circle's 45 m), 2 m on NLOS ones.
 constexpr double kTofSigmaM = 1.0, kTofSigmaPerM = 0.01, kTofNlosSigmaM = 2.0;
 
-SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1, double divisor = 1.0,
+SensorModel scaled_model(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1, double divisor = 1.0,
                      RangingLaw law = RangingLaw::rss) {
   Sensing s;
   s.model = m;
@@ -43,7 +43,7 @@ SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian
 }
 
 /// Paper-localization geometry: user at the origin, N UAVs on the 45 m circle, UAV 1 at (45, 0).
-Points paper_nodes(int n) {
+Points circle_nodes(int n) {
   Points p = Points::Zero(2, n + 1);
   p.rightCols(n) = circle_formation(Eigen::Vector2d::Zero(), 45.0, n);
   return p;
@@ -69,8 +69,8 @@ Points random_geometry(std::uint64_t seed, int dim = 2, int uavs = 8, double sid
     const auto links = all_links(rel, {});
     bool ok = true;
     for (SensingModel m : {SensingModel::ranging, SensingModel::bearing})
-      ok = ok && anchor_free_crlb(rel, links, model_of(m)).positive_definite;
-    const CrlbResult third = anchor_free_crlb(rel, links, model_of(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0));
+      ok = ok && anchor_free_crlb(rel, links, scaled_model(m)).positive_definite;
+    const CrlbResult third = anchor_free_crlb(rel, links, scaled_model(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0));
     for (const UavBound& u : third.uavs) {
       double nearest = std::numeric_limits<double>::infinity();
       for (Eigen::Index o = 0; o < rel.cols(); ++o)
@@ -157,7 +157,7 @@ TEST_P(LocalizerJacobian, AnalyticMatchesCentralDifferences) {
   std::normal_distribution<double> n01(0.0, 1.0);
   int checked = 0;
   for (int trial = 0; trial < 60; ++trial) {
-    const SensorModel m = model_of(c.model, c.noise, 1, 1.0, c.law);
+    const SensorModel m = scaled_model(c.model, c.noise, 1, 1.0, c.law);
     Points p = test::random_nodes(c.dim, 2, g, 30.0, 1.0);
     // Near-degenerate draws: a 1 cm link, and (3-D) a nearly vertical one.
     if (trial % 6 == 1) p.col(1) = p.col(0) + 0.01 * Vec::Unit(c.dim, 0);
@@ -221,7 +221,7 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
                                 std::pair{RangingNoise::student_t, RangingLaw::additive},
                                 std::pair{RangingNoise::student_t, RangingLaw::rss}})
         for (bool los : {true, false}) {
-          const SensorModel m = model_of(sm, noise, 1, 1.0, law);
+          const SensorModel m = scaled_model(sm, noise, 1, 1.0, law);
           const Points p = test::random_nodes(dim, 2, g, 30.0, 3.0);
           const std::vector<Link> links{{0, 1, los}};
           const Measurements z = measure(p, links, m, g);
@@ -335,7 +335,7 @@ TEST(LocalizerMds, LargeNoisyMatrixMatchesTheFullEigensolver) {
 TEST(LocalizerMds, RejectsBadInput) {
   EXPECT_THROW(classical_mds(Eigen::MatrixXd::Zero(3, 4), 2), std::invalid_argument);
   EXPECT_THROW(classical_mds(Eigen::MatrixXd::Zero(4, 4), 4), std::invalid_argument);
-  Eigen::MatrixXd d = distance_matrix(paper_nodes(4));
+  Eigen::MatrixXd d = distance_matrix(circle_nodes(4));
   d(1, 2) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(classical_mds(d, 2), std::invalid_argument);
 }
@@ -344,8 +344,8 @@ TEST(LocalizerMds, RejectsBadInput) {
 // come back after Levenberg–Marquardt (noise-free ranges, lognormal law: unbiased at z = d).
 TEST(LocalizerMds, MissingPairsStillGiveTheExactPositions) {
   for (int dim : {2, 3}) {
-    const Points nodes = dim == 2 ? paper_nodes(9) : random_geometry(3, 3);
-    const SensorModel m = model_of(SensingModel::ranging, RangingNoise::lognormal, 0);
+    const Points nodes = dim == 2 ? circle_nodes(9) : random_geometry(3, 3);
+    const SensorModel m = scaled_model(SensingModel::ranging, RangingNoise::lognormal, 0);
     // Drop up to a third of the pairs, keeping D + 2 links per node (rigid, no flips).
     std::vector<Link> all = all_links(nodes, {});
     std::vector<int> degree(static_cast<std::size_t>(nodes.cols()), static_cast<int>(nodes.cols()) - 1);
@@ -391,9 +391,9 @@ TEST(LocalizerNoiseFree, ExactPositionsForEveryModel) {
   for (int dim : {2, 3})
     for (std::uint64_t seed : {1u, 2u, 3u})
       for (const Case& c : cases) {
-        const Points nodes = dim == 2 && seed == 1 ? paper_nodes(9) : random_geometry(seed, dim);
+        const Points nodes = dim == 2 && seed == 1 ? circle_nodes(9) : random_geometry(seed, dim);
         const auto links = all_links(nodes, {});
-        const SensorModel m = model_of(c.model, c.noise, 1, c.divisor);
+        const SensorModel m = scaled_model(c.model, c.noise, 1, c.divisor);
         const LocalizerResult r = localize_ml(exact(nodes, links, m), m, problem_of(nodes, {}, &nodes));
         const double tol = c.divisor > 1.0 ? 1e-3 : 1e-5;
         EXPECT_LT((r.positions - nodes).cwiseAbs().maxCoeff(), tol)
@@ -431,9 +431,9 @@ class LocalizerMonteCarlo : public ::testing::TestWithParam<EfficiencyCase> {
  protected:
   /// RMSE ratio over `trials` draws at the paper's noise divided by `divisor`.
   static double ratio(const EfficiencyCase& c, double divisor, int trials, int* unconverged) {
-    const Points nodes = c.geometry == 0 ? paper_nodes(9) : random_geometry(static_cast<std::uint64_t>(c.geometry));
+    const Points nodes = c.geometry == 0 ? circle_nodes(9) : random_geometry(static_cast<std::uint64_t>(c.geometry));
     const auto links = all_links(nodes, {});
-    SensorModel m = model_of(c.model, c.noise, c.xi, divisor, c.law);
+    SensorModel m = scaled_model(c.model, c.noise, c.xi, divisor, c.law);
     if (c.offsets)
       for (Eigen::Index n = 0; n < nodes.cols(); ++n) m.range_offset_m.push_back(n % 2 ? 0.15 : -0.15);
     const int count = static_cast<int>(nodes.cols());
@@ -576,7 +576,7 @@ TEST(HeadingBoundMonteCarlo, TheMlTurnSpreadsAsTheBound) {
   Points nodes = Points::Zero(2, 17);
   nodes.rightCols(16) = grid_formation(Eigen::Vector2d::Zero(), 3.0, 16, 4);
   const auto links = all_links(nodes, {});
-  const SensorModel m = model_of(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
+  const SensorModel m = scaled_model(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
   const double bound = heading_bound_rad(nodes, links, m);
   ASSERT_TRUE(std::isfinite(bound));
   std::mt19937_64 rng(77);
@@ -604,7 +604,7 @@ TEST(LocalizerReflection, ConventionWithoutPriorOwnSideWithPrior) {
   const Points geometry = random_geometry(4);
   Points mirror = geometry;
   mirror.row(1) *= -1.0;
-  const SensorModel m = model_of(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
+  const SensorModel m = scaled_model(SensingModel::ranging, RangingNoise::gaussian, 1, 3.0);
   const int trials = 300;
   for (const Points* truth : {static_cast<const Points*>(&geometry), static_cast<const Points*>(&mirror)}) {
     const auto links = all_links(*truth, {});
@@ -644,7 +644,7 @@ TEST(LocalizerReflection, ThreeDimensionalConvention) {
     Points nodes = random_geometry(seed, 3);
     if (nodes(2, 3) > 0.0) nodes.row(2) *= -1.0;  // truth with UAV 3 below: the convention mirrors it
     const auto links = all_links(nodes, {});
-    const SensorModel m = model_of(SensingModel::ranging, RangingNoise::lognormal, 0);
+    const SensorModel m = scaled_model(SensingModel::ranging, RangingNoise::lognormal, 0);
     const Measurements z = exact(nodes, links, m);
     const LocalizerResult free = localize_ml(z, m, problem_of(nodes));
     EXPECT_LT((free.positions - in_gauge(nodes)).cwiseAbs().maxCoeff(), 1e-5);
@@ -660,7 +660,7 @@ TEST(LocalizerReflection, ThreeDimensionalConvention) {
 // bound of the LOS bearings alone — while plain least squares is visibly pulled away.
 
 TEST(LocalizerRobust, NlosBearingOutliers) {
-  const Points nodes = paper_nodes(9);
+  const Points nodes = circle_nodes(9);
   const std::vector<Box> obstacles = {{Eigen::Vector2d(-26, 4), Eigen::Vector2d(-20, 12)},
                                       {Eigen::Vector2d(12, 6), Eigen::Vector2d(18, 12)}};
   const auto truth_links = all_links(nodes, obstacles);
@@ -668,7 +668,7 @@ TEST(LocalizerRobust, NlosBearingOutliers) {
   ASSERT_GE(nlos, 5);
   // A third of the paper's noise (σ0_b = 3.3°): at 10° a uniform outlier falls within the
   // Cauchy scale (3 σ0_b = 30°) one time in six and no loss can tell it from an inlier.
-  const SensorModel m = model_of(SensingModel::bearing, RangingNoise::gaussian, 1, 3.0);
+  const SensorModel m = scaled_model(SensingModel::bearing, RangingNoise::gaussian, 1, 3.0);
   const double bound = anchor_free_crlb(nodes, truth_links, m).rmse_m;  // NLOS bearings carry nothing
   const int count = static_cast<int>(nodes.cols());
   const int trials = 300;
@@ -699,15 +699,15 @@ TEST(LocalizerRobust, NlosBearingOutliers) {
 // 7. Bad measurements.
 
 struct Fixture {
-  Points nodes = paper_nodes(5);
-  SensorModel model = model_of(SensingModel::hybrid, RangingNoise::lognormal, 0);
+  Points nodes = circle_nodes(5);
+  SensorModel model = scaled_model(SensingModel::hybrid, RangingNoise::lognormal, 0);
   std::vector<Link> links = all_links(nodes, {});
   Measurements z = exact(nodes, links, model);
   int count = static_cast<int>(nodes.cols());
 };
 
 /// The MeasurementError's message, or "" when none was thrown.
-std::string error_of(const Measurements& z, const SensorModel& m, int dim, int count, const Vec& uav1) {
+std::string localizer_error(const Measurements& z, const SensorModel& m, int dim, int count, const Vec& uav1) {
   try {
     LocalizerOptions o;
     o.dimension = dim;
@@ -724,7 +724,7 @@ TEST(LocalizerBadInput, StructuralErrorsThrowNamingTheLink) {
   const Fixture f;
   auto expect_error = [&](const Measurements& z, const std::string& needle, int dim = 2, int count = -1,
                           const Vec* uav1 = nullptr) {
-    const std::string what = error_of(z, f.model, dim, count < 0 ? f.count : count, uav1 ? *uav1 : Vec(f.nodes.col(1)));
+    const std::string what = localizer_error(z, f.model, dim, count < 0 ? f.count : count, uav1 ? *uav1 : Vec(f.nodes.col(1)));
     EXPECT_NE(what.find(needle), std::string::npos) << "message: '" << what << "', expected to contain '" << needle << "'";
   };
   Measurements z = f.z;
@@ -787,8 +787,8 @@ TEST(LocalizerBadInput, InvalidValuesAreSkippedAndCounted) {
 }
 
 TEST(LocalizerBadInput, MissingPairAndLoneLink) {
-  const Points nodes = paper_nodes(9);
-  const SensorModel m = model_of(SensingModel::ranging, RangingNoise::lognormal, 0);
+  const Points nodes = circle_nodes(9);
+  const SensorModel m = scaled_model(SensingModel::ranging, RangingNoise::lognormal, 0);
   const int count = static_cast<int>(nodes.cols());
   std::vector<Link> links = all_links(nodes, {});
   // One missing pair.
@@ -802,7 +802,7 @@ TEST(LocalizerBadInput, MissingPairAndLoneLink) {
   for (const Link& l : links)
     if ((l.i != 6 && l.j != 6) || (l.i == 3 && l.j == 6)) lone.push_back(l);
   std::mt19937_64 rng(3);
-  const Measurements noisy = measure(nodes, lone, model_of(SensingModel::ranging, RangingNoise::lognormal, 0, 3.0), rng);
+  const Measurements noisy = measure(nodes, lone, scaled_model(SensingModel::ranging, RangingNoise::lognormal, 0, 3.0), rng);
   for (bool covariance : {true, false}) {
     LocalizerOptions o = problem_of(nodes, {}, &nodes);
     o.compute_covariance = covariance;
@@ -872,9 +872,9 @@ TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimum) {
         for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::lognormal}) {
           if (sm == SensingModel::bearing && noise == RangingNoise::lognormal) continue;
           if (dim == 3 && divisor == 1.0) continue;
-          const SensorModel m = model_of(sm, noise, 1, divisor);
+          const SensorModel m = scaled_model(sm, noise, 1, divisor);
           for (std::uint64_t seed = 0; seed < 4; ++seed) {
-            const Points nodes = dim == 2 ? (seed == 0 ? paper_nodes(9) : random_geometry(seed)) : [&] {
+            const Points nodes = dim == 2 ? (seed == 0 ? circle_nodes(9) : random_geometry(seed)) : [&] {
               std::mt19937_64 g(100 + seed);
               Points w = test::random_nodes(3, 9, g, 30.0, 5.0);
               return relative_frame(w)->to_relative(w);
@@ -903,7 +903,7 @@ TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimumOnARangeLimitedSwarm) {
     std::mt19937_64 g(5);
     const Points nodes = test::jittered_grid(80, g, 1.0, 9);
     constexpr double kRange = 12.0;
-    SensorModel m = model_of(sm, RangingNoise::gaussian, 1, 3.0);
+    SensorModel m = scaled_model(sm, RangingNoise::gaussian, 1, 3.0);
     m.max_range_m = kRange;
     const std::vector<Link> links = links_within(nodes, {}, kRange);
     std::mt19937_64 rng(3);
@@ -920,7 +920,7 @@ TEST(LocalizerSolvers, DenseAndSparseReachTheSameOptimumOnARangeLimitedSwarm) {
 // optimum; the known nodes are pinned whatever the start says.
 TEST(LocalizerInitial, StartFromAPrediction) {
   const Points nodes = random_geometry(7);
-  const SensorModel m = model_of(SensingModel::hybrid, RangingNoise::gaussian, 1, 3.0);
+  const SensorModel m = scaled_model(SensingModel::hybrid, RangingNoise::gaussian, 1, 3.0);
   const auto links = all_links(nodes, {});
   std::mt19937_64 rng(12);
   const Measurements z = measure(nodes, links, m, rng);

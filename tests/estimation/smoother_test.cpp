@@ -12,13 +12,10 @@
 #include "skein/estimation/ekf.h"
 #include "skein/estimation/smoother.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
-
-Scenario paper(const std::string& name) {
-  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
-}
 
 /// A 2-D swarm of 6 nodes (user at the origin, UAV 1 on +x) and one draw of all its pairs.
 struct Snapshot {
@@ -260,7 +257,7 @@ TEST(Smoother, RejectsBadOptions) {
 }
 
 TEST(Smoother, ScenarioNamesIt) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   EXPECT_EQ(parse_estimator("smoother", "f", "k"), EstimatorKind::smoother);
   EXPECT_STREQ(to_string(EstimatorKind::smoother), "smoother");
   EXPECT_TRUE(tracks(EstimatorKind::smoother));
@@ -270,7 +267,7 @@ TEST(Smoother, ScenarioNamesIt) {
 
 // The window holds at most `lag` epochs, the covariance is the newest epoch's and finite.
 TEST(Smoother, WindowAndCovariance) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.estimator = EstimatorKind::smoother;
   SmootherOptions o;
   o.lag = 5;
@@ -294,7 +291,7 @@ TEST(Smoother, WindowAndCovariance) {
 TEST(EkfLaunch, IsTheSmoothersWindowThenTheFilterTakesOver) {
   for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
     SCOPED_TRACE(to_string(m));
-    Scenario s = paper("paper-formation-los");
+    Scenario s = test::load_shipped("paper-formation-los");
     s.sensing.model = m;
     const SensorModel model = SensorModel::from(s.sensing);
     constexpr int kLaunch = 6;
@@ -330,7 +327,7 @@ TEST(EkfLaunch, IsTheSmoothersWindowThenTheFilterTakesOver) {
 // simulation.launch_epochs reaches the scenario's EKF: unset, the EKF's own default; 0 flies
 // the plain filter.
 TEST(EkfLaunch, TheScenarioSetsIt) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.estimator = EstimatorKind::ekf;
   EXPECT_FALSE(s.simulation.launch_epochs.has_value());
   const Scenario plain = parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2]]\nsimulation: {estimator: ekf, launch_epochs: 0}\n", "s");
@@ -369,7 +366,7 @@ TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
   for (double sigma_a : {0.0, 0.05}) {
     for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
       SCOPED_TRACE(std::string(to_string(m)) + " σ_a = " + std::to_string(sigma_a));
-      Scenario s = paper("paper-formation-los");
+      Scenario s = test::load_shipped("paper-formation-los");
       s.sensing.model = m;
       s.control.actuation_noise_m = sigma_a;
       s.simulation.estimator = EstimatorKind::smoother;

@@ -40,12 +40,12 @@ WindowPolicy sparse_policy(int lag) {
   return {o.sparse_lag, o.sparse_iterations, WindowLaunch::reckoning, o.launch_epochs};
 }
 
-struct Fixture {
+struct ChordalFixture {
   SensorModel model = SensorModel::from(Sensing{});
   TrajectoryWindow window;
   ChordalStorage& storage;
 
-  Fixture(int epochs, int lag, std::uint64_t seed = 5)
+  ChordalFixture(int epochs, int lag, std::uint64_t seed = 5)
       : window(model, {}, sparse_options(lag), sparse_policy(lag), make_chordal_storage(model, sparse_options(lag))),
         storage(dynamic_cast<ChordalStorage&>(window.storage())) {
     test::fly_moving_swarm(window, model, epochs, seed);
@@ -69,7 +69,7 @@ struct Fixture {
 // likelihood; central differences on every coordinate of a 4-epoch window, each epoch
 // relinearized at each displaced point.
 TEST(ChordalWindow, DescentIsTheCostsNegativeGradient) {
-  Fixture f(4, 4);
+  ChordalFixture f(4, 4);
   ASSERT_EQ(f.window.epochs().size(), 4u);
   const Eigen::VectorXd theta = f.stacked();
   const Eigen::RowVectorXd gradient = -f.window.descent().transpose();
@@ -83,7 +83,7 @@ TEST(ChordalWindow, DescentIsTheCostsNegativeGradient) {
 // The Woodbury step (sparse factor of M_s, rank-(w−1) correction for the motions' dense Q⁻¹)
 // is the dense solve of the whole window's Hessian M.
 TEST(ChordalWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
-  Fixture f(4, 4);
+  ChordalFixture f(4, 4);
   const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
   const Eigen::VectorXd r = f.window.descent();
   const Eigen::VectorXd expected = m.ldlt().solve(r);
@@ -96,7 +96,7 @@ TEST(ChordalWindow, NewtonStepIsTheDenseSolveOfItsHessian) {
 // marginalizing the oldest epoch is exactly the Schur complement of its own factors:
 // Y₁ = (Λ₀⁻¹ + Q₁)⁻¹, μ₁ = θ̄₀ + Λ₀⁻¹ (b̄₀ − Y (θ̄₀ − μ)) + c₁, Λ₀ = Y + H₀.
 TEST(ChordalWindow, MarginalizingIsTheSchurComplementOnACompletePattern) {
-  Fixture f(3, 4);
+  ChordalFixture f(3, 4);
   const WindowEpoch& e0 = f.window.epochs()[0];
   const WindowEpoch& e1 = f.window.epochs()[1];
   const Eigen::MatrixXd y = Eigen::MatrixXd(f.storage.prior_information());
@@ -114,7 +114,7 @@ TEST(ChordalWindow, MarginalizingIsTheSchurComplementOnACompletePattern) {
 
 // Its window holds `sparse_lag` epochs, and the estimator says which path it runs.
 TEST(ChordalWindow, HoldsItsLagAndTheEstimatorReportsThePath) {
-  Fixture f(6, 3);
+  ChordalFixture f(6, 3);
   EXPECT_EQ(f.window.epochs().size(), 3u);
   SmootherEstimator sparse(SensorModel::from(Sensing{}), {}, sparse_options(3));
   Points nodes(2, 6);
@@ -136,13 +136,13 @@ TEST(ChordalWindow, HoldsItsLagAndTheEstimatorReportsThePath) {
 // In the loop: a jittered 5 m grid of 90 UAVs measured within 15 m, UAVs 2..N random-walking
 // with σ_a (the process model; UAV 1 holds, so the frame does not turn), the sparse smoother
 // and the dense one on the same draws, with the posterior CRLB beside them.
-struct Tracked {
+struct SmootherTracked {
   double rmse = 0.0;     ///< over UAVs 2..N, trials, the last quarter of the steps [m]
   double bound = 0.0;    ///< √(mean tr bound / UAVs) over the same
   double claimed = 0.0;  ///< √(mean tr of the smoother's node covariances)
 };
 
-Tracked track(LinearSolver solver, SensingModel m, int n, double range, int steps, int trials) {
+SmootherTracked track_smoother(LinearSolver solver, SensingModel m, int n, double range, int steps, int trials) {
   Sensing sensing;
   sensing.model = m;
   sensing.max_range_m = range;
@@ -184,7 +184,7 @@ Tracked track(LinearSolver solver, SensingModel m, int n, double range, int step
     }
     EXPECT_EQ(smoother.sparse(), solver == LinearSolver::sparse);
   }
-  Tracked out;
+  SmootherTracked out;
   out.rmse = std::sqrt(err / (samples * (n - 1)));
   out.bound = std::sqrt(bound / (samples * (n - 1)));
   out.claimed = std::sqrt(claimed / (samples * (n - 1)));
@@ -197,8 +197,8 @@ Tracked track(LinearSolver solver, SensingModel m, int n, double range, int step
 // here the truth, the swarm holding — the launch learns the frame's heading from θ⁽⁰⁾, which
 // the bound's J₀ = I/σ_max² does not know, and ends far below the bound.
 TEST(SmootherSparseMonteCarlo, TracksAsTheDenseWindowDoesAndClaimsItsCovariance) {
-  const Tracked dense = track(LinearSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
-  const Tracked sparse = track(LinearSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);
+  const SmootherTracked dense = track_smoother(LinearSolver::dense, SensingModel::hybrid, 90, 15.0, 40, 2);
+  const SmootherTracked sparse = track_smoother(LinearSolver::sparse, SensingModel::hybrid, 90, 15.0, 40, 2);
   EXPECT_NEAR(sparse.rmse / dense.rmse, 1.0, 0.1);
   EXPECT_LT(sparse.rmse, 1.2 * sparse.bound);
   EXPECT_NEAR(sparse.rmse / sparse.claimed, 1.0, 0.15);

@@ -24,12 +24,12 @@ SmootherOptions moving_options() {
   return o;
 }
 
-struct Fixture {
+struct DenseFixture {
   SensorModel model = SensorModel::from(Sensing{});
   TrajectoryWindow window{model, {}, moving_options(), WindowPolicy{}, make_dense_storage(model, moving_options())};
   DenseStorage& storage = dynamic_cast<DenseStorage&>(window.storage());
 
-  explicit Fixture(int epochs, std::uint64_t seed = 5) { test::fly_moving_swarm(window, model, epochs, seed); }
+  explicit DenseFixture(int epochs, std::uint64_t seed = 5) { test::fly_moving_swarm(window, model, epochs, seed); }
 
   /// All epochs' θ stacked.
   Eigen::VectorXd stacked() const {
@@ -62,7 +62,7 @@ Eigen::VectorXd stack(const std::vector<Eigen::VectorXd>& parts) {
 // r = −∇cost: central differences of the window's cost, every epoch relinearized at each
 // displaced point (the measurements' cost is exact there).
 TEST(DenseWindow, DescentIsMinusTheGradientOfTheCost) {
-  Fixture f(4);
+  DenseFixture f(4);
   const Eigen::VectorXd theta = f.stacked();
   const Eigen::VectorXd r = f.window.descent();
   for (Eigen::Index k = 0; k < theta.size(); ++k) {
@@ -83,7 +83,7 @@ TEST(DenseWindow, DescentIsMinusTheGradientOfTheCost) {
 // the cost with the measurements' linearization held), and each H_j is the Fisher information
 // of its epoch at its estimate.
 TEST(DenseWindow, HessianIsTheMotionPriorAndFisher) {
-  Fixture f(4);
+  DenseFixture f(4);
   const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
   const Eigen::Index n = f.window.gauge().size;
   // The frame turns between epochs, so A ≠ I and A against Aᵀ is told apart.
@@ -121,7 +121,7 @@ TEST(DenseWindow, HessianIsTheMotionPriorAndFisher) {
 // The block factor's minimizer is the dense solve of M θ = b (b = r + M θ), and the newest
 // block's inverse is the newest epoch's block of M⁻¹.
 TEST(DenseWindow, FactorSolvesTheDenseSystem) {
-  Fixture f(5);
+  DenseFixture f(5);
   f.storage.factor(f.window.epochs());
   const Eigen::MatrixXd m = f.storage.hessian(f.window.epochs());
   const Eigen::VectorXd b = f.window.descent() + m * f.stacked();
@@ -139,7 +139,7 @@ TEST(DenseWindow, FactorSolvesTheDenseSystem) {
 // Marginalizing the oldest epoch leaves the minimizer of the other epochs and the newest
 // covariance as they were.
 TEST(DenseWindow, MarginalizationKeepsTheOtherEpochs) {
-  Fixture f(5);
+  DenseFixture f(5);
   f.storage.factor(f.window.epochs());
   const std::vector<Eigen::VectorXd> before = f.storage.solve(f.window.epochs());
   const Eigen::MatrixXd newest = f.storage.block_inverse(f.window.epochs().size() - 1);

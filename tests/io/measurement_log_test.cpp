@@ -27,7 +27,7 @@ namespace {
 const char* kHead = "# skein measurements 1\nk,t_s,i,j,kind,value,los\n";
 const char* kCommandHead = "# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n";
 
-Scenario scenario(const std::string& model = "ranging") {
+Scenario log_scenario(const std::string& model = "ranging") {
   return parse_scenario("uavs:\n  start: [[2, 0], [2, -2], [2, 2], [4, 0]]\nsensing: {model: " + model + "}\n", "<test>");
 }
 
@@ -36,7 +36,7 @@ std::vector<Epoch> read_all(const std::string& text, const std::string& model = 
   std::istringstream in(text);
   LogReaderOptions o;
   o.skip_bad = skip_bad;
-  MeasurementLogReader log(in, "m.csv", ReadingsModel::from(scenario(model)), o);
+  MeasurementLogReader log(in, "m.csv", ReadingsModel::from(log_scenario(model)), o);
   std::vector<Epoch> epochs;
   for (Epoch e; log.next(e);) epochs.push_back(e);
   if (skipped) *skipped = log.skipped();
@@ -44,7 +44,7 @@ std::vector<Epoch> read_all(const std::string& text, const std::string& model = 
 }
 
 /// The InputError of reading `text` strictly ("" if it reads).
-std::string refusal(const std::string& text, const std::string& model = "ranging") {
+std::string log_refusal(const std::string& text, const std::string& model = "ranging") {
   try {
     read_all(text, model);
   } catch (const InputError& e) {
@@ -54,7 +54,7 @@ std::string refusal(const std::string& text, const std::string& model = "ranging
 }
 
 TEST(MeasurementLogReader, ReadsBackWhatTheWriterWroteBitForBit) {
-  const Scenario s = scenario("hybrid");
+  const Scenario s = log_scenario("hybrid");
   std::mt19937_64 rng(3);
   std::normal_distribution<double> n01;
   std::vector<Received> written;
@@ -150,12 +150,12 @@ TEST(MeasurementLogReader, VersionTwoCarriesEachRangesOwnSigma) {
       {"0,0,2,1,range_m,1,,0.1,9\n", "ranging", "m.csv:3: ", "expected 8 comma-separated fields"},
   };
   for (const Case& c : bad) {
-    const std::string what = refusal(head + c.lines, c.model);
+    const std::string what = log_refusal(head + c.lines, c.model);
     EXPECT_EQ(what.find(c.where), 0u) << what << "\n  expected at " << c.where;
     EXPECT_NE(what.find(c.text), std::string::npos) << what << "\n  expected: " << c.text;
   }
   // A version-1 line has no eighth field.
-  EXPECT_NE(refusal(std::string(kHead) + "0,0,2,1,range_m,1,,0.1\n").find("m.csv:3: expected 7 comma-separated fields"),
+  EXPECT_NE(log_refusal(std::string(kHead) + "0,0,2,1,range_m,1,,0.1\n").find("m.csv:3: expected 7 comma-separated fields"),
             std::string::npos);
 }
 
@@ -174,19 +174,19 @@ TEST(MeasurementLogReader, ANonPositiveRangeToUavOneKeepsThePreviousBaseline) {
 }
 
 TEST(MeasurementLogReader, RefusesAFileThatIsNotALogOfThisVersion) {
-  EXPECT_NE(refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 2`"),
+  EXPECT_NE(log_refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 2`"),
             std::string::npos);
-  EXPECT_NE(refusal("# skein measurements 3\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:1: unsupported version `3`"),
+  EXPECT_NE(log_refusal("# skein measurements 3\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:1: unsupported version `3`"),
             std::string::npos);
   // Each version with its own header: version 1 has no sigma column, version 2 has it.
-  EXPECT_NE(refusal("# skein measurements 2\nk,t_s,i,j,kind,value,los\n").find("m.csv:2: expected the header"),
+  EXPECT_NE(log_refusal("# skein measurements 2\nk,t_s,i,j,kind,value,los\n").find("m.csv:2: expected the header"),
             std::string::npos);
-  EXPECT_NE(refusal("# skein measurements 1\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:2: expected the header"),
+  EXPECT_NE(log_refusal("# skein measurements 1\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:2: expected the header"),
             std::string::npos);
-  EXPECT_NE(refusal("k,t_s,i,j,kind,value,los\n").find("m.csv:1: expected the version line"), std::string::npos);
-  EXPECT_NE(refusal("# skein measurements 1\nk,t,i,j,kind,value,los\n").find("m.csv:2: expected the header"),
+  EXPECT_NE(log_refusal("k,t_s,i,j,kind,value,los\n").find("m.csv:1: expected the version line"), std::string::npos);
+  EXPECT_NE(log_refusal("# skein measurements 1\nk,t,i,j,kind,value,los\n").find("m.csv:2: expected the header"),
             std::string::npos);
-  EXPECT_NE(refusal("# skein measurements 1\n").find("ends before the header"), std::string::npos);
+  EXPECT_NE(log_refusal("# skein measurements 1\n").find("ends before the header"), std::string::npos);
   // Even a lenient reader refuses these: they are no logs.
   EXPECT_THROW(read_all("# skein commands 1\nk,t_s,uav,dx_m,dy_m,dz_m\n", "ranging", true), InputError);
 }
@@ -216,17 +216,17 @@ TEST(MeasurementLogReader, EveryBadLineNamesFileLineColumnAndWhatWasExpected) {
       {"0,0,2,1,azimuth_deg,10,\n", "m.csv:3: kind: ", "ranges only"},
   };
   for (const Case& c : cases) {
-    const std::string what = refusal(kHead + c.lines);
+    const std::string what = log_refusal(kHead + c.lines);
     EXPECT_EQ(what.find(c.where), 0u) << what << "\n  expected at " << c.where;
     EXPECT_NE(what.find(c.text), std::string::npos) << what << "\n  expected: " << c.text;
   }
   // An incomplete hybrid pair is located at its first line.
-  const std::string incomplete = refusal(std::string(kHead) + "0,0,3,1,range_m,1,\n0,0,2,1,range_m,1,\n"
+  const std::string incomplete = log_refusal(std::string(kHead) + "0,0,3,1,range_m,1,\n0,0,2,1,range_m,1,\n"
                                                               "0,0,2,1,azimuth_rad,1,\n",
                                          "hybrid");
   EXPECT_EQ(incomplete.find("m.csv:3: incomplete pair: (1, 3)"), 0u) << incomplete;
   // A line beyond the length limit.
-  EXPECT_NE(refusal(kHead + std::string(5000, '0') + "\n").find("m.csv:3: line longer than 4096 bytes"),
+  EXPECT_NE(log_refusal(kHead + std::string(5000, '0') + "\n").find("m.csv:3: line longer than 4096 bytes"),
             std::string::npos);
 }
 
@@ -275,13 +275,13 @@ TEST(MeasurementLogReader, OpensFilesAndNamesTheOnesItCannot) {
     std::ofstream out(file);
     out << kHead << "0,0,2,1,range_m,1,\n";
   }
-  MeasurementLogReader log(file, ReadingsModel::from(scenario()));
+  MeasurementLogReader log(file, ReadingsModel::from(log_scenario()));
   Epoch e;
   EXPECT_TRUE(log.next(e));
   EXPECT_FALSE(log.next(e));
   std::filesystem::remove(file);
   try {
-    MeasurementLogReader missing(file, ReadingsModel::from(scenario()));
+    MeasurementLogReader missing(file, ReadingsModel::from(log_scenario()));
     ADD_FAILURE() << "opened a missing file";
   } catch (const InputError& err) {
     EXPECT_NE(std::string(err.what()).find("cannot open"), std::string::npos) << err.what();

@@ -22,11 +22,10 @@
 namespace skein {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
 /// Four UAVs around a user at the origin; `sensing` is the scenario's sensing block (flow YAML).
-Scenario scenario(const std::string& sensing, int dimension = 2) {
+Scenario readings_scenario(const std::string& sensing, int dimension = 2) {
   const std::string start = dimension == 2 ? "[[2, 0], [2, -2], [2, 2], [4, 0]]"
                                            : "[[2, 0, 0], [2, -2, 0], [2, 2, 1], [4, 0, 2]]";
   return parse_scenario("dimension: " + std::to_string(dimension) + "\nuavs:\n  start: " + start +
@@ -35,7 +34,7 @@ Scenario scenario(const std::string& sensing, int dimension = 2) {
 }
 
 ReadingsModel model(const std::string& sensing, int dimension = 2) {
-  return ReadingsModel::from(scenario(sensing, dimension));
+  return ReadingsModel::from(readings_scenario(sensing, dimension));
 }
 
 /// Converts one epoch strictly, errors located as "<test>" and "reading N".
@@ -51,7 +50,7 @@ Epoch convert(EpochAssembler& a, int k, double t, const std::vector<Reading>& re
 }
 
 /// The InputError message of converting `readings` as one epoch of a fresh assembler.
-std::string refusal(const ReadingsModel& m, const std::vector<Reading>& readings, int k = 0, double t = 0.0) {
+std::string assembly_refusal(const ReadingsModel& m, const std::vector<Reading>& readings, int k = 0, double t = 0.0) {
   EpochAssembler a(m);
   try {
     convert(a, k, t, readings);
@@ -85,8 +84,8 @@ TEST(ReadingKind, NamesRoundTrip) {
 }
 
 TEST(ScenarioReader, ReferencePowerIsOptional) {
-  EXPECT_FALSE(scenario("{model: ranging}").sensing.ranging.reference_power_dbm);
-  const Scenario s = scenario("{ranging: {reference_power_dbm: -41.5}}");
+  EXPECT_FALSE(readings_scenario("{model: ranging}").sensing.ranging.reference_power_dbm);
+  const Scenario s = readings_scenario("{ranging: {reference_power_dbm: -41.5}}");
   ASSERT_TRUE(s.sensing.ranging.reference_power_dbm);
   EXPECT_EQ(*s.sensing.ranging.reference_power_dbm, -41.5);
 }
@@ -142,12 +141,12 @@ TEST(Readings, BearingConventionsMatchTheObservationFunctions) {
 TEST(Readings, DegreesBecomeRadians) {
   EpochAssembler a(model("{model: bearing}", 3));
   const Epoch e = convert(a, 0, 0.0, {rd(2, 1, ReadingKind::azimuth_deg, 90.0), rd(2, 1, ReadingKind::elevation_deg, -30.0)});
-  EXPECT_NEAR(e.z.bearing(0, 0), kPi / 2, 1e-15);
-  EXPECT_NEAR(e.z.bearing(1, 0), -kPi / 6, 1e-15);
+  EXPECT_NEAR(e.z.bearing(0, 0), std::numbers::pi / 2, 1e-15);
+  EXPECT_NEAR(e.z.bearing(1, 0), -std::numbers::pi / 6, 1e-15);
   EpochAssembler b(model("{model: bearing}", 3));
   const Epoch f = convert(b, 0, 0.0, {rd(1, 2, ReadingKind::azimuth_deg, 90.0), rd(1, 2, ReadingKind::elevation_deg, -30.0)});
-  EXPECT_NEAR(f.z.bearing(0, 0), -kPi / 2, 1e-15);
-  EXPECT_NEAR(f.z.bearing(1, 0), kPi / 6, 1e-15);
+  EXPECT_NEAR(f.z.bearing(0, 0), -std::numbers::pi / 2, 1e-15);
+  EXPECT_NEAR(f.z.bearing(1, 0), std::numbers::pi / 6, 1e-15);
 }
 
 TEST(Readings, RssBecomesARangeUnderTheScenarioCalibration) {
@@ -159,11 +158,11 @@ TEST(Readings, RssBecomesARangeUnderTheScenarioCalibration) {
   EpochAssembler b(model("{ranging: {reference_power_dbm: -40, path_loss_exponent: 3}}"));
   EXPECT_NEAR(convert(b, 0, 0.0, {rd(2, 1, ReadingKind::rss_dbm, -70.0)}).z.range[0], 10.0, 1e-12);
   // No calibration, or a reading that maps to no finite range: refused.
-  EXPECT_NE(refusal(model("{model: ranging}"), {rd(2, 1, ReadingKind::rss_dbm, -60.0)}).find("reference_power_dbm"),
+  EXPECT_NE(assembly_refusal(model("{model: ranging}"), {rd(2, 1, ReadingKind::rss_dbm, -60.0)}).find("reference_power_dbm"),
             std::string::npos);
-  const std::string inf = refusal(model("{ranging: {reference_power_dbm: -40}}"), {rd(2, 1, ReadingKind::rss_dbm, -1e300)});
+  const std::string inf = assembly_refusal(model("{ranging: {reference_power_dbm: -40}}"), {rd(2, 1, ReadingKind::rss_dbm, -1e300)});
   EXPECT_NE(inf.find("no finite positive range"), std::string::npos) << inf;
-  const std::string zero = refusal(model("{ranging: {reference_power_dbm: -40}}"), {rd(2, 1, ReadingKind::rss_dbm, 1e300)});
+  const std::string zero = assembly_refusal(model("{ranging: {reference_power_dbm: -40}}"), {rd(2, 1, ReadingKind::rss_dbm, 1e300)});
   EXPECT_NE(zero.find("no finite positive range"), std::string::npos) << zero;
 }
 
@@ -208,15 +207,15 @@ TEST(Readings, PoseFromTheEpochThePreviousOrTheLaunch) {
   EXPECT_EQ(e.frame.origin[0], 5.0);
   EXPECT_EQ(e.frame.rotation(0, 1), s);
   // In part: refused, naming what is missing.
-  const std::string part = refusal(m, {rd(0, 0, ReadingKind::origin_x_m, 5.0), rd(0, 0, ReadingKind::axis_x_x, 1.0)});
+  const std::string part = assembly_refusal(m, {rd(0, 0, ReadingKind::origin_x_m, 5.0), rd(0, 0, ReadingKind::axis_x_x, 1.0)});
   EXPECT_NE(part.find("missing origin_y_m, axis_x_y"), std::string::npos) << part;
-  const std::string skew = refusal(m, {rd(0, 0, ReadingKind::origin_x_m, 5.0), rd(0, 0, ReadingKind::origin_y_m, 5.0),
+  const std::string skew = assembly_refusal(m, {rd(0, 0, ReadingKind::origin_x_m, 5.0), rd(0, 0, ReadingKind::origin_y_m, 5.0),
                                        rd(0, 0, ReadingKind::axis_x_x, 0.5), rd(0, 0, ReadingKind::axis_x_y, 0.5)});
   EXPECT_NE(skew.find("not a unit vector"), std::string::npos) << skew;
 }
 
 TEST(Readings, ThreeDimensionalPoseBuildsTheThirdAxisAsRelativeFrameDoes) {
-  const Scenario sc = scenario("{model: ranging}", 3);
+  const Scenario sc = readings_scenario("{model: ranging}", 3);
   Points world = sc.with_user(sc.start);
   world.col(0) << 0.5, -0.25, 1.0;
   const RelativeFrame f = *relative_frame(world);
@@ -266,15 +265,15 @@ TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
       {&h, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}, "reading 0", "lacks a range"},
   };
   for (const Case& c : cases) {
-    const std::string what = refusal(*c.model, c.readings);
+    const std::string what = assembly_refusal(*c.model, c.readings);
     EXPECT_NE(what.find("<test>: " + c.where + ": "), std::string::npos) << what << "\n  expected at " << c.where;
     EXPECT_NE(what.find(c.text), std::string::npos) << what << "\n  expected: " << c.text;
   }
   // 3-D: elevations in their domain, and a bearing pair needs both angles.
   const ReadingsModel b3 = model("{model: bearing}", 3);
-  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_deg, 181.0)}).find("[−180, 180] deg"), std::string::npos);
-  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::elevation_rad, 3.2)}).find("[−π, π] rad"), std::string::npos);
-  EXPECT_NE(refusal(b3, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}).find("lacks an elevation"), std::string::npos);
+  EXPECT_NE(assembly_refusal(b3, {rd(2, 1, ReadingKind::elevation_deg, 181.0)}).find("[−180, 180] deg"), std::string::npos);
+  EXPECT_NE(assembly_refusal(b3, {rd(2, 1, ReadingKind::elevation_rad, 3.2)}).find("[−π, π] rad"), std::string::npos);
+  EXPECT_NE(assembly_refusal(b3, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}).find("lacks an elevation"), std::string::npos);
 }
 
 // The paper's gaussian law z = d + v draws z ≤ 0 at times: such a range is a reading of it.
@@ -330,7 +329,7 @@ TEST(Readings, BadReadingsLeaveTheEpochAsItWas) {
 
 /// A random epoch of `links` links as an estimator receives it.
 Received random_received(int dimension, SensingModel model, int nodes, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> u(-kPi, kPi);
+  std::uniform_real_distribution<double> u(-std::numbers::pi, std::numbers::pi);
   Received z;
   for (int a = 0; a < nodes; ++a)
     for (int b = a + 1; b < nodes; ++b) {
@@ -357,7 +356,7 @@ TEST(Readings, WriterRowsConvertBackBitForBit) {
   std::mt19937_64 rng(7);
   for (const int dim : {2, 3})
     for (const std::string model : {"ranging", "bearing", "hybrid"}) {
-      const Scenario s = scenario("{model: " + model + "}", dim);
+      const Scenario s = readings_scenario("{model: " + model + "}", dim);
       const ReadingsModel m = ReadingsModel::from(s);
       Points world = s.with_user(s.start);
       world.col(0).setConstant(0.1234567);

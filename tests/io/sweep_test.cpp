@@ -18,7 +18,7 @@ const fs::path kScenarios = fs::path(SKEIN_SOURCE_DIR) / "scenarios";
 SweepPlan parse(const std::string& text) { return parse_sweep(text, "test.yaml", kScenarios); }
 
 /// The InputError of parsing `text` (fails the test when there is none).
-InputError error_of(const std::string& text) {
+InputError sweep_error(const std::string& text) {
   try {
     parse(text);
   } catch (const InputError& e) {
@@ -138,7 +138,7 @@ TEST(SweepFile, BadInputNamesTheKey) {
       {"scenario: paper-formation-los.yaml\ngrid: [oops\n", "", "test.yaml: YAML syntax error at line"},
   };
   for (const Case& c : cases) {
-    const InputError e = error_of(c.text);
+    const InputError e = sweep_error(c.text);
     EXPECT_EQ(e.key(), c.key) << c.text << "\n" << e.what();
     EXPECT_NE(std::string(e.what()).find(c.fragment), std::string::npos) << c.text << "\n" << e.what();
   }

@@ -13,7 +13,7 @@
 namespace skein {
 namespace {
 
-SensorModel model_of(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1) {
+SensorModel law_model(SensingModel m, RangingNoise noise = RangingNoise::gaussian, int xi = 1) {
   Sensing s;
   s.model = m;
   s.ranging.noise = noise;
@@ -71,7 +71,7 @@ class LikelihoodTest : public ::testing::TestWithParam<LikelihoodCase> {};
 
 TEST_P(LikelihoodTest, GradientMatchesCentralDifferences) {
   const auto c = GetParam();
-  const SensorModel m = model_of(c.model, c.noise);
+  const SensorModel m = law_model(c.model, c.noise);
   std::mt19937_64 rng(5);
   for (int t = 0; t < 20; ++t) {
     const Points nodes = test::random_nodes(c.dim, 6, rng, 30.0, 3.0);
@@ -110,7 +110,7 @@ TEST(MeasurementMonteCarlo, NoiseLawsHaveTheirMoments) {
   std::mt19937_64 rng(9);
   const int samples = 200000;
   for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::lognormal}) {
-    const SensorModel m = model_of(SensingModel::ranging, noise);
+    const SensorModel m = law_model(SensingModel::ranging, noise);
     double s1 = 0, s2 = 0;
     for (int k = 0; k < samples; ++k) {
       const double zr = measure(nodes, links, m, rng).range[0];
@@ -129,7 +129,7 @@ TEST(MeasurementMonteCarlo, NoiseLawsHaveTheirMoments) {
 TEST(MeasurementMonteCarlo, BearingsLosGaussianNlosUniform) {
   Points nodes(2, 2);
   nodes << 0, 20, 0, 0;  // φ_01 = atan2(0, −20) = π: LOS samples straddle the ±π cut
-  const SensorModel m = model_of(SensingModel::bearing);
+  const SensorModel m = law_model(SensingModel::bearing);
   std::mt19937_64 rng(21);
   const std::vector<Link> los = {{0, 1, true}}, nlos = {{0, 1, false}};
   const int samples = 100000;
@@ -153,7 +153,7 @@ TEST(Measurement, SameSeedSameMeasurements) {
   std::mt19937_64 a(42), b(42), g(1);
   const Points nodes = test::random_nodes(2, 5, g);
   const auto links = all_links(nodes, {});
-  const SensorModel m = model_of(SensingModel::hybrid);
+  const SensorModel m = law_model(SensingModel::hybrid);
   const Measurements za = measure(nodes, links, m, a), zb = measure(nodes, links, m, b);
   EXPECT_EQ(za.range, zb.range);
   EXPECT_EQ(za.bearing, zb.bearing);

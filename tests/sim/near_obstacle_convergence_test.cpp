@@ -28,7 +28,7 @@ struct Tally {
   long clearance_violations = 0;
 };
 
-Tally fly(Scenario s, EstimatorKind kind) {
+Tally fly_tally(Scenario s, EstimatorKind kind) {
   s.simulation.estimator = kind;
   s.simulation.bound = false;
   SimulationOptions o;
@@ -47,11 +47,11 @@ void converges_where_the_paper_model_does(EstimatorKind kind) {
     for (int index = 0; index < kPerKind; ++index) {
       const Scenario s = test::near_obstacle_formation(static_cast<std::uint64_t>(index), moving);
       trials += s.simulation.trials;
-      const Tally p = fly(s, EstimatorKind::paper);
+      const Tally p = fly_tally(s, EstimatorKind::paper);
       paper.converged += p.converged;
       EXPECT_EQ(p.separation_violations, 0) << s.name << " paper";
       EXPECT_EQ(p.clearance_violations, 0) << s.name << " paper";
-      const Tally t = fly(s, kind);
+      const Tally t = fly_tally(s, kind);
       other.converged += t.converged;
       EXPECT_EQ(t.separation_violations, 0) << s.name << " " << to_string(kind);
       EXPECT_EQ(t.clearance_violations, 0) << s.name << " " << to_string(kind);
@@ -111,11 +111,11 @@ TEST(NearObstaclesMonteCarlo, EstimatorsConvergeWhereThePaperModelDoesOnTheShipp
     resolve_reference(s, entry.path().string());  // uavs.reference: auto, as the CLI flies it
     s.simulation.trials = 4;
     ++flown;
-    const Tally p = fly(s, EstimatorKind::paper);
+    const Tally p = fly_tally(s, EstimatorKind::paper);
     EXPECT_EQ(p.separation_violations, 0) << s.name << " paper";
     EXPECT_EQ(p.clearance_violations, 0) << s.name << " paper";
     for (EstimatorKind kind : kEstimators) {
-      const Tally t = fly(s, kind);
+      const Tally t = fly_tally(s, kind);
       std::cout << s.name << ": converged trials paper " << p.converged << ", " << to_string(kind) << " " << t.converged
                 << " of " << s.simulation.trials << "\n";
       EXPECT_GE(t.converged, p.converged) << s.name << " " << to_string(kind);

@@ -13,13 +13,10 @@
 
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
-
-Scenario shipped(const std::string& name) {
-  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
-}
 
 /// Flies trial `trial` of `s` with `estimator` (ekf: track(), ml: localize()), logging it; then
 /// runs over the logs and compares.
@@ -66,7 +63,7 @@ void expect_round_trip(Scenario s, int trial, EstimatorKind estimator = Estimato
 }
 
 TEST(Replay, TrackGivesTheInLoopEkfBitForBitOnThePaperNlosScenario) {
-  Scenario s = shipped("paper-formation-nlos");
+  Scenario s = test::load_shipped("paper-formation-nlos");
   for (const SensingModel model : {SensingModel::ranging, SensingModel::bearing}) {
     s.sensing.model = model;
     expect_round_trip(s, 0);
@@ -74,16 +71,16 @@ TEST(Replay, TrackGivesTheInLoopEkfBitForBitOnThePaperNlosScenario) {
 }
 
 TEST(Replay, TrackGivesTheInLoopEkfBitForBitWithAWalkingUserAndIn3D) {
-  Scenario walk = shipped("corridor-walk");
+  Scenario walk = test::load_shipped("corridor-walk");
   walk.simulation.steps = 300;
   expect_round_trip(walk, 1);
-  Scenario indoor = shipped("indoor-3d");
+  Scenario indoor = test::load_shipped("indoor-3d");
   indoor.simulation.steps = 300;
   expect_round_trip(indoor, 0);
 }
 
 TEST(Replay, LocalizeGivesTheInLoopMlBitForBit) {
-  Scenario s = shipped("paper-formation-nlos");
+  Scenario s = test::load_shipped("paper-formation-nlos");
   s.simulation.steps = 200;
   for (const SensingModel model : {SensingModel::ranging, SensingModel::bearing}) {
     s.sensing.model = model;
@@ -92,7 +89,7 @@ TEST(Replay, LocalizeGivesTheInLoopMlBitForBit) {
 }
 
 TEST(Replay, WithoutCommandsTheUavsAreTrackedAsHolding) {
-  Scenario s = shipped("paper-formation-nlos");
+  Scenario s = test::load_shipped("paper-formation-nlos");
   s.simulation.estimator = EstimatorKind::ekf;
   s.simulation.steps = 50;
   std::ostringstream measurements, commands;

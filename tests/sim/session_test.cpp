@@ -92,7 +92,7 @@ struct Requests {
   }
 };
 
-std::string error_of(Session& session, const std::string& request) {
+std::string session_error(Session& session, const std::string& request) {
   const Json r = Json::parse(session.handle(request));
   EXPECT_EQ(r.at("type"), "error") << request.substr(0, 200) << " → " << r.dump();
   return r.value("error", "");
@@ -137,7 +137,7 @@ TEST(Session, MalformedMessagesGetAnErrorNamingTheField) {
       {with("pose", Json{{"origin", {0.0, 0.0}}}), "message k=0: pose.axis_x: missing"},
   };
   for (const auto& [request, expected] : cases) {
-    const std::string e = error_of(session, request);
+    const std::string e = session_error(session, request);
     EXPECT_NE(e.find(expected), std::string::npos) << "got: " << e;
   }
   EXPECT_EQ(session.counters().errors, static_cast<long>(std::size(cases)));
@@ -181,10 +181,10 @@ TEST(Session, OrderDuplicatesAndGapsAreCounted) {
   EXPECT_EQ(session.handle(e0), r0);  // a retry: the same reply
   EXPECT_EQ(session.counters().duplicates, 1);
   ASSERT_EQ(Json::parse(session.handle(e1)).at("type"), "estimate");
-  EXPECT_NE(error_of(session, e0).find("message k=0: k: out of order; expected k > 1"), std::string::npos);
+  EXPECT_NE(session_error(session, e0).find("message k=0: k: out of order; expected k > 1"), std::string::npos);
   Json other = q.epoch(1);
   other["readings"].erase(other["readings"].begin());
-  EXPECT_NE(error_of(session, other.dump()).find("already answered"), std::string::npos);
+  EXPECT_NE(session_error(session, other.dump()).find("already answered"), std::string::npos);
   const Json r4 = Json::parse(session.handle(q.epoch(4).dump()));
   ASSERT_EQ(r4.at("type"), "estimate");
   EXPECT_NE(r4.at("warnings").dump().find("epochs 2..3 never arrived"), std::string::npos) << r4.dump();

@@ -13,16 +13,13 @@
 #include "skein/core/frame.h"
 #include "skein/estimation/estimator.h"
 #include "skein/io/scenario.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
 
-Scenario paper(const std::string& name) {
-  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
-}
-
 TEST(Simulator, BitIdenticalWhateverTheThreadCount) {
-  Scenario s = paper("paper-formation-nlos");
+  Scenario s = test::load_shipped("paper-formation-nlos");
   s.simulation.trials = 6;
   s.simulation.steps = 300;
   for (ControlPolicy policy : {ControlPolicy::paper, ControlPolicy::guarded}) {
@@ -73,7 +70,7 @@ TEST(SimulatorMonteCarlo, TwoUavsFlyInTwoAndThreeDimensions) {
 }
 
 TEST(Simulator, RmseAtTheStartIsTheMeanDistanceToTheTargets) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.trials = 3;
   s.simulation.steps = 5;
   const SimulationResult r = simulate(s);
@@ -86,7 +83,7 @@ TEST(Simulator, RmseAtTheStartIsTheMeanDistanceToTheTargets) {
 TEST(SimulatorMonteCarlo, GuardedPolicyNeverViolatesOnThePaperScenarios) {
   for (const char* name : {"paper-formation-los", "paper-formation-nlos"}) {
     for (SensingModel m : {SensingModel::ranging, SensingModel::bearing}) {
-      Scenario s = paper(name);
+      Scenario s = test::load_shipped(name);
       s.sensing.model = m;
       s.simulation.trials = 20;
       const SimulationResult r = simulate(s);
@@ -191,7 +188,7 @@ TEST(Simulator, UnsafeScenariosAreRefusedBeforeAnyTrial) {
       EXPECT_NE(std::string(e.what()).find("f.yaml"), std::string::npos);
     }
   };
-  const Scenario base = paper("paper-formation-nlos");
+  const Scenario base = test::load_shipped("paper-formation-nlos");
   Scenario s = base;
   s.target.col(5) = s.target.col(4) + Vec::Constant(2, 0.1);  // two targets 0.14 m apart
   expect_error(s, "uavs.target[5]");
@@ -251,7 +248,7 @@ TEST(SimulatorMonteCarlo, FormationFollowsAWalkingUser) {
 }
 
 TEST(ClosedLoop, StepsUntilDone) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.steps = 10;
   ClosedLoop loop(s, 0);
   int steps = 0;
@@ -269,7 +266,7 @@ TEST(ClosedLoop, StepsUntilDone) {
 // The loop's time by part: each part that runs is timed, and the parts add up to no more
 // than the loop's own time.
 TEST(ClosedLoop, TimesEachPart) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.estimator = EstimatorKind::ekf;
   s.simulation.steps = 5;
   const auto t0 = std::chrono::steady_clock::now();
@@ -346,7 +343,7 @@ class RangeTracker final : public Estimator {
 // is below 0.8 of dead reckoning's (the same tracker with its ranges ignored), so the ranges it
 // receives carry the fix.
 TEST(ClosedLoopMonteCarlo, FliesWithAnEstimatorOfTheCaller) {
-  Scenario s = paper("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.steps = 800;
   s.simulation.trials = 6;
   const double sigma0 = SensorModel::from(s.sensing).range_los.relative;
@@ -366,7 +363,7 @@ TEST(ClosedLoopMonteCarlo, FliesWithAnEstimatorOfTheCaller) {
   // caller's estimator, whose estimate is what it flies on.
   auto tracker = std::make_unique<RangeTracker>(sigma0, 0.3);
   RangeTracker* seen = tracker.get();
-  ClosedLoop loop(paper("paper-formation-los"), 0, std::move(tracker));
+  ClosedLoop loop(test::load_shipped("paper-formation-los"), 0, std::move(tracker));
   loop.step();
   EXPECT_EQ(seen->calls, 2);
   // UAV 1 is the known node (d₁, 0): the truth's, up to the rounding of its frame coordinates.

@@ -10,16 +10,13 @@
 #include "skein/core/frame.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
 
-Scenario shipped(const std::string& name) {
-  return load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
-}
-
 /// Runs one trial, recording with the covariances; `frames` gets each step's frame of trial 0.
-SimulationResult fly(const Scenario& s, std::vector<RelativeFrame>* frames = nullptr, double convergence_m = 5.0) {
+SimulationResult fly_trial(const Scenario& s, std::vector<RelativeFrame>* frames = nullptr, double convergence_m = 5.0) {
   SimulationOptions o;
   o.threads = 1;
   o.convergence_m = convergence_m;
@@ -31,11 +28,11 @@ SimulationResult fly(const Scenario& s, std::vector<RelativeFrame>* frames = nul
 }
 
 TEST(Trajectory, TargetsAreWhereEachStepsFramePutsThem) {
-  Scenario s = shipped("corridor-walk");
+  Scenario s = test::load_shipped("corridor-walk");
   s.simulation.trials = 1;
   s.simulation.steps = 80;
   std::vector<RelativeFrame> frames;
-  const SimulationResult r = fly(s, &frames);
+  const SimulationResult r = fly_trial(s, &frames);
   const Trajectory& t = r.trajectory;
   ASSERT_EQ(frames.size(), 81u);
   ASSERT_EQ(t.target.size(), 81u);
@@ -61,10 +58,10 @@ TEST(Trajectory, TargetsAreWhereEachStepsFramePutsThem) {
 // the drift is a turn about the user, so the UAVs near it move least); the final step's frame
 // puts them under it.
 TEST(Trajectory, FinalTargetsLieUnderAConvergedFormation) {
-  Scenario s = shipped("indoor-3d");
+  Scenario s = test::load_shipped("indoor-3d");
   s.simulation.trials = 1;
   const double convergence = 1.0;  // [m]
-  const SimulationResult r = fly(s, nullptr, convergence);
+  const SimulationResult r = fly_trial(s, nullptr, convergence);
   ASSERT_EQ(r.not_converged_trials, 0);
   const Points& truth = r.trajectory.truth.back();
   const Eigen::VectorXd final_off = (r.trajectory.target.back() - truth).colwise().norm();
@@ -80,14 +77,14 @@ TEST(Trajectory, FinalTargetsLieUnderAConvergedFormation) {
 // is turned by 60° so that the frame's rotation is far from the identity (a wrong turn of the
 // covariance fails).
 TEST(TrajectoryMonteCarlo, WorldCovarianceOfThePaperModelWhitensItsErrors) {
-  Scenario s = shipped("paper-formation-los");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.trials = 1;
   s.simulation.steps = 300;
   const double a = std::numbers::pi / 3;
   Eigen::Matrix2d turn;
   turn << std::cos(a), -std::sin(a), std::sin(a), std::cos(a);
   s.start = (turn * (s.start.colwise() - s.user)).colwise() + s.user;
-  const SimulationResult r = fly(s);
+  const SimulationResult r = fly_trial(s);
   const Trajectory& t = r.trajectory;
   double nees = 0.0;
   int count = 0;

@@ -43,7 +43,9 @@
 namespace skein {
 
 enum class ControlPolicy { paper, guarded };
-const char* to_string(ControlPolicy p);
+/// The policy's name in a scenario (control.policy). Inline: the scenario reader names it
+/// without linking the controller.
+inline const char* to_string(ControlPolicy p) { return p == ControlPolicy::paper ? "paper" : "guarded"; }
 
 /// `control`: the parameters of the projected-gradient law (paper eq. (13)) and of the UAVs' motion.
 struct ControlParams {

@@ -30,6 +30,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "skein/core/geometry.h"
 
@@ -122,6 +123,9 @@ inline Eigen::Matrix<double, D - 1, 1> bearing(const Eigen::Matrix<double, D, 1>
 /// bearing() of Δ = p_i − p_j for Vec positions (D = 2 or 3 at run time); with `jacobian`,
 /// the (D − 1) × D rows of ∂/∂p_i. Precondition: pi.size() == pj.size() ∈ {2, 3}.
 Vec bearing_angles(const Vec& pi, const Vec& pj, Eigen::MatrixXd* jacobian = nullptr);
+
+/// A full turn, 2π [rad]: the period of an angle reading.
+inline constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 /// Wraps an angle to (−π, π] (the residual of a measured angle against a predicted one).
 double wrap_angle(double a);
