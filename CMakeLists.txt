@@ -23,6 +23,8 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(fmt REQUIRED)
+# simdjson (Debian libsimdjson-dev): the reader of skein serve's messages (io/protocol.cpp).
+find_package(simdjson REQUIRED)
 # CHOLMOD (Debian libsuitesparse-dev): the supernodal factor of the sparse bound, the paper
 # model's draw and the sparse filter and smoother, with its METIS nested-dissection ordering
 # (CHOLMOD links METIS itself).
@@ -87,7 +89,7 @@ set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/scenario.cpp ${PROJECT_
                             ${PROJECT_SOURCE_DIR}/src/io/yaml_document.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU>:-Wno-dangling-pointer>)
 target_include_directories(skein PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(skein PUBLIC Eigen3::Eigen skein_arch PRIVATE $<BUILD_INTERFACE:skein_options> yaml-cpp fmt::fmt
-                      nlohmann_json::nlohmann_json ${CHOLMOD_LIBRARY})
+                      nlohmann_json::nlohmann_json simdjson::simdjson ${CHOLMOD_LIBRARY})
 # src/ holds the internal headers (not installed): reachable by the library, its tests and benchmarks.
 target_include_directories(skein PRIVATE ${PROJECT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
 skein_build_speed(skein)

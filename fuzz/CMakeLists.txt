@@ -21,6 +21,7 @@ target_compile_options(skein_fuzz_reader PRIVATE -fsanitize=fuzzer-no-link,${SKE
 set_source_files_properties(${PROJECT_SOURCE_DIR}/src/io/proximity.cpp DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                             PROPERTIES COMPILE_OPTIONS -fno-sanitize-coverage=trace-cmp)
 target_link_libraries(skein_fuzz_reader PUBLIC Eigen3::Eigen skein_arch yaml-cpp fmt::fmt nlohmann_json::nlohmann_json
+                      simdjson::simdjson
                       PRIVATE skein_options)
 
 add_executable(skein_fuzz_scenario scenario_fuzz.cpp)

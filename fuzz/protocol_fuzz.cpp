@@ -29,10 +29,11 @@ skein::ReadingsModel model(int dimension, skein::RangingNoise noise) {
 }
 
 /// Whether `back` (written and parsed again) is `sent`; a non-finite value travels as null,
-/// read back as NaN.
+/// read back as NaN, and a non-finite σ as null, read back as none.
 bool same(const skein::Reading& back, const skein::Reading& sent) {
   const bool value = std::isfinite(sent.value) ? back.value == sent.value : std::isnan(back.value);
-  return back.i == sent.i && back.j == sent.j && back.kind == sent.kind && value && back.los == sent.los;
+  const bool sigma = sent.sigma && std::isfinite(*sent.sigma) ? back.sigma == sent.sigma : !back.sigma;
+  return back.i == sent.i && back.j == sent.j && back.kind == sent.kind && value && back.los == sent.los && sigma;
 }
 
 }  // namespace

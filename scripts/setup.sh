@@ -12,6 +12,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # skein serve's transport (ZeroMQ) and the Python client's (examples/swarm_client.py).
   libzmq3-dev cppzmq-dev python3-zmq
+  # The reader of skein serve's messages (a swarm's epoch is a megabyte of JSON).
+  libsimdjson-dev
   # The scenario reader's fuzz target (scripts/fuzz.sh): clang and its libFuzzer runtime.
   clang libclang-rt-14-dev
   # The figures and the flight's film (matplotlib's Pillow writer; ffmpeg, when present, adds an mp4).

@@ -3,22 +3,42 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <simdjson.h>
+#include <string_view>
 
 #include "skein/core/error.h"
 
 namespace skein {
 namespace {
 
-using Json = nlohmann::json;
+// Requests are read with simdjson's DOM parser (a swarm's epoch is a megabyte of readings, which
+// it parses about ten times faster than nlohmann's); replies are written with nlohmann.
+using Element = simdjson::dom::element;
+using Type = simdjson::dom::element_type;
 
-const char* type_name(const Json& v) { return v.type_name(); }
+bool is_number(Element v) { return v.type() == Type::INT64 || v.type() == Type::UINT64 || v.type() == Type::DOUBLE; }
+bool is_integer(Element v) { return v.type() == Type::INT64 || v.type() == Type::UINT64; }
+
+/// A value's JSON type as an error message names it.
+const char* type_name(Element v) {
+  switch (v.type()) {
+    case Type::ARRAY: return "array";
+    case Type::OBJECT: return "object";
+    case Type::STRING: return "string";
+    case Type::BOOL: return "boolean";
+    case Type::NULL_VALUE: return "null";
+    default: return "number";
+  }
+}
 
 /// A value as an error message quotes it: its JSON text, cut after 40 characters.
-std::string shown(const Json& v) {
-  std::string text = v.dump(-1, ' ', false, Json::error_handler_t::replace);
+std::string shown(Element v) {
+  std::string text = simdjson::minify(v);
   if (text.size() > 40) {
     std::size_t cut = 40;
     while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;  // a whole UTF-8 character
@@ -32,29 +52,47 @@ std::string shown(const Json& v) {
   throw InputError(source, key, what);
 }
 
-int integer(const Json& v, const std::string& source, const std::string& key, long long lo, long long hi) {
-  if (!v.is_number_integer())
-    bad(source, key, fmt::format("expected an integer, got {}", v.is_number() ? shown(v) : type_name(v)));
-  const long long x = v.is_number_unsigned() && v.get<unsigned long long>() > static_cast<unsigned long long>(hi)
-                          ? hi + 1
-                          : v.get<long long>();
+int integer(Element v, const std::string& source, const std::string& key, long long lo, long long hi) {
+  if (!is_integer(v))
+    bad(source, key, fmt::format("expected an integer, got {}", is_number(v) ? shown(v) : type_name(v)));
+  // UINT64 holds only values above INT64's range.
+  const long long x = v.type() == Type::UINT64 ? hi + 1 : v.get_int64().value_unsafe();
   if (x < lo || x > hi) bad(source, key, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, shown(v)));
   return static_cast<int>(x);
 }
 
-double finite_number(const Json& v, const std::string& source, const std::string& key) {
-  if (!v.is_number()) bad(source, key, fmt::format("expected a number, got {}", type_name(v)));
-  const double x = v.get<double>();
+double finite_number(Element v, const std::string& source, const std::string& key) {
+  if (!is_number(v)) bad(source, key, fmt::format("expected a number, got {}", type_name(v)));
+  const double x = v.get_double().value_unsafe();
   if (!std::isfinite(x)) bad(source, key, fmt::format("expected a finite number, got {}", shown(v)));
   return x;
 }
 
-Vec vector_of(const Json& v, int dimension, const std::string& source, const std::string& key) {
-  if (!v.is_array() || v.size() != static_cast<std::size_t>(dimension))
-    bad(source, key, fmt::format("expected an array of {} numbers, got {}", dimension,
-                                 v.is_array() ? fmt::format("{} entries", v.size()) : type_name(v)));
+/// The entries of an array of at most N entries (N + 1 when longer: the caller refuses it), or
+/// -1 when `v` is not an array.
+template <std::size_t N>
+int entries(Element v, std::array<Element, N + 1>& out) {
+  if (v.type() != Type::ARRAY) return -1;
+  int n = 0;
+  const simdjson::dom::array array = v.get_array().value_unsafe();  // a copy: the result is a temporary
+  for (Element e : array) {
+    if (n == static_cast<int>(N) + 1) break;
+    out[static_cast<std::size_t>(n++)] = e;
+  }
+  return n;
+}
+
+/// How an error names a value that is not a short array: its entries counted, or its type.
+std::string array_shape(Element v) {
+  return v.type() == Type::ARRAY ? fmt::format("{} entries", v.get_array().value_unsafe().size()) : type_name(v);
+}
+
+Vec vector_of(Element v, int dimension, const std::string& source, const std::string& key) {
+  std::array<Element, 4> e;
+  if (entries<3>(v, e) != dimension)
+    bad(source, key, fmt::format("expected an array of {} numbers, got {}", dimension, array_shape(v)));
   Vec out(dimension);
-  for (int d = 0; d < dimension; ++d) out[d] = finite_number(v[static_cast<std::size_t>(d)], source, fmt::format("{}[{}]", key, d));
+  for (int d = 0; d < dimension; ++d) out[d] = finite_number(e[static_cast<std::size_t>(d)], source, fmt::format("{}[{}]", key, d));
   return out;
 }
 
@@ -62,118 +100,149 @@ constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sig
 
 /// Row `index` of an epoch's readings. Its key ("readings[4].kind") is made only for an error:
 /// a large swarm's epoch holds tens of thousands of rows.
-Reading reading_of(const Json& row, int uav_count, const std::string& source, std::size_t index) {
+Reading reading_of(Element row, const std::string& source, std::size_t index) {
   auto key = [&] { return fmt::format("readings[{}]", index); };
-  if (!row.is_array() || row.size() < 4 || row.size() > 6)
+  std::array<Element, 7> e;
+  const int size = entries<6>(row, e);
+  if (size < 4 || size > 6)
     bad(source, key(), fmt::format("expected a row [i, j, kind, value, los, sigma] (los and sigma optional), got {}",
-                                   row.is_array() ? fmt::format("{} entries", row.size()) : type_name(row)));
+                                   array_shape(row)));
   auto field = [&](int f) { return fmt::format("{}.{}", key(), kReadingFields[f]); };
   Reading r;
   // Ids outside 0..N are the conversion's to report; only an integer is required here.
   const long long wide = std::numeric_limits<int>::max();
   auto id = [&](int f) {
-    const Json& v = row[static_cast<std::size_t>(f)];
-    if (v.is_number_unsigned()) {
-      const unsigned long long x = v.get<unsigned long long>();
-      if (x <= static_cast<unsigned long long>(wide)) return static_cast<int>(x);
-    } else if (v.is_number_integer()) {
-      const long long x = v.get<long long>();
-      if (x >= -wide) return static_cast<int>(x);
+    const Element v = e[static_cast<std::size_t>(f)];
+    if (v.type() == Type::INT64) {
+      const std::int64_t x = v.get_int64().value_unsafe();
+      if (x >= -wide && x <= wide) return static_cast<int>(x);
     }
     return integer(v, source, field(f), -wide, wide);  // the common checks and their messages
   };
   r.i = id(0);
   r.j = id(1);
-  (void)uav_count;
-  if (!row[2].is_string()) bad(source, field(2), fmt::format("expected a kind name, got {}", type_name(row[2])));
-  const std::optional<ReadingKind> kind = parse_reading_kind(row[2].get_ref<const std::string&>());
-  if (!kind) bad(source, field(2), fmt::format("expected one of {}, got {}", reading_kind_names(), shown(row[2])));
+  if (e[2].type() != Type::STRING) bad(source, field(2), fmt::format("expected a kind name, got {}", type_name(e[2])));
+  const std::string_view kind_name = e[2].get_string().value_unsafe();
+  const std::optional<ReadingKind> kind = parse_reading_kind(std::string(kind_name));
+  if (!kind) bad(source, field(2), fmt::format("expected one of {}, got {}", reading_kind_names(), shown(e[2])));
   r.kind = *kind;
-  if (row[3].is_null()) {
+  if (e[3].type() == Type::NULL_VALUE) {
     r.value = std::numeric_limits<double>::quiet_NaN();  // JSON writes a NaN as null
-  } else if (row[3].is_number()) {
-    r.value = row[3].get<double>();
+  } else if (is_number(e[3])) {
+    r.value = e[3].get_double().value_unsafe();
   } else {
-    bad(source, field(3), fmt::format("expected a number (null for NaN), got {}", type_name(row[3])));
+    bad(source, field(3), fmt::format("expected a number (null for NaN), got {}", type_name(e[3])));
   }
-  if (row.size() >= 5 && !row[4].is_null()) {
-    const Json& los = row[4];
-    if (los.is_boolean()) {
-      r.los = los.get<bool>();
-    } else if (los.is_string() && (los == "los" || los == "nlos")) {
-      r.los = los == "los";
+  if (size >= 5 && e[4].type() != Type::NULL_VALUE) {
+    const Element los = e[4];
+    const std::string_view text = los.type() == Type::STRING ? los.get_string().value_unsafe() : std::string_view();
+    if (los.type() == Type::BOOL) {
+      r.los = los.get_bool().value_unsafe();
+    } else if (text == "los" || text == "nlos") {
+      r.los = text == "los";
     } else {
       bad(source, field(4), fmt::format("expected true, false, \"los\", \"nlos\" or null, got {}", shown(los)));
     }
   }
-  if (row.size() == 6 && !row[5].is_null()) {  // its domain is the conversion's to check
-    if (!row[5].is_number()) bad(source, field(5), fmt::format("expected a number [m] or null, got {}", type_name(row[5])));
-    r.sigma = row[5].get<double>();
+  if (size == 6 && e[5].type() != Type::NULL_VALUE) {  // its domain is the conversion's to check
+    if (!is_number(e[5])) bad(source, field(5), fmt::format("expected a number [m] or null, got {}", type_name(e[5])));
+    r.sigma = e[5].get_double().value_unsafe();
   }
   return r;
 }
 
-void pose_readings(const Json& pose, int dimension, const std::string& source, std::vector<Reading>& out) {
-  if (!pose.is_object()) bad(source, "pose", fmt::format("expected an object, got {}", type_name(pose)));
+/// The value of `key` in `object`, if present.
+std::optional<Element> member(simdjson::dom::object object, std::string_view key) {
+  Element v;
+  if (object.at_key(key).get(v) != simdjson::SUCCESS) return std::nullopt;
+  return v;
+}
+
+/// The value of a required `key`; its absence is an error (`missing (what)`).
+Element required(simdjson::dom::object object, std::string_view key, const std::string& source, const char* what) {
+  const std::optional<Element> v = member(object, key);
+  if (!v) bad(source, std::string(key), fmt::format("missing ({})", what));
+  return *v;
+}
+
+/// Refuses a key given twice in `object` (simdjson keeps them all; a message must not).
+void refuse_repeated_keys(simdjson::dom::object object, const std::string& source, const std::string& prefix) {
+  std::vector<std::string_view> keys;
+  for (const auto field : object) {
+    if (std::find(keys.begin(), keys.end(), field.key) != keys.end())
+      bad(source, prefix + std::string(field.key), "given twice");
+    keys.push_back(field.key);
+  }
+}
+
+void pose_readings(Element pose, int dimension, const std::string& source, std::vector<Reading>& out) {
+  if (pose.type() != Type::OBJECT) bad(source, "pose", fmt::format("expected an object, got {}", type_name(pose)));
+  const simdjson::dom::object object = pose.get_object().value_unsafe();
+  refuse_repeated_keys(object, source, "pose.");
   const std::vector<std::string> axes = dimension == 3 ? std::vector<std::string>{"origin", "axis_x", "axis_y"}
                                                        : std::vector<std::string>{"origin", "axis_x"};
-  for (const auto& [name, value] : pose.items())
-    if (std::find(axes.begin(), axes.end(), name) == axes.end())
-      bad(source, "pose." + name, fmt::format("unknown key; expected {}", fmt::join(axes, ", ")));
+  for (const auto field : object)
+    if (std::find(axes.begin(), axes.end(), field.key) == axes.end())
+      bad(source, "pose." + std::string(field.key), fmt::format("unknown key; expected {}", fmt::join(axes, ", ")));
   const ReadingKind first[] = {ReadingKind::origin_x_m, ReadingKind::axis_x_x, ReadingKind::axis_y_x};
   for (std::size_t a = 0; a < axes.size(); ++a) {
-    if (!pose.contains(axes[a])) bad(source, "pose." + axes[a], "missing");
-    const Vec v = vector_of(pose[axes[a]], dimension, source, "pose." + axes[a]);
+    const std::optional<Element> axis = member(object, axes[a]);
+    if (!axis) bad(source, "pose." + axes[a], "missing");
+    const Vec v = vector_of(*axis, dimension, source, "pose." + axes[a]);
     // origin_x_m, origin_y_m, origin_z_m (and the axes alike) are consecutive kinds.
     for (int d = 0; d < dimension; ++d)
       out.push_back({0, 0, static_cast<ReadingKind>(static_cast<int>(first[a]) + d), v[d], std::nullopt, std::nullopt});
   }
 }
 
+void proximity_rows(Element p, int dimension, int uav_count, const std::string& source, std::vector<ProximityRow>& out) {
+  const char* z = dimension == 3 ? ", z" : "";
+  if (p.type() != Type::ARRAY)
+    bad(source, "proximity", fmt::format("expected an array of [id, x, y{}] rows, got {}", z, type_name(p)));
+  std::vector<char> seen(static_cast<std::size_t>(uav_count) + 1, 0);
+  std::size_t r = 0;
+  const simdjson::dom::array rows = p.get_array().value_unsafe();
+  for (Element row : rows) {
+    const std::string key = fmt::format("proximity[{}]", r++);
+    std::array<Element, 5> e;
+    if (entries<4>(row, e) != dimension + 1)
+      bad(source, key, fmt::format("expected a row [id, x, y{}], got {}", z, array_shape(row)));
+    ProximityRow pr;
+    pr.id = integer(e[0], source, key + ".id", 0, uav_count);
+    if (seen[static_cast<std::size_t>(pr.id)]) bad(source, key + ".id", fmt::format("node {} given twice", pr.id));
+    seen[static_cast<std::size_t>(pr.id)] = 1;
+    pr.position.resize(dimension);
+    for (int d = 0; d < dimension; ++d)
+      pr.position[d] = finite_number(e[static_cast<std::size_t>(d) + 1], source, fmt::format("{}[{}]", key, d + 1));
+    out.push_back(std::move(pr));
+  }
+}
+
 constexpr const char* kEpochKeys[] = {"skein", "type", "k", "t_s", "readings", "pose", "user_motion", "proximity"};
 
-EpochMessage epoch_of(const Json& m, int dimension, int uav_count) {
+EpochMessage epoch_of(simdjson::dom::object m, int dimension, int uav_count) {
   EpochMessage e;
-  if (!m.contains("k")) bad("message", "k", "missing (the epoch's index, an integer ≥ 0)");
-  e.k = integer(m["k"], "message", "k", 0, std::numeric_limits<int>::max());
+  e.k = integer(required(m, "k", "message", "the epoch's index, an integer ≥ 0"), "message", "k", 0,
+                std::numeric_limits<int>::max());
   const std::string source = message_source(e.k);
-  for (const auto& [name, value] : m.items())
-    if (std::find(std::begin(kEpochKeys), std::end(kEpochKeys), name) == std::end(kEpochKeys))
-      bad(source, name, fmt::format("unknown key; expected {}", fmt::join(kEpochKeys, ", ")));
-  if (!m.contains("t_s")) bad(source, "t_s", "missing (the epoch's time [s])");
-  e.t_s = finite_number(m["t_s"], source, "t_s");
-  if (!m.contains("readings")) bad(source, "readings", "missing (an array of [i, j, kind, value, los] rows)");
-  const Json& rows = m["readings"];
-  if (!rows.is_array()) bad(source, "readings", fmt::format("expected an array, got {}", type_name(rows)));
-  e.readings.reserve(rows.size());
-  for (std::size_t r = 0; r < rows.size(); ++r)
-    e.readings.push_back(reading_of(rows[r], uav_count, source, r));
+  for (const auto field : m)
+    if (std::find(std::begin(kEpochKeys), std::end(kEpochKeys), field.key) == std::end(kEpochKeys))
+      bad(source, std::string(field.key), fmt::format("unknown key; expected {}", fmt::join(kEpochKeys, ", ")));
+  e.t_s = finite_number(required(m, "t_s", source, "the epoch's time [s]"), source, "t_s");
+  const Element rows = required(m, "readings", source, "an array of [i, j, kind, value, los, sigma] rows");
+  if (rows.type() != Type::ARRAY) bad(source, "readings", fmt::format("expected an array, got {}", type_name(rows)));
+  const simdjson::dom::array array = rows.get_array().value_unsafe();
+  e.readings.reserve(array.size());
+  for (Element row : array) e.readings.push_back(reading_of(row, source, e.readings.size()));
   e.reading_rows = e.readings.size();
-  if (m.contains("pose")) pose_readings(m["pose"], dimension, source, e.readings);
-  if (m.contains("user_motion")) e.user_motion = vector_of(m["user_motion"], dimension, source, "user_motion");
-  if (m.contains("proximity")) {
-    const Json& p = m["proximity"];
-    if (!p.is_array()) bad(source, "proximity", fmt::format("expected an array of [id, x, y{}] rows, got {}",
-                                                            dimension == 3 ? ", z" : "", type_name(p)));
-    std::vector<char> seen(static_cast<std::size_t>(uav_count) + 1, 0);
-    for (std::size_t r = 0; r < p.size(); ++r) {
-      const std::string key = fmt::format("proximity[{}]", r);
-      const Json& row = p[r];
-      if (!row.is_array() || row.size() != static_cast<std::size_t>(dimension) + 1)
-        bad(source, key, fmt::format("expected a row [id, x, y{}], got {}", dimension == 3 ? ", z" : "",
-                                     row.is_array() ? fmt::format("{} entries", row.size()) : type_name(row)));
-      ProximityRow pr;
-      pr.id = integer(row[0], source, key + ".id", 0, uav_count);
-      if (seen[static_cast<std::size_t>(pr.id)]) bad(source, key + ".id", fmt::format("node {} given twice", pr.id));
-      seen[static_cast<std::size_t>(pr.id)] = 1;
-      pr.position.resize(dimension);
-      for (int d = 0; d < dimension; ++d)
-        pr.position[d] = finite_number(row[static_cast<std::size_t>(d) + 1], source, fmt::format("{}[{}]", key, d + 1));
-      e.proximity.push_back(std::move(pr));
-    }
-  }
+  if (const auto pose = member(m, "pose")) pose_readings(*pose, dimension, source, e.readings);
+  if (const auto motion = member(m, "user_motion")) e.user_motion = vector_of(*motion, dimension, source, "user_motion");
+  if (const auto p = member(m, "proximity")) proximity_rows(*p, dimension, uav_count, source, e.proximity);
   return e;
 }
+
+
+using Json = nlohmann::json;
 
 Json array_of(const Eigen::Ref<const Eigen::VectorXd>& v) {
   Json a = Json::array();
@@ -193,20 +262,24 @@ std::string reading_field(const EpochMessage& m, std::size_t index, const std::s
 }
 
 Message parse_message(std::string_view text, int dimension, int uav_count) {
-  const Json m = Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
-  if (m.is_discarded()) bad("message", "", "expected a JSON object (not valid JSON)");
-  if (!m.is_object()) bad("message", "", fmt::format("expected a JSON object, got {}", type_name(m)));
-  if (!m.contains("skein")) bad("message", "skein", fmt::format("missing (the protocol version, {})", kProtocolVersion));
-  if (m["skein"] != kProtocolVersion)
-    bad("message", "skein", fmt::format("unsupported version {}; expected {}", shown(m["skein"]), kProtocolVersion));
-  if (!m.contains("type")) bad("message", "type", "missing (hello, epoch or bye)");
-  const Json& type = m["type"];
+  thread_local simdjson::dom::parser parser;  // its buffers kept for the next message
+  Element root;
+  if (const auto error = parser.parse(text.data(), text.size()).get(root))
+    bad("message", "", fmt::format("expected a JSON object (not valid JSON): {}", simdjson::error_message(error)));
+  if (root.type() != Type::OBJECT) bad("message", "", fmt::format("expected a JSON object, got {}", type_name(root)));
+  const simdjson::dom::object m = root.get_object().value_unsafe();
+  refuse_repeated_keys(m, "message", "");
+  const Element version = required(m, "skein", "message", fmt::format("the protocol version, {}", kProtocolVersion).c_str());
+  if (!is_number(version) || version.get_double().value_unsafe() != kProtocolVersion)
+    bad("message", "skein", fmt::format("unsupported version {}; expected {}", shown(version), kProtocolVersion));
+  const Element type = required(m, "type", "message", "hello, epoch or bye");
+  const std::string_view name = type.type() == Type::STRING ? type.get_string().value_unsafe() : std::string_view();
   Message out;
-  if (type == "hello") {
+  if (name == "hello") {
     out.type = MessageType::hello;
-  } else if (type == "bye") {
+  } else if (name == "bye") {
     out.type = MessageType::bye;
-  } else if (type == "epoch") {
+  } else if (name == "epoch") {
     out.type = MessageType::epoch;
     out.epoch = epoch_of(m, dimension, uav_count);
   } else {
@@ -223,6 +296,7 @@ std::string write_epoch_message(const EpochMessage& m) {
   for (const Reading& r : m.readings) {
     Json row{r.i, r.j, to_string(r.kind), std::isfinite(r.value) ? Json(r.value) : Json(nullptr)};
     row.push_back(r.los ? Json(*r.los) : Json(nullptr));
+    if (r.sigma) row.push_back(std::isfinite(*r.sigma) ? Json(*r.sigma) : Json(nullptr));
     rows.push_back(std::move(row));
   }
   j["readings"] = std::move(rows);

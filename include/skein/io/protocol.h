@@ -6,10 +6,11 @@
 // Requests (client → server):
 //   {"skein":1, "type":"hello"}
 //   {"skein":1, "type":"epoch", "k":K, "t_s":T,
-//    "readings":[[i, j, kind, value, los], …],          the log's readings (io/readings.h):
+//    "readings":[[i, j, kind, value, los, sigma], …],   the log's readings (io/readings.h):
 //                                                       kind a ReadingKind name, los true /
 //                                                       false / null (or left out), value
-//                                                       null for a NaN
+//                                                       null for a NaN, sigma the reading's
+//                                                       own σ [m] (null or left out: the law's)
 //    "pose":{"origin":[x,y(,z)], "axis_x":[…](, "axis_y":[…])},  optional, the frame in the map
 //    "user_motion":[dx,dy(,dz)],                        optional, the user's own step since k−1
 //    "proximity":[[id, x, y(, z)], …]}                  optional, world positions for d_S / d_O
