@@ -74,7 +74,7 @@ endif()
 # own compile options is compiled alone (CMake's rule). A batch shares one anonymous namespace:
 # the file-local names of a target's sources are distinct (a clash is a compile error).
 option(SKEIN_UNITY "Compile each target's sources in unity batches" ON)
-set(SKEIN_UNITY_BATCH 6 CACHE STRING "Sources per unity batch (SKEIN_UNITY)")
+set(SKEIN_UNITY_BATCH 12 CACHE STRING "Sources per unity batch (SKEIN_UNITY)")
 function(skein_build_speed target)
   if(SKEIN_UNITY)
     set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE ${SKEIN_UNITY_BATCH})
