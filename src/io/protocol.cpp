@@ -5,11 +5,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdint>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <simdjson.h>
 #include <string_view>
+#include <type_traits>
 
 #include "skein/core/error.h"
 
@@ -52,19 +52,32 @@ std::string shown(Element v) {
   throw InputError(source, key, what);
 }
 
-int integer(Element v, const std::string& source, const std::string& key, long long lo, long long hi) {
+/// A field's key for an error: a string, or a callable that makes it, called only then (a large
+/// swarm's epoch holds tens of thousands of rows, and the keys of valid ones are never needed).
+template <class Key>
+std::string key_of(const Key& key) {
+  if constexpr (std::is_invocable_v<const Key&>) {
+    return key();
+  } else {
+    return std::string(key);
+  }
+}
+
+template <class Key>
+int integer(Element v, const std::string& source, const Key& key, long long lo, long long hi) {
   if (!is_integer(v))
-    bad(source, key, fmt::format("expected an integer, got {}", is_number(v) ? shown(v) : type_name(v)));
+    bad(source, key_of(key), fmt::format("expected an integer, got {}", is_number(v) ? shown(v) : type_name(v)));
   // UINT64 holds only values above INT64's range.
   const long long x = v.type() == Type::UINT64 ? hi + 1 : v.get_int64().value_unsafe();
-  if (x < lo || x > hi) bad(source, key, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, shown(v)));
+  if (x < lo || x > hi) bad(source, key_of(key), fmt::format("expected an integer in [{}, {}], got {}", lo, hi, shown(v)));
   return static_cast<int>(x);
 }
 
-double finite_number(Element v, const std::string& source, const std::string& key) {
-  if (!is_number(v)) bad(source, key, fmt::format("expected a number, got {}", type_name(v)));
+template <class Key>
+double finite_number(Element v, const std::string& source, const Key& key) {
+  if (!is_number(v)) bad(source, key_of(key), fmt::format("expected a number, got {}", type_name(v)));
   const double x = v.get_double().value_unsafe();
-  if (!std::isfinite(x)) bad(source, key, fmt::format("expected a finite number, got {}", shown(v)));
+  if (!std::isfinite(x)) bad(source, key_of(key), fmt::format("expected a finite number, got {}", shown(v)));
   return x;
 }
 
@@ -92,14 +105,14 @@ Vec vector_of(Element v, int dimension, const std::string& source, const std::st
   if (entries<3>(v, e) != dimension)
     bad(source, key, fmt::format("expected an array of {} numbers, got {}", dimension, array_shape(v)));
   Vec out(dimension);
-  for (int d = 0; d < dimension; ++d) out[d] = finite_number(e[static_cast<std::size_t>(d)], source, fmt::format("{}[{}]", key, d));
+  for (int d = 0; d < dimension; ++d)
+    out[d] = finite_number(e[static_cast<std::size_t>(d)], source, [&] { return fmt::format("{}[{}]", key, d); });
   return out;
 }
 
 constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sigma"};
 
-/// Row `index` of an epoch's readings. Its key ("readings[4].kind") is made only for an error:
-/// a large swarm's epoch holds tens of thousands of rows.
+/// Row `index` of an epoch's readings; its key ("readings[4].kind") is made only for an error.
 Reading reading_of(Element row, const std::string& source, std::size_t index) {
   auto key = [&] { return fmt::format("readings[{}]", index); };
   std::array<Element, 7> e;
@@ -111,19 +124,10 @@ Reading reading_of(Element row, const std::string& source, std::size_t index) {
   Reading r;
   // Ids outside 0..N are the conversion's to report; only an integer is required here.
   const long long wide = std::numeric_limits<int>::max();
-  auto id = [&](int f) {
-    const Element v = e[static_cast<std::size_t>(f)];
-    if (v.type() == Type::INT64) {
-      const std::int64_t x = v.get_int64().value_unsafe();
-      if (x >= -wide && x <= wide) return static_cast<int>(x);
-    }
-    return integer(v, source, field(f), -wide, wide);  // the common checks and their messages
-  };
-  r.i = id(0);
-  r.j = id(1);
+  r.i = integer(e[0], source, [&] { return field(0); }, -wide, wide);
+  r.j = integer(e[1], source, [&] { return field(1); }, -wide, wide);
   if (e[2].type() != Type::STRING) bad(source, field(2), fmt::format("expected a kind name, got {}", type_name(e[2])));
-  const std::string_view kind_name = e[2].get_string().value_unsafe();
-  const std::optional<ReadingKind> kind = parse_reading_kind(std::string(kind_name));
+  const std::optional<ReadingKind> kind = parse_reading_kind(e[2].get_string().value_unsafe());
   if (!kind) bad(source, field(2), fmt::format("expected one of {}, got {}", reading_kind_names(), shown(e[2])));
   r.kind = *kind;
   if (e[3].type() == Type::NULL_VALUE) {
@@ -200,20 +204,22 @@ void proximity_rows(Element p, int dimension, int uav_count, const std::string& 
   if (p.type() != Type::ARRAY)
     bad(source, "proximity", fmt::format("expected an array of [id, x, y{}] rows, got {}", z, type_name(p)));
   std::vector<char> seen(static_cast<std::size_t>(uav_count) + 1, 0);
-  std::size_t r = 0;
   const simdjson::dom::array rows = p.get_array().value_unsafe();
   for (Element row : rows) {
-    const std::string key = fmt::format("proximity[{}]", r++);
+    // Its keys ("proximity[3].id") are made only for an error, as a reading row's.
+    const std::size_t r = out.size();
+    auto key = [&](const std::string& field) { return fmt::format("proximity[{}]{}", r, field); };
     std::array<Element, 5> e;
     if (entries<4>(row, e) != dimension + 1)
-      bad(source, key, fmt::format("expected a row [id, x, y{}], got {}", z, array_shape(row)));
+      bad(source, key(""), fmt::format("expected a row [id, x, y{}], got {}", z, array_shape(row)));
     ProximityRow pr;
-    pr.id = integer(e[0], source, key + ".id", 0, uav_count);
-    if (seen[static_cast<std::size_t>(pr.id)]) bad(source, key + ".id", fmt::format("node {} given twice", pr.id));
+    pr.id = integer(e[0], source, [&] { return key(".id"); }, 0, uav_count);
+    if (seen[static_cast<std::size_t>(pr.id)]) bad(source, key(".id"), fmt::format("node {} given twice", pr.id));
     seen[static_cast<std::size_t>(pr.id)] = 1;
     pr.position.resize(dimension);
     for (int d = 0; d < dimension; ++d)
-      pr.position[d] = finite_number(e[static_cast<std::size_t>(d) + 1], source, fmt::format("{}[{}]", key, d + 1));
+      pr.position[d] = finite_number(e[static_cast<std::size_t>(d) + 1], source,
+                                     [&] { return key(fmt::format("[{}]", d + 1)); });
     out.push_back(std::move(pr));
   }
 }

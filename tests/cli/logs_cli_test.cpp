@@ -27,7 +27,7 @@ namespace {
 using skein::test::CliRun;
 using skein::test::run;
 
-const std::string kScenario = std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-nlos.yaml";
+const std::string kScenario = skein::test::shipped_path("paper-formation-nlos");
 
 void write(const fs::path& p, const std::string& text) {
   std::ofstream os(p);

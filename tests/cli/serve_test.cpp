@@ -20,6 +20,7 @@
 #include "sim/swarm_messages.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 extern char** environ;
 
@@ -30,7 +31,7 @@ namespace {
 
 using Json = nlohmann::json;
 
-std::string nlos() { return std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-nlos.yaml"; }
+std::string nlos() { return skein::test::shipped_path("paper-formation-nlos"); }
 
 /// A `skein serve` process on a free localhost port; SIGKILLed if still running at the end.
 class ServerProcess {

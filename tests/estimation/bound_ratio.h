@@ -10,6 +10,7 @@
 
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein::test {
 
@@ -49,7 +50,7 @@ inline double mean_nees(const SimulationResult& r, std::size_t from) {
 /// trials of `kind`: a tracker at its bound, where the ratio's Monte Carlo spread decides.
 /// `noise`: gaussian, or student_t with ν = 4 (heavy tails).
 inline Scenario paper_time_of_flight(EstimatorKind kind, int steps, RangingNoise noise = RangingNoise::gaussian) {
-  Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-los.yaml");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.sensing.ranging.law = RangingLaw::additive;
   s.sensing.ranging.sigma_m = 0.25;
   s.sensing.ranging.sigma_per_m = 0.005;

@@ -11,6 +11,7 @@
 
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein::test {
 
@@ -19,7 +20,7 @@ namespace skein::test {
 /// worst ratio.
 inline SimulationResult fly_paper_launch(EstimatorKind kind,
                                          const std::function<std::unique_ptr<Estimator>(const Scenario&)>& make) {
-  Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-los.yaml");
+  Scenario s = test::load_shipped("paper-formation-los");
   s.simulation.estimator = kind;
   s.simulation.trials = 30;
   s.simulation.steps = 300;

@@ -13,6 +13,7 @@
 #include "sim/swarm_messages.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/simulator.h"
+#include "test_util.h"
 
 namespace skein {
 namespace {
@@ -20,7 +21,7 @@ namespace {
 using Json = nlohmann::json;
 
 Scenario nlos_ekf() {
-  Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/paper-formation-nlos.yaml");
+  Scenario s = test::load_shipped("paper-formation-nlos");
   s.simulation.estimator = EstimatorKind::ekf;
   s.control.policy = ControlPolicy::guarded;
   return s;
@@ -72,7 +73,7 @@ TEST(Session, FliesThePaperNlosScenarioAsTheClosedLoop) {
 // A walking user (its own step travels in the epoch message) and a 3-D swarm with hybrid sensing.
 TEST(Session, FliesAWalkingUserAndA3dSwarmAsTheClosedLoop) {
   for (const char* name : {"corridor-walk", "indoor-3d"}) {
-    Scenario s = load_scenario(std::string(SKEIN_SOURCE_DIR) + "/scenarios/" + name + ".yaml");
+    Scenario s = test::load_shipped(name);
     s.simulation.estimator = EstimatorKind::ekf;
     s.simulation.steps = 150;
     SCOPED_TRACE(name);
