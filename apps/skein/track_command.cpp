@@ -26,6 +26,9 @@ struct TrackArgs {
   bool no_plots = false;
   bool animate = false;
   int animate_every = 0;  ///< 0: the doubling stride (flight.h)
+  double window_s = 0.0;  ///< an asynchronous log's windows (LogReaderOptions::window_s)
+  double start_window_s = 0.5;  ///< LogReaderOptions::first_window_s without a launch formation
+  ReplayOptions replay;
 };
 
 /// The header of estimates.csv in dimension D (localize: with the CRLB's column).
@@ -88,7 +91,24 @@ Command add_replay_command(CLI::App& app, bool ml) {
   cmd->add_option("--out", a->out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
   cmd->add_flag("--skip-bad", a->skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
   cmd->add_flag("--no-plots", a->no_plots, "no estimates.png (no matplotlib needed)");
+  cmd->add_option("--window", a->window_s,
+                  "an asynchronous log (version 3): epochs of this many seconds from its first reading, each pair's "
+                  "ranges in a window merged into their inverse-variance mean (docs/logs.md)")
+      ->check(CLI::PositiveNumber);
   if (!ml) {
+    cmd->add_option("--rate", a->replay.rate_hz,
+                    "an asynchronous log: estimates at this rate [Hz] from its first reading (default: one per "
+                    "epoch, i.e. per time stamp)")
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--start-window", a->start_window_s,
+                    "an asynchronous log replayed without a launch formation (uavs.count): the tracker starts from "
+                    "the snapshot ML over its first this many seconds")
+        ->default_val(a->start_window_s)
+        ->check(CLI::PositiveNumber);
+    cmd->add_option("--process-noise", a->replay.process_noise_m_per_sqrt_s,
+                    "an asynchronous log: each UAV's random walk between readings [m/sqrt(s)]")
+        ->default_val(a->replay.process_noise_m_per_sqrt_s)
+        ->check(CLI::PositiveNumber);
     cmd->add_flag("--animate", a->animate,
                   fmt::format("the tracked flight as a film: flight.csv and flight.gif ({} fps; flight.mp4 too when "
                               "ffmpeg is on PATH; needs python3-matplotlib and python3-pil)", kFilmFps));
@@ -101,6 +121,8 @@ Command add_replay_command(CLI::App& app, bool ml) {
     const Scenario s = replay_scenario(a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
     LogReaderOptions options;
     options.skip_bad = a->skip_bad;
+    options.window_s = a->window_s;
+    if (!ml && !s.launch_known) options.first_window_s = a->start_window_s;
     MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);
     std::optional<CommandLogReader> commands;
     if (!a->commands.empty()) commands.emplace(fs::path(a->commands), s.dimension, s.uav_count(), options);
@@ -111,14 +133,16 @@ Command add_replay_command(CLI::App& app, bool ml) {
       std::ofstream csv(file, std::ios::binary);
       std::string rows = estimates_header(s.dimension, ml);
       FilmFrames film(a->animate_every);
-      summary = (ml ? &localize : &track)(s, log, commands ? &*commands : nullptr, [&](const EpochEstimate& e) {
+      const auto add = [&](const EpochEstimate& e) {
         append_rows(e, rows);
         if (a->animate) film.add(e.k, flight_rows(e, s));
         if (rows.size() > (1u << 16)) {
           csv << rows;
           rows.clear();
         }
-      });
+      };
+      CommandLogReader* sent = commands ? &*commands : nullptr;
+      summary = ml ? localize(s, log, sent, add) : track(s, log, sent, add, a->replay);
       csv << rows;
       csv.close();
       if (!csv) throw std::runtime_error(fmt::format("cannot write {}", file.string()));
@@ -130,6 +154,16 @@ Command add_replay_command(CLI::App& app, bool ml) {
       j["frame"] = "relative";
       j["epochs"] = summary.epochs;
       j["unobservable_epochs"] = summary.unobservable_epochs;
+      if (log.asynchronous()) {
+        j["asynchronous"] = {{"readings_lines", log.lines()},
+                             {"window_s", a->window_s > 0.0 ? nlohmann::json(a->window_s) : nlohmann::json()}};
+        if (!ml) {
+          j["asynchronous"]["process_noise_m_per_sqrt_s"] = a->replay.process_noise_m_per_sqrt_s;
+          j["asynchronous"]["rate_hz"] = a->replay.rate_hz > 0.0 ? nlohmann::json(a->replay.rate_hz) : nlohmann::json();
+          j["estimates"] = summary.estimates;
+          j["unobservable_estimates"] = summary.unobservable_estimates;
+        }
+      }
       j["skipped_lines"] = {{"measurements", skipped_json(summary.skipped_measurements)},
                             {"commands", skipped_json(summary.skipped_commands)}};
       write_text(dir / "summary.json", j.dump(2) + "\n");
@@ -142,6 +176,14 @@ Command add_replay_command(CLI::App& app, bool ml) {
         plot_flight(dir / "flight.csv", s, fmt::format("{} (track, EKF)", fs::path(a->log).filename().string()));
       }
     });
+    if (log.asynchronous())
+      fmt::print("{}: an asynchronous log, {}{}\n", a->log,
+                 a->window_s > 0.0 ? fmt::format("binned into epochs of {} s from its first reading (each pair's ranges "
+                                                 "in a window merged into their inverse-variance mean)",
+                                                 a->window_s)
+                                   : std::string("one epoch per time stamp"),
+                 a->replay.rate_hz > 0.0 ? fmt::format("; {} estimates at {} Hz", summary.estimates, a->replay.rate_hz)
+                                         : std::string());
     fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
                a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,
                summary.skipped_commands.count);

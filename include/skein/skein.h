@@ -31,3 +31,4 @@
 #include "skein/sim/replay.h"
 #include "skein/sim/session.h"
 #include "skein/sim/sweep.h"
+#include "skein/sim/twr.h"

@@ -24,7 +24,8 @@ void PosteriorCrlb::reset() {
   trace_ = -1.0;
 }
 
-double PosteriorCrlb::update(const Points& truth, const std::vector<Link>& links) {
+double PosteriorCrlb::update(const Points& truth, const std::vector<Link>& links, std::optional<double> process_sigma_m) {
+  const double sigma = process_sigma_m.value_or(options_.actuation_noise_m);
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
   if (!started_) {
     gauge_ = Gauge::anchor_free(static_cast<int>(truth.rows()), static_cast<int>(truth.cols()));
@@ -32,20 +33,20 @@ double PosteriorCrlb::update(const Points& truth, const std::vector<Link>& links
                                              links.size(), static_cast<int>(truth.cols()));
     if (go_sparse) {
       sparse_ = std::make_unique<Sparse>();
-      return update_sparse(truth, links);
+      return update_sparse(truth, links, sigma);
     }
     information_ = fisher_information(truth, links, model_, gauge_);
     started_ = true;
     return trace_ = spd_inverse(information_, floor).trace();
   }
-  if (sparse_) return update_sparse(truth, links);
+  if (sparse_) return update_sparse(truth, links, sigma);
   Eigen::MatrixXd prior_cov = spd_inverse(information_, floor);
-  prior_cov += process_noise(truth, gauge_, options_.actuation_noise_m);
+  prior_cov += process_noise(truth, gauge_, sigma);
   information_ = spd_inverse(prior_cov, floor) + fisher_information(truth, links, model_, gauge_);
   return trace_ = spd_inverse(information_, floor).trace();
 }
 
-double PosteriorCrlb::update_sparse(const Points& truth, const std::vector<Link>& links) {
+double PosteriorCrlb::update_sparse(const Points& truth, const std::vector<Link>& links, double sigma) {
   InformationChain& chain = sparse_->chain;
   const double floor = 1.0 / (options_.sigma_max_m * options_.sigma_max_m);
   const double radius = model_.max_range_m + options_.pattern.margin_m;
@@ -72,7 +73,7 @@ double PosteriorCrlb::update_sparse(const Points& truth, const std::vector<Link>
         if (!drop[l]) kept.push_back(links[l]);
     }
   }
-  chain.add_process_noise(options_.actuation_noise_m, truth, gauge_);
+  chain.add_process_noise(sigma, truth, gauge_);
   const Eigen::SparseMatrix<double>& j_pred = chain.predicted_information(gauge_);
   if (!chain.set_information(j_pred, sparse_fisher_information(truth, kept, model_, gauge_), floor))
     fail("the bound cannot be factored");

@@ -113,6 +113,7 @@ void TrajectoryWindow::arrive(const EstimatorInput& in) {
   e.theta = pack(e.nodes, gauge_);
   e.z = with_predicted_los(in.z, e.nodes, in.frame, obstacles_);
   e.exact = policy_.likelihood || launching();
+  e.process_sigma = std::max(in.process_sigma_m.value_or(options_.actuation_noise_m), options_.process_noise_floor_m);
   storage_->arrive(e, epochs_, rotation, in.frame, obstacles_);
   epochs_.push_back(std::move(e));
   relinearize(epochs_.size() - 1);

@@ -70,6 +70,9 @@ struct WindowEpoch {
   /// `predicted` (WindowPolicy::likelihood; set at each linearization).
   bool exact = true;
   Eigen::VectorXd offset;    ///< c_j of the motion from the epoch before (j ≥ 1)
+  /// σ of Q_j, the motion's random walk from the epoch before [m] (j ≥ 1): the input's
+  /// process_sigma_m, else σ_a, at least `process_noise_floor_m`.
+  double process_sigma = 0.0;
   // The measurements linearized at θ̄_j (H_j is the storage's).
   Eigen::VectorXd at;        ///< θ̄_j
   Eigen::VectorXd descent;   ///< b̄_j

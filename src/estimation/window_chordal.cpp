@@ -41,7 +41,6 @@ double motion_misfit(const Eigen::VectorXd& m, const Eigen::VectorXd& u, double 
 ChordalStorage::ChordalStorage(const SensorModel& model, const SmootherOptions& options)
     : model_(model),
       options_(options),
-      sigma_(std::max(options.actuation_noise_m, options.process_noise_floor_m)),
       radius_(model.max_range_m + options.pattern.margin_m) {}
 
 void ChordalStorage::reset(const Gauge& gauge) {
@@ -76,8 +75,9 @@ void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::M
   e.offset = e.theta - epochs.back().theta;
   const Eigen::VectorXd v = rotation_direction(e.nodes, gauge_);
   const double d1 = std::max(1e-3, e.nodes.col(1).norm());
-  k.u = v / (sigma_ * std::sqrt(d1 * d1 + v.squaredNorm()));
-  const PredictedBlocks p = predicted_blocks(e.z, e.nodes);
+  k.sigma = e.process_sigma;
+  k.u = v / (k.sigma * std::sqrt(d1 * d1 + v.squaredNorm()));
+  const PredictedBlocks p = predicted_blocks(e.z, e.nodes, k.sigma);
   const std::vector<std::size_t> off = chain_.off_pattern(e.z.links, gauge_);
   if (static_cast<double>(off.size()) > options_.pattern.repattern_fraction * static_cast<double>(e.z.links.size()))
     repattern(e.nodes, e.z.links, epochs);
@@ -92,10 +92,10 @@ void ChordalStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::M
 
 /// P⁻ = P + Q of the new epoch on the blocks the gate reads: the newest epoch's covariance
 /// (newest_covariance) and Q = σ² I + (σ/d1)² v vᵀ at `predicted`.
-PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Points& predicted) const {
+PredictedBlocks ChordalStorage::predicted_blocks(const Measurements& z, const Points& predicted, double sigma) const {
   const Eigen::VectorXd v = rotation_direction(predicted, gauge_);
   const double d1 = std::max(1e-3, predicted.col(1).norm());
-  const double s2 = sigma_ * sigma_, c = s2 / (d1 * d1);
+  const double s2 = sigma * sigma, c = s2 / (d1 * d1);
   auto block = [&](int i, int j) {
     Eigen::Matrix3d out = Eigen::Matrix3d::Zero();
     const int fi = gauge_.free[i], fj = gauge_.free[j], oi = gauge_.offset[i], oj = gauge_.offset[j];
@@ -181,7 +181,7 @@ void ChordalStorage::carry(const WindowEpoch& e, const WindowEpoch& next, const 
 /// The chain's covariance plus the process noise Q into `next`, and its information on F
 /// (the maximum-determinant completion) into y.
 void ChordalStorage::carry_noise(const WindowEpoch& next, Eigen::SparseMatrix<double>& y) {
-  chain_.add_process_noise(sigma_, next.predicted, gauge_);
+  chain_.add_process_noise(next.process_sigma, next.predicted, gauge_);
   y = chain_.predicted_information(gauge_);
 }
 
@@ -191,7 +191,7 @@ double ChordalStorage::prior_cost(const WindowEpochs& epochs) const {
 }
 
 double ChordalStorage::motion_cost(const WindowEpochs& epochs, std::size_t j) const {
-  return motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, sigma_);
+  return motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, blocks_[j].sigma);
 }
 
 Eigen::VectorXd ChordalStorage::descent(const WindowEpochs& epochs) const {
@@ -201,7 +201,7 @@ Eigen::VectorXd ChordalStorage::descent(const WindowEpochs& epochs) const {
   r.head(n) -= prior_ * (epochs[0].theta - prior_mean_);
   for (std::size_t j = 1; j < epochs.size(); ++j) {
     Eigen::VectorXd qm;
-    motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, sigma_, &qm);
+    motion_misfit(epochs[j].theta - epochs[j - 1].theta - epochs[j].offset, blocks_[j].u, blocks_[j].sigma, &qm);
     r.segment(static_cast<Eigen::Index>(j) * n, n) -= qm;
     r.segment(static_cast<Eigen::Index>(j - 1) * n, n) += qm;
   }
@@ -215,7 +215,7 @@ Eigen::VectorXd ChordalStorage::descent(const WindowEpochs& epochs) const {
 const Eigen::SparseMatrix<double>& ChordalStorage::sparse_hessian(std::size_t epochs) {
   const int n = gauge_.size;
   const auto w = static_cast<int>(epochs);
-  const double q = 1.0 / (sigma_ * sigma_);
+  const auto q = [&](int j) { return 1.0 / (blocks_[static_cast<std::size_t>(j)].sigma * blocks_[static_cast<std::size_t>(j)].sigma); };
   const Eigen::SparseMatrix<double>& f = chain_.factor.factor_pattern();
   if (prior_.nonZeros() != f.nonZeros()) fail("the prior is off the pattern");
   Eigen::SparseMatrix<double>& m = joint_matrix_;
@@ -228,7 +228,7 @@ const Eigen::SparseMatrix<double>& ChordalStorage::sparse_hessian(std::size_t ep
     const Eigen::SparseMatrix<double>& h = blocks_[static_cast<std::size_t>(j)].fisher;
     for (int c = 0; c < n; ++c) {
       int p = outer[j * n + c];
-      if (j > 0) value[p++] = -q;
+      if (j > 0) value[p++] = -q(j);
       const int first = p, length = f_outer[c + 1] - f_outer[c];
       std::fill(value + first, value + first + length, 0.0);
       if (j == 0) std::copy(prior_.valuePtr() + f_outer[c], prior_.valuePtr() + f_outer[c + 1], value + first);
@@ -240,8 +240,8 @@ const Eigen::SparseMatrix<double>& ChordalStorage::sparse_hessian(std::size_t ep
       }
       const int diagonal = static_cast<int>(std::lower_bound(f_inner + f_outer[c], f_inner + f_outer[c + 1], c) -
                                             (f_inner + f_outer[c]));
-      value[first + diagonal] += q * ((j > 0 ? 1.0 : 0.0) + (j + 1 < w ? 1.0 : 0.0));
-      if (j + 1 < w) value[first + length] = -q;
+      value[first + diagonal] += (j > 0 ? q(j) : 0.0) + (j + 1 < w ? q(j + 1) : 0.0);
+      if (j + 1 < w) value[first + length] = -q(j + 1);
     }
   }
   return m;
@@ -258,14 +258,13 @@ Eigen::VectorXd ChordalStorage::motion_direction(std::size_t j, std::size_t w) c
 Eigen::MatrixXd ChordalStorage::hessian(const WindowEpochs& epochs) const {
   const Eigen::Index n = gauge_.size;
   const auto w = static_cast<Eigen::Index>(epochs.size());
-  const double q = 1.0 / (sigma_ * sigma_);
   Eigen::MatrixXd m = Eigen::MatrixXd::Zero(n * w, n * w);
   m.topLeftCorner(n, n) = Eigen::MatrixXd(prior_);
   for (Eigen::Index j = 0; j < w; ++j) {
     m.block(j * n, j * n, n, n) += Eigen::MatrixXd(blocks_[static_cast<std::size_t>(j)].fisher);
     if (j == 0) continue;
-    const Eigen::VectorXd& u = blocks_[static_cast<std::size_t>(j)].u;
-    Eigen::MatrixXd qi = Eigen::MatrixXd::Identity(n, n) * q - u * u.transpose();  // Q_j⁻¹
+    const ChordalBlocks& b = blocks_[static_cast<std::size_t>(j)];
+    Eigen::MatrixXd qi = Eigen::MatrixXd::Identity(n, n) / (b.sigma * b.sigma) - b.u * b.u.transpose();  // Q_j⁻¹
     m.block(j * n, j * n, n, n) += qi;
     m.block((j - 1) * n, (j - 1) * n, n, n) += qi;
     m.block(j * n, (j - 1) * n, n, n) -= qi;

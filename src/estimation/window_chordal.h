@@ -43,6 +43,7 @@ namespace skein {
 /// The chordal storage's blocks of one epoch.
 struct ChordalBlocks {
   Eigen::VectorXd u;                   ///< Q_j⁻¹'s rank-one direction (j ≥ 1)
+  double sigma = 1.0;                  ///< σ of Q_j (WindowEpoch::process_sigma)
   Eigen::SparseMatrix<double> fisher;  ///< H_j (on F)
 };
 
@@ -78,7 +79,7 @@ class ChordalStorage final : public WindowStorage {
   void repattern(const Points& nodes, const std::vector<Link>& links, WindowEpochs& epochs);
   const Eigen::SparseMatrix<double>& sparse_hessian(std::size_t w);  ///< M_s on the joint pattern
   Eigen::VectorXd motion_direction(std::size_t j, std::size_t w) const;  ///< B's column of motion j (j ≥ 1)
-  PredictedBlocks predicted_blocks(const Measurements& z, const Points& predicted) const;
+  PredictedBlocks predicted_blocks(const Measurements& z, const Points& predicted, double sigma) const;
   double newest_covariance(Eigen::Index r, Eigen::Index c) const;
   void analyze_window(std::size_t w);
   void carry(const WindowEpoch& e, const WindowEpoch& next, const Eigen::SparseMatrix<double>& fisher,
@@ -93,7 +94,6 @@ class ChordalStorage final : public WindowStorage {
 
   SensorModel model_;
   SmootherOptions options_;
-  double sigma_;                        ///< σ of Q: σ_a, or its floor
   double radius_;                       ///< F: the pairs within this distance and the links
   Gauge gauge_;
   std::deque<ChordalBlocks> blocks_;    ///< beside the window's epochs

@@ -72,7 +72,7 @@ std::vector<double> node_spread(const Eigen::MatrixXd& p, const Gauge& g) {
 }  // namespace
 
 DenseStorage::DenseStorage(const SensorModel& model, const SmootherOptions& options)
-    : model_(model), options_(options), sigma_(std::max(options.actuation_noise_m, options.process_noise_floor_m)) {}
+    : model_(model), options_(options) {}
 
 void DenseStorage::reset(const Gauge& gauge) {
   gauge_ = gauge;
@@ -98,8 +98,9 @@ void DenseStorage::arrive(WindowEpoch& e, WindowEpochs& epochs, const Eigen::Mat
   k.rotation = rotation;
   k.v = rotation_direction(e.nodes, gauge_);
   k.d1 = std::max(1e-3, e.nodes.col(1).norm());
+  k.sigma = e.process_sigma;
   e.offset = e.theta - apply_motion(k, gauge_, epochs.back().theta);
-  predicted_covariance_ = transported(covariance_, k, gauge_) + process_covariance(k, sigma_);
+  predicted_covariance_ = transported(covariance_, k, gauge_) + process_covariance(k, k.sigma);
   e.uncertain = uncertain_los(e.z, e.nodes, node_spread(predicted_covariance_, gauge_), frame, boxes);
   const Measurements z = e.z;
   normal_equations(e.nodes, e.nodes, z, model_, gauge_, options_.gate_sigma, &predicted_covariance_, k.fisher,
@@ -119,7 +120,7 @@ const DenseBlocks::Information& DenseStorage::motion(std::size_t j) const {
   const DenseBlocks& k = blocks_[j];
   if (!k.information) {
     DenseBlocks::Information i;
-    i.qi = process_information(k, sigma_);
+    i.qi = process_information(k, k.sigma);
     i.qi_a = times_motion(i.qi, k, gauge_);
     i.a_qi_a = times_motion(Eigen::MatrixXd(i.qi_a.transpose()), k, gauge_);
     k.information = std::move(i);

@@ -32,6 +32,7 @@ struct DenseBlocks {
   Eigen::MatrixXd rotation;  ///< R (D × D)
   Eigen::VectorXd v;         ///< the frame's rotation direction (bounds/information_chain.h)
   double d1 = 1.0;
+  double sigma = 1.0;        ///< σ of Q (WindowEpoch::process_sigma)
   /// Q⁻¹, Q⁻¹ A, Aᵀ Q⁻¹ A, made on first use (DenseStorage::motion): a filter's window
   /// marginalizes the epoch before from its covariance and never reads them.
   struct Information {
@@ -84,7 +85,6 @@ class DenseStorage final : public WindowStorage {
 
   SensorModel model_;
   SmootherOptions options_;
-  double sigma_;                       ///< σ of Q: σ_a, or its floor
   Gauge gauge_;
   std::deque<DenseBlocks> blocks_;     ///< beside the window's epochs
   Eigen::MatrixXd prior_information_;  ///< Y

@@ -25,7 +25,10 @@ const char* los_field(const std::optional<bool>& los) { return !los ? "" : *los 
 
 MeasurementLogWriter::MeasurementLogWriter(std::ostream& out, LogWriterOptions options)
     : out_(out), options_(options) {
-  put(out_, fmt::format("{}\n{}\n", kMeasurementLogVersionLine, kMeasurementLogHeader), "measurement");
+  if (options.asynchronous)
+    put(out_, fmt::format("{}\n{}\n", kMeasurementLogVersion3Line, kMeasurementLogVersion3Header), "measurement");
+  else
+    put(out_, fmt::format("{}\n{}\n", kMeasurementLogVersionLine, kMeasurementLogHeader), "measurement");
 }
 
 void MeasurementLogWriter::write(int k, double t_s, const Received& z, double baseline_m, const RelativeFrame& frame) {
@@ -37,7 +40,8 @@ void MeasurementLogWriter::write(int k, double t_s, const std::vector<Reading>& 
   buffer_.clear();
   auto it = std::back_inserter(buffer_);
   for (const Reading& r : readings) {
-    fmt::format_to(it, "{},{},{},{},{},{},{},", k, t_s, r.i, r.j, to_string(r.kind), r.value, los_field(r.los));
+    if (!options_.asynchronous) fmt::format_to(it, "{},", k);
+    fmt::format_to(it, "{},{},{},{},{},{},", t_s, r.i, r.j, to_string(r.kind), r.value, los_field(r.los));
     if (r.sigma) fmt::format_to(it, "{}", *r.sigma);
     buffer_ += '\n';
   }

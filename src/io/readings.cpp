@@ -445,6 +445,20 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
 
 }  // namespace
 
+bool EpochAssembler::holds(const Reading& r) const {
+  const State& s = *state_;
+  const int n = s.model.uav_count;
+  if (r.i < 0 || r.i > n || r.j < 0 || r.j > n) return false;  // add() refuses it
+  if (is_pose(r.kind)) return (s.pose_given & (1u << pose_slot(r.kind))) != 0;
+  if (r.kind == ReadingKind::baseline_m) return s.baseline.has_value();
+  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
+  if (is_range(r.kind) && s.model.model == SensingModel::bearing && a == 0 && b == 1) return s.range01.has_value();
+  const int found = s.find(a, b);
+  if (found < 0) return false;
+  const Pair& pair = s.pairs[static_cast<std::size_t>(found)];
+  return is_range(r.kind) ? pair.range.has_value() : is_azimuth(r.kind) ? pair.azimuth.has_value() : pair.elevation.has_value();
+}
+
 std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
   State& s = *state_;
   const std::size_t index = s.count++;

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "skein/core/error.h"
@@ -50,86 +51,168 @@ Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance) {
 
 namespace {
 
-/// `estimator` over the log's epochs (see the header); `crlb`: the CRLB at each estimate.
-ReplaySummary replay(const Scenario& s, Estimator& estimator, bool crlb, MeasurementLogReader& log,
-                     CommandLogReader* commands, const std::function<void(const EpochEstimate&)>& on_epoch) {
-  // Started as ClosedLoop starts it: the launch formation in the launch frame; without one
-  // (a replay scenario's uavs.count) at nothing, so that the first epoch is the snapshot ML.
-  if (s.launch_known) {
-    const Points world = s.with_user(s.start);
-    estimator.reset(relative_frame(world)->to_relative(world));
-  } else {
-    estimator.reset(Points::Constant(s.dimension, s.uav_count() + 1, std::numeric_limits<double>::quiet_NaN()));
-  }
-  const SensorModel model = SensorModel::from(s.sensing);
-  const int n = s.uav_count();
-  ReplaySummary summary;
-  Epoch epoch;
-  EpochEstimate out;
-  CommandEpoch sent;
-  bool sent_read = false, sent_end = commands == nullptr;
-  bool first = true;
-  int previous_k = 0;
-  while (log.next(epoch)) {
-    if (!first && commands) {
-      // The commands sent after the previous epoch: its row set, or zero steps.
-      while (!sent_end && (!sent_read || sent.k < previous_k)) {
-        sent_read = commands->next(sent);
-        sent_end = !sent_read;
-      }
-      if (sent_read && sent.k == previous_k) {
-        epoch.commands = sent.steps;
-        if (sent.user_step) epoch.user_motion = sent.user_step;
-      } else {
-        epoch.commands = Points::Zero(s.dimension, n);
-      }
-    }
-    if (!(epoch.baseline_m > 0.0))
+/// One replay (see the header): the estimator over the log's epochs, fed as ClosedLoop feeds
+/// it, the commands from the command log, an asynchronous log's estimates at the ticks.
+class Replay {
+ public:
+  Replay(const Scenario& s, Estimator& estimator, bool crlb, MeasurementLogReader& log, CommandLogReader* commands,
+         const ReplayOptions& options, const std::function<void(const EpochEstimate&)>& on_epoch)
+      : s_(s), estimator_(estimator), crlb_(crlb), log_(log), commands_(commands), options_(options),
+        on_epoch_(on_epoch), model_(SensorModel::from(s.sensing)), sent_end_(commands == nullptr) {
+    if (log.asynchronous() && commands)
       throw InputError(log.source(), "",
+                       "a command log with an asynchronous measurement log (version 3): the random walk of "
+                       "ReplayOptions::process_noise_m_per_sqrt_s is the motion model there; replay without "
+                       "--commands");
+    if (options.rate_hz > 0.0 && !log.asynchronous())
+      throw InputError(log.source(), "",
+                       "a rate of estimates is for an asynchronous log (version 3); a log of epochs gets one "
+                       "estimate per epoch");
+  }
+
+  ReplaySummary run() {
+    start();
+    while (log_.next(epoch_)) {
+      take_commands();
+      if (ticking() && !first_) emit_ticks_before(epoch_.t_s);
+      estimate();
+      if (ticking()) newest_ = out_;
+      else on_epoch_(out_);
+      first_ = false;
+      previous_k_ = epoch_.k;
+      previous_t_ = epoch_.t_s;
+    }
+    if (ticking() && !first_) emit_ticks_before(std::nextafter(newest_.t_s, kInfinity));
+    summary_.skipped_measurements = log_.skipped();
+    if (commands_) summary_.skipped_commands = commands_->skipped();
+    return summary_;
+  }
+
+ private:
+  static constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+  bool ticking() const { return log_.asynchronous() && options_.rate_hz > 0.0; }
+
+  /// Started as ClosedLoop starts it: the launch formation in the launch frame; without one
+  /// (a replay scenario's uavs.count) at nothing, so that the first epoch is the snapshot ML.
+  void start() {
+    if (s_.launch_known) {
+      const Points world = s_.with_user(s_.start);
+      estimator_.reset(relative_frame(world)->to_relative(world));
+    } else {
+      estimator_.reset(Points::Constant(s_.dimension, s_.uav_count() + 1, std::numeric_limits<double>::quiet_NaN()));
+    }
+  }
+
+  /// The commands sent after the previous epoch: its row set, or zero steps.
+  void take_commands() {
+    if (first_ || !commands_) return;
+    while (!sent_end_ && (!sent_read_ || sent_.k < previous_k_)) {
+      sent_read_ = commands_->next(sent_);
+      sent_end_ = !sent_read_;
+    }
+    if (sent_read_ && sent_.k == previous_k_) {
+      epoch_.commands = sent_.steps;
+      if (sent_.user_step) epoch_.user_motion = sent_.user_step;
+    } else {
+      epoch_.commands = Points::Zero(s_.dimension, s_.uav_count());
+    }
+  }
+
+  void estimate() {
+    if (!(epoch_.baseline_m > 0.0))
+      throw InputError(log_.source(), "",
                        fmt::format("epoch k = {} gives no baseline (baseline_m, or a (0, 1) range) and the scenario "
                                    "no launch formation (uavs.start) to take it from",
-                                   epoch.k));
+                                   epoch_.k));
+    EstimatorInput in = estimator_input(epoch_);
+    if (log_.asynchronous() && !first_)
+      in.process_sigma_m = options_.process_noise_m_per_sqrt_s * std::sqrt(epoch_.t_s - previous_t_);
     EstimateInfo info;
-    out.estimate = estimator.estimate(estimator_input(epoch), &info);
-    if (!out.estimate.allFinite())
-      throw std::runtime_error(fmt::format("the estimate of epoch k = {} is not finite", epoch.k));
-    out.k = epoch.k;
-    out.t_s = epoch.t_s;
-    out.unobservable = info.unobservable;
-    out.frame = epoch.frame;
-    out.covariance.resize(static_cast<std::size_t>(n));
-    for (int i = 1; i <= n; ++i) out.covariance[static_cast<std::size_t>(i - 1)] = estimator.node_covariance(i);
-    if (crlb) {
-      const Measurements z = with_predicted_los(epoch.z, out.estimate, epoch.frame, s.obstacles);
-      out.crlb_rmse_m = anchor_free_crlb(out.estimate, z.links, model).rmse_m;
+    out_.estimate = estimator_.estimate(in, &info);
+    if (!out_.estimate.allFinite())
+      throw std::runtime_error(fmt::format("the estimate of epoch k = {} is not finite", epoch_.k));
+    out_.k = epoch_.k;
+    out_.t_s = epoch_.t_s;
+    out_.unobservable = info.unobservable;
+    out_.frame = epoch_.frame;
+    const int n = s_.uav_count();
+    out_.covariance.resize(static_cast<std::size_t>(n));
+    for (int i = 1; i <= n; ++i) out_.covariance[static_cast<std::size_t>(i - 1)] = estimator_.node_covariance(i);
+    if (crlb_) {
+      const Measurements z = with_predicted_los(epoch_.z, out_.estimate, epoch_.frame, s_.obstacles);
+      out_.crlb_rmse_m = anchor_free_crlb(out_.estimate, z.links, model_).rmse_m;
     }
-    ++summary.epochs;
-    summary.unobservable_epochs += info.unobservable;
-    on_epoch(out);
-    first = false;
-    previous_k = epoch.k;
+    ++summary_.epochs;
+    summary_.unobservable_epochs += info.unobservable;
   }
-  summary.skipped_measurements = log.skipped();
-  if (commands) summary.skipped_commands = commands->skipped();
-  return summary;
-}
+
+  /// The ticks t₀ + m / rate before `t`, each the newest estimate moved to its time: the
+  /// random walk grows each unknown coordinate's variance by q² (τ − t_e); a tick counts as
+  /// unobservable where a UAV's variance exceeds σ_max² (the estimators' information floor).
+  void emit_ticks_before(double t) {
+    const double q2 = options_.process_noise_m_per_sqrt_s * options_.process_noise_m_per_sqrt_s;
+    const double floor = CrlbOptions{}.sigma_max_m * CrlbOptions{}.sigma_max_m;
+    if (!first_tick_) first_tick_ = newest_.t_s;
+    for (double tau = tick_time(); tau < t; tau = tick_time()) {
+      EpochEstimate e = newest_;
+      e.k = static_cast<int>(tick_);
+      e.t_s = tau;
+      e.unobservable = false;
+      for (Eigen::MatrixXd& c : e.covariance) {
+        for (Eigen::Index d = 0; d < c.rows(); ++d)
+          if (c(d, d) > 0.0) c(d, d) += q2 * (tau - newest_.t_s);
+        e.unobservable = e.unobservable || c.trace() > floor;
+      }
+      summary_.unobservable_estimates += e.unobservable;
+      ++summary_.estimates;
+      on_epoch_(e);
+      ++tick_;
+    }
+  }
+  double tick_time() const { return *first_tick_ + static_cast<double>(tick_) / options_.rate_hz; }
+
+  const Scenario& s_;
+  Estimator& estimator_;
+  bool crlb_;
+  MeasurementLogReader& log_;
+  CommandLogReader* commands_;
+  ReplayOptions options_;
+  const std::function<void(const EpochEstimate&)>& on_epoch_;
+  SensorModel model_;
+  ReplaySummary summary_;
+  Epoch epoch_;
+  EpochEstimate out_;
+  EpochEstimate newest_;  ///< ticking: the newest epoch's estimate
+  CommandEpoch sent_;
+  bool sent_read_ = false, sent_end_ = true;
+  bool first_ = true;
+  int previous_k_ = 0;
+  double previous_t_ = 0.0;
+  std::optional<double> first_tick_;
+  long long tick_ = 0;
+};
 
 }  // namespace
 
 ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
-                    const std::function<void(const EpochEstimate&)>& on_epoch) {
+                    const std::function<void(const EpochEstimate&)>& on_epoch, const ReplayOptions& options) {
   Scenario s = scenario;
   s.simulation.estimator = EstimatorKind::ekf;
   const std::unique_ptr<Estimator> ekf = make_estimator(s);
-  return replay(s, *ekf, false, log, commands, on_epoch);
+  return Replay(s, *ekf, false, log, commands, options, on_epoch).run();
 }
 
 ReplaySummary localize(const Scenario& s, MeasurementLogReader& log, CommandLogReader* commands,
                        const std::function<void(const EpochEstimate&)>& on_epoch) {
+  if (log.asynchronous() && !log.windowed())
+    throw InputError(log.source(), "",
+                     "the snapshot ML takes an epoch's readings together, and an asynchronous log (version 3) "
+                     "has none: bin it into windows (skein localize --window SECONDS, LogReaderOptions::window_s)");
   MlOptions options;
   options.covariance = true;
   MlEstimator ml(SensorModel::from(s.sensing), s.obstacles, options);
-  return replay(s, ml, true, log, commands, on_epoch);
+  return Replay(s, ml, true, log, commands, ReplayOptions{}, on_epoch).run();
 }
 
 }  // namespace skein

@@ -12,11 +12,16 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
 #include "cli/cli_run.h"
+#include "skein/core/frame.h"
+#include "skein/io/measurement_log.h"
+#include "skein/io/scenario.h"
+#include "skein/sim/twr.h"
 #include "test_util.h"
 #include <vector>
 
@@ -128,6 +133,71 @@ TEST(CliLogs, TrackReplaysWithTheSensingAloneUpToTheMirror) {
   const CliRun none = run("localize " + bare.string() + " --scenario " + scenario.string() + " --out " + (d / "bare").string());
   EXPECT_EQ(none.code, 2);
   EXPECT_NE(none.out.find("bare.csv: epoch k = 0 gives no baseline"), std::string::npos) << none.out;
+  fs::remove_all(d);
+}
+
+// An asynchronous log (version 3) of two-way ranging, one exchange at a time: `track` follows
+// it at the rate asked (with the sensing alone: from a snapshot of its first half second, up to
+// the mirror), `localize` bins it into windows and says how; a rate on a log of epochs and an
+// asynchronous log without --window for localize are refused.
+TEST(CliLogs, AnAsynchronousLogIsTrackedAtARateAndLocalizedInWindows) {
+  const fs::path d = skein::test::fresh_dir("asynchronous");
+  fs::create_directories(d);
+  const std::string sensing = "sensing:\n  model: ranging\n  ranging: {law: additive, sigma_m: 0.05, sigma_per_m: 0}\n";
+  std::ofstream(d / "count.yaml") << "uavs: {count: 6}\n" << sensing;
+  const skein::Scenario launch = skein::parse_scenario(
+      "uavs:\n  start: [[3, 0], [3, 3], [0, 4], [-3, 3], [-3, -2], [2, -3]]\n" + sensing, "<launch>");
+  const skein::Points world = launch.with_user(launch.start);
+  const skein::Points truth = skein::relative_frame(world)->to_relative(world);
+  {
+    std::ofstream log(d / "twr.csv");
+    skein::LogWriterOptions o;
+    o.asynchronous = true;
+    skein::MeasurementLogWriter writer(log, o);
+    std::mt19937_64 rng(3);
+    skein::TwrOptions twr;
+    twr.duration_s = 2.0;
+    std::vector<skein::Reading> one(1);
+    skein::simulate_twr(skein::SensorModel::from(launch.sensing), {}, [&](double) { return truth; }, 7, twr, rng,
+                        [&](double t, const skein::Reading& r) {
+                          one[0] = r;
+                          writer.write(0, t, one);
+                        });
+  }
+  const std::string log = (d / "twr.csv").string(), scenario = (d / "count.yaml").string();
+  const CliRun track = run("track " + log + " --scenario " + scenario + " --rate 5 --process-noise 0.1 --no-plots --out " +
+                              (d / "track").string());
+  ASSERT_EQ(track.code, 0) << track.out;
+  EXPECT_NE(track.out.find("an asynchronous log, one epoch per time stamp; 10 estimates at 5 Hz"), std::string::npos)
+      << track.out;
+  const nlohmann::json j = nlohmann::json::parse(skein::test::read_text(d / "track" / "summary.json"));
+  EXPECT_EQ(j["estimates"], 10);
+  EXPECT_EQ(j["asynchronous"]["rate_hz"], 5.0);
+  const auto est = positions(d / "track" / "estimates.csv");
+  EXPECT_EQ(est.size(), 10u * 6u);
+  double sum = 0.0, mirrored = 0.0;
+  for (int u = 2; u <= 6; ++u) {
+    const auto [x, y] = est.at({9, u});
+    sum += std::pow(x - truth(0, u), 2) + std::pow(y - truth(1, u), 2);
+    mirrored += std::pow(x - truth(0, u), 2) + std::pow(y + truth(1, u), 2);
+  }
+  // A hovering swarm tracked with q = 0.1 m/√s: the last estimate's RMS error was 0.085 m
+  // with a claimed 1-σ of 0.053 m per UAV (σ = 0.05 m ranges; the frame's heading is the weak
+  // direction, UAV 1 3 m from the user).
+  EXPECT_LT(std::sqrt(std::min(sum, mirrored) / 5.0), 0.15);
+  const CliRun ml = run("localize " + log + " --scenario " + scenario + " --window 0.2 --no-plots --out " + (d / "ml").string());
+  ASSERT_EQ(ml.code, 0) << ml.out;
+  EXPECT_NE(ml.out.find("binned into epochs of 0.2 s from its first reading"), std::string::npos) << ml.out;
+  EXPECT_EQ(nlohmann::json::parse(skein::test::read_text(d / "ml" / "summary.json"))["epochs"], 10);
+  const CliRun unbinned = run("localize " + log + " --scenario " + scenario + " --no-plots --out " + (d / "no").string());
+  EXPECT_EQ(unbinned.code, 2);
+  EXPECT_NE(unbinned.out.find("bin it into windows (skein localize --window SECONDS"), std::string::npos) << unbinned.out;
+  const CliRun rated = run("track " + (simulated_logs() / "trial-0000" / "measurements.csv").string() + " --scenario " +
+                           kScenario + " --rate 5 --no-plots --out " + (d / "rated").string());
+  EXPECT_EQ(rated.code, 2);
+  EXPECT_NE(rated.out.find("a rate of estimates is for an asynchronous log"), std::string::npos) << rated.out;
+  EXPECT_FALSE(fs::exists(d / "no"));
+  EXPECT_FALSE(fs::exists(d / "rated"));
   fs::remove_all(d);
 }
 

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <charconv>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -37,6 +38,23 @@ std::vector<Epoch> read_all(const std::string& text, const std::string& model = 
   LogReaderOptions o;
   o.skip_bad = skip_bad;
   MeasurementLogReader log(in, "m.csv", ReadingsModel::from(log_scenario(model)), o);
+  std::vector<Epoch> epochs;
+  for (Epoch e; log.next(e);) epochs.push_back(e);
+  if (skipped) *skipped = log.skipped();
+  return epochs;
+}
+
+const char* kTimedHead = "# skein measurements 3\nt_s,i,j,kind,value,los,sigma\n";
+
+/// An asynchronous log's epochs, read at each time stamp (window 0) or in windows.
+std::vector<Epoch> read_timed(const std::string& body, double window_s = 0.0, bool skip_bad = false,
+                              SkippedLines* skipped = nullptr) {
+  std::istringstream in(kTimedHead + body);
+  LogReaderOptions o;
+  o.window_s = window_s;
+  o.skip_bad = skip_bad;
+  MeasurementLogReader log(in, "m.csv", ReadingsModel::from(log_scenario()), o);
+  EXPECT_TRUE(log.asynchronous());
   std::vector<Epoch> epochs;
   for (Epoch e; log.next(e);) epochs.push_back(e);
   if (skipped) *skipped = log.skipped();
@@ -173,10 +191,90 @@ TEST(MeasurementLogReader, ANonPositiveRangeToUavOneKeepsThePreviousBaseline) {
   EXPECT_EQ(e[2].baseline_m, 2.25);
 }
 
+TEST(MeasurementLogReader, AnAsynchronousLogIsOneEpochPerTimeStampAndBothDirectionsAreTwoReadings) {
+  // Both directions of (2, 1) at one time: two epochs at that time; a pose and a baseline
+  // alone are carried to the next reading, not an epoch of their own.
+  const std::vector<Epoch> e = read_timed(
+      "0.00,2,1,range_m,2.0,,\n"
+      "0.00,1,2,range_m,2.2,,0.1\n"
+      "0.00,3,0,range_m,3.0,,\n"
+      "0.04,0,1,baseline_m,2.5,,\n"
+      "0.05,4,3,range_m,1.5,nlos,\n");
+  ASSERT_EQ(e.size(), 3u);
+  EXPECT_EQ(e[0].k, 0);
+  EXPECT_EQ(e[1].k, 1);
+  EXPECT_EQ(e[0].t_s, 0.0);
+  EXPECT_EQ(e[1].t_s, 0.0);
+  ASSERT_EQ(e[0].z.links.size(), 1u);
+  ASSERT_EQ(e[1].z.links.size(), 2u);  // (1, 2) again, then (0, 3) at the same time
+  EXPECT_EQ(e[0].z.range[0], 2.0);
+  EXPECT_EQ(e[1].z.range[0], 2.2);
+  EXPECT_EQ(e[1].z.links[0].sigma_m, 0.1);
+  EXPECT_EQ(e[2].t_s, 0.05);
+  EXPECT_EQ(e[2].k, 3);  // the baseline's run was epoch 2
+  EXPECT_EQ(e[2].baseline_m, 2.5);
+  EXPECT_EQ(e[2].z.links[0].reported_los, false);
+}
+
+TEST(MeasurementLogReader, AnAsynchronousLogInWindowsMergesEachPairsRanges) {
+  // Window 0.1 s from t₀ = 1: (1, 2) three times with σ in the first window → the
+  // inverse-variance mean; (3, 0) twice without σ → their mean, no σ; the next window at 1.2.
+  const std::vector<Epoch> e = read_timed(
+      "1.00,2,1,range_m,2.0,,0.1\n"
+      "1.02,1,2,range_m,2.3,,0.2\n"
+      "1.03,3,0,range_m,3.0,,\n"
+      "1.05,0,3,range_m,3.4,,\n"
+      "1.09,2,1,range_m,2.1,,0.1\n"
+      "1.25,4,1,range_m,1.0,,\n",
+      0.1);
+  ASSERT_EQ(e.size(), 2u);
+  EXPECT_EQ(e[0].k, 0);
+  EXPECT_EQ(e[0].t_s, 1.0);
+  ASSERT_EQ(e[0].z.links.size(), 2u);
+  const double w1 = 100.0, w2 = 25.0;
+  EXPECT_NEAR(e[0].z.range[0], (w1 * 2.0 + w2 * 2.3 + w1 * 2.1) / (2 * w1 + w2), 1e-12);
+  EXPECT_NEAR(*e[0].z.links[0].sigma_m, 1.0 / std::sqrt(2 * w1 + w2), 1e-12);
+  EXPECT_NEAR(e[0].z.range[1], 3.2, 1e-12);
+  EXPECT_FALSE(e[0].z.links[1].sigma_m.has_value());
+  EXPECT_EQ(e[1].k, 2);
+  EXPECT_NEAR(e[1].t_s, 1.2, 1e-12);
+}
+
+TEST(MeasurementLogReader, AnAsynchronousLogRefusesTimeGoingBackwardsAndAWindowOnEpochs) {
+  std::string what;
+  try {
+    read_timed("0.5,2,1,range_m,2.0,,\n0.4,3,1,range_m,2.0,,\n");
+  } catch (const InputError& x) {
+    what = x.what();
+  }
+  EXPECT_NE(what.find("m.csv:4: t_s: time going backwards: t_s = 0.4 after 0.5"), std::string::npos) << what;
+  SkippedLines skipped;
+  EXPECT_EQ(read_timed("0.5,2,1,range_m,2.0,,\n0.4,3,1,range_m,2.0,,\n0.6,3,1,range_m,2.0,,\n", 0.0, true, &skipped).size(), 2u);
+  EXPECT_EQ(skipped.count, 1);
+  // Conflicting verdicts on one pair in one window.
+  try {
+    what.clear();
+    read_timed("0.0,2,1,range_m,2.0,los,\n0.01,1,2,range_m,2.0,nlos,\n", 0.1);
+  } catch (const InputError& x) {
+    what = x.what();
+  }
+  EXPECT_NE(what.find("m.csv:4: los: conflicting LOS flags: the pair (1, 2)"), std::string::npos) << what;
+  std::istringstream in(std::string(kHead) + "0,0,2,1,range_m,2,\n");
+  LogReaderOptions o;
+  o.window_s = 0.1;
+  try {
+    what.clear();
+    MeasurementLogReader log(in, "m.csv", ReadingsModel::from(log_scenario()), o);
+  } catch (const InputError& x) {
+    what = x.what();
+  }
+  EXPECT_NE(what.find("m.csv: a window of 0.1 s bins an asynchronous log (version 3"), std::string::npos) << what;
+}
+
 TEST(MeasurementLogReader, RefusesAFileThatIsNotALogOfThisVersion) {
   EXPECT_NE(log_refusal("").find("m.csv: empty file; expected a measurement log starting with `# skein measurements 2`"),
             std::string::npos);
-  EXPECT_NE(log_refusal("# skein measurements 3\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:1: unsupported version `3`"),
+  EXPECT_NE(log_refusal("# skein measurements 4\nk,t_s,i,j,kind,value,los,sigma\n").find("m.csv:1: unsupported version `4`"),
             std::string::npos);
   // Each version with its own header: version 1 has no sigma column, version 2 has it.
   EXPECT_NE(log_refusal("# skein measurements 2\nk,t_s,i,j,kind,value,los\n").find("m.csv:2: expected the header"),

@@ -39,8 +39,10 @@ void expect_round_trip(Scenario s, int trial, EstimatorKind estimator = Estimato
   CommandLogReader sent(c, "commands.csv", s.dimension, s.uav_count());
   std::size_t k = 0;
   long long mismatches = 0;
-  const auto run = estimator == EstimatorKind::ekf ? &track : &localize;
-  const ReplaySummary summary = run(s, log, &sent, [&](const EpochEstimate& e) {
+  const auto run = [&](const std::function<void(const EpochEstimate&)>& f) {
+    return estimator == EstimatorKind::ekf ? track(s, log, &sent, f) : localize(s, log, &sent, f);
+  };
+  const ReplaySummary summary = run([&](const EpochEstimate& e) {
     ASSERT_LT(k, in_loop.size());
     if (estimator == EstimatorKind::ml) {
       EXPECT_GE(e.crlb_rmse_m, 0.0);

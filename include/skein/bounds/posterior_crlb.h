@@ -22,6 +22,7 @@
 // `repattern_fraction` of the step's links; beyond that F is chosen again.
 // J's eigenvalues are floored at 1/σ_max² wherever it is not definite.
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "skein/bounds/crlb.h"
@@ -62,8 +63,10 @@ class PosteriorCrlb {
   void reset();
   /// J_k from the D × (N+1) true relative positions (column 0 the user, 1 UAV 1) and the
   /// true links of the step (with their true LOS flags); returns tr J_k⁻¹ [m²].
+  /// `process_sigma_m`: this step's σ of the random walk in place of σ_a (a step of its own
+  /// length: an asynchronous log's q √Δt, sim/replay.h).
   /// Throws std::runtime_error if the sparse information cannot be factored even floored.
-  double update(const Points& truth, const std::vector<Link>& links);
+  double update(const Points& truth, const std::vector<Link>& links, std::optional<double> process_sigma_m = {});
   /// tr J_k⁻¹ of the last update (−1 before the first).
   double trace() const { return trace_; }
   /// Whether the recursion runs on the chordal pattern (decided at its first update).
@@ -71,7 +74,7 @@ class PosteriorCrlb {
 
  private:
   struct Sparse;
-  double update_sparse(const Points& truth, const std::vector<Link>& links);
+  double update_sparse(const Points& truth, const std::vector<Link>& links, double sigma);
 
   SensorModel model_;
   PosteriorCrlbOptions options_;

@@ -20,6 +20,7 @@
 // smoother over a window of epochs). The paper's own estimation model is not an estimator of
 // the measurements but an oracle fed with the truth (paper_model.h).
 #include <Eigen/Core>
+#include <optional>
 
 #include "skein/core/frame.h"
 #include "skein/core/geometry.h"
@@ -42,6 +43,10 @@ struct EstimatorInput {
   /// A walking user's own step since k − 1 in the previous frame (it knows where it walks);
   /// null for a static user. The prediction moves the origin by it.
   const Vec* user_motion = nullptr;
+  /// The σ of each UAV's random walk since k − 1 [m], where the step's length varies (an
+  /// asynchronous log: q √Δt for a process noise q [m/√s]); empty: the estimator's σ_a per
+  /// step.
+  std::optional<double> process_sigma_m = std::nullopt;
 };
 
 /// A position estimator of the closed loop. One instance per Monte Carlo trial.

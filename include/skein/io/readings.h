@@ -154,6 +154,10 @@ class EpochAssembler {
   /// reported the same way and the previous pose kept.
   void finish(Epoch& out, std::vector<ReadingProblem>* incomplete, std::vector<std::size_t>* dropped = nullptr);
 
+  /// Whether the open epoch already carries what `reading` would give: its pose row, the
+  /// baseline, or its pair's range, azimuth or elevation (add() would refuse it as a duplicate;
+  /// an asynchronous log's reader starts a new epoch there instead).
+  bool holds(const Reading& reading) const;
   const ReadingsModel& model() const;
   /// Whether an epoch has begun and not yet finished.
   bool open() const;

@@ -64,21 +64,40 @@ struct EpochEstimate {
 struct ReplaySummary {
   long long epochs = 0;
   long long unobservable_epochs = 0;
+  /// ReplayOptions::rate_hz: the estimates written at the ticks, and those unobservable (a
+  /// UAV's variance beyond σ_max²).
+  long long estimates = 0;
+  long long unobservable_estimates = 0;
   SkippedLines skipped_measurements;
   SkippedLines skipped_commands;
+};
+
+/// How track() treats an asynchronous log (version 3: each reading at its own time).
+struct ReplayOptions {
+  /// The motion model between epochs Δt apart: each UAV's position a random walk of
+  /// N(0, q² Δt I) [q in m/√s] (1 m/√s: about 1 m over 1 s, a UAV cruising at 1 m/s).
+  double process_noise_m_per_sqrt_s = 1.0;
+  /// Estimates at this rate [Hz], at the ticks t₀ + m / rate from the first epoch's time: each
+  /// the newest epoch's at or before the tick, its variance grown by q² over the time since;
+  /// 0: one per epoch. Only for an asynchronous log.
+  double rate_hz = 0.0;
 };
 
 /// The estimator's view of `epoch` (it refers to `epoch`: keep it alive and unchanged).
 EstimatorInput estimator_input(const Epoch& epoch);
 
 /// The EKF over `log`'s epochs (see the header); `commands` may be null. Calls `on_epoch` per
-/// epoch. Throws InputError from the readers, std::runtime_error if an estimate is not finite.
+/// epoch (per tick with `options.rate_hz`). An asynchronous log's epochs are its time stamps (or
+/// windows, LogReaderOptions::window_s) in time order, each UAV moving as the random walk of
+/// `options` between them; a command log is refused with it. Throws InputError from the
+/// readers, std::runtime_error if an estimate is not finite.
 ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
-                    const std::function<void(const EpochEstimate&)>& on_epoch);
+                    const std::function<void(const EpochEstimate&)>& on_epoch, const ReplayOptions& options = {});
 
 /// The ML estimator (estimation/ml.h, its covariance κ = J(θ̂)⁻¹ on) over `log`'s epochs, fed
 /// as track() feeds the EKF; on a LoopLogWriter log it gives the in-loop `ml` estimates bit for
-/// bit. Each epoch also carries the CRLB at its estimate.
+/// bit. Each epoch also carries the CRLB at its estimate. An asynchronous log must be read in
+/// windows (LogReaderOptions::window_s).
 ReplaySummary localize(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
                        const std::function<void(const EpochEstimate&)>& on_epoch);
 
