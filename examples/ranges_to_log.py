@@ -1,18 +1,23 @@
 #!/usr/bin/env python3
 """Converts a generic per-pair range CSV (one two-way ranging reading per line: a time, the two
-nodes, the range and optionally the radio's own σ) into a skein measurement log, version 2
-(docs/logs.md), for `skein localize` and `skein track`.
+nodes, the range and optionally the radio's own σ) into a skein measurement log (docs/logs.md)
+for `skein track` and `skein localize`.
 
-skein's log groups readings into epochs, each pair once per epoch. Readings are binned into
-epochs of --window seconds from the first reading's time (epoch k holds the readings with
-t − t₀ in [k·w, (k+1)·w) and is stamped t₀ + k·w); the readings of one unordered pair in one
-epoch (both directions of a two-way exchange, or repeated exchanges) are combined into one:
-their inverse-variance weighted mean with σ = (Σ σᵢ⁻²)^(−1/2) when every one gives a σ, else
-their mean without a σ (the scenario's law then applies). Nodes are the log's ids (0 the user,
-1..N the UAVs): integers in the input, or names mapped with --nodes.
+By default the output is an asynchronous log (version 3): each reading at its own time, in
+time order, both directions of a two-way exchange two readings; `skein track` follows it
+reading by reading, `skein localize --window` bins it.
+
+With --window the readings are binned into a log of epochs (version 2) instead: epochs of
+--window seconds from the first reading's time (epoch k holds the readings with t − t₀ in
+[k·w, (k+1)·w) and is stamped t₀ + k·w); the readings of one unordered pair in one epoch (both
+directions of a two-way exchange, or repeated exchanges) are combined into one: their
+inverse-variance weighted mean with σ = (Σ σᵢ⁻²)^(−1/2) when every one gives a σ, else their
+mean without a σ (the scenario's law then applies) — the merge `skein localize --window`
+applies to an asynchronous log. Nodes are the log's ids (0 the user, 1..N the UAVs): integers
+in the input, or names mapped with --nodes.
 
 Usage:
-  ranges_to_log.py INPUT.csv OUTPUT.csv --window 0.1 [--nodes tag0=0,tag1=1,...]
+  ranges_to_log.py INPUT.csv OUTPUT.csv [--window 0.1] [--nodes tag0=0,tag1=1,...]
                    [--time t --a a --b b --range range --sigma sigma]
 
 The input has a header line; its column names are given by --time, --a, --b, --range and
@@ -111,9 +116,11 @@ def epochs(readings, window):
     return t0, out
 
 
-def write_log(path, source, t0, binned, window, count):
+def binned_lines(source, readings, window):
+    """A log of epochs (version 2): the readings binned into windows, each pair's combined."""
+    t0, binned = epochs(readings, window)
     lines = ["# skein measurements 2",
-             f"# converted from {os.path.basename(source)} by ranges_to_log.py: {count} readings into "
+             f"# converted from {os.path.basename(source)} by ranges_to_log.py: {len(readings)} readings into "
              f"{len(binned)} epochs of {window:g} s",
              "k,t_s,i,j,kind,value,los,sigma"]
     for k in sorted(binned):
@@ -121,6 +128,20 @@ def write_log(path, source, t0, binned, window, count):
         for (i, j), group in binned[k].items():
             r, s = combine(group)
             lines.append(f"{k},{t_s},{i},{j},range_m,{r!r},,{'' if s is None else repr(s)}")
+    return lines, f"{len(binned)} epochs of {window:g} s"
+
+
+def asynchronous_lines(source, readings):
+    """An asynchronous log (version 3): every reading at its own time, in time order."""
+    lines = ["# skein measurements 3",
+             f"# converted from {os.path.basename(source)} by ranges_to_log.py: {len(readings)} readings",
+             "t_s,i,j,kind,value,los,sigma"]
+    for t, a, b, r, s in sorted(readings, key=lambda x: x[0]):
+        lines.append(f"{t!r},{a},{b},range_m,{r!r},,{'' if s is None else repr(s)}")
+    return lines, "an asynchronous log"
+
+
+def write_log(path, lines):
     directory = os.path.dirname(os.path.abspath(path))
     with tempfile.NamedTemporaryFile("w", dir=directory, delete=False, suffix=".part") as f:
         f.write("\n".join(lines) + "\n")
@@ -131,22 +152,25 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("input")
     p.add_argument("output")
-    p.add_argument("--window", type=float, required=True, help="epoch length [s]")
+    p.add_argument("--window", type=float, help="bin into epochs of this length [s] (default: an asynchronous log)")
     p.add_argument("--nodes", help="node names to ids, NAME=ID,…")
     for c, default in (("time", "t"), ("a", "a"), ("b", "b"), ("range", "range"), ("sigma", "sigma")):
         p.add_argument(f"--{c}", default=default, help=f"the {c} column's name (default {default!r})")
     args = p.parse_args(argv)
     try:
-        if not (math.isfinite(args.window) and args.window > 0.0):
+        if args.window is not None and not (math.isfinite(args.window) and args.window > 0.0):
             raise ConversionError(f"--window: expected a positive number of seconds, got {args.window}")
         columns = {c: getattr(args, c) for c in ("time", "a", "b", "range", "sigma")}
         readings = read_readings(args.input, columns, parse_nodes(args.nodes) if args.nodes else None)
-        t0, binned = epochs(readings, args.window)
-        write_log(args.output, args.input, t0, binned, args.window, len(readings))
+        if args.window is None:
+            lines, what = asynchronous_lines(args.input, readings)
+        else:
+            lines, what = binned_lines(args.input, readings, args.window)
+        write_log(args.output, lines)
     except (ConversionError, OSError) as e:
         print(f"ranges_to_log.py: {e}", file=sys.stderr)
         return 2
-    print(f"ranges_to_log.py: {len(readings)} readings into {len(binned)} epochs of {args.window:g} s → {args.output}")
+    print(f"ranges_to_log.py: {len(readings)} readings into {what} → {args.output}")
     return 0
 
 

@@ -22,6 +22,7 @@ sensing:
 
 
 def convert(tmp_path, rows, *args):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     source = tmp_path / "ranges.csv"
     with open(source, "w", newline="") as f:
         csv.writer(f).writerows(rows)
@@ -92,3 +93,37 @@ def test_names_map_to_ids_and_readings_without_sigma_are_averaged(tmp_path):
     assert data == ["0,10.0,2,1,range_m,3.1,,", "1,10.25,1,0,range_m,4.0,,"]
     run, _ = convert(tmp_path, rows, "--window", "0.25", "--nodes", "tag1=1,tag2=2")
     assert run.returncode == 2 and "node 'base' is not in --nodes" in run.stderr
+
+
+def test_the_default_is_an_asynchronous_log_that_track_follows_and_localize_bins_as_the_converter(tmp_path, cli):
+    readings = two_way_readings(2, 2.0, 50.0, 0.1)
+    run, log = convert(tmp_path, readings)
+    assert run.returncode == 0, run.stderr
+    assert "into an asynchronous log" in run.stdout
+    lines = [l for l in log.read_text().splitlines() if not l.startswith("#")]
+    assert lines[0] == "t_s,i,j,kind,value,los,sigma"
+    assert len(lines) - 1 == len(readings) - 1  # every reading, both directions
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(SCENARIO)
+    track = subprocess.run([cli, "track", log, "--scenario", scenario, "--rate", "2", "--process-noise", "0.05",
+                            "--out", tmp_path / "tracked", "--no-plots"], capture_output=True, text=True)
+    assert track.returncode == 0, track.stdout + track.stderr
+    with open(tmp_path / "tracked" / "estimates.csv") as f:
+        last = [r for r in csv.DictReader(f) if r["k"] == "3"]
+    assert len(last) == 4
+    for r in last:
+        x, y = TRUTH[int(r["uav"])]
+        assert math.hypot(float(r["x_m"]) - x, float(r["y_m"]) - y) < 0.25, r
+    # localize --window bins it as the converter's --window does: the same estimates.
+    estimates = []
+    for name, source, extra in (("binned", convert(tmp_path / "b", readings, "--window", "0.5")[1], []),
+                                ("windowed", log, ["--window", "0.5"])):
+        out = tmp_path / name
+        loc = subprocess.run([cli, "localize", source, "--scenario", scenario, "--out", out, "--no-plots", *extra],
+                             capture_output=True, text=True)
+        assert loc.returncode == 0, loc.stdout + loc.stderr
+        with open(out / "estimates.csv") as f:
+            estimates.append([(float(r["x_m"]), float(r["y_m"])) for r in csv.DictReader(f)])
+    assert len(estimates[0]) == len(estimates[1]) == 16
+    for a, b in zip(*estimates):
+        assert math.dist(a, b) < 1e-9
