@@ -3,7 +3,9 @@
 // estimates.csv and summary.json into --out, all or nothing.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <fstream>
+#include <numbers>
 #include <iterator>
 #include <memory>
 #include <optional>
@@ -37,8 +39,11 @@ std::string estimates_header(int dimension, bool crlb) {
                          ? "k,t_s,uav,x_m,y_m,cov_xx,cov_xy,cov_yy,sigma_major_m,sigma_minor_m,ellipse_angle_rad,unobservable"
                          : "k,t_s,uav,x_m,y_m,z_m,cov_xx,cov_xy,cov_yy,cov_xz,cov_yz,cov_zz,sigma_major_m,sigma_minor_m,"
                            "ellipse_angle_rad,unobservable") +
-         (crlb ? ",crlb_rmse_m\n" : "\n");
+         ",mirror_margin,ambiguous" + (crlb ? ",heading_bound_deg,crlb_rmse_m\n" : "\n");
 }
+
+/// A number of estimates.csv: empty where it is not a number, `inf` where unbounded.
+std::string cell(double x) { return std::isnan(x) ? std::string() : std::isinf(x) ? std::string("inf") : fmt::format("{}", x); }
 
 /// One epoch's rows of estimates.csv (positions in shortest round-trip form).
 void append_rows(const EpochEstimate& e, std::string& out) {
@@ -53,7 +58,8 @@ void append_rows(const EpochEstimate& e, std::string& out) {
     if (dim == 3) fmt::format_to(it, ",{},{},{}", c(0, 2), c(1, 2), c(2, 2));
     const Ellipse el = sigma_ellipse(c.topLeftCorner<2, 2>());
     fmt::format_to(it, ",{},{},{},{}", el.major_m, el.minor_m, el.angle_rad, e.unobservable ? 1 : 0);
-    if (e.crlb_rmse_m >= 0.0) fmt::format_to(it, ",{}", e.crlb_rmse_m);
+    fmt::format_to(it, ",{},{}", cell(e.mirror_margin), e.ambiguous ? 1 : 0);
+    if (e.crlb_rmse_m >= 0.0) fmt::format_to(it, ",{},{}", cell(e.heading_bound_rad * 180.0 / std::numbers::pi), e.crlb_rmse_m);
     out += '\n';
   }
 }
@@ -154,6 +160,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
       j["frame"] = "relative";
       j["epochs"] = summary.epochs;
       j["unobservable_epochs"] = summary.unobservable_epochs;
+      j["ambiguous_epochs"] = summary.ambiguous.size();
       if (log.asynchronous()) {
         j["asynchronous"] = {{"readings_lines", log.lines()},
                              {"window_s", a->window_s > 0.0 ? nlohmann::json(a->window_s) : nlohmann::json()}};
@@ -184,6 +191,14 @@ Command add_replay_command(CLI::App& app, bool ml) {
                                    : std::string("one epoch per time stamp"),
                  a->replay.rate_hz > 0.0 ? fmt::format("; {} estimates at {} Hz", summary.estimates, a->replay.rate_hz)
                                          : std::string());
+    if (!summary.ambiguous.empty()) {
+      const std::string ks = id_summary(summary.ambiguous);
+      fmt::print(stderr,
+                 "{}: warning: {} estimate(s) ambiguous, at k = {}: the mirror image across the frame's x-axis lies "
+                 "within {}σ, so which image is given rests on the estimator's start or prior, not on the readings "
+                 "(docs/model.md, \"Reflection ambiguity\")\n",
+                 a->log, summary.ambiguous.size(), ks.substr(ks.find(": ") + 2), kMirrorSigma);
+    }
     fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
                a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,
                summary.skipped_commands.count);

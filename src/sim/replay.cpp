@@ -49,6 +49,21 @@ Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance) {
   return e;
 }
 
+double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>& covariance) {
+  double margin = std::numeric_limits<double>::quiet_NaN();
+  if (estimate.rows() != 2) return margin;
+  for (std::size_t u = 0; u < covariance.size(); ++u) {
+    const Eigen::MatrixXd& p = covariance[u];
+    if (p.rows() != 2) continue;
+    const double det = p(0, 0) * p(1, 1) - p(0, 1) * p(0, 1);
+    if (!(det > 0.0)) continue;
+    const double y = estimate(1, static_cast<Eigen::Index>(u) + 1);
+    const double m = 2.0 * std::abs(y) * std::sqrt(p(0, 0) / det);  // √(Δᵀ P⁻¹ Δ), Δ = (0, −2y)
+    if (!(margin >= m)) margin = m;
+  }
+  return margin;
+}
+
 namespace {
 
 /// One replay (see the header): the estimator over the log's epochs, fed as ClosedLoop feeds
@@ -77,7 +92,7 @@ class Replay {
       if (ticking() && !first_) emit_ticks_before(epoch_.t_s);
       estimate();
       if (ticking()) newest_ = out_;
-      else on_epoch_(out_);
+      else emit(out_);
       first_ = false;
       previous_k_ = epoch_.k;
       previous_t_ = epoch_.t_s;
@@ -142,9 +157,21 @@ class Replay {
     if (crlb_) {
       const Measurements z = with_predicted_los(epoch_.z, out_.estimate, epoch_.frame, s_.obstacles);
       out_.crlb_rmse_m = anchor_free_crlb(out_.estimate, z.links, model_).rmse_m;
+      out_.heading_bound_rad = heading_bound_rad(out_.estimate, z.links, model_);
     }
+    flag_mirror(out_);
     ++summary_.epochs;
     summary_.unobservable_epochs += info.unobservable;
+  }
+
+  static void flag_mirror(EpochEstimate& e) {
+    e.mirror_margin = mirror_margin(e.estimate, e.covariance);
+    e.ambiguous = e.mirror_margin < kMirrorSigma;
+  }
+
+  void emit(const EpochEstimate& e) {
+    if (e.ambiguous) summary_.ambiguous.push_back(e.k);
+    on_epoch_(e);
   }
 
   /// The ticks t₀ + m / rate before `t`, each the newest estimate moved to its time: the
@@ -164,9 +191,10 @@ class Replay {
           if (c(d, d) > 0.0) c(d, d) += q2 * (tau - newest_.t_s);
         e.unobservable = e.unobservable || c.trace() > floor;
       }
+      flag_mirror(e);
       summary_.unobservable_estimates += e.unobservable;
       ++summary_.estimates;
-      on_epoch_(e);
+      emit(e);
       ++tick_;
     }
   }

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
+
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -125,6 +127,57 @@ TEST(SigmaEllipse, AxesAndAngleOfTheCovariance) {
   EXPECT_NEAR(e.minor_m, 1.0, 1e-12);
   EXPECT_NEAR(e.angle_rad, a, 1e-12);
   EXPECT_NEAR(sigma_ellipse(Eigen::Vector2d(1.0, 9.0).asDiagonal().toDenseMatrix()).angle_rad, std::numbers::pi / 2, 1e-12);
+}
+
+}  // namespace
+}  // namespace skein
+
+namespace skein {
+namespace {
+
+TEST(MirrorMargin, IsTheLargestUavDistanceToItsMirrorInItsOwnCovariance) {
+  Points est(2, 4);
+  est << 0, 3, 2, 1,
+         0, 0, 1, -0.1;
+  // UAV 2: P = diag(0.04, 0.25) → 2 |y| / σ_y = 2 · 1 / 0.5 = 4; UAV 3: 2 · 0.1 / 0.1 = 2.
+  std::vector<Eigen::MatrixXd> cov{Eigen::MatrixXd::Zero(2, 2), Eigen::Vector2d(0.04, 0.25).asDiagonal().toDenseMatrix(),
+                                   Eigen::Vector2d(1.0, 0.01).asDiagonal().toDenseMatrix()};
+  EXPECT_NEAR(mirror_margin(est, cov), 4.0, 1e-12);
+  // A correlated block: Δᵀ P⁻¹ Δ with Δ = (0, −2y).
+  cov[1] << 0.04, 0.03, 0.03, 0.25;
+  const Eigen::Vector2d d(0.0, -2.0);
+  EXPECT_NEAR(mirror_margin(est, cov), std::sqrt(d.dot(cov[1].inverse() * d)), 1e-12);
+  EXPECT_TRUE(std::isnan(mirror_margin(Points::Zero(3, 4), cov)));  // 3-D: not defined
+  EXPECT_TRUE(std::isnan(mirror_margin(est, {})));                   // no covariance
+}
+
+TEST(MirrorMargin, ASwarmAlongTheBaselineIsAmbiguousAndASpreadOneIsNot) {
+  // Range-only snapshots of four UAVs: along the user's baseline (y = ±0.1 m) the mirror image
+  // lies within 3σ (its margin 0.32σ); spread over ±3 m it does not (161σ).
+  for (const double y : {0.1, 3.0}) {
+    const Scenario s = parse_scenario("uavs: {count: 4}\nsensing:\n  model: ranging\n  ranging: {law: additive, "
+                                      "sigma_m: 0.05, sigma_per_m: 0}\n",
+                                      "<mirror>", ScenarioUse::replay);
+    Points truth(2, 5);
+    truth << 0, 4, 2, 6, 8,
+             0, 0, y, -y, y;
+    std::ostringstream text;
+    MeasurementLogWriter writer(text);
+    Received z;
+    for (int a = 0; a < 5; ++a)
+      for (int b = a + 1; b < 5; ++b) z.links.push_back({a, b, std::nullopt, std::nullopt});
+    z.range.resize(static_cast<Eigen::Index>(z.links.size()));
+    for (std::size_t l = 0; l < z.links.size(); ++l)
+      z.range[static_cast<Eigen::Index>(l)] = (truth.col(z.links[l].i) - truth.col(z.links[l].j)).norm();
+    writer.write(0, 0.0, z, 4.0, RelativeFrame{});
+    std::istringstream in(text.str());
+    MeasurementLogReader log(in, "mirror.csv", ReadingsModel::from(s));
+    const ReplaySummary summary = localize(s, log, nullptr, [&](const EpochEstimate& e) {
+      EXPECT_EQ(e.ambiguous, y < 1.0) << "y = " << y << ": margin " << e.mirror_margin;
+      EXPECT_GT(e.heading_bound_rad, 0.0);
+    });
+    EXPECT_EQ(summary.ambiguous.size(), y < 1.0 ? 1u : 0u);
+  }
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <functional>
 #include <iosfwd>
+#include <limits>
 #include <vector>
 
 #include "skein/core/frame.h"
@@ -59,11 +60,32 @@ struct EpochEstimate {
   /// localize(): the CRLB at the estimate, √(tr κ / N_u) [m] (bounds/crlb.h), its links' LOS
   /// predicted from the estimate; −1 for track().
   double crlb_rmse_m = -1.0;
+  /// localize(): the bound on the frame's heading at the estimate [rad] (heading_bound_rad,
+  /// bounds/crlb.h; +∞ where unbounded); −1 for track().
+  double heading_bound_rad = -1.0;
+  /// 2-D: how far the estimate's mirror image across the frame's x-axis (y → −y, which fits
+  /// range-only readings exactly as well) lies in the estimator's own covariance,
+  /// max_n √(Δ_nᵀ P_n⁻¹ Δ_n) over the UAVs n with an invertible block (Δ_n = (0, −2 y_n)): a
+  /// lower bound of the whole estimate's Mahalanobis distance to its mirror. NaN in 3-D or
+  /// without covariances.
+  double mirror_margin = std::numeric_limits<double>::quiet_NaN();
+  /// The mirror image lies within kMirrorSigma of the estimate (mirror_margin below it): the
+  /// estimator cannot tell the two apart, and which one it gives is its convention's or its
+  /// prior's (docs/model.md, "Reflection ambiguity").
+  bool ambiguous = false;
 };
+
+/// The margin below which an estimate counts as ambiguous (EpochEstimate::ambiguous) [σ].
+inline constexpr double kMirrorSigma = 3.0;
+
+/// EpochEstimate::mirror_margin of a D × (N+1) estimate and its UAVs' covariance blocks.
+double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>& covariance);
 
 struct ReplaySummary {
   long long epochs = 0;
   long long unobservable_epochs = 0;
+  /// The epochs (ticks, with a rate) whose estimate is ambiguous, by k.
+  std::vector<int> ambiguous;
   /// ReplayOptions::rate_hz: the estimates written at the ticks, and those unobservable (a
   /// UAV's variance beyond σ_max²).
   long long estimates = 0;
