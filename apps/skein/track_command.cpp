@@ -194,7 +194,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
     if (!summary.ambiguous.empty()) {
       const std::string ks = id_summary(summary.ambiguous);
       fmt::print(stderr,
-                 "{}: warning: {} estimate(s) ambiguous, at k = {}: the mirror image across the frame's x-axis lies "
+                 "{}: warning: {} estimate(s) ambiguous, at k = {}: the mirror image (y → −y; 3-D: z → −z) lies "
                  "within {}σ, so which image is given rests on the estimator's start or prior, not on the readings "
                  "(docs/model.md, \"Reflection ambiguity\")\n",
                  a->log, summary.ambiguous.size(), ks.substr(ks.find(": ") + 2), kMirrorSigma);

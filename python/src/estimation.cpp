@@ -358,7 +358,12 @@ void bind_logs(py::module_& m) {
           [](const EpochEstimate& e) { return covariances(e.covariance, e.estimate.rows()); },
           "Per UAV 1..N the D × D covariance, shape (N, D, D) (zero for known coordinates).")
       .def_readonly("unobservable", &EpochEstimate::unobservable, "Some UAV was not fixed by this epoch's links.")
-      .def_readonly("crlb_rmse_m", &EpochEstimate::crlb_rmse_m, "localize: the CRLB's RMSE at the estimate [m]; −1 for track.");
+      .def_readonly("crlb_rmse_m", &EpochEstimate::crlb_rmse_m, "localize: the CRLB's RMSE at the estimate [m]; −1 for track.")
+      .def_readonly("heading_bound_rad", &EpochEstimate::heading_bound_rad,
+                    "localize: the bound on the frame's heading at the estimate [rad] (inf: unbounded); −1 for track.")
+      .def_readonly("mirror_margin", &EpochEstimate::mirror_margin,
+                    "2-D: the mirror image's distance in the estimate's own covariance [σ]; NaN in 3-D.")
+      .def_readonly("ambiguous", &EpochEstimate::ambiguous, "The mirror image lies within 3σ (mirror_margin < 3).");
   m.def(
       "read_log",
       [](const Scenario& s, const std::filesystem::path& path, bool skip_bad) {
@@ -372,25 +377,48 @@ void bind_logs(py::module_& m) {
       py::arg("scenario"), py::arg("path"), py::arg("skip_bad") = false,
       "The epochs of a measurement log (docs/logs.md) for the scenario, as Epoch inputs of an estimator "
       "(commands empty). Raises InputError naming the file and line on a bad line (unless skip_bad).");
-  const auto replay = [](auto run) {
-    return [run](const Scenario& s, const std::filesystem::path& measurements,
-                 const std::optional<std::filesystem::path>& commands) {
-      MeasurementLogReader log(measurements, ReadingsModel::from(s));
-      std::unique_ptr<CommandLogReader> cmd;
-      if (commands) cmd = std::make_unique<CommandLogReader>(*commands, s.dimension, s.uav_count());
-      std::vector<EpochEstimate> out;
-      run(s, log, cmd.get(), [&](const EpochEstimate& e) { out.push_back(e); });
-      return out;
-    };
+  /// The estimates of `run` over a log read with `options` (and its optional command log).
+  const auto replay = [](const Scenario& s, const std::filesystem::path& measurements,
+                         const std::optional<std::filesystem::path>& commands, const LogReaderOptions& options,
+                         const auto& run) {
+    MeasurementLogReader log(measurements, ReadingsModel::from(s), options);
+    std::unique_ptr<CommandLogReader> cmd;
+    if (commands) cmd = std::make_unique<CommandLogReader>(*commands, s.dimension, s.uav_count());
+    std::vector<EpochEstimate> out;
+    run(log, cmd.get(), [&](const EpochEstimate& e) { out.push_back(e); });
+    return out;
   };
-  m.def("track_log", replay([](auto&&... a) { return track(a...); }), py::arg("scenario"), py::arg("measurements"),
-        py::arg("commands") = py::none(),
-        "The EKF over a measurement log and its optional command log (sim/replay.h track, `skein track`): one "
-        "EpochEstimate per epoch.");
-  m.def("localize_log", replay([](auto&&... a) { return localize(a...); }), py::arg("scenario"),
-        py::arg("measurements"), py::arg("commands") = py::none(),
-        "The snapshot ML localizer on each epoch of a measurement log (sim/replay.h localize, `skein localize`), "
-        "with the CRLB at each estimate: one EpochEstimate per epoch.");
+  m.def(
+      "track_log",
+      [replay](const Scenario& s, const std::filesystem::path& measurements,
+               const std::optional<std::filesystem::path>& commands, double window_s, double rate_hz,
+               double process_noise, double start_window_s) {
+        LogReaderOptions o;
+        o.window_s = window_s;
+        if (!s.launch_known) o.first_window_s = start_window_s;
+        ReplayOptions r;
+        r.rate_hz = rate_hz;
+        r.process_noise_m_per_sqrt_s = process_noise;
+        return replay(s, measurements, commands, o, [&](auto& log, auto* cmd, const auto& f) { track(s, log, cmd, f, r); });
+      },
+      py::arg("scenario"), py::arg("measurements"), py::arg("commands") = py::none(), py::kw_only(),
+      py::arg("window_s") = 0.0, py::arg("rate_hz") = 0.0,
+      py::arg("process_noise") = ReplayOptions{}.process_noise_m_per_sqrt_s, py::arg("start_window_s") = 0.5,
+      "The EKF over a measurement log and its optional command log (sim/replay.h track, `skein track`): one "
+      "EpochEstimate per epoch; an asynchronous log (version 3) per time stamp or in windows of window_s, with the "
+      "random walk of process_noise [m/√s] and, with rate_hz, one per tick.");
+  m.def(
+      "localize_log",
+      [replay](const Scenario& s, const std::filesystem::path& measurements,
+               const std::optional<std::filesystem::path>& commands, double window_s) {
+        LogReaderOptions o;
+        o.window_s = window_s;
+        return replay(s, measurements, commands, o, [&](auto& log, auto* cmd, const auto& f) { localize(s, log, cmd, f); });
+      },
+      py::arg("scenario"), py::arg("measurements"), py::arg("commands") = py::none(), py::kw_only(),
+      py::arg("window_s") = 0.0,
+      "The snapshot ML localizer on each epoch of a measurement log (sim/replay.h localize, `skein localize`), "
+      "with the CRLB at each estimate: one EpochEstimate per epoch; an asynchronous log in windows of window_s.");
 }
 
 }  // namespace

@@ -114,6 +114,13 @@ def test_the_default_is_an_asynchronous_log_that_track_follows_and_localize_bins
     for r in last:
         x, y = TRUTH[int(r["uav"])]
         assert math.hypot(float(r["x_m"]) - x, float(r["y_m"]) - y) < 0.25, r
+        assert r["ambiguous"] == "0" and float(r["mirror_margin"]) > 3.0
+    # The Python binding tracks it the same way.
+    import skein
+    ticks = skein.track_log(skein.load_scenario(scenario, replay=True), log, rate_hz=2, process_noise=0.05)
+    assert [e.k for e in ticks] == [0, 1, 2, 3]
+    for r in last:
+        assert math.dist(ticks[3].estimate[:, int(r["uav"])], (float(r["x_m"]), float(r["y_m"]))) < 1e-12
     # localize --window bins it as the converter's --window does: the same estimates.
     estimates = []
     for name, source, extra in (("binned", convert(tmp_path / "b", readings, "--window", "0.5")[1], []),

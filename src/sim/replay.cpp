@@ -1,5 +1,6 @@
 #include "skein/sim/replay.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <fmt/format.h>
 
@@ -51,14 +52,15 @@ Ellipse sigma_ellipse(const Eigen::Matrix2d& covariance) {
 
 double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>& covariance) {
   double margin = std::numeric_limits<double>::quiet_NaN();
-  if (estimate.rows() != 2) return margin;
+  const Eigen::Index d = estimate.rows();
   for (std::size_t u = 0; u < covariance.size(); ++u) {
     const Eigen::MatrixXd& p = covariance[u];
-    if (p.rows() != 2) continue;
-    const double det = p(0, 0) * p(1, 1) - p(0, 1) * p(0, 1);
-    if (!(det > 0.0)) continue;
-    const double y = estimate(1, static_cast<Eigen::Index>(u) + 1);
-    const double m = 2.0 * std::abs(y) * std::sqrt(p(0, 0) / det);  // √(Δᵀ P⁻¹ Δ), Δ = (0, −2y)
+    if (p.rows() != d || p.cols() != d) continue;
+    const Eigen::LLT<Eigen::MatrixXd> llt(p);
+    if (llt.info() != Eigen::Success || !(llt.matrixLLT().diagonal().minCoeff() > 0.0)) continue;
+    Eigen::VectorXd delta = Eigen::VectorXd::Zero(d);  // Δ = (0[, 0], −2 p_last)
+    delta[d - 1] = -2.0 * estimate(d - 1, static_cast<Eigen::Index>(u) + 1);
+    const double m = std::sqrt(delta.dot(llt.solve(delta)));
     if (!(margin >= m)) margin = m;
   }
   return margin;

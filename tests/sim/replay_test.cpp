@@ -147,8 +147,14 @@ TEST(MirrorMargin, IsTheLargestUavDistanceToItsMirrorInItsOwnCovariance) {
   cov[1] << 0.04, 0.03, 0.03, 0.25;
   const Eigen::Vector2d d(0.0, -2.0);
   EXPECT_NEAR(mirror_margin(est, cov), std::sqrt(d.dot(cov[1].inverse() * d)), 1e-12);
-  EXPECT_TRUE(std::isnan(mirror_margin(Points::Zero(3, 4), cov)));  // 3-D: not defined
-  EXPECT_TRUE(std::isnan(mirror_margin(est, {})));                   // no covariance
+  EXPECT_TRUE(std::isnan(mirror_margin(est, {})));  // no covariance
+  // 3-D: across the xy-plane; UAV 2's z known (its block singular) is skipped.
+  Points e3 = Points::Zero(3, 4);
+  e3(2, 2) = 0.5;
+  e3(2, 3) = 0.2;
+  std::vector<Eigen::MatrixXd> c3{Eigen::MatrixXd::Zero(3, 3), Eigen::Vector3d(0.1, 0.1, 0.0).asDiagonal().toDenseMatrix(),
+                                  Eigen::Vector3d(0.1, 0.1, 0.04).asDiagonal().toDenseMatrix()};
+  EXPECT_NEAR(mirror_margin(e3, c3), 2.0 * 0.2 / 0.2, 1e-12);
 }
 
 TEST(MirrorMargin, ASwarmAlongTheBaselineIsAmbiguousAndASpreadOneIsNot) {

@@ -63,11 +63,11 @@ struct EpochEstimate {
   /// localize(): the bound on the frame's heading at the estimate [rad] (heading_bound_rad,
   /// bounds/crlb.h; +∞ where unbounded); −1 for track().
   double heading_bound_rad = -1.0;
-  /// 2-D: how far the estimate's mirror image across the frame's x-axis (y → −y, which fits
-  /// range-only readings exactly as well) lies in the estimator's own covariance,
-  /// max_n √(Δ_nᵀ P_n⁻¹ Δ_n) over the UAVs n with an invertible block (Δ_n = (0, −2 y_n)): a
-  /// lower bound of the whole estimate's Mahalanobis distance to its mirror. NaN in 3-D or
-  /// without covariances.
+  /// How far the estimate's mirror image (2-D: across the frame's x-axis, y → −y; 3-D: across
+  /// its xy-plane, z → −z; either fits range-only readings exactly as well) lies in the
+  /// estimator's own covariance, max_n √(Δ_nᵀ P_n⁻¹ Δ_n) over the UAVs n with a positive
+  /// definite block (Δ_n = −2 × the last coordinate of n along that axis): a lower bound of the
+  /// whole estimate's Mahalanobis distance to its mirror. NaN without covariances.
   double mirror_margin = std::numeric_limits<double>::quiet_NaN();
   /// The mirror image lies within kMirrorSigma of the estimate (mirror_margin below it): the
   /// estimator cannot tell the two apart, and which one it gives is its convention's or its
