@@ -68,6 +68,60 @@ double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>&
 
 namespace {
 
+/// An asynchronous log's commands in time: row k (sent at its t_s) is a step spread evenly over
+/// its interval, until the next row's t_s (the last row: as long as the one before it; a lone
+/// row: `interval`), so that the motion over any [a, b] is the sum of each overlapping step
+/// times the fraction of its interval that [a, b] covers — the step itself over its whole
+/// interval.
+class CommandSchedule {
+ public:
+  CommandSchedule(CommandLogReader& log, int dimension, int uav_count, double interval)
+      : log_(log), dimension_(dimension), uav_count_(uav_count), interval_(interval) {
+    current_ = read();
+    next_ = current_ ? read() : std::nullopt;
+  }
+
+  /// The commanded motion over [a, b] into `steps` (D × N) and `user` (a walking user's own
+  /// step; empty without one).
+  void motion(double a, double b, Points& steps, std::optional<Vec>& user) {
+    steps.setZero(dimension_, uav_count_);
+    user.reset();
+    while (current_ && end() <= a) shift();
+    for (; current_ && current_->t_s < b; shift()) {
+      const double from = std::max(a, current_->t_s), to = std::min(b, end());
+      if (to > from) add(*current_, (to - from) / (end() - current_->t_s), steps, user);
+      if (end() >= b) break;
+    }
+  }
+
+ private:
+  std::optional<CommandEpoch> read() {
+    CommandEpoch c;
+    return log_.next(c) ? std::optional<CommandEpoch>(std::move(c)) : std::nullopt;
+  }
+  double end() const {
+    if (next_) return next_->t_s > current_->t_s ? next_->t_s : current_->t_s + interval_;
+    return current_->t_s + interval_;
+  }
+  void shift() {
+    if (next_ && next_->t_s > current_->t_s) interval_ = next_->t_s - current_->t_s;
+    current_ = std::move(next_);
+    next_ = current_ ? read() : std::nullopt;
+  }
+  static void add(const CommandEpoch& c, double fraction, Points& steps, std::optional<Vec>& user) {
+    steps += c.steps * fraction;
+    if (c.user_step) {
+      if (!user) user = Vec::Zero(c.user_step->size());
+      *user += *c.user_step * fraction;
+    }
+  }
+
+  CommandLogReader& log_;
+  int dimension_, uav_count_;
+  double interval_;
+  std::optional<CommandEpoch> current_, next_;
+};
+
 /// One replay (see the header): the estimator over the log's epochs, fed as ClosedLoop feeds
 /// it, the commands from the command log, an asynchronous log's estimates at the ticks.
 class Replay {
@@ -76,11 +130,7 @@ class Replay {
          const ReplayOptions& options, const std::function<void(const EpochEstimate&)>& on_epoch)
       : s_(s), estimator_(estimator), crlb_(crlb), log_(log), commands_(commands), options_(options),
         on_epoch_(on_epoch), model_(SensorModel::from(s.sensing)), sent_end_(commands == nullptr) {
-    if (log.asynchronous() && commands)
-      throw InputError(log.source(), "",
-                       "a command log with an asynchronous measurement log (version 3): the random walk of "
-                       "ReplayOptions::process_noise_m_per_sqrt_s is the motion model there; replay without "
-                       "--commands");
+    if (log.asynchronous() && commands) schedule_.emplace(*commands, s.dimension, s.uav_count(), s.control.dt);
     if (options.rate_hz > 0.0 && !log.asynchronous())
       throw InputError(log.source(), "",
                        "a rate of estimates is for an asynchronous log (version 3); a log of epochs gets one "
@@ -121,9 +171,18 @@ class Replay {
     }
   }
 
-  /// The commands sent after the previous epoch: its row set, or zero steps.
+  /// The commands sent after the previous epoch: its row set, or zero steps; an asynchronous
+  /// log's, the commanded motion since the previous epoch's time.
   void take_commands() {
     if (first_ || !commands_) return;
+    if (schedule_) {
+      Points steps;
+      std::optional<Vec> user;
+      schedule_->motion(previous_t_, epoch_.t_s, steps, user);
+      epoch_.commands = std::move(steps);
+      epoch_.user_motion = std::move(user);
+      return;
+    }
     while (!sent_end_ && (!sent_read_ || sent_.k < previous_k_)) {
       sent_read_ = commands_->next(sent_);
       sent_end_ = !sent_read_;
@@ -216,6 +275,7 @@ class Replay {
   EpochEstimate newest_;  ///< ticking: the newest epoch's estimate
   CommandEpoch sent_;
   bool sent_read_ = false, sent_end_ = true;
+  std::optional<CommandSchedule> schedule_;  ///< an asynchronous log's commands
   bool first_ = true;
   int previous_k_ = 0;
   double previous_t_ = 0.0;

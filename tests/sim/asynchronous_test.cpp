@@ -1,7 +1,8 @@
 // Asynchronous readings (sim/twr.h, io/measurement_log.h version 3, sim/replay.h): a swarm's
 // sequential two-way ranging written as an asynchronous log, tracked in time order with the
-// random-walk motion model and read back at a rate of estimates; its errors against the truth
-// at each tick, and their consistency with the covariance the tracker claims (NEES).
+// random-walk motion model (and the commands, when a command log is given) and read back at a
+// rate of estimates; its errors against the truth at each tick, and their consistency with the
+// covariance the tracker claims (NEES).
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
@@ -129,6 +130,60 @@ TEST(AsynchronousTrack, EachExchangeIsAReadingAndTheEstimatesComeAtTheRate) {
   const AsyncRun r = track_twr(1, 3.0, 0.3);
   EXPECT_EQ(r.readings, kPairs * 25 * 3);
   EXPECT_EQ(r.ticks, 30);
+}
+
+/// The last tick's RMS error over the UAVs 2..N of a swarm whose UAVs n ≥ 2 fly straight at
+/// 0.3 m/s (the user and UAV 1 hover), tracked with q = 0.02 m/√s from its TWR log, with the
+/// command log of its steps (10 Hz) or without.
+double straight_flight_error(bool with_commands) {
+  const Scenario s = twr_scenario();
+  const SensorModel model = SensorModel::from(s.sensing);
+  const Points world = s.with_user(s.start);
+  const Points launch = relative_frame(world)->to_relative(world);
+  Points velocity = Points::Zero(2, s.uav_count());
+  for (int n = 2; n <= s.uav_count(); ++n)
+    velocity.col(n - 1) = 0.3 * Eigen::Vector2d(std::cos(n), std::sin(n));
+  const auto truth = [&](double t) {
+    Points p = launch;
+    p.rightCols(s.uav_count()) += velocity * t;
+    return p;
+  };
+  std::ostringstream text, sent;
+  LogWriterOptions wo;
+  wo.asynchronous = true;
+  MeasurementLogWriter writer(text, wo);
+  CommandLogWriter commands(sent);
+  for (int k = 0; k < 30; ++k) commands.write(k, 0.1 * k, Points(velocity * 0.1));
+  std::mt19937_64 rng(5);
+  TwrOptions twr;
+  twr.duration_s = 3.0;
+  std::vector<Reading> one(1);
+  simulate_twr(model, {}, truth, s.uav_count() + 1, twr, rng, [&](double t, const Reading& r) {
+    one[0] = r;
+    writer.write(0, t, one);
+  });
+  std::istringstream in(text.str()), cin(sent.str());
+  MeasurementLogReader log(in, "twr.csv", ReadingsModel::from(s));
+  CommandLogReader command_log(cin, "commands.csv", s.dimension, s.uav_count());
+  ReplayOptions options;
+  options.rate_hz = 10.0;
+  options.process_noise_m_per_sqrt_s = 0.02;
+  double error = 0.0;
+  track(s, log, with_commands ? &command_log : nullptr, [&](const EpochEstimate& e) {
+    const Points p = truth(e.t_s);
+    double sum = 0.0;
+    for (int n = 2; n <= s.uav_count(); ++n) sum += (e.estimate.col(n) - p.col(n)).squaredNorm();
+    error = std::sqrt(sum / (s.uav_count() - 1));
+  }, options);
+  return error;
+}
+
+// With the commands the last tick's error was 0.020 m; without them 0.187 m (a random walk of
+// 0.02 m/√s does not follow 0.3 m/s).
+TEST(AsynchronousTrack, TheCommandsMoveTheUavsBetweenReadings) {
+  const double with = straight_flight_error(true), without = straight_flight_error(false);
+  EXPECT_LT(with, 0.05);
+  EXPECT_GT(without, 2.0 * with) << with << " m with the commands";
 }
 
 TEST(AsynchronousTrackMonteCarlo, TheTrackerIsConsistentAndNearThePosteriorBound) {

@@ -111,8 +111,10 @@ EstimatorInput estimator_input(const Epoch& epoch);
 /// The EKF over `log`'s epochs (see the header); `commands` may be null. Calls `on_epoch` per
 /// epoch (per tick with `options.rate_hz`). An asynchronous log's epochs are its time stamps (or
 /// windows, LogReaderOptions::window_s) in time order, each UAV moving as the random walk of
-/// `options` between them; a command log is refused with it. Throws InputError from the
-/// readers, std::runtime_error if an estimate is not finite.
+/// `options` between them plus, with a command log, the part of each command's step that the
+/// time since the previous epoch covers (a row's step spread evenly until the next row's t_s;
+/// the last row's interval the one before it, a lone row's control.dt). Throws InputError
+/// from the readers, std::runtime_error if an estimate is not finite.
 ReplaySummary track(const Scenario& scenario, MeasurementLogReader& log, CommandLogReader* commands,
                     const std::function<void(const EpochEstimate&)>& on_epoch, const ReplayOptions& options = {});
 
