@@ -78,6 +78,38 @@ Scenario replay_scenario(const std::string& file, EstimatorKind estimator) {
   return s;
 }
 
+/// What a replay says when it is done: how an asynchronous log was read, the ambiguous
+/// estimates, the counts.
+void print_summary(const TrackArgs& a, bool ml, const MeasurementLogReader& log, const ReplaySummary& summary) {
+  if (log.asynchronous())
+    fmt::print("{}: an asynchronous log, {}{}\n", a.log,
+               a.window_s > 0.0 ? fmt::format("binned into epochs of {} s from its first reading (each pair's ranges "
+                                              "in a window merged into their inverse-variance mean)",
+                                              a.window_s)
+                                : std::string("one epoch per time stamp"),
+               a.replay.rate_hz > 0.0 ? fmt::format("; {} estimates at {} Hz", summary.estimates, a.replay.rate_hz)
+                                      : std::string());
+  if (!summary.ambiguous.empty()) {
+    const std::string ks = id_summary(summary.ambiguous);
+    fmt::print(stderr,
+               "{}: warning: {} estimate(s) ambiguous, at k = {}: the mirror image (y → −y; 3-D: z → −z) lies "
+               "within {}σ, so which image is given rests on the estimator's start or prior, not on the readings "
+               "(docs/model.md, \"Reflection ambiguity\")\n",
+               a.log, summary.ambiguous.size(), ks.substr(ks.find(": ") + 2), kMirrorSigma);
+  }
+  const bool ticks = log.asynchronous() && !ml && a.replay.rate_hz > 0.0;
+  if (log.asynchronous() && !ml) {
+    fmt::print("{}: {} updates tracked, {} estimates written, {} of them unobservable; ", a.log, summary.epochs,
+               ticks ? summary.estimates : summary.epochs,
+               ticks ? summary.unobservable_estimates : summary.unobservable_epochs);
+  } else {
+    fmt::print("{}: {} epochs {}, {} unobservable; ", a.log, summary.epochs, ml ? "localized" : "tracked",
+               summary.unobservable_epochs);
+  }
+  fmt::print("{} bad measurement line(s) and {} bad command line(s) skipped\n", summary.skipped_measurements.count,
+             summary.skipped_commands.count);
+}
+
 }  // namespace
 
 Command add_replay_command(CLI::App& app, bool ml) {
@@ -183,25 +215,7 @@ Command add_replay_command(CLI::App& app, bool ml) {
         plot_flight(dir / "flight.csv", s, fmt::format("{} (track, EKF)", fs::path(a->log).filename().string()));
       }
     });
-    if (log.asynchronous())
-      fmt::print("{}: an asynchronous log, {}{}\n", a->log,
-                 a->window_s > 0.0 ? fmt::format("binned into epochs of {} s from its first reading (each pair's ranges "
-                                                 "in a window merged into their inverse-variance mean)",
-                                                 a->window_s)
-                                   : std::string("one epoch per time stamp"),
-                 a->replay.rate_hz > 0.0 ? fmt::format("; {} estimates at {} Hz", summary.estimates, a->replay.rate_hz)
-                                         : std::string());
-    if (!summary.ambiguous.empty()) {
-      const std::string ks = id_summary(summary.ambiguous);
-      fmt::print(stderr,
-                 "{}: warning: {} estimate(s) ambiguous, at k = {}: the mirror image (y → −y; 3-D: z → −z) lies "
-                 "within {}σ, so which image is given rests on the estimator's start or prior, not on the readings "
-                 "(docs/model.md, \"Reflection ambiguity\")\n",
-                 a->log, summary.ambiguous.size(), ks.substr(ks.find(": ") + 2), kMirrorSigma);
-    }
-    fmt::print("{}: {} epochs {}, {} unobservable; {} bad measurement line(s) and {} bad command line(s) skipped\n",
-               a->log, summary.epochs, ml ? "localized" : "tracked", summary.unobservable_epochs, summary.skipped_measurements.count,
-               summary.skipped_commands.count);
+    print_summary(*a, ml, log, summary);
     fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
     return kSuccess;
   };

@@ -220,9 +220,20 @@ class Replay {
       out_.crlb_rmse_m = anchor_free_crlb(out_.estimate, z.links, model_).rmse_m;
       out_.heading_bound_rad = heading_bound_rad(out_.estimate, z.links, model_);
     }
+    // An asynchronous log's update holds a reading or a few, which fix no UAV on their own: its
+    // estimate is unobservable where the covariance says so.
+    if (log_.asynchronous()) out_.unobservable = beyond_floor(out_.covariance);
     flag_mirror(out_);
     ++summary_.epochs;
-    summary_.unobservable_epochs += info.unobservable;
+    summary_.unobservable_epochs += out_.unobservable;
+  }
+
+  /// Some UAV's variance exceeds σ_max² (the estimators' information floor).
+  static bool beyond_floor(const std::vector<Eigen::MatrixXd>& covariance) {
+    const double floor = CrlbOptions{}.sigma_max_m * CrlbOptions{}.sigma_max_m;
+    for (const Eigen::MatrixXd& c : covariance)
+      if (c.size() > 0 && c.trace() > floor) return true;
+    return false;
   }
 
   static void flag_mirror(EpochEstimate& e) {
@@ -237,21 +248,18 @@ class Replay {
 
   /// The ticks t₀ + m / rate before `t`, each the newest estimate moved to its time: the
   /// random walk grows each unknown coordinate's variance by q² (τ − t_e); a tick counts as
-  /// unobservable where a UAV's variance exceeds σ_max² (the estimators' information floor).
+  /// unobservable where a UAV's variance exceeds σ_max² (beyond_floor).
   void emit_ticks_before(double t) {
     const double q2 = options_.process_noise_m_per_sqrt_s * options_.process_noise_m_per_sqrt_s;
-    const double floor = CrlbOptions{}.sigma_max_m * CrlbOptions{}.sigma_max_m;
     if (!first_tick_) first_tick_ = newest_.t_s;
     for (double tau = tick_time(); tau < t; tau = tick_time()) {
       EpochEstimate e = newest_;
       e.k = static_cast<int>(tick_);
       e.t_s = tau;
-      e.unobservable = false;
-      for (Eigen::MatrixXd& c : e.covariance) {
+      for (Eigen::MatrixXd& c : e.covariance)
         for (Eigen::Index d = 0; d < c.rows(); ++d)
           if (c(d, d) > 0.0) c(d, d) += q2 * (tau - newest_.t_s);
-        e.unobservable = e.unobservable || c.trace() > floor;
-      }
+      e.unobservable = beyond_floor(e.covariance);
       flag_mirror(e);
       summary_.unobservable_estimates += e.unobservable;
       ++summary_.estimates;
