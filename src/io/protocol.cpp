@@ -354,6 +354,8 @@ std::string write_epoch_reply(const EpochReply& r) {
   j["k"] = r.k;
   j["t_s"] = r.t_s;
   j["unobservable"] = r.unobservable;
+  j["mirror_margin"] = std::isnan(r.mirror_margin) ? Json(nullptr) : Json(r.mirror_margin);
+  j["ambiguous"] = r.ambiguous;
   Json uavs = Json::array();
   for (Eigen::Index i = 1; i < r.estimate.cols(); ++i) {
     Json u{{"id", i}, {"position", array_of(r.estimate.col(i))}};

@@ -11,6 +11,7 @@
 #include "skein/io/measurement_log.h"
 #include "skein/io/readings.h"
 #include "skein/sim/central_unit.h"
+#include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
 
 namespace skein {
@@ -181,6 +182,8 @@ std::string Session::State::epoch_reply(const EpochMessage& m, std::string_view 
     }
     r.covariance.push_back(central.estimator()->node_covariance(i));
   }
+  r.mirror_margin = mirror_margin(estimate, r.covariance);
+  r.ambiguous = r.mirror_margin < kMirrorSigma;
   ++counters.epochs;
   last_k = m.k;
   last_request.assign(text);

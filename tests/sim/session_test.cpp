@@ -12,6 +12,7 @@
 
 #include "sim/swarm_messages.h"
 #include "skein/io/scenario.h"
+#include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
 #include "test_util.h"
 
@@ -41,6 +42,8 @@ void expect_served_flight_is_the_closed_loop(const Scenario& s) {
     ASSERT_EQ(reply.at("type"), "estimate") << reply.dump();
     ASSERT_EQ(reply.at("k"), loop.k());
     ASSERT_EQ(test::reply_columns(reply, "position", d), loop.estimate().rightCols(n)) << "k = " << loop.k();
+    ASSERT_TRUE(reply.at("mirror_margin").is_number()) << reply.dump();
+    EXPECT_EQ(reply.at("ambiguous").get<bool>(), reply.at("mirror_margin").get<double>() < kMirrorSigma);
     for (int i = 1; i <= n; ++i) {
       served_error += (swarm.truth().col(i) - s.target.col(i - 1)).norm();
       loop_error += (loop.truth().col(i) - s.target.col(i - 1)).norm();

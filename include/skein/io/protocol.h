@@ -21,6 +21,7 @@
 // "message k=K" once k is known) and the field ("readings[2].kind"); the readings' contents
 // (ids, values, pairs) are the epoch conversion's to judge (io/readings.h).
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -98,6 +99,10 @@ struct EpochReply {
   std::optional<Points> step_world;         ///< the same in the map, when the client gave a pose
   std::vector<std::pair<int, int>> silent;  ///< (UAV, epochs without a reading), epochs ≥ 1
   bool unobservable = false;
+  /// The estimate's mirror image's distance in its own covariance [σ] (sim/replay.h,
+  /// mirror_margin; NaN: written null), and whether that is below 3σ.
+  double mirror_margin = std::numeric_limits<double>::quiet_NaN();
+  bool ambiguous = false;
   std::vector<std::string> warnings;
 };
 
