@@ -129,7 +129,8 @@ def main():
         estimation = float(np.sqrt(np.mean(np.sum((estimate[:, 1:] - rel[:, 2:]) ** 2, axis=0))))
         if k % args.every == 0 or k == args.epochs - 1:
             silent = ", silent " + str(reply["silent"]) if reply["silent"] else ""
-            print(f"k={k:5d}  formation error {error:8.3f} m  estimation RMSE {estimation:7.3f} m{silent}")
+            ambiguous = ", ambiguous (mirror image within 3σ)" if reply.get("ambiguous") else ""
+            print(f"k={k:5d}  formation error {error:8.3f} m  estimation RMSE {estimation:7.3f} m{silent}{ambiguous}")
         steps = np.array([u["step_world"] for u in reply["uavs"]]).T
         world[:, 1:] += steps + noise["actuation_m"] * rng.standard_normal(steps.shape)
     bye = ask({"skein": 1, "type": "bye"})
