@@ -110,6 +110,113 @@ void print_summary(const TrackArgs& a, bool ml, const MeasurementLogReader& log,
              summary.skipped_commands.count);
 }
 
+/// The command's options into `a`.
+void add_replay_options(CLI::App* cmd, TrackArgs& a, bool ml, const char* name) {
+  cmd->add_option("log", a.log, "measurement log (CSV, docs/logs.md)")->required();
+  cmd->add_option("--scenario", a.scenario, "scenario YAML file (swarm, sensing, obstacles)")->required();
+  cmd->add_option("--commands", a.commands, "command log (the steps sent after each epoch); without it the UAVs are "
+                                            "taken to hold");
+  cmd->add_option("--out", a.out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
+  cmd->add_flag("--skip-bad", a.skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
+  cmd->add_flag("--no-plots", a.no_plots, "no estimates.png (no matplotlib needed)");
+  cmd->add_option("--window", a.window_s,
+                  "an asynchronous log (version 3): epochs of this many seconds from its first reading, each pair's "
+                  "ranges in a window merged into their inverse-variance mean (docs/logs.md)")
+      ->check(CLI::PositiveNumber);
+  if (ml) return;
+  cmd->add_option("--rate", a.replay.rate_hz,
+                  "an asynchronous log: estimates at this rate [Hz] from its first reading (default: one per "
+                  "epoch, i.e. per time stamp)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--start-window", a.start_window_s,
+                  "an asynchronous log replayed without a launch formation (uavs.count): the tracker starts from "
+                  "the snapshot ML over its first this many seconds")
+      ->default_val(a.start_window_s)
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--process-noise", a.replay.process_noise_m_per_sqrt_s,
+                  "an asynchronous log: each UAV's random walk between readings [m/sqrt(s)]")
+      ->default_val(a.replay.process_noise_m_per_sqrt_s)
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--animate", a.animate,
+                fmt::format("the tracked flight as a film: flight.csv and flight.gif ({} fps; flight.mp4 too when "
+                            "ffmpeg is on PATH; needs python3-matplotlib and python3-pil)", kFilmFps));
+  cmd->add_option("--animate-every", a.animate_every,
+                  fmt::format("a film frame every N epochs (k a multiple of N), and the last one (default: at most "
+                              "{} frames, evenly spaced)", kFilmFrames + 2))
+      ->check(CLI::PositiveNumber);
+}
+
+/// summary.json of a replay (cli.md).
+nlohmann::json summary_json(const TrackArgs& a, bool ml, const Scenario& s, const MeasurementLogReader& log,
+                            const ReplaySummary& summary) {
+  nlohmann::json j;
+  j["log"] = a.log;
+  j["commands"] = a.commands.empty() ? nlohmann::json() : nlohmann::json(a.commands);
+  j["scenario"] = s.name;
+  j["estimator"] = ml ? "ml" : "ekf";
+  j["frame"] = "relative";
+  j["epochs"] = summary.epochs;
+  j["unobservable_epochs"] = summary.unobservable_epochs;
+  j["ambiguous_epochs"] = summary.ambiguous.size();
+  if (log.asynchronous()) {
+    j["asynchronous"] = {{"readings_lines", log.lines()},
+                         {"window_s", a.window_s > 0.0 ? nlohmann::json(a.window_s) : nlohmann::json()}};
+    if (!ml) {
+      j["asynchronous"]["process_noise_m_per_sqrt_s"] = a.replay.process_noise_m_per_sqrt_s;
+      j["asynchronous"]["rate_hz"] = a.replay.rate_hz > 0.0 ? nlohmann::json(a.replay.rate_hz) : nlohmann::json();
+      j["estimates"] = summary.estimates;
+      j["unobservable_estimates"] = summary.unobservable_estimates;
+    }
+  }
+  j["skipped_lines"] = {{"measurements", skipped_json(summary.skipped_measurements)},
+                        {"commands", skipped_json(summary.skipped_commands)}};
+  return j;
+}
+
+/// `skein track` (ml: `localize`) as `a` asks it.
+int run_replay(const TrackArgs& a, bool ml, const char* name) {
+  const Scenario s = replay_scenario(a.scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
+  LogReaderOptions options;
+  options.skip_bad = a.skip_bad;
+  options.window_s = a.window_s;
+  if (!ml && !s.launch_known) options.first_window_s = a.start_window_s;
+  MeasurementLogReader log(fs::path(a.log), ReadingsModel::from(s), options);
+  std::optional<CommandLogReader> commands;
+  if (!a.commands.empty()) commands.emplace(fs::path(a.commands), s.dimension, s.uav_count(), options);
+  const fs::path out = a.out.empty() ? fs::path("out") / (std::string(name) + "-" + fs::path(a.log).stem().string()) : fs::path(a.out);
+  ReplaySummary summary;
+  write_all_or_nothing(out, [&](const fs::path& dir) {
+    const fs::path file = dir / "estimates.csv";
+    std::ofstream csv(file, std::ios::binary);
+    std::string rows = estimates_header(s.dimension, ml);
+    FilmFrames film(a.animate_every);
+    const auto add = [&](const EpochEstimate& e) {
+      append_rows(e, rows);
+      if (a.animate) film.add(e.k, flight_rows(e, s));
+      if (rows.size() > (1u << 16)) {
+        csv << rows;
+        rows.clear();
+      }
+    };
+    CommandLogReader* sent = commands ? &*commands : nullptr;
+    summary = ml ? localize(s, log, sent, add) : track(s, log, sent, add, a.replay);
+    csv << rows;
+    csv.close();
+    if (!csv) throw std::runtime_error(fmt::format("cannot write {}", file.string()));
+    write_text(dir / "summary.json", summary_json(a, ml, s, log, summary).dump(2) + "\n");
+    if (!a.no_plots)
+      run_plot("localize", {file.string(), (dir / "estimates.png").string(), "--title",
+                            fmt::format("{} ({}): {} epochs", fs::path(a.log).filename().string(), name, summary.epochs)});
+    if (a.animate) {
+      write_text(dir / "flight.csv", film.csv(s.dimension));
+      plot_flight(dir / "flight.csv", s, fmt::format("{} (track, EKF)", fs::path(a.log).filename().string()));
+    }
+  });
+  print_summary(a, ml, log, summary);
+  fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
+  return kSuccess;
+}
+
 }  // namespace
 
 Command add_replay_command(CLI::App& app, bool ml) {
@@ -122,103 +229,8 @@ Command add_replay_command(CLI::App& app, bool ml) {
                : "The EKF over a measurement log (docs/logs.md): estimates.csv (per epoch and UAV: position, "
                  "covariance, 1-sigma ellipse), summary.json and estimates.png (--animate: flight.csv/gif/mp4) into "
                  "--out, all or nothing.");
-  cmd->add_option("log", a->log, "measurement log (CSV, docs/logs.md)")->required();
-  cmd->add_option("--scenario", a->scenario, "scenario YAML file (swarm, sensing, obstacles)")->required();
-  cmd->add_option("--commands", a->commands, "command log (the steps sent after each epoch); without it the UAVs are "
-                                             "taken to hold");
-  cmd->add_option("--out", a->out, fmt::format("output directory (default: out/{}-<log file stem>)", name));
-  cmd->add_flag("--skip-bad", a->skip_bad, "skip bad lines (counted in summary.json) instead of refusing the log");
-  cmd->add_flag("--no-plots", a->no_plots, "no estimates.png (no matplotlib needed)");
-  cmd->add_option("--window", a->window_s,
-                  "an asynchronous log (version 3): epochs of this many seconds from its first reading, each pair's "
-                  "ranges in a window merged into their inverse-variance mean (docs/logs.md)")
-      ->check(CLI::PositiveNumber);
-  if (!ml) {
-    cmd->add_option("--rate", a->replay.rate_hz,
-                    "an asynchronous log: estimates at this rate [Hz] from its first reading (default: one per "
-                    "epoch, i.e. per time stamp)")
-        ->check(CLI::PositiveNumber);
-    cmd->add_option("--start-window", a->start_window_s,
-                    "an asynchronous log replayed without a launch formation (uavs.count): the tracker starts from "
-                    "the snapshot ML over its first this many seconds")
-        ->default_val(a->start_window_s)
-        ->check(CLI::PositiveNumber);
-    cmd->add_option("--process-noise", a->replay.process_noise_m_per_sqrt_s,
-                    "an asynchronous log: each UAV's random walk between readings [m/sqrt(s)]")
-        ->default_val(a->replay.process_noise_m_per_sqrt_s)
-        ->check(CLI::PositiveNumber);
-    cmd->add_flag("--animate", a->animate,
-                  fmt::format("the tracked flight as a film: flight.csv and flight.gif ({} fps; flight.mp4 too when "
-                              "ffmpeg is on PATH; needs python3-matplotlib and python3-pil)", kFilmFps));
-    cmd->add_option("--animate-every", a->animate_every,
-                    fmt::format("a film frame every N epochs (k a multiple of N), and the last one (default: at most "
-                                "{} frames, evenly spaced)", kFilmFrames + 2))
-        ->check(CLI::PositiveNumber);
-  }
-  return [a, ml, name]() -> int {
-    const Scenario s = replay_scenario(a->scenario, ml ? EstimatorKind::ml : EstimatorKind::ekf);
-    LogReaderOptions options;
-    options.skip_bad = a->skip_bad;
-    options.window_s = a->window_s;
-    if (!ml && !s.launch_known) options.first_window_s = a->start_window_s;
-    MeasurementLogReader log(fs::path(a->log), ReadingsModel::from(s), options);
-    std::optional<CommandLogReader> commands;
-    if (!a->commands.empty()) commands.emplace(fs::path(a->commands), s.dimension, s.uav_count(), options);
-    const fs::path out = a->out.empty() ? fs::path("out") / (std::string(name) + "-" + fs::path(a->log).stem().string()) : fs::path(a->out);
-    ReplaySummary summary;
-    write_all_or_nothing(out, [&](const fs::path& dir) {
-      const fs::path file = dir / "estimates.csv";
-      std::ofstream csv(file, std::ios::binary);
-      std::string rows = estimates_header(s.dimension, ml);
-      FilmFrames film(a->animate_every);
-      const auto add = [&](const EpochEstimate& e) {
-        append_rows(e, rows);
-        if (a->animate) film.add(e.k, flight_rows(e, s));
-        if (rows.size() > (1u << 16)) {
-          csv << rows;
-          rows.clear();
-        }
-      };
-      CommandLogReader* sent = commands ? &*commands : nullptr;
-      summary = ml ? localize(s, log, sent, add) : track(s, log, sent, add, a->replay);
-      csv << rows;
-      csv.close();
-      if (!csv) throw std::runtime_error(fmt::format("cannot write {}", file.string()));
-      nlohmann::json j;
-      j["log"] = a->log;
-      j["commands"] = a->commands.empty() ? nlohmann::json() : nlohmann::json(a->commands);
-      j["scenario"] = s.name;
-      j["estimator"] = ml ? "ml" : "ekf";
-      j["frame"] = "relative";
-      j["epochs"] = summary.epochs;
-      j["unobservable_epochs"] = summary.unobservable_epochs;
-      j["ambiguous_epochs"] = summary.ambiguous.size();
-      if (log.asynchronous()) {
-        j["asynchronous"] = {{"readings_lines", log.lines()},
-                             {"window_s", a->window_s > 0.0 ? nlohmann::json(a->window_s) : nlohmann::json()}};
-        if (!ml) {
-          j["asynchronous"]["process_noise_m_per_sqrt_s"] = a->replay.process_noise_m_per_sqrt_s;
-          j["asynchronous"]["rate_hz"] = a->replay.rate_hz > 0.0 ? nlohmann::json(a->replay.rate_hz) : nlohmann::json();
-          j["estimates"] = summary.estimates;
-          j["unobservable_estimates"] = summary.unobservable_estimates;
-        }
-      }
-      j["skipped_lines"] = {{"measurements", skipped_json(summary.skipped_measurements)},
-                            {"commands", skipped_json(summary.skipped_commands)}};
-      write_text(dir / "summary.json", j.dump(2) + "\n");
-      if (!a->no_plots)
-        run_plot("localize", {file.string(), (dir / "estimates.png").string(), "--title",
-                              fmt::format("{} ({}): {} epochs", fs::path(a->log).filename().string(), name,
-                                          summary.epochs)});
-      if (a->animate) {
-        write_text(dir / "flight.csv", film.csv(s.dimension));
-        plot_flight(dir / "flight.csv", s, fmt::format("{} (track, EKF)", fs::path(a->log).filename().string()));
-      }
-    });
-    print_summary(*a, ml, log, summary);
-    fmt::print("wrote {}\n", fs::absolute(out).lexically_normal().string());
-    return kSuccess;
-  };
+  add_replay_options(cmd, *a, ml, name);
+  return [a, ml, name]() -> int { return run_replay(*a, ml, name); };
 }
 
 Command add_track_command(CLI::App& app) { return add_replay_command(app, false); }

@@ -115,7 +115,27 @@ struct Session::State {
   }
 
   std::string epoch_reply(const EpochMessage& m, std::string_view text);
+  /// The reply's silent UAVs (counted), covariances and reflection ambiguity.
+  void report_uavs(const Received& z, EpochReply& r);
 };
+
+void Session::State::report_uavs(const Received& z, EpochReply& r) {
+  const int n = scenario.uav_count();
+  std::vector<char> heard(static_cast<std::size_t>(n) + 1, 0);
+  for (const ReceivedLink& l : z.links) heard[static_cast<std::size_t>(l.i)] = heard[static_cast<std::size_t>(l.j)] = 1;
+  r.covariance.reserve(static_cast<std::size_t>(n));
+  for (int i = 1; i <= n; ++i) {
+    int& s = silent[static_cast<std::size_t>(i - 1)];
+    s = heard[static_cast<std::size_t>(i)] ? 0 : s + 1;
+    if (s > 0) {
+      r.silent.emplace_back(i, s);
+      ++counters.silent_uav_epochs;
+    }
+    r.covariance.push_back(central.estimator()->node_covariance(i));
+  }
+  r.mirror_margin = mirror_margin(r.estimate, r.covariance);
+  r.ambiguous = r.mirror_margin < kMirrorSigma;
+}
 
 std::string Session::State::epoch_reply(const EpochMessage& m, std::string_view text) {
   const std::string source = message_source(m.k);
@@ -169,21 +189,7 @@ std::string Session::State::epoch_reply(const EpochMessage& m, std::string_view 
   const Points& u = central.command(estimate, epoch.frame, proximity, &stats);
   r.step = *central.commands();
   if (pose_given) r.step_world = u;
-  const int n = scenario.uav_count();
-  std::vector<char> heard(static_cast<std::size_t>(n) + 1, 0);
-  for (const ReceivedLink& l : epoch.z.links) heard[static_cast<std::size_t>(l.i)] = heard[static_cast<std::size_t>(l.j)] = 1;
-  r.covariance.reserve(static_cast<std::size_t>(n));
-  for (int i = 1; i <= n; ++i) {
-    int& s = silent[static_cast<std::size_t>(i - 1)];
-    s = heard[static_cast<std::size_t>(i)] ? 0 : s + 1;
-    if (s > 0) {
-      r.silent.emplace_back(i, s);
-      ++counters.silent_uav_epochs;
-    }
-    r.covariance.push_back(central.estimator()->node_covariance(i));
-  }
-  r.mirror_margin = mirror_margin(estimate, r.covariance);
-  r.ambiguous = r.mirror_margin < kMirrorSigma;
+  report_uavs(epoch.z, r);
   ++counters.epochs;
   last_k = m.k;
   last_request.assign(text);
