@@ -218,8 +218,7 @@ class WindowMerge {
     const Reading& r = l.r;
     const bool valid = r.i >= 0 && r.i <= nodes && r.j >= 0 && r.j <= nodes;
     const bool averaged = r.kind == ReadingKind::range_m || r.kind == ReadingKind::rss_dbm || r.kind == ReadingKind::baseline_m;
-    const bool pose = !averaged && r.kind != ReadingKind::azimuth_deg && r.kind != ReadingKind::azimuth_rad &&
-                      r.kind != ReadingKind::elevation_deg && r.kind != ReadingKind::elevation_rad;
+    const bool pose = is_pose_kind(r.kind);
     if (!valid || (!averaged && !pose)) {
       merged_.push_back({l, 0.0, 0.0, 0.0, 0, false});
       return std::nullopt;
@@ -294,7 +293,7 @@ struct MeasurementLogReader::State {
         lines(std::make_unique<LineReader>(in, o.max_line_bytes)), assembler(std::move(model)) {}
 
   bool timed() const { return version == 3; }
-  std::size_t fields() const { return version == 1 ? 7 : version == 2 ? kMeasurementFields : 7; }
+  std::size_t fields() const { return version == 2 ? kMeasurementFields : 7; }
   const char* header() const {
     return version == 1 ? kMeasurementLogVersion1Header : version == 2 ? kMeasurementLogHeader : kMeasurementLogVersion3Header;
   }
@@ -490,7 +489,7 @@ struct MeasurementLogReader::State {
     merge.clear();
     const int nodes = assembler.model().uav_count;
     do {
-      if (l.t != *last_t && window_of(l.t) != k) {
+      if (window_of(l.t) != k) {
         pending = l;
         break;
       }

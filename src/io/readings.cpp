@@ -27,7 +27,6 @@ constexpr double kAxisTolerance = 1e-6;
 constexpr long long kDensePairs = 1 << 20;
 
 /// The pose kinds in the order of State::pose (origin x, y, z; axis x x, y, z; axis y x, y, z).
-bool is_pose(ReadingKind k) { return k >= ReadingKind::origin_x_m; }
 int pose_slot(ReadingKind k) { return static_cast<int>(k) - static_cast<int>(ReadingKind::origin_x_m); }
 bool is_range(ReadingKind k) { return k == ReadingKind::range_m || k == ReadingKind::rss_dbm; }
 bool is_azimuth(ReadingKind k) { return k == ReadingKind::azimuth_deg || k == ReadingKind::azimuth_rad; }
@@ -48,6 +47,8 @@ ReadingProblem problem(std::size_t index, std::string key, std::string message) 
 }  // namespace
 
 const char* to_string(ReadingKind kind) { return kKindNames[static_cast<std::size_t>(kind)]; }
+
+bool is_pose_kind(ReadingKind kind) { return kind >= ReadingKind::origin_x_m; }
 
 std::optional<ReadingKind> parse_reading_kind(std::string_view name) {
   for (std::size_t n = 0; n < kKindNames.size(); ++n)
@@ -105,8 +106,13 @@ struct Pair {
   std::size_t first = 0;              ///< index of its first reading
   std::vector<std::size_t> readings;  ///< indices of its readings (for dropping)
 };
+/// The pair's member a range, azimuth or elevation reading fills.
+inline std::optional<double> Pair::*pair_slot(ReadingKind kind) {
+  return is_range(kind) ? &Pair::range : is_azimuth(kind) ? &Pair::azimuth : &Pair::elevation;
+}
 }  // namespace assembler_internal
 using assembler_internal::Pair;
+using assembler_internal::pair_slot;
 
 struct EpochAssembler::State {
   ReadingsModel model;
@@ -163,6 +169,8 @@ struct EpochAssembler::State {
   }
 
   // The steps of finish().
+  /// The refusal of `r` as a duplicate of what the epoch holds; empty when its slot is free.
+  std::optional<std::string> duplicate(const Reading& r) const;
   using Report = std::function<void(std::size_t first, std::string message, const std::vector<std::size_t>& indices)>;
   static constexpr std::size_t kLeftOut = static_cast<std::size_t>(-1);  ///< Pair::first of a pair left out
   /// Reports each pair that lacks a kind the model measures and marks it left out; the count of the others.
@@ -411,7 +419,7 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
                      fmt::format("unknown node id {}: expected 0 (the user) or a UAV 1..{}", id, n));
   if (m.dimension == 2 && is_3d_only(r.kind))
     return problem(index, "kind", fmt::format("{} is a 3-D reading; the scenario is 2-D", kind));
-  if (is_pose(r.kind)) {
+  if (is_pose_kind(r.kind)) {
     if (r.i != 0 || r.j != 0)
       return problem(index, "i", fmt::format("a pose row ({}) is on (i, j) = (0, 0), got ({}, {})", kind, r.i, r.j));
   } else if (r.i == r.j) {
@@ -429,7 +437,7 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
   if ((is_azimuth(r.kind) || is_elevation(r.kind)) && m.model == SensingModel::ranging)
     return problem(index, "kind",
                    fmt::format("a {} reading, but the scenario measures ranges only (sensing.model: ranging)", kind));
-  if (r.los && (is_pose(r.kind) || r.kind == ReadingKind::baseline_m))
+  if (r.los && (is_pose_kind(r.kind) || r.kind == ReadingKind::baseline_m))
     return problem(index, "los", fmt::format("a {} row carries no LOS flag; expected an empty los", kind));
   if (r.sigma) {
     if (r.kind != ReadingKind::range_m)
@@ -445,18 +453,34 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
 
 }  // namespace
 
+/// What the open epoch already holds of `r`'s slot — its pose row, the baseline, its pair's
+/// range, azimuth or elevation — as the refusal of a duplicate; empty when the slot is free.
+/// `r`'s ids must be valid (check()).
+std::optional<std::string> EpochAssembler::State::duplicate(const Reading& r) const {
+  if (is_pose_kind(r.kind)) {
+    if (!(pose_given & (1u << pose_slot(r.kind)))) return std::nullopt;
+    return fmt::format("duplicate pose row: {} already given in epoch k = {}", to_string(r.kind), k);
+  }
+  if (r.kind == ReadingKind::baseline_m) {
+    if (!baseline) return std::nullopt;
+    return fmt::format("duplicate baseline_m in epoch k = {}", k);
+  }
+  if (is_range(r.kind) && model.model == SensingModel::bearing) {  // the (0, 1) range: the baseline's fallback
+    if (!range01) return std::nullopt;
+    return fmt::format("duplicate pair: (0, 1) already carries a range in epoch k = {}", k);
+  }
+  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
+  const int found = find(a, b);
+  if (found < 0 || !(pairs[static_cast<std::size_t>(found)].*pair_slot(r.kind))) return std::nullopt;
+  const char* what = is_range(r.kind) ? "a range" : is_azimuth(r.kind) ? "an azimuth" : "an elevation";
+  return fmt::format("duplicate pair: ({}, {}) already carries {} in epoch k = {}", a, b, what, k);
+}
+
 bool EpochAssembler::holds(const Reading& r) const {
   const State& s = *state_;
   const int n = s.model.uav_count;
   if (r.i < 0 || r.i > n || r.j < 0 || r.j > n) return false;  // add() refuses it
-  if (is_pose(r.kind)) return (s.pose_given & (1u << pose_slot(r.kind))) != 0;
-  if (r.kind == ReadingKind::baseline_m) return s.baseline.has_value();
-  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
-  if (is_range(r.kind) && s.model.model == SensingModel::bearing && a == 0 && b == 1) return s.range01.has_value();
-  const int found = s.find(a, b);
-  if (found < 0) return false;
-  const Pair& pair = s.pairs[static_cast<std::size_t>(found)];
-  return is_range(r.kind) ? pair.range.has_value() : is_azimuth(r.kind) ? pair.azimuth.has_value() : pair.elevation.has_value();
+  return s.duplicate(r).has_value();
 }
 
 std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
@@ -466,46 +490,34 @@ std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
   if (auto p = check(r, s.model, index)) return p;
   double value = 0.0;
   if (auto p = checked_value(r, s.model, index, value)) return p;
-  if (is_pose(r.kind)) {
+  if (auto d = s.duplicate(r)) return problem(index, "kind", std::move(*d));
+  if (is_pose_kind(r.kind)) {
     const int slot = pose_slot(r.kind);
-    const unsigned bit = 1u << slot;
-    if (s.pose_given & bit)
-      return problem(index, "kind",
-                     fmt::format("duplicate pose row: {} already given in epoch k = {}", to_string(r.kind), s.k));
-    s.pose_given |= bit;
+    s.pose_given |= 1u << slot;
     s.pose[static_cast<std::size_t>(slot)] = r.value;
     s.pose_index[static_cast<std::size_t>(slot)] = index;
     return std::nullopt;
   }
   if (r.kind == ReadingKind::baseline_m) {
-    if (s.baseline)
-      return problem(index, "kind", fmt::format("duplicate baseline_m in epoch k = {}", s.k));
     s.baseline = value;
     s.baseline_index = index;
     return std::nullopt;
   }
-  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
   if (is_range(r.kind) && s.model.model == SensingModel::bearing) {  // the (0, 1) range: the baseline's fallback
-    if (s.range01)
-      return problem(index, "kind", fmt::format("duplicate pair: (0, 1) already carries a range in epoch k = {}", s.k));
     s.range01 = value;
     s.range01_index = index;
     return std::nullopt;
   }
+  const int a = std::min(r.i, r.j), b = std::max(r.i, r.j);
   const int found = s.find(a, b);
   Pair* pair = found >= 0 ? &s.pairs[static_cast<std::size_t>(found)] : nullptr;
-  std::optional<double> Pair::*slot = is_range(r.kind) ? &Pair::range : is_azimuth(r.kind) ? &Pair::azimuth : &Pair::elevation;
-  const char* what = is_range(r.kind) ? "a range" : is_azimuth(r.kind) ? "an azimuth" : "an elevation";
-  if (pair && (pair->*slot))
-    return problem(index, "kind",
-                   fmt::format("duplicate pair: ({}, {}) already carries {} in epoch k = {}", a, b, what, s.k));
   if (pair && r.los && pair->los && *pair->los != *r.los)
     return problem(index, "los",
                    fmt::format("conflicting LOS flags: the pair ({}, {}) is reported {} by another reading of "
                                "epoch k = {}",
                                a, b, *pair->los ? "LOS" : "NLOS", s.k));
   if (!pair) pair = &s.new_pair(a, b, index);
-  pair->*slot = value;
+  pair->*pair_slot(r.kind) = value;
   if (r.los) pair->los = r.los;
   if (r.sigma) pair->sigma = r.sigma;
   pair->readings.push_back(index);

@@ -77,6 +77,8 @@ const char* to_string(ReadingKind kind);
 std::optional<ReadingKind> parse_reading_kind(std::string_view name);
 /// Every kind's name, comma-separated (for "expected one of …" messages).
 const std::string& reading_kind_names();
+/// Whether `kind` is a pose row (origin_*_m, axis_*_*, on the pair (0, 0)).
+bool is_pose_kind(ReadingKind kind);
 
 /// One reading of one epoch (see the header).
 struct Reading {
