@@ -110,18 +110,20 @@ Vec vector_of(Element v, int dimension, const std::string& source, const std::st
   return out;
 }
 
-constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sigma"};
+constexpr const char* kReadingFields[] = {"i", "j", "kind", "value", "los", "sigma", "t_s"};
 
-/// Row `index` of an epoch's readings; its key ("readings[4].kind") is made only for an error.
-Reading reading_of(Element row, const std::string& source, std::size_t index) {
+/// Row `index` of an epoch's readings into `r` and, when the row gives one, its own time into
+/// `t_s` (NaN: none); its key ("readings[4].kind") is made only for an error.
+void reading_of(Element row, const std::string& source, std::size_t index, Reading& r, double& t_s) {
   auto key = [&] { return fmt::format("readings[{}]", index); };
-  std::array<Element, 7> e;
-  const int size = entries<6>(row, e);
-  if (size < 4 || size > 6)
-    bad(source, key(), fmt::format("expected a row [i, j, kind, value, los, sigma] (los and sigma optional), got {}",
-                                   array_shape(row)));
+  std::array<Element, 8> e;
+  const int size = entries<7>(row, e);
+  if (size < 4 || size > 7)
+    bad(source, key(),
+        fmt::format("expected a row [i, j, kind, value, los, sigma, t_s] (los, sigma and t_s optional), got {}",
+                    array_shape(row)));
   auto field = [&](int f) { return fmt::format("{}.{}", key(), kReadingFields[f]); };
-  Reading r;
+  r = Reading{};
   // Ids outside 0..N are the conversion's to report; only an integer is required here.
   const long long wide = std::numeric_limits<int>::max();
   r.i = integer(e[0], source, [&] { return field(0); }, -wide, wide);
@@ -148,11 +150,12 @@ Reading reading_of(Element row, const std::string& source, std::size_t index) {
       bad(source, field(4), fmt::format("expected true, false, \"los\", \"nlos\" or null, got {}", shown(los)));
     }
   }
-  if (size == 6 && e[5].type() != Type::NULL_VALUE) {  // its domain is the conversion's to check
+  if (size >= 6 && e[5].type() != Type::NULL_VALUE) {  // its domain is the conversion's to check
     if (!is_number(e[5])) bad(source, field(5), fmt::format("expected a number [m] or null, got {}", type_name(e[5])));
     r.sigma = e[5].get_double().value_unsafe();
   }
-  return r;
+  t_s = std::numeric_limits<double>::quiet_NaN();
+  if (size == 7 && e[6].type() != Type::NULL_VALUE) t_s = finite_number(e[6], source, [&] { return field(6); });
 }
 
 /// The value of `key` in `object`, if present.
@@ -238,10 +241,20 @@ EpochMessage epoch_of(simdjson::dom::object m, int dimension, int uav_count) {
   const Element rows = required(m, "readings", source, "an array of [i, j, kind, value, los, sigma] rows");
   if (rows.type() != Type::ARRAY) bad(source, "readings", fmt::format("expected an array, got {}", type_name(rows)));
   const simdjson::dom::array array = rows.get_array().value_unsafe();
-  e.readings.reserve(array.size());
-  for (Element row : array) e.readings.push_back(reading_of(row, source, e.readings.size()));
+  e.readings.resize(array.size());
+  std::size_t index = 0;
+  double t = 0.0;
+  for (Element row : array) {
+    reading_of(row, source, index, e.readings[index], t);
+    if (!std::isnan(t)) {
+      if (e.times.empty()) e.times.assign(array.size(), e.t_s);
+      e.times[index] = t;
+    }
+    ++index;
+  }
   e.reading_rows = e.readings.size();
   if (const auto pose = member(m, "pose")) pose_readings(*pose, dimension, source, e.readings);
+  if (!e.times.empty()) e.times.resize(e.readings.size(), e.t_s);
   if (const auto motion = member(m, "user_motion")) e.user_motion = vector_of(*motion, dimension, source, "user_motion");
   if (const auto p = member(m, "proximity")) proximity_rows(*p, dimension, uav_count, source, e.proximity);
   return e;
@@ -299,10 +312,13 @@ std::string write_epoch_message(const EpochMessage& m) {
   j["k"] = m.k;
   j["t_s"] = m.t_s;
   Json rows = Json::array();
-  for (const Reading& r : m.readings) {
+  for (std::size_t n = 0; n < m.readings.size(); ++n) {
+    const Reading& r = m.readings[n];
     Json row{r.i, r.j, to_string(r.kind), std::isfinite(r.value) ? Json(r.value) : Json(nullptr)};
     row.push_back(r.los ? Json(*r.los) : Json(nullptr));
-    if (r.sigma) row.push_back(std::isfinite(*r.sigma) ? Json(*r.sigma) : Json(nullptr));
+    const bool timed = n < m.times.size();
+    if (r.sigma || timed) row.push_back(r.sigma && std::isfinite(*r.sigma) ? Json(*r.sigma) : Json(nullptr));
+    if (timed) row.push_back(m.times[n]);
     rows.push_back(std::move(row));
   }
   j["readings"] = std::move(rows);

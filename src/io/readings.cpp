@@ -135,6 +135,19 @@ struct EpochAssembler::State {
   double carried_baseline = 0.0;         ///< the baseline of the previous epoch (or the launch)
   RelativeFrame carried_frame;           ///< the pose of the previous epoch (or the launch)
 
+  /// Opens epoch k at t_s with no reading yet.
+  void start(int epoch, double t) {
+    open = true;
+    any_epoch = true;
+    k = epoch;
+    t_s = t;
+    count = 0;
+    clear_pairs();
+    baseline.reset();
+    range01.reset();
+    pose_given = 0;
+  }
+
   long long key(int a, int b) const { return static_cast<long long>(a) * (model.uav_count + 1) + b; }
   int find(int a, int b) const {
     if (!dense.empty()) return dense[static_cast<std::size_t>(key(a, b))];
@@ -324,15 +337,19 @@ std::optional<ReadingProblem> EpochAssembler::begin(int k, double t_s) {
                    fmt::format("time going backwards: t_s = {} after {} of epoch k = {}; expected t_s "
                                "non-decreasing",
                                t_s, s.t_s, s.k));
-  s.open = true;
-  s.any_epoch = true;
-  s.k = k;
-  s.t_s = t_s;
-  s.count = 0;
-  s.clear_pairs();
-  s.baseline.reset();
-  s.range01.reset();
-  s.pose_given = 0;
+  s.start(k, t_s);
+  return std::nullopt;
+}
+
+std::optional<ReadingProblem> EpochAssembler::begin_part(double t_s) {
+  State& s = *state_;
+  if (!s.any_epoch) return problem(0, "t_s", "a part of an epoch before any epoch began");
+  if (!(t_s >= s.t_s))
+    return problem(0, "t_s",
+                   fmt::format("time going backwards: t_s = {} after {} within epoch k = {}; expected t_s "
+                               "non-decreasing",
+                               t_s, s.t_s, s.k));
+  s.start(s.k, t_s);
   return std::nullopt;
 }
 

@@ -1,5 +1,6 @@
 #include "skein/sim/central_unit.h"
 
+#include <cmath>
 #include <stdexcept>
 #include <utility>
 
@@ -23,6 +24,7 @@ CentralUnit::CentralUnit(const Scenario& s, std::unique_ptr<Estimator> estimator
       nominal_(s.dimension, s.uav_count()) {
   require_resolved_reference(s, "CentralUnit");
   step_m_ = controller_->options().step_m;
+  actuation_noise_m_ = s.control.actuation_noise_m;
 }
 
 CentralUnit::~CentralUnit() = default;
@@ -31,13 +33,35 @@ CentralUnit& CentralUnit::operator=(CentralUnit&&) noexcept = default;
 
 void CentralUnit::reset(const Points& launch) {
   if (estimator_) estimator_->reset(launch);
+  estimate_ = launch;
   commanded_ = false;
 }
 
 const Points& CentralUnit::estimate(const Received& z, const Points& known, const RelativeFrame& frame,
-                                    const Vec* user_motion, EstimateInfo* info) {
+                                    const Vec* user_motion, EstimateInfo* info, EpochPart part) {
   if (!estimator_) throw std::logic_error("CentralUnit::estimate: no estimator");
-  EstimatorInput in{z, known, frame, commands(), commanded_ ? user_motion : nullptr};
+  const Vec* motion = commanded_ ? user_motion : nullptr;
+  if (part.first && part.fraction == 1.0) {
+    EstimatorInput in{z, known, frame, commands(), motion};
+    estimate_ = estimator_->estimate(in, info);
+    return estimate_;
+  }
+  const Eigen::Index d = known.rows();
+  if (part.first) turn_.setIdentity(d, d);
+  EstimatorInput in{z, known, frame, nullptr, nullptr, actuation_noise_m_ * std::sqrt(part.fraction)};
+  if (commanded_) {
+    part_steps_.noalias() = part.fraction * (turn_ * commands_);
+    in.commands = &part_steps_;
+    if (motion) {
+      part_motion_.noalias() = part.fraction * (turn_ * *motion);
+      in.user_motion = &part_motion_;
+    }
+    // The frame this part's prediction turns to: UAV 1's commanded place (predict_positions).
+    before_ = estimate_;
+    before_.rightCols(uav_count_) += part_steps_;
+    if (in.user_motion) before_.col(0) += part_motion_;
+    if (const auto turned = relative_frame(before_)) turn_ = turned->rotation * turn_;
+  }
   estimate_ = estimator_->estimate(in, info);
   return estimate_;
 }

@@ -66,6 +66,13 @@ double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>&
   return margin;
 }
 
+bool variance_beyond_floor(const std::vector<Eigen::MatrixXd>& covariance) {
+  const double floor = CrlbOptions{}.sigma_max_m * CrlbOptions{}.sigma_max_m;
+  for (const Eigen::MatrixXd& c : covariance)
+    if (c.size() > 0 && c.trace() > floor) return true;
+  return false;
+}
+
 namespace {
 
 /// An asynchronous log's commands in time: row k (sent at its t_s) is a step spread evenly over
@@ -222,18 +229,10 @@ class Replay {
     }
     // An asynchronous log's update holds a reading or a few, which fix no UAV on their own: its
     // estimate is unobservable where the covariance says so.
-    if (log_.asynchronous()) out_.unobservable = beyond_floor(out_.covariance);
+    if (log_.asynchronous()) out_.unobservable = variance_beyond_floor(out_.covariance);
     flag_mirror(out_);
     ++summary_.epochs;
     summary_.unobservable_epochs += out_.unobservable;
-  }
-
-  /// Some UAV's variance exceeds σ_max² (the estimators' information floor).
-  static bool beyond_floor(const std::vector<Eigen::MatrixXd>& covariance) {
-    const double floor = CrlbOptions{}.sigma_max_m * CrlbOptions{}.sigma_max_m;
-    for (const Eigen::MatrixXd& c : covariance)
-      if (c.size() > 0 && c.trace() > floor) return true;
-    return false;
   }
 
   static void flag_mirror(EpochEstimate& e) {
@@ -259,7 +258,7 @@ class Replay {
       for (Eigen::MatrixXd& c : e.covariance)
         for (Eigen::Index d = 0; d < c.rows(); ++d)
           if (c(d, d) > 0.0) c(d, d) += q2 * (tau - newest_.t_s);
-      e.unobservable = beyond_floor(e.covariance);
+      e.unobservable = variance_beyond_floor(e.covariance);
       flag_mirror(e);
       summary_.unobservable_estimates += e.unobservable;
       ++summary_.estimates;

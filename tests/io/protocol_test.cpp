@@ -53,6 +53,16 @@ TEST(Protocol, AnEpochWrittenReadsBackToItsReadings) {
   ASSERT_EQ(back.epoch.proximity.size(), 1u);
   EXPECT_EQ(back.epoch.proximity[0].id, 3);
   EXPECT_EQ(back.epoch.proximity[0].position, sent.proximity[0].position);
+  EXPECT_TRUE(back.epoch.times.empty());
+  // The readings' own times, bit for bit; a row without one (null) is at the epoch's t_s.
+  sent.times = {0.61, 0.6499999999999999, 0.7};
+  std::string text = write_epoch_message(sent);
+  const Message timed = parse_message(text, 2, 4);
+  EXPECT_EQ(timed.epoch.times, sent.times);
+  const std::size_t last = text.rfind(",0.7]");
+  ASSERT_NE(last, std::string::npos) << text;
+  text.replace(last, 5, ",null]");
+  EXPECT_EQ(parse_message(text, 2, 4).epoch.times, sent.times);
 }
 
 TEST(Protocol, WhatIsNotAMessageIsRefusedNamingTheKey) {
@@ -63,7 +73,8 @@ TEST(Protocol, WhatIsNotAMessageIsRefusedNamingTheKey) {
       {R"({"skein":1,"type":"epoch","k":0,"t_s":1e999,"readings":[]})", "message: expected a JSON object (not valid JSON)"},
       {"\xff", "(not valid JSON)"},
       {epoch + R"([1,2,"range_m",3.0,null,0.1]]})", ""},
-      {epoch + R"([1,2,"range_m",3.0,null,0.1,7]]})", "message k=0: readings[0]: expected a row [i, j, kind, value, los, sigma]"},
+      {epoch + R"([1,2,"range_m",3.0,null,0.1,0,7]]})", "message k=0: readings[0]: expected a row [i, j, kind, value, los, sigma, t_s]"},
+      {epoch + R"([1,2,"range_m",3.0,null,0.1,"now"]]})", "message k=0: readings[0].t_s: expected a number"},
       {epoch + R"([1,2,"range_m",3.0],[1,2,[3],3.0]]})", "message k=0: readings[1].kind: expected a kind name, got array"},
       {epoch + R"([1,2,"range_m",3.0,"often"]]})", R"(readings[0].los: expected true, false, "los", "nlos" or null, got "often")"},
       {epoch + R"([18446744073709551615,2,"range_m",3.0]]})", "readings[0].i: expected an integer in [-2147483647, 2147483647], got 18446744073709551615"},

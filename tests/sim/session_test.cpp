@@ -5,12 +5,17 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <filesystem>
+#include <fstream>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <unistd.h>
 
 #include "sim/swarm_messages.h"
+#include "skein/io/measurement_log.h"
 #include "skein/io/scenario.h"
 #include "skein/sim/replay.h"
 #include "skein/sim/simulator.h"
@@ -134,7 +139,7 @@ TEST(Session, MalformedMessagesGetAnErrorNamingTheField) {
       {row({2, 1, "range_m", "3"}), ".value: expected a number (null for NaN), got string"},
       {row({2, 1, "range_m", 3.0, "maybe"}), ".los: expected true, false"},
       {row({2, 1, "range_m", 3.0, nullptr, "wide"}), ".sigma: expected a number [m] or null, got string"},
-      {row({2, 1, "range_m", 3.0, nullptr, 0.1, 7}), "expected a row [i, j, kind, value, los, sigma]"},
+      {row({2, 1, "range_m", 3.0, nullptr, 0.1, 0.0, 7}), "expected a row [i, j, kind, value, los, sigma, t_s]"},
       {with("user_motion", Json::array({0.1})), "message k=0: user_motion: expected an array of 2 numbers"},
       {with("proximity", Json::array({Json::array({10, 0.0, 0.0})})), "message k=0: proximity[0].id: expected an integer in [0, 9]"},
       {with("proximity", Json::array({Json::array({1, 0.0, 0.0}), Json::array({1, 0.0, 0.0})})), "proximity[1].id: node 1 given twice"},
@@ -239,6 +244,190 @@ TEST(Session, SilentUavIsCarriedWithGrowingCovariance) {
   EXPECT_GT(own.back(), own[own.size() - 21]);
   EXPECT_GT(own.back(), *std::min_element(own.begin(), own.end()));
   EXPECT_EQ(silent.counters().silent_uav_epochs, 60);
+}
+
+/// The NLOS scenario with a UWB radio (additive law, σ = `sigma_m`), the EKF, no actuation
+/// noise: what a test of the readings' own times needs to see the motion within an epoch.
+Scenario uwb_ekf(double sigma_m) {
+  Scenario s = nlos_ekf();
+  s.sensing.ranging.law = RangingLaw::additive;
+  s.sensing.ranging.sigma_m = sigma_m;
+  s.sensing.ranging.sigma_per_m = 0.0;
+  s.control.actuation_noise_m = 0.0;
+  return s;
+}
+
+/// `message` with each range row of a UAV pair given its own time: the rows in turn at
+/// t₀ + (r + 1)/R · Δt over the R such rows, the range remeasured there on the world moved
+/// linearly from `before` to `after` (+ N(0, σ²)); the other rows (the user's links, the
+/// baseline, the pose) at the epoch's t_s. `times` false: the same values without times.
+Json timed_message(Json message, const Points& before, const Points& after, double dt, double sigma,
+                   std::mt19937_64& rng, bool times) {
+  const double t = message.at("t_s").get<double>();
+  std::normal_distribution<double> noise(0.0, sigma);
+  Json& rows = message.at("readings");
+  std::size_t count = 0;
+  for (const Json& row : rows) count += row[2] == "range_m" && row[0] != 0 && row[1] != 0;
+  std::size_t r = 0;
+  for (Json& row : rows) {
+    while (row.size() < 6) row.push_back(nullptr);
+    const bool moving = row[2] == "range_m" && row[0] != 0 && row[1] != 0;
+    const double f = moving ? static_cast<double>(++r) / static_cast<double>(count) : 1.0;
+    if (moving) {
+      const Points w = before + f * (after - before);
+      row[3] = (w.col(row[0].get<int>()) - w.col(row[1].get<int>())).norm() + noise(rng);
+    }
+    if (times) row.push_back(t - dt + f * dt);
+  }
+  return message;
+}
+
+// Readings that all carry the epoch's own time are the epoch without times: the same replies,
+// bit for bit.
+TEST(Session, ReadingsAtTheEpochsOwnTimeAreTheEpoch) {
+  Scenario s = nlos_ekf();
+  s.simulation.steps = 40;
+  Swarm swarm(s, 0);
+  Session plain(s), timed(s);
+  for (int k = 0; k <= s.simulation.steps; ++k) {
+    const Json m = Json::parse(test::swarm_epoch_message(swarm, s.control.dt));
+    Json t = m;
+    for (Json& row : t.at("readings")) {
+      while (row.size() < 6) row.push_back(nullptr);
+      row.push_back(m.at("t_s"));
+    }
+    const std::string a = plain.handle(m.dump()), b = timed.handle(t.dump());
+    ASSERT_EQ(a, b) << "k = " << k;
+    swarm.move(test::reply_columns(Json::parse(a), "step_world", s.dimension));
+  }
+}
+
+// A UWB swarm whose pairs range one after another through each interval: with the readings'
+// own times the server tracks the motion within the epoch; the same values given the epoch's
+// time mislay it by up to a step.
+TEST(Session, ReadingsSpreadOverTheIntervalAreTrackedAtTheirTimes) {
+  const double sigma = 0.01;
+  Scenario s = uwb_ekf(sigma);
+  s.simulation.steps = 150;
+  Swarm swarm(s, 0);
+  Session timed(s), untimed(s);
+  std::mt19937_64 rng(7);
+  Points before = swarm.world();
+  double timed_sq = 0.0, untimed_sq = 0.0, count = 0.0;
+  for (int k = 0; k <= s.simulation.steps; ++k) {
+    const Json m = Json::parse(test::swarm_epoch_message(swarm, s.control.dt));
+    std::mt19937_64 same = rng;
+    const Json a = Json::parse(timed.handle(timed_message(m, before, swarm.world(), s.control.dt, sigma, rng, true).dump()));
+    const Json b = Json::parse(untimed.handle(timed_message(m, before, swarm.world(), s.control.dt, sigma, same, false).dump()));
+    ASSERT_EQ(a.at("type"), "estimate") << a.dump();
+    ASSERT_EQ(b.at("type"), "estimate") << b.dump();
+    EXPECT_TRUE(a.at("warnings").empty()) << a.dump();
+    if (k >= 20) {
+      const Points truth = swarm.truth().rightCols(s.uav_count());
+      timed_sq += (test::reply_columns(a, "position", s.dimension) - truth).squaredNorm();
+      untimed_sq += (test::reply_columns(b, "position", s.dimension) - truth).squaredNorm();
+      count += s.uav_count();
+    }
+    before = swarm.world();
+    swarm.move(test::reply_columns(a, "step_world", s.dimension));
+  }
+  const double timed_rmse = std::sqrt(timed_sq / count), untimed_rmse = std::sqrt(untimed_sq / count);
+  RecordProperty("timed_rmse_m", std::to_string(timed_rmse));
+  RecordProperty("untimed_rmse_m", std::to_string(untimed_rmse));
+  EXPECT_LT(timed_rmse, 0.5 * untimed_rmse) << timed_rmse << " vs " << untimed_rmse;
+  EXPECT_LT(timed_rmse, 3.0 * sigma);
+}
+
+// A session of timed readings logs them at their times (measurement log version 3), and
+// `skein track` on that log, with the process noise the server used (q = σ_a/√Δt), tracks what
+// the server replied.
+TEST(Session, TimedReadingsAreLoggedAtTheirTimesAndReplayed) {
+  const double sigma = 0.02;
+  Scenario s = uwb_ekf(sigma);
+  s.control.actuation_noise_m = 0.02;
+  s.simulation.steps = 60;
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("skein-session-timed-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::vector<Points> served;
+  {
+    Session session(s, nullptr, SessionOptions{dir});
+    Swarm swarm(s, 0);
+    std::mt19937_64 rng(3);
+    Points before = swarm.world();
+    for (int k = 0; k <= s.simulation.steps; ++k) {
+      const Json m = Json::parse(test::swarm_epoch_message(swarm, s.control.dt));
+      const Json r = Json::parse(session.handle(timed_message(m, before, swarm.world(), s.control.dt, sigma, rng, true).dump()));
+      ASSERT_EQ(r.at("type"), "estimate") << r.dump();
+      served.push_back(test::reply_columns(r, "position", s.dimension));
+      before = swarm.world();
+      swarm.move(test::reply_columns(r, "step_world", s.dimension));
+    }
+    // Readings without times in a session whose log is of version 3 are at the epoch's time.
+    EXPECT_EQ(Json::parse(session.handle(test::swarm_epoch_message(swarm, s.control.dt))).at("type"), "estimate");
+    session.close_log();
+  }
+  std::ifstream first(dir / "measurements.csv");
+  std::string version;
+  std::getline(first, version);
+  EXPECT_EQ(version, kMeasurementLogVersion3Line);
+  MeasurementLogReader log(dir / "measurements.csv", ReadingsModel::from(s));
+  CommandLogReader commands(dir / "commands.csv", s.dimension, s.uav_count());
+  ReplayOptions o;
+  o.process_noise_m_per_sqrt_s = s.control.actuation_noise_m / std::sqrt(s.control.dt);
+  std::vector<Points> replayed(served.size());  // the last update at each epoch's time
+  track(s, log, &commands, [&](const EpochEstimate& e) {
+    const double k = std::round(e.t_s / s.control.dt);
+    if (std::abs(e.t_s - k * s.control.dt) < 1e-9 && k >= 0 && k < static_cast<double>(served.size()))
+      replayed[static_cast<std::size_t>(k)] = e.estimate.rightCols(s.uav_count());
+  }, o);
+  double diff_sq = 0.0, count = 0.0;
+  for (std::size_t k = 1; k < served.size(); ++k) {
+    ASSERT_EQ(replayed[k].cols(), s.uav_count()) << "k = " << k;
+    diff_sq += (replayed[k] - served[k]).squaredNorm();
+    count += s.uav_count();
+  }
+  const double rms = std::sqrt(diff_sq / count);
+  RecordProperty("replay_vs_served_rms_m", std::to_string(rms));
+  EXPECT_LT(rms, 0.1 * sigma);
+  std::filesystem::remove_all(dir);
+}
+
+// A reading's time outside the epoch's interval is left out and named; the snapshot ML, and a
+// session whose log already holds epochs without times, refuse timed readings.
+TEST(Session, ReadingTimesAreJudged) {
+  Requests q;
+  Session session(q.s);
+  Json m = q.epoch(0);
+  ASSERT_EQ(Json::parse(session.handle(m.dump())).at("type"), "estimate");
+  m = q.epoch(1);
+  Json& rows = m.at("readings");
+  for (std::size_t r = 0; r < 3; ++r) {
+    while (rows[r].size() < 6) rows[r].push_back(nullptr);
+    rows[r].push_back(r == 0 ? 0.2 : r == 1 ? 0.0 : 0.05);  // after t_s = 0.1, at the last epoch's, within
+  }
+  const Json reply = Json::parse(session.handle(m.dump()));
+  ASSERT_EQ(reply.at("type"), "estimate") << reply.dump();
+  ASSERT_EQ(reply.at("warnings").size(), 2u) << reply.dump();
+  EXPECT_NE(reply.at("warnings")[0].get<std::string>().find("readings[0].t_s: expected a time in (0, 0.1]"),
+            std::string::npos) << reply.dump();
+  EXPECT_NE(reply.at("warnings")[1].get<std::string>().find("readings[1].t_s"), std::string::npos) << reply.dump();
+  EXPECT_EQ(session.counters().dropped_readings, 2);
+
+  Scenario ml = q.s;
+  ml.simulation.estimator = EstimatorKind::ml;
+  Session snapshot(ml);
+  EXPECT_NE(session_error(snapshot, m.dump()).find("needs a tracker (ekf or smoother)"), std::string::npos);
+
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("skein-session-mixed-" + std::to_string(::getpid()));
+  {
+    Session logged(q.s, nullptr, SessionOptions{dir});
+    ASSERT_EQ(Json::parse(logged.handle(q.epoch(0).dump())).at("type"), "estimate");
+    EXPECT_NE(session_error(logged, m.dump()).find("its log holds epochs, version 2"), std::string::npos);
+    EXPECT_EQ(logged.counters().epochs, 1);
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Session, HelloDescribesTheFlight) {

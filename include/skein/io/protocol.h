@@ -6,11 +6,13 @@
 // Requests (client → server):
 //   {"skein":1, "type":"hello"}
 //   {"skein":1, "type":"epoch", "k":K, "t_s":T,
-//    "readings":[[i, j, kind, value, los, sigma], …],   the log's readings (io/readings.h):
+//    "readings":[[i, j, kind, value, los, sigma, t_s], …],  the log's readings (io/readings.h):
 //                                                       kind a ReadingKind name, los true /
 //                                                       false / null (or left out), value
 //                                                       null for a NaN, sigma the reading's
-//                                                       own σ [m] (null or left out: the law's)
+//                                                       own σ [m] (null or left out: the law's),
+//                                                       t_s the reading's own time [s] (null or
+//                                                       left out: the epoch's; sim/session.h)
 //    "pose":{"origin":[x,y(,z)], "axis_x":[…](, "axis_y":[…])},  optional, the frame in the map
 //    "user_motion":[dx,dy(,dz)],                        optional, the user's own step since k−1
 //    "proximity":[[id, x, y(, z)], …]}                  optional, world positions for d_S / d_O
@@ -49,6 +51,9 @@ struct EpochMessage {
   /// The `readings` rows, then the rows of `pose` (origin_*, axis_*; pair (0, 0)).
   std::vector<Reading> readings;
   std::size_t reading_rows = 0;  ///< how many of `readings` come from the `readings` field
+  /// Each reading's own time [s] when some row gives one (the others, and the pose rows, at
+  /// t_s); empty when none does.
+  std::vector<double> times;
   std::optional<Vec> user_motion;
   std::vector<ProximityRow> proximity;
 };

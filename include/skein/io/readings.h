@@ -147,6 +147,12 @@ class EpochAssembler {
   /// Starts epoch k at t_s; refuses (message, nothing started) a k that does not increase on
   /// the previous epoch's, or a t_s that is not finite or goes back in time.
   std::optional<ReadingProblem> begin(int k, double t_s);
+  /// Starts the next part of the epoch last begun, at t_s: its readings of a later time stamp
+  /// (or the readings the part before already held), the epoch's k kept, the baseline and pose
+  /// carried as between epochs (an epoch whose readings carry their own times; sim/session.h).
+  /// Refuses (message, nothing started) a t_s that is not finite or goes back in time, or no
+  /// epoch begun.
+  std::optional<ReadingProblem> begin_part(double t_s);
   /// Adds the epoch's next reading (index: the count of add() calls since begin()); a bad one
   /// is reported and leaves the epoch as it was.
   std::optional<ReadingProblem> add(const Reading& reading);

@@ -26,6 +26,13 @@ namespace skein {
 /// The controller of a scenario (control block; a walking user's step widens d_S with the user).
 ControllerOptions controller_options(const Scenario& scenario);
 
+/// The part of the interval since epoch k − 1 that one update covers: an epoch whose readings
+/// carry their own times is estimated in parts, one per time stamp (sim/session.h).
+struct EpochPart {
+  double fraction = 1.0;  ///< f ∈ [0, 1]: the fractions of one epoch's parts sum to 1
+  bool first = true;      ///< the epoch's first part
+};
+
 /// Estimator + controller of one swarm (one per flight or Monte Carlo trial).
 class CentralUnit {
  public:
@@ -44,8 +51,12 @@ class CentralUnit {
   /// (D × 2), the frame's pose and a walking user's own step since k − 1 (null: none); the
   /// steps sent after k − 1 are the unit's own (none before the first command()).
   /// Precondition: an estimator.
+  /// A part (`part`, not the whole step): the steps and the user's step times f, turned by the
+  /// frame's turn over the epoch's earlier parts (they were sent in the frame of k − 1), and a
+  /// random walk of σ_a √f (EstimatorInput::process_sigma_m, σ_a the scenario's
+  /// control.actuation_noise_m), so that the parts compose the whole step's prediction.
   const Points& estimate(const Received& z, const Points& known, const RelativeFrame& frame,
-                         const Vec* user_motion = nullptr, EstimateInfo* info = nullptr);
+                         const Vec* user_motion = nullptr, EstimateInfo* info = nullptr, EpochPart part = {});
 
   /// The safe steps for the estimates `estimate` (D × (N+1), relative frame `frame`) against the
   /// `proximity` positions (D × (N+1), world, column 0 the user): D × N in the world, also kept
@@ -65,6 +76,11 @@ class CentralUnit {
  private:
   Eigen::Index uav_count_ = 0;
   double step_m_ = 0.0;
+  double actuation_noise_m_ = 0.0;
+  Eigen::MatrixXd turn_;   ///< the frame's turn over the epoch's parts so far (D × D)
+  Points part_steps_;      ///< workspace: a part's steps
+  Vec part_motion_;        ///< workspace: a part's user step
+  Points before_;          ///< workspace: the estimate before a part, moved by its steps
   Points target_;          ///< D × N targets θ* (relative frame)
   std::vector<Box> obstacles_;  ///< world frame
   std::unique_ptr<Estimator> estimator_;

@@ -81,6 +81,11 @@ inline constexpr double kMirrorSigma = 3.0;
 /// EpochEstimate::mirror_margin of a D × (N+1) estimate and its UAVs' covariance blocks.
 double mirror_margin(const Points& estimate, const std::vector<Eigen::MatrixXd>& covariance);
 
+/// Whether some UAV's variance (the trace of its block) exceeds σ_max² (CrlbOptions, the
+/// estimators' information floor): the unobservable rule of an update that holds a reading or a
+/// few, which fix no UAV on their own (an asynchronous log's, a timed epoch's parts).
+bool variance_beyond_floor(const std::vector<Eigen::MatrixXd>& covariance);
+
 struct ReplaySummary {
   long long epochs = 0;
   long long unobservable_epochs = 0;

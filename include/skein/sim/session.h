@@ -11,11 +11,16 @@
 //   - converted leniently: a reading the conversion refuses (an unknown id, a NaN or negative
 //     range, an RSS with no finite range, a duplicate pair, a pair missing a kind) is left out
 //     and named in the reply's warnings, the rest of the epoch is estimated;
+//   - readings with their own times (docs/protocol.md): estimated in parts, one per time stamp,
+//     each with its fraction of the interval since the last epoch (CentralUnit's EpochPart), a
+//     last part without readings up to t_s; a time outside (t of the last epoch, t_s] is left
+//     out; refused by the snapshot ML;
 //   - estimated and commanded: a UAV without a reading is carried by the estimator's prediction
 //     (its covariance grows) and listed with the epochs it has been silent; the controller's
 //     proximity positions are the message's, else the estimates in the map through the pose.
 // Log (SessionOptions::log_dir): measurements.csv and commands.csv in the formats of
-// docs/logs.md (so `skein track` replays the session) and replies.jsonl (every reply sent,
+// docs/logs.md (so `skein track` replays the session; measurements.csv of version 3 when the
+// first epoch's readings carry their own times) and replies.jsonl (every reply sent,
 // one per line), each written through to the file before the reply leaves (killing the server
 // loses nothing already answered). For a walking user the command rows of epoch k are written
 // with epoch k + 1, which brings the user's own step k → k + 1.
