@@ -86,6 +86,10 @@ py::dict sensing_dict(const Sensing& s) {
   r["law"] = to_string(s.ranging.law);
   r["noise"] = to_string(s.ranging.noise);
   if (s.ranging.noise == RangingNoise::student_t) r["dof"] = s.ranging.dof;
+  if (s.ranging.noise == RangingNoise::excess) {
+    r["excess_probability"] = s.ranging.excess_probability;
+    r["excess_mean_m"] = s.ranging.excess_mean_m;
+  }
   if (s.ranging.law == RangingLaw::rss) {
     r["sigma_sh_db"] = s.ranging.sigma_sh_db;
     r["path_loss_exponent"] = s.ranging.path_loss_exponent;

@@ -198,14 +198,15 @@ void graduated_robust_run(Problem& p, Solve& solve, Run& chosen, const Points& i
   keep_better(chosen, std::move(run), true);
 }
 
-/// Heavy-tailed ranges (the Student-t law), graduated non-convexity: the first run starts
+/// Heavy-tailed ranges (the Student-t and the excess laws), graduated non-convexity: the first run starts
 /// where every range pulls, outliers too, and the t loss — not convex — keeps the basin they
 /// chose. So LM runs again from the start with every spread widened kGncWidenings[0]× (nearly
 /// the gaussian fit), then narrowed step by step to the law's, each from the last estimate;
 /// kept when its cost at the law's spread is lower.
 void graduated_range_run(Problem& p, Solve& solve, Run& chosen, const Points& init) {
   constexpr double kGncWidenings[] = {16.0, 8.0, 4.0, 2.0, 1.0};
-  if (!p.model.ranging() || p.model.noise != RangingNoise::student_t || p.terms.empty()) return;
+  const bool heavy = p.model.noise == RangingNoise::student_t || p.model.noise == RangingNoise::excess;
+  if (!p.model.ranging() || !heavy || p.terms.empty()) return;
   Points x = init;
   int iterations = 0;
   Run run;

@@ -353,6 +353,7 @@ class Reader {
   Lists counted(const YAML::Node& uavs, int dim) const;
   void sensing(const YAML::Node& n, Sensing& out, int uav_count) const;
   void ranging(const YAML::Node& n, RangingParams& out, int uav_count) const;
+  void ranging_noise(const YAML::Node& n, RangingParams& out) const;
   std::vector<double> offsets(const YAML::Node& n, const std::string& key, int uav_count) const;
   void control(const YAML::Node& n, ControlParams& out) const;
   void simulation(const YAML::Node& n, SimulationParams& out) const;
@@ -653,7 +654,7 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) con
   const std::string rk = "sensing.ranging";
   check_map(r, rk,
             {"law", "sigma_sh_db", "path_loss_exponent", "nlos_bias_db", "noise", "reference_power_dbm", "sigma_m",
-             "sigma_per_m", "nlos_sigma_m", "offsets_m", "dof"},
+             "sigma_per_m", "nlos_sigma_m", "offsets_m", "dof", "excess_probability", "excess_mean_m"},
             "the ranging parameters");
   if (const YAML::Node v = r["law"])
     out.law = parse_enum(text(v, child_key(rk, "law"), "a ranging law (rss|additive)"),
@@ -681,21 +682,44 @@ void Reader::ranging(const YAML::Node& r, RangingParams& out, int uav_count) con
   if (const YAML::Node v = r["nlos_sigma_m"])
     out.nlos_sigma_m = non_negative(v, child_key(rk, "nlos_sigma_m"), "an NLOS range standard deviation in m");
   if (const YAML::Node v = r["offsets_m"]) out.offsets_m = offsets(v, child_key(rk, "offsets_m"), uav_count);
+  ranging_noise(r, out);
+  if (!rss && !(out.sigma_per_m > 0.0 || (out.sigma_m > 0.0 && out.nlos_sigma_m.value_or(out.sigma_m) > 0.0)))
+    fail(r, child_key(rk, out.sigma_m > 0.0 ? "nlos_sigma_m" : "sigma_m"),
+         "expected a spread σ(d) = sigma_m + sigma_per_m·d greater than 0 at every distance (LOS and NLOS)");
+}
+
+/// `sensing.ranging.noise` and its law's keys (dof; excess_probability, excess_mean_m).
+void Reader::ranging_noise(const YAML::Node& r, RangingParams& out) const {
+  const std::string rk = "sensing.ranging";
+  const bool rss = out.law == RangingLaw::rss;
   if (const YAML::Node v = r["noise"]) {
-    out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal|student_t)"),
+    out.noise = parse_ranging_noise(text(v, child_key(rk, "noise"), "a noise law (gaussian|lognormal|student_t|excess)"),
                                     source_, child_key(rk, "noise"));
     if (!rss && out.noise == RangingNoise::lognormal)
       fail(v, child_key(rk, "noise"),
-           "expected gaussian or student_t under sensing.ranging.law additive (z = d + v in metres)");
+           "expected gaussian, student_t or excess under sensing.ranging.law additive (z = d + v in metres)");
+    if (rss && out.noise == RangingNoise::excess)
+      fail(v, child_key(rk, "noise"), "the excess law takes σ in metres: expected sensing.ranging.law additive");
   }
   if (const YAML::Node v = r["dof"]) {
     if (out.noise != RangingNoise::student_t)
       fail(v, child_key(rk, "dof"), "the Student-t law's degrees of freedom, but sensing.ranging.noise is not student_t");
     out.dof = positive(v, child_key(rk, "dof"), "the Student-t law's degrees of freedom ν");
   }
-  if (!rss && !(out.sigma_per_m > 0.0 || (out.sigma_m > 0.0 && out.nlos_sigma_m.value_or(out.sigma_m) > 0.0)))
-    fail(r, child_key(rk, out.sigma_m > 0.0 ? "nlos_sigma_m" : "sigma_m"),
-         "expected a spread σ(d) = sigma_m + sigma_per_m·d greater than 0 at every distance (LOS and NLOS)");
+  const bool excess = out.noise == RangingNoise::excess;
+  for (const char* k : {"excess_probability", "excess_mean_m"})
+    if (const YAML::Node v = r[k]; v && !excess)
+      fail(v, child_key(rk, k), "a key of the excess law, but sensing.ranging.noise is not excess");
+  if (!excess) return;
+  if (const YAML::Node v = r["excess_probability"]) {
+    out.excess_probability = number(v, child_key(rk, "excess_probability"), "a probability in (0, 1)");
+    if (!(out.excess_probability > 0.0 && out.excess_probability < 1.0))
+      fail(v, child_key(rk, "excess_probability"), fmt::format("expected a probability in (0, 1), got {}", v.Scalar()));
+  }
+  if (const YAML::Node v = r["excess_mean_m"])
+    out.excess_mean_m = positive(v, child_key(rk, "excess_mean_m"), "the mean positive excess in m");
+  if (const YAML::Node v = r["sigma_per_m"]; v && out.sigma_per_m != 0.0)
+    fail(v, child_key(rk, "sigma_per_m"), "expected 0 under the excess law (its σ is flat in distance)");
 }
 
 /// `sensing.ranging.offsets_m`: a map from node ids as listed (0 the user, k the k-th UAV of

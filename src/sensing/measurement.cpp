@@ -31,6 +31,7 @@ const char* to_string(RangingNoise n) {
     case RangingNoise::gaussian: return "gaussian";
     case RangingNoise::lognormal: return "lognormal";
     case RangingNoise::student_t: return "student_t";
+    case RangingNoise::excess: return "excess";
   }
   return "?";
 }
@@ -62,7 +63,12 @@ double ranging_sigma0(const RangingParams& p, bool los) {
 range_law::Spread ranging_spread(const RangingParams& p, bool los) {
   const double dof = p.noise == RangingNoise::student_t ? p.dof : std::numeric_limits<double>::infinity();
   if (p.law == RangingLaw::rss) return {0.0, ranging_sigma0(p, los), dof};
-  return {los ? p.sigma_m : p.nlos_sigma_m.value_or(p.sigma_m), p.sigma_per_m, dof};
+  range_law::Spread s{los ? p.sigma_m : p.nlos_sigma_m.value_or(p.sigma_m), p.sigma_per_m, dof};
+  if (p.noise == RangingNoise::excess) {
+    s.excess_probability = p.excess_probability;
+    s.excess_mean_m = p.excess_mean_m;
+  }
+  return s;
 }
 
 std::vector<Link> all_links(const Points& nodes, const std::vector<Box>& obstacles) {

@@ -48,14 +48,17 @@ inline double mean_nees(const SimulationResult& r, std::size_t from) {
 /// The paper's LOS task (ranges only, σ_a = 0.05 m) with time-of-flight ranging (`law:
 /// additive`, σ(d) = 0.25 m + 0.5 % of d, each radio's known range offset ±0.15 m), 200
 /// trials of `kind`: a tracker at its bound, where the ratio's Monte Carlo spread decides.
-/// `noise`: gaussian, or student_t with ν = 4 (heavy tails).
+/// `noise`: gaussian, student_t with ν = 4 (heavy tails), or excess (10 % of the readings
+/// 0.5 m long on average, σ = 0.25 m flat).
 inline Scenario paper_time_of_flight(EstimatorKind kind, int steps, RangingNoise noise = RangingNoise::gaussian) {
   Scenario s = test::load_shipped("paper-formation-los");
   s.sensing.ranging.law = RangingLaw::additive;
   s.sensing.ranging.sigma_m = 0.25;
-  s.sensing.ranging.sigma_per_m = 0.005;
+  s.sensing.ranging.sigma_per_m = noise == RangingNoise::excess ? 0.0 : 0.005;  // the excess law's σ is flat
   s.sensing.ranging.noise = noise;
   s.sensing.ranging.dof = 4.0;
+  s.sensing.ranging.excess_probability = 0.1;
+  s.sensing.ranging.excess_mean_m = 0.5;
   s.sensing.ranging.offsets_m.resize(static_cast<std::size_t>(s.uav_count()) + 1);
   for (std::size_t n = 0; n < s.sensing.ranging.offsets_m.size(); ++n)
     s.sensing.ranging.offsets_m[n] = n % 2 ? 0.15 : -0.15;

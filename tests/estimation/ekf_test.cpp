@@ -48,10 +48,10 @@ TEST(EkfMonteCarlo, RmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
   }
 }
 
-// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
-// (Student-t): the same bounds, and a NEES per coordinate within 10 % of 1.
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian, heavy-tailed
+// (Student-t) and with a positive excess: the same bounds, and a NEES per coordinate within 10 % of 1.
 TEST(EkfMonteCarlo, TimeOfFlightRmseBetweenThePosteriorCrlbAndOneAndAHalfTimesIt) {
-  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
+  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t, RangingNoise::excess}) {
     SCOPED_TRACE(to_string(noise));
     const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::ekf, 500, noise));
     const test::BoundRatio ratio = test::expect_near_the_bound(r, 100, 1.5);

@@ -35,7 +35,7 @@ SensorModel scaled_model(SensingModel m, RangingNoise noise = RangingNoise::gaus
   s.ranging.sigma_sh_db /= divisor;
   s.ranging.nlos_bias_db /= divisor;
   s.ranging.sigma_m = kTofSigmaM / divisor;
-  s.ranging.sigma_per_m = kTofSigmaPerM / divisor;
+  s.ranging.sigma_per_m = noise == RangingNoise::excess ? 0.0 : kTofSigmaPerM / divisor;  // the excess law's σ is flat
   s.ranging.nlos_sigma_m = kTofNlosSigmaM / divisor;
   s.bearing.sigma_deg /= divisor;
   s.xi = xi;
@@ -204,13 +204,14 @@ INSTANTIATE_TEST_SUITE_P(
                       JacobianCase{"time_of_flight_2d", SensingModel::ranging, RangingNoise::gaussian, 2, RangingLaw::additive},
                       JacobianCase{"time_of_flight_3d", SensingModel::hybrid, RangingNoise::gaussian, 3, RangingLaw::additive},
                       JacobianCase{"student_t_2d", SensingModel::ranging, RangingNoise::student_t, 2, RangingLaw::additive},
-                      JacobianCase{"student_t_rss_3d", SensingModel::hybrid, RangingNoise::student_t, 3}),
+                      JacobianCase{"student_t_rss_3d", SensingModel::hybrid, RangingNoise::student_t, 3},
+                      JacobianCase{"excess_2d", SensingModel::ranging, RangingNoise::excess, 2, RangingLaw::additive},
+                      JacobianCase{"excess_hybrid_3d", SensingModel::hybrid, RangingNoise::excess, 3, RangingLaw::additive}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // ½‖r‖² is −ln f up to a constant (robust losses off): differences between two positions
 // match measurement.h's log-likelihood, for every law and model, LOS and NLOS.
 TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
-  std::mt19937_64 g(5);
   LocalizerOptions o;
   o.robust = false;
   for (int dim : {2, 3})
@@ -219,8 +220,10 @@ TEST(LocalizerResiduals, HalfSquaredNormIsTheNegativeLogLikelihood) {
                                 std::pair{RangingNoise::lognormal, RangingLaw::rss},
                                 std::pair{RangingNoise::gaussian, RangingLaw::additive},
                                 std::pair{RangingNoise::student_t, RangingLaw::additive},
-                                std::pair{RangingNoise::student_t, RangingLaw::rss}})
+                                std::pair{RangingNoise::student_t, RangingLaw::rss},
+                                std::pair{RangingNoise::excess, RangingLaw::additive}})
         for (bool los : {true, false}) {
+          std::mt19937_64 g(5 + 97 * static_cast<int>(noise) + 13 * static_cast<int>(sm) + 7 * dim + los);
           const SensorModel m = scaled_model(sm, noise, 1, 1.0, law);
           const Points p = test::random_nodes(dim, 2, g, 30.0, 3.0);
           const std::vector<Link> links{{0, 1, los}};
@@ -533,39 +536,111 @@ TEST(LocalizerMonteCarlo, StudentTMlApproachesItsCrlbAsTheLinksGrow) {
   EXPECT_GT(ratio[1], 0.95);
 }
 
+/// The law of the outlier tests: time of flight at σ = 0.2 m, `noise` (Student-t: ν = 4;
+/// excess: p = 0.2, μ = 3 m).
+SensorModel outlier_law(RangingNoise noise) {
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.sigma_m = 0.2;
+  s.ranging.noise = noise;
+  s.ranging.dof = 4;
+  s.ranging.excess_probability = 0.2;
+  s.ranging.excess_mean_m = 3.0;
+  return SensorModel::from(s);
+}
+
+/// Draw t of the outlier tests: a random geometry, its gaussian ranges (`clean`) and the same
+/// with 20 % of them 1–5 m long (`z`).
+struct OutlierDraw {
+  Points nodes;
+  Measurements clean, z;
+};
+OutlierDraw outlier_draw(int t, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> excess(1.0, 5.0), unit(0.0, 1.0);
+  OutlierDraw d;
+  d.nodes = random_geometry(100 + static_cast<std::uint64_t>(t));
+  d.clean = measure(d.nodes, all_links(d.nodes, {}), outlier_law(RangingNoise::gaussian), rng);
+  d.z = d.clean;
+  for (Eigen::Index l = 0; l < d.z.range.size(); ++l)
+    if (unit(rng) < 0.2) d.z.range[l] += excess(rng);
+  return d;
+}
+
+/// The RMSE of UAVs 2…N of the ML of `z` under `law`, from its own start (or `initial`).
+double outlier_rmse(const OutlierDraw& d, const Measurements& z, RangingNoise law, const Points* initial = nullptr) {
+  const Points& p = localize_ml(z, outlier_law(law), problem_of(d.nodes, no_covariance(), &d.nodes, initial)).positions;
+  return std::sqrt(squared_error(p, d.nodes) / (static_cast<double>(d.nodes.cols()) - 2.0));
+}
+
 // Outliers: 20 % of the ranges carry a positive NLOS excess of 1–5 m (σ = 0.2 m otherwise).
 // The Student-t law (ν = 4), with its graduated start (localizer_repair.cpp), follows them
 // less than the gaussian law does — but not to the truth's error: a symmetric t₄ at σ = 0.2 m
 // still weighs a 5–25 σ excess, and in some draws its ML itself lies metres off (the start
 // from the truth ends there too). The positive-excess law is what these outliers need.
 TEST(LocalizerRobust, StudentTFollowsTwentyPercentOutliersLessThanTheGaussianLaw) {
-  Sensing s;
-  s.ranging.law = RangingLaw::additive;
-  s.ranging.sigma_m = 0.2;
-  const SensorModel gaussian = SensorModel::from(s);
-  s.ranging.noise = RangingNoise::student_t;
-  s.ranging.dof = 4;
-  const SensorModel heavy = SensorModel::from(s);
   std::mt19937_64 rng(8);
-  std::uniform_real_distribution<double> excess(1.0, 5.0), unit(0.0, 1.0);
   double sum_heavy = 0.0, sum_gaussian = 0.0;
   constexpr int kTrials = 50;
   for (int t = 0; t < kTrials; ++t) {
-    const Points nodes = random_geometry(100 + static_cast<std::uint64_t>(t));
-    const auto links = all_links(nodes, {});
-    Measurements z = measure(nodes, links, gaussian, rng);
-    for (Eigen::Index l = 0; l < z.range.size(); ++l)
-      if (unit(rng) < 0.2) z.range[l] += excess(rng);
-    const double nu = static_cast<double>(nodes.cols()) - 2.0;
-    auto error = [&](const SensorModel& m) {
-      return std::sqrt(squared_error(localize_ml(z, m, problem_of(nodes, no_covariance(), &nodes)).positions, nodes) / nu);
-    };
-    sum_heavy += error(heavy);
-    sum_gaussian += error(gaussian);
+    const OutlierDraw d = outlier_draw(t, rng);
+    sum_heavy += outlier_rmse(d, d.z, RangingNoise::student_t);
+    sum_gaussian += outlier_rmse(d, d.z, RangingNoise::gaussian);
   }
   std::cout << "[ robust ] 20 % outliers: mean RMSE student_t " << sum_heavy / kTrials << " m, gaussian "
             << sum_gaussian / kTrials << " m\n";
   EXPECT_LT(sum_heavy, 0.85 * sum_gaussian);
+}
+
+// The same outliers under the positive-excess law (p = 0.2, μ = 3 m; the excess drawn
+// uniform on 1–5 m, not the law's exponential): the bounded pull of an excess (ψ → −κ) keeps
+// the fit near the clean ranges', and the localizer's own start (MDS of every range, then the
+// graduated run) finds about what the same law finds started at the truth (in a few draws a
+// local minimum of higher cost).
+TEST(LocalizerRobust, ThePositiveExcessLawSurvivesTwentyPercentOutliers) {
+  std::mt19937_64 rng(8);
+  double clean = 0.0, robust = 0.0, plain = 0.0, worst = 0.0, truth_start = 0.0;
+  constexpr int kTrials = 50;
+  for (int t = 0; t < kTrials; ++t) {
+    const OutlierDraw d = outlier_draw(t, rng);
+    clean += outlier_rmse(d, d.clean, RangingNoise::gaussian);
+    const double e = outlier_rmse(d, d.z, RangingNoise::excess);
+    robust += e;
+    worst = std::max(worst, e);
+    truth_start += outlier_rmse(d, d.z, RangingNoise::excess, &d.nodes);
+    plain += outlier_rmse(d, d.z, RangingNoise::gaussian);
+  }
+  std::cout << "[ robust ] 20 % outliers: mean RMSE excess " << robust / kTrials << " m (worst " << worst
+            << " m), from the truth " << truth_start / kTrials << " m, gaussian " << plain / kTrials
+            << " m; without the outliers, gaussian " << clean / kTrials << " m\n";
+  EXPECT_LT(robust, 1.25 * truth_start);
+  EXPECT_LT(robust, 0.5 * plain);
+  EXPECT_LT(truth_start, 1.6 * clean);
+}
+
+// The positive-excess law at moderate noise (σ = 0.5 m, 10 % of readings 1.5 m long on
+// average, over a 60 m square): the ML from its own start within a few per cent of the
+// law's CRLB (range_law.h's I(p, κ)/σ²), on 24 UAVs.
+TEST(LocalizerMonteCarlo, ExcessMlIsNearItsCrlb) {
+  Sensing s;
+  s.ranging.law = RangingLaw::additive;
+  s.ranging.noise = RangingNoise::excess;
+  s.ranging.sigma_m = 0.5;
+  s.ranging.excess_probability = 0.1;
+  s.ranging.excess_mean_m = 1.5;
+  const SensorModel m = SensorModel::from(s);
+  const Points nodes = random_geometry(5, 2, 24);
+  const auto links = all_links(nodes, {});
+  std::mt19937_64 rng(78);
+  double sum = 0.0;
+  constexpr int kTrials = 400;
+  for (int t = 0; t < kTrials; ++t) {
+    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
+    sum += squared_error(r.positions, nodes) / (static_cast<double>(nodes.cols()) - 2.0);
+  }
+  const double ratio = std::sqrt(sum / kTrials) / anchor_free_crlb(nodes, links, m).rmse_m;
+  std::cout << "[ efficiency ] excess: RMSE/CRLB " << ratio << " (24 UAVs)\n";
+  EXPECT_LT(ratio, 1.08);
+  EXPECT_GT(ratio, 0.95);
 }
 
 // The frame's heading: the turn ψ̂ of UAVs 2…N about the user that best carries the ML

@@ -380,10 +380,10 @@ TEST(SmootherMonteCarlo, RmseWithinOnePointThreeOfThePosteriorCrlb) {
   }
 }
 
-// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian and heavy-tailed
-// (Student-t): the same bound, and a NEES per coordinate within 10 % of 1.
+// Time-of-flight ranging (docs/model.md, test::paper_time_of_flight), gaussian, heavy-tailed
+// (Student-t) and with a positive excess: the same bound, and a NEES per coordinate within 10 % of 1.
 TEST(SmootherMonteCarlo, TimeOfFlightRmseWithinOnePointThreeOfThePosteriorCrlb) {
-  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t}) {
+  for (RangingNoise noise : {RangingNoise::gaussian, RangingNoise::student_t, RangingNoise::excess}) {
     SCOPED_TRACE(to_string(noise));
     const SimulationResult r = simulate(test::paper_time_of_flight(EstimatorKind::smoother, 300, noise));
     EXPECT_NEAR(test::mean_nees(r, 20), 1.0, 0.1);  // the covariance it claims is its error's

@@ -1,8 +1,8 @@
 // The ranging laws (skein/sensing/range_law.h), each law and spread by the same tests: its
 // derivatives against numerical ones, its residual forms against its density, and — Monte
 // Carlo over its own draws — a score of zero mean whose variance is its Fisher information.
-// The cases: RSS (σ(d) = σ0 d) under both laws, and time of flight (σ(d) = σ_m + σ_1 d, and
-// flat) under the gaussian law.
+// The cases: RSS (σ(d) = σ0 d) under both laws, time of flight (σ(d) = σ_m + σ_1 d, and
+// flat) under the gaussian law, the Student-t law on both spreads, and the positive excess.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -27,13 +27,17 @@ SKEIN_RANGE_CASE(TimeOfFlight, Gaussian, 0.1, 0.02);  // UWB: 0.1 m and 2 % of d
 SKEIN_RANGE_CASE(TimeOfFlightFlat, Gaussian, 0.25, 0.0);
 SKEIN_RANGE_CASE(HeavyTailed, StudentT, 0.1, 0.02, 4.0);  // NLOS and multipath: ν = 4
 SKEIN_RANGE_CASE(HeavyTailedRss, StudentT, 0.0, 0.39, 3.0);
+constexpr double kInf = std::numeric_limits<double>::infinity();
+SKEIN_RANGE_CASE(PositiveExcess, Excess, 0.1, 0.0, kInf, 0.1, 0.5);  // UWB NLOS: 10 % of 0.5 m on average
+SKEIN_RANGE_CASE(FrequentExcess, Excess, 0.25, 0.0, kInf, 0.3, 0.15);  // a short excess, often
 #undef SKEIN_RANGE_CASE
 
 template <class C>
 class RangeLaw : public ::testing::Test {};
 template <class C>
 class RangeLawMonteCarlo : public ::testing::Test {};
-using Cases = ::testing::Types<RssGaussian, RssLognormal, TimeOfFlight, TimeOfFlightFlat, HeavyTailed, HeavyTailedRss>;
+using Cases = ::testing::Types<RssGaussian, RssLognormal, TimeOfFlight, TimeOfFlightFlat, HeavyTailed, HeavyTailedRss,
+                               PositiveExcess, FrequentExcess>;
 TYPED_TEST_SUITE(RangeLaw, Cases);
 TYPED_TEST_SUITE(RangeLawMonteCarlo, Cases);
 
@@ -86,7 +90,7 @@ TYPED_TEST(RangeLaw, ReferenceFormHasItsDerivative) {
   using Law = typename TypeParam::Law;
   constexpr range_law::Spread kS = TypeParam::kSpread;
   const double d_ref = 4.0;
-  const range_law::Spread frozen{kS.at(d_ref), 0.0, kS.dof};
+  const range_law::Spread frozen = kS.flat(kS.at(d_ref));
   for (double d : {1.5, 3.9, 6.0}) {
     const range_law::Residual r = Law::reference(kZ, d, kS, d_ref);
     const bool residual = r.half_square;

@@ -66,6 +66,8 @@ struct RangingParams {
   double nlos_bias_db = 3.0;         ///< σ_b [dB], ≥ 0, added to σ_sh on NLOS links
   RangingNoise noise = RangingNoise::gaussian;  ///< law of the range error
   double dof = 4.0;  ///< ν of noise: student_t, > 0 (heavier tails the smaller)
+  double excess_probability = 0.1;  ///< p of noise: excess, in (0, 1): a reading's chance of an excess
+  double excess_mean_m = 0.5;       ///< μ of noise: excess [m], > 0: the excess's mean
   /// P₀ [dBm]: the received power at 1 m, which turns a logged RSS reading into a range
   /// (io/readings.h); empty when the scenario gives none.
   std::optional<double> reference_power_dbm;
@@ -136,7 +138,7 @@ struct Link {
 
 inline range_law::Spread SensorModel::spread(const Link& link) const {
   const range_law::Spread& law = spread(link.los);
-  return std::isnan(link.sigma_m) ? law : range_law::Spread{link.sigma_m, 0.0, law.dof};
+  return std::isnan(link.sigma_m) ? law : law.flat(link.sigma_m);
 }
 inline double SensorModel::offset(const Link& link) const {
   return range_offset_m.empty() ? 0.0 : range_offset_m[static_cast<std::size_t>(link.i)] +

@@ -16,6 +16,12 @@
 //   student_t  z = d + σ(d) t, t ~ t_ν        ln f = c_ν − ln σ(d) − (ν+1)/2 · ln(1 + r²/ν),
 //              (heavy tails: NLOS, multipath)  r = (z − d)/σ(d)
 //              F(d) = ((ν+1) + 2ν σ_r²) / ((ν+3) σ(d)²)   (→ the gaussian's as ν → ∞)
+//   excess     z = d + σ n + e, e = 0 with probability 1 − p, else e ~ Exp(mean μ): a
+//              (NLOS, multipath)  positive excess with its probability; σ flat (σ_r = 0)
+//              ln f = −ln σ + ln q(u),  u = (z − d)/σ,  κ = σ/μ,
+//              q(u) = (1 − p) φ(u) + p κ e^{κ²/2 − κu} Φ(u − κ)  (the ex-Gaussian's share)
+//              F(d) = I(p, κ) / σ²,  I = ∫ ψ² q du, ψ = q'/q  (by quadrature, cached per
+//              (p, κ)); ψ → −κ for a large excess: an outlier's pull is bounded
 // The bound's A = (1 + 2ξσ_r²) / σ(d)² (docs/model.md, "The anchor-free bound"; with the RSS
 // spread (1 + 2ξσ0²) / (σ0 d)²) is F of the gaussian law for ξ = 1 and of the lognormal law
 // for ξ = 0; ξ is the user's model of the variance, not the law's, so both laws take it as
@@ -47,10 +53,10 @@
 namespace skein {
 
 /// The law of the range error (`sensing.ranging.noise`).
-enum class RangingNoise { gaussian, lognormal, student_t };
+enum class RangingNoise { gaussian, lognormal, student_t, excess };
 /// Every law, in the order the scenario reader lists them.
-inline constexpr std::array<RangingNoise, 3> kRangingNoises{RangingNoise::gaussian, RangingNoise::lognormal,
-                                                            RangingNoise::student_t};
+inline constexpr std::array<RangingNoise, 4> kRangingNoises{RangingNoise::gaussian, RangingNoise::lognormal,
+                                                            RangingNoise::student_t, RangingNoise::excess};
 const char* to_string(RangingNoise n);
 
 namespace range_law {
@@ -60,7 +66,16 @@ struct Spread {
   double sigma_m = 0.0;   ///< σ_m [m]: the part that does not grow with the distance
   double relative = 0.0;  ///< σ_r [-]: the part proportional to d (RSS's σ0; the lognormal law's σ of ln z)
   double dof = std::numeric_limits<double>::infinity();  ///< ν of the Student-t law (the others ignore it)
+  double excess_probability = 0.0;  ///< p of the excess law (the others ignore it)
+  double excess_mean_m = 0.0;       ///< μ [m] of the excess law's positive excess
   double at(double d) const { return sigma_m + relative * d; }
+  /// The same law's spread with σ(d) = sigma [m] flat (a reading's own σ, a σ frozen at d_ref).
+  Spread flat(double sigma) const {
+    Spread out = *this;
+    out.sigma_m = sigma;
+    out.relative = 0.0;
+    return out;
+  }
 };
 
 /// Whether `s` is a spread of `noise`'s law: σ_m and σ_r finite and ≥ 0, not both 0; σ_m = 0
@@ -69,7 +84,11 @@ inline bool valid(const Spread& s, RangingNoise noise) {
   const bool finite = std::isfinite(s.sigma_m) && std::isfinite(s.relative);
   const bool lognormal_ok = noise != RangingNoise::lognormal || (s.sigma_m == 0.0 && s.relative > 0.0);
   const bool dof_ok = noise != RangingNoise::student_t || (s.dof > 0.0 && std::isfinite(s.dof));
-  return finite && s.sigma_m >= 0.0 && s.relative >= 0.0 && s.sigma_m + s.relative > 0.0 && lognormal_ok && dof_ok;
+  const bool excess_ok = noise != RangingNoise::excess ||
+                         (s.relative == 0.0 && s.excess_probability > 0.0 && s.excess_probability < 1.0 &&
+                          s.excess_mean_m > 0.0 && std::isfinite(s.excess_mean_m));
+  return finite && s.sigma_m >= 0.0 && s.relative >= 0.0 && s.sigma_m + s.relative > 0.0 && lognormal_ok && dof_ok &&
+         excess_ok;
 }
 
 /// One residual of a range at distance d: r, ∂r/∂d and its cost (−ln f up to a constant):
@@ -78,6 +97,18 @@ struct Residual {
   double r = 0.0, dr_dd = 0.0, cost = 0.0;
   bool half_square = true;
 };
+
+/// The scoring form of a law's slope ∂ln f/∂d and Fisher information F at d (see the header):
+/// r = −slope/√F, ∂r/∂d = √F, the cost −ln f.
+inline Residual scoring_form(double slope, double fisher, double minus_log_f) {
+  Residual out;
+  const double root = std::sqrt(fisher);
+  out.r = -slope / root;
+  out.dr_dd = root;
+  out.cost = minus_log_f;
+  out.half_square = false;
+  return out;
+}
 
 /// The least-squares form's constants (see the header).
 inline constexpr double kLogOffset = 2.0 * std::numbers::ln10;  ///< c of r_1² = 2 ln(σ(d)/σ(z⁺)) + c
@@ -206,19 +237,12 @@ struct StudentT {
   }
   static Residual scoring(double z, double d, const Spread& s) {
     double slope = 0.0;
-    log_density(z, d, s, slope);
-    const double sd = s.at(d), root = std::sqrt(fisher(sd, s));
-    Residual out;
-    out.r = -slope / root;
-    out.dr_dd = root;
-    out.cost = std::log(sd) + 0.5 * (s.dof + 1.0) * student_log_term((z - d) / sd, s.dof);
-    out.half_square = false;
-    return out;
+    const double lnf = log_density(z, d, s, slope);
+    return scoring_form(slope, fisher(s.at(d), s), -lnf);
   }
   /// The scoring form with σ frozen at d_ref (σ_r's pull on d left out, as the gaussian's).
   static Residual reference(double z, double d, const Spread& s, double d_ref) {
-    const Spread frozen{s.at(d_ref), 0.0, s.dof};
-    return scoring(z, d, frozen);
+    return scoring(z, d, s.flat(s.at(d_ref)));
   }
   static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
   template <class Robust>
@@ -236,9 +260,77 @@ struct StudentT {
   }
 };
 
+/// The standardized excess density's numbers for (p, κ) (see the header; computed once per
+/// (p, κ) and thread, src/sensing/range_law.cpp).
+struct ExcessShape {
+  double information = 0.0;  ///< I(p, κ) = ∫ ψ² q du
+  double mode = 0.0;         ///< u* = argmax q
+  double log_q_mode = 0.0;   ///< ln q(u*)
+  double curvature = 0.0;    ///< −ψ'(u*)
+};
+ExcessShape excess_shape(double p, double kappa);
+/// ln q(u), and ψ(u) = q'(u)/q(u) into `psi`, of the standardized excess density.
+double excess_log_shape(double u, double p, double kappa, double* psi);
+
+/// z = d + σ n + e, a positive excess e ~ Exp(μ) with probability p (see the header).
+struct Excess {
+  static constexpr int kLeastSquares = 2;
+  static constexpr int kExactXi = 1;  ///< σ_r = 0: every ξ
+  static bool is_reading(double z) { return std::isfinite(z); }
+  template <class Rng>
+  static double draw(double d, const Spread& s, double n, Rng& rng) {
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    double z = d + s.at(d) * n;
+    if (unit(rng) < s.excess_probability) z += std::exponential_distribution<double>(1.0 / s.excess_mean_m)(rng);
+    return z;
+  }
+  static double kappa(const Spread& s, double sd) { return sd / s.excess_mean_m; }
+  static double log_density(double z, double d, const Spread& s, double& dlnf_dd) {
+    const double sd = s.at(d);
+    double psi = 0.0;
+    const double lq = excess_log_shape((z - d) / sd, s.excess_probability, kappa(s, sd), &psi);
+    dlnf_dd = -psi / sd;
+    return lq - std::log(sd);
+  }
+  static double fisher(double sd, const Spread& s) {
+    return excess_shape(s.excess_probability, kappa(s, sd)).information / (sd * sd);
+  }
+  static Residual scoring(double z, double d, const Spread& s) {
+    double slope = 0.0;
+    const double lnf = log_density(z, d, s, slope);
+    return scoring_form(slope, fisher(s.at(d), s), -lnf);
+  }
+  static Residual reference(double z, double d, const Spread& s, double d_ref) {
+    return scoring(z, d, s.flat(s.at(d_ref)));
+  }
+  static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
+  /// r_0 = sign(u − u*) √(2 (ln q(u*) − ln q(u))), so that ½ r_0² = −ln q + const, and the
+  /// gaussian's r_1 (constant: σ_r = 0).
+  template <class Robust>
+  static void least_squares(double z, double log_scale, double d, const Spread& s, const Robust& robust, double* r,
+                            double* dr) {
+    const double sd = s.at(d), u = (z - d) / sd;
+    const ExcessShape shape = excess_shape(s.excess_probability, kappa(s, sd));
+    double psi = 0.0, r0 = 0.0, dr0_du = 0.0;
+    const double lq = excess_log_shape(u, s.excess_probability, kappa(s, sd), &psi);
+    if (std::abs(u - shape.mode) < 1e-6) {  // ½ r_0² ≈ ½ c (u − u*)² at the mode
+      dr0_du = std::sqrt(shape.curvature);
+      r0 = dr0_du * (u - shape.mode);
+    } else {
+      r0 = std::copysign(std::sqrt(std::max(0.0, 2.0 * (shape.log_q_mode - lq))), u - shape.mode);
+      dr0_du = -psi / r0;
+    }
+    double k = 1.0;
+    r[0] = robust(r0, k);
+    dr[0] = -k * dr0_du / sd;
+    Gaussian::log_determinant(log_scale, sd, s, r[1], dr[1]);
+  }
+};
+
 /// The bound's A = (1 + 2ξσ_r²) / σ(d)² of a link at squared distance d2 (see the header);
 /// without σ_m no square root is taken. A finite dof: the Student-t law's.
 inline double information(double d2, const Spread& s, int xi) {
+  if (s.excess_probability > 0.0) return Excess::fisher(s.at(std::sqrt(d2)), s);
   if (std::isfinite(s.dof)) {
     const double sd = s.at(std::sqrt(d2)), nu = s.dof;
     return ((nu + 1.0) + 2.0 * xi * nu * s.relative * s.relative) / ((nu + 3.0) * sd * sd);
@@ -257,6 +349,8 @@ decltype(auto) visit(RangingNoise noise, F&& f) {
       return f(Lognormal{});
     case RangingNoise::student_t:
       return f(StudentT{});
+    case RangingNoise::excess:
+      return f(Excess{});
     case RangingNoise::gaussian:
       break;
   }
