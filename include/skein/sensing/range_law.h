@@ -214,8 +214,25 @@ struct Lognormal {
 /// The Student-t law's ln(1 + r²/ν).
 inline double student_log_term(double r, double nu) { return std::log1p(r * r / nu); }
 
+/// The scoring and reference forms of a law whose likelihood is no least squares (the
+/// Student-t and excess laws): from Law::log_density and Law::fisher(σ(d), s); the reference
+/// form is the scoring form with σ frozen at d_ref (σ_r's pull on d left out, as the
+/// gaussian's), and the least-squares form's constant the gaussian's.
+template <class Law>
+struct ScoredLaw {
+  static Residual scoring(double z, double d, const Spread& s) {
+    double slope = 0.0;
+    const double lnf = Law::log_density(z, d, s, slope);
+    return scoring_form(slope, Law::fisher(s.at(d), s), -lnf);
+  }
+  static Residual reference(double z, double d, const Spread& s, double d_ref) {
+    return scoring(z, d, s.flat(s.at(d_ref)));
+  }
+  static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
+};
+
 /// z = d + σ(d) t, t ~ t_ν (the spread's dof): heavy tails for NLOS and multipath.
-struct StudentT {
+struct StudentT : ScoredLaw<StudentT> {
   static constexpr int kLeastSquares = 2;
   static constexpr int kExactXi = 1;
   static bool is_reading(double z) { return std::isfinite(z); }
@@ -235,16 +252,6 @@ struct StudentT {
     const double nu = s.dof;
     return ((nu + 1.0) + 2.0 * nu * s.relative * s.relative) / ((nu + 3.0) * sd * sd);
   }
-  static Residual scoring(double z, double d, const Spread& s) {
-    double slope = 0.0;
-    const double lnf = log_density(z, d, s, slope);
-    return scoring_form(slope, fisher(s.at(d), s), -lnf);
-  }
-  /// The scoring form with σ frozen at d_ref (σ_r's pull on d left out, as the gaussian's).
-  static Residual reference(double z, double d, const Spread& s, double d_ref) {
-    return scoring(z, d, s.flat(s.at(d_ref)));
-  }
-  static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
   template <class Robust>
   static void least_squares(double z, double log_scale, double d, const Spread& s, const Robust& robust, double* r,
                             double* dr) {
@@ -273,7 +280,7 @@ ExcessShape excess_shape(double p, double kappa);
 double excess_log_shape(double u, double p, double kappa, double* psi);
 
 /// z = d + σ n + e, a positive excess e ~ Exp(μ) with probability p (see the header).
-struct Excess {
+struct Excess : ScoredLaw<Excess> {
   static constexpr int kLeastSquares = 2;
   static constexpr int kExactXi = 1;  ///< σ_r = 0: every ξ
   static bool is_reading(double z) { return std::isfinite(z); }
@@ -295,15 +302,6 @@ struct Excess {
   static double fisher(double sd, const Spread& s) {
     return excess_shape(s.excess_probability, kappa(s, sd)).information / (sd * sd);
   }
-  static Residual scoring(double z, double d, const Spread& s) {
-    double slope = 0.0;
-    const double lnf = log_density(z, d, s, slope);
-    return scoring_form(slope, fisher(s.at(d), s), -lnf);
-  }
-  static Residual reference(double z, double d, const Spread& s, double d_ref) {
-    return scoring(z, d, s.flat(s.at(d_ref)));
-  }
-  static double log_scale(double z, const Spread& s) { return Gaussian::log_scale(z, s); }
   /// r_0 = sign(u − u*) √(2 (ln q(u*) − ln q(u))), so that ½ r_0² = −ln q + const, and the
   /// gaussian's r_1 (constant: σ_r = 0).
   template <class Robust>
