@@ -205,7 +205,7 @@ struct LogLine {
 
 /// The readings of one window of an asynchronous log with each pair's range readings merged:
 /// their inverse-variance weighted mean with σ = (Σ σᵢ⁻²)^(−1/2) where each gives a σ, else
-/// their mean (rss_dbm in dB, baseline_m) without one; of a pose row the newest. Angles pass
+/// their mean (rss_dbm in dB, baseline_m) without one; of a pose or velocity row the newest. Angles pass
 /// as they stand (a repeated one is refused as a duplicate).
 class WindowMerge {
  public:
@@ -218,7 +218,7 @@ class WindowMerge {
     const Reading& r = l.r;
     const bool valid = r.i >= 0 && r.i <= nodes && r.j >= 0 && r.j <= nodes;
     const bool averaged = r.kind == ReadingKind::range_m || r.kind == ReadingKind::rss_dbm || r.kind == ReadingKind::baseline_m;
-    const bool pose = is_pose_kind(r.kind);
+    const bool pose = is_pose_kind(r.kind) || is_velocity_kind(r.kind);  // the newest kept
     if (!valid || (!averaged && !pose)) {
       merged_.push_back({l, 0.0, 0.0, 0.0, 0, false});
       return std::nullopt;
@@ -229,7 +229,7 @@ class WindowMerge {
     if (fresh) merged_.push_back({l, 0.0, 0.0, 0.0, 0, true});
     Entry& e = merged_[it->second];
     if (pose) {
-      e.line = l;  // the newest pose of the window
+      e.line = l;  // the newest pose (velocity) of the window
       return std::nullopt;
     }
     if (!fresh && e.line.r.los != r.los)

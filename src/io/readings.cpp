@@ -16,9 +16,10 @@
 namespace skein {
 namespace {
 
-constexpr std::array<const char*, 16> kKindNames = {
-    "range_m",  "rss_dbm",  "azimuth_deg", "azimuth_rad", "elevation_deg", "elevation_rad", "baseline_m", "origin_x_m",
-    "origin_y_m", "origin_z_m", "axis_x_x", "axis_x_y",   "axis_x_z",      "axis_y_x",      "axis_y_y",   "axis_y_z"};
+constexpr std::array<const char*, 19> kKindNames = {
+    "range_m",        "rss_dbm",        "azimuth_deg",    "azimuth_rad", "elevation_deg", "elevation_rad", "baseline_m",
+    "velocity_x_mps", "velocity_y_mps", "velocity_z_mps", "origin_x_m",  "origin_y_m",    "origin_z_m",    "axis_x_x",
+    "axis_x_y",       "axis_x_z",       "axis_y_x",       "axis_y_y",    "axis_y_z"};
 
 constexpr double kDegree = std::numbers::pi / 180.0;
 /// How far a pose axis may be from unit length (and, 3-D, the two axes from orthogonal).
@@ -33,8 +34,11 @@ bool is_azimuth(ReadingKind k) { return k == ReadingKind::azimuth_deg || k == Re
 bool is_elevation(ReadingKind k) { return k == ReadingKind::elevation_deg || k == ReadingKind::elevation_rad; }
 /// Kinds that exist only in 3-D.
 bool is_3d_only(ReadingKind k) {
-  return is_elevation(k) || k == ReadingKind::origin_z_m || k == ReadingKind::axis_x_z || k >= ReadingKind::axis_y_x;
+  return is_elevation(k) || k == ReadingKind::velocity_z_mps || k == ReadingKind::origin_z_m ||
+         k == ReadingKind::axis_x_z || k >= ReadingKind::axis_y_x;
 }
+/// The axis of a velocity kind (x 0, y 1, z 2).
+int velocity_axis(ReadingKind k) { return static_cast<int>(k) - static_cast<int>(ReadingKind::velocity_x_mps); }
 /// The pose bits an epoch of dimension D must give (all of them, or none).
 unsigned pose_mask(int dimension) {
   return dimension == 2 ? 0b000'011'011u : 0b111'111'111u;
@@ -49,6 +53,10 @@ ReadingProblem problem(std::size_t index, std::string key, std::string message) 
 const char* to_string(ReadingKind kind) { return kKindNames[static_cast<std::size_t>(kind)]; }
 
 bool is_pose_kind(ReadingKind kind) { return kind >= ReadingKind::origin_x_m; }
+
+bool is_velocity_kind(ReadingKind kind) {
+  return kind >= ReadingKind::velocity_x_mps && kind <= ReadingKind::velocity_z_mps;
+}
 
 std::optional<ReadingKind> parse_reading_kind(std::string_view name) {
   for (std::size_t n = 0; n < kKindNames.size(); ++n)
@@ -110,8 +118,18 @@ struct Pair {
 inline std::optional<double> Pair::*pair_slot(ReadingKind kind) {
   return is_range(kind) ? &Pair::range : is_azimuth(kind) ? &Pair::azimuth : &Pair::elevation;
 }
+/// One node's velocity rows of an epoch.
+struct Velocity {
+  int node = 0;
+  std::array<double, 3> value{};
+  unsigned given = 0;                 ///< bit per axis
+  double sigma = std::numeric_limits<double>::quiet_NaN();  ///< the largest σ its rows give
+  std::size_t first = 0;              ///< index of its first row
+  std::vector<std::size_t> readings;  ///< indices of its rows (for dropping)
+};
 }  // namespace assembler_internal
 using assembler_internal::Pair;
+using assembler_internal::Velocity;
 using assembler_internal::pair_slot;
 
 struct EpochAssembler::State {
@@ -127,6 +145,8 @@ struct EpochAssembler::State {
   std::unordered_map<long long, int> sparse;  ///< the same when (N+1)² is too large
   std::optional<double> baseline;        ///< this epoch's baseline_m
   std::size_t baseline_index = 0;
+  std::vector<Velocity> velocities;      ///< this epoch's nodes with velocity rows, in order of their first
+  std::unordered_map<int, std::size_t> velocity_index;  ///< node → its entry in velocities
   std::optional<double> range01;         ///< bearing model: this epoch's (0, 1) range, the baseline's fallback
   std::size_t range01_index = 0;
   std::array<double, 9> pose{};          ///< this epoch's pose rows, by pose_slot
@@ -143,6 +163,8 @@ struct EpochAssembler::State {
     t_s = t;
     count = 0;
     clear_pairs();
+    velocities.clear();
+    velocity_index.clear();
     baseline.reset();
     range01.reset();
     pose_given = 0;
@@ -188,6 +210,8 @@ struct EpochAssembler::State {
   static constexpr std::size_t kLeftOut = static_cast<std::size_t>(-1);  ///< Pair::first of a pair left out
   /// Reports each pair that lacks a kind the model measures and marks it left out; the count of the others.
   std::size_t leave_out_incomplete_pairs(const Report& report);
+  /// The epoch's complete velocities into `out` (a node giving only some axes reported).
+  void write_velocities(const Report& report, Epoch& out) const;
   /// The complete pairs into `z`, in order; the (0, 1) range that may stand in for the baseline.
   std::optional<double> write_links(std::size_t links, Received& z) const;
   void carry_baseline(std::optional<double> pair01_range);
@@ -196,6 +220,25 @@ struct EpochAssembler::State {
   /// A complete, orthonormal pose becomes the carried frame; otherwise it is reported.
   void carry_pose(const Report& report);
 };
+
+void EpochAssembler::State::write_velocities(const Report& report, Epoch& out) const {
+  out.velocities.reset();
+  if (velocities.empty()) return;
+  const int d = model.dimension;
+  const unsigned all = (1u << d) - 1u;
+  out.velocities = Points::Constant(d, model.uav_count + 1, std::numeric_limits<double>::quiet_NaN());
+  out.velocity_sigma = Eigen::VectorXd::Constant(model.uav_count + 1, std::numeric_limits<double>::quiet_NaN());
+  for (const Velocity& v : velocities) {
+    if (v.given != all) {
+      report(v.first, fmt::format("node {}'s velocity gives only some axes; expected velocity_x_mps{} (left out)",
+                                  v.node, d == 3 ? ", velocity_y_mps and velocity_z_mps" : " and velocity_y_mps"),
+             v.readings);
+      continue;
+    }
+    for (int c = 0; c < d; ++c) (*out.velocities)(c, v.node) = v.value[static_cast<std::size_t>(c)];
+    out.velocity_sigma[v.node] = v.sigma;
+  }
+}
 
 std::size_t EpochAssembler::State::leave_out_incomplete_pairs(const Report& report) {
   const int angles = model.dimension - 1;
@@ -439,6 +482,10 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
   if (is_pose_kind(r.kind)) {
     if (r.i != 0 || r.j != 0)
       return problem(index, "i", fmt::format("a pose row ({}) is on (i, j) = (0, 0), got ({}, {})", kind, r.i, r.j));
+  } else if (is_velocity_kind(r.kind)) {
+    if (r.i != r.j)
+      return problem(index, "j",
+                     fmt::format("a velocity row ({}) is a node's own, on (i, j) = (n, n), got ({}, {})", kind, r.i, r.j));
   } else if (r.i == r.j) {
     return problem(index, "j", fmt::format("expected two different nodes, got i = j = {}", r.i));
   }
@@ -454,14 +501,19 @@ std::optional<ReadingProblem> check(const Reading& r, const ReadingsModel& m, st
   if ((is_azimuth(r.kind) || is_elevation(r.kind)) && m.model == SensingModel::ranging)
     return problem(index, "kind",
                    fmt::format("a {} reading, but the scenario measures ranges only (sensing.model: ranging)", kind));
-  if (r.los && (is_pose_kind(r.kind) || r.kind == ReadingKind::baseline_m))
+  if (r.los && (is_pose_kind(r.kind) || is_velocity_kind(r.kind) || r.kind == ReadingKind::baseline_m))
     return problem(index, "los", fmt::format("a {} row carries no LOS flag; expected an empty los", kind));
   if (r.sigma) {
-    if (r.kind != ReadingKind::range_m)
-      return problem(index, "sigma", fmt::format("only a range_m reading carries a sigma [m], got one on a row of kind {}", kind));
+    const bool velocity = is_velocity_kind(r.kind);
+    if (r.kind != ReadingKind::range_m && !velocity)
+      return problem(index, "sigma",
+                     fmt::format("only a range_m reading (m) or a velocity row (m/s) carries a sigma, got one on a row "
+                                 "of kind {}",
+                                 kind));
     if (!(std::isfinite(*r.sigma) && *r.sigma > 0.0))
-      return problem(index, "sigma", fmt::format("expected a standard deviation in m greater than 0, got {}", *r.sigma));
-    if (m.noise == RangingNoise::lognormal)
+      return problem(index, "sigma", fmt::format("expected a standard deviation in {} greater than 0, got {}",
+                                                 velocity ? "m/s" : "m", *r.sigma));
+    if (!velocity && m.noise == RangingNoise::lognormal)
       return problem(index, "sigma",
                      "a per-reading sigma is the gaussian law's (z ~ N(d, σ²)); sensing.ranging.noise is lognormal");
   }
@@ -481,6 +533,11 @@ std::optional<std::string> EpochAssembler::State::duplicate(const Reading& r) co
   if (r.kind == ReadingKind::baseline_m) {
     if (!baseline) return std::nullopt;
     return fmt::format("duplicate baseline_m in epoch k = {}", k);
+  }
+  if (is_velocity_kind(r.kind)) {
+    const auto it = velocity_index.find(r.i);
+    if (it == velocity_index.end() || !(velocities[it->second].given & (1u << velocity_axis(r.kind)))) return std::nullopt;
+    return fmt::format("duplicate velocity: node {} already gives {} in epoch k = {}", r.i, to_string(r.kind), k);
   }
   if (is_range(r.kind) && model.model == SensingModel::bearing) {  // the (0, 1) range: the baseline's fallback
     if (!range01) return std::nullopt;
@@ -520,6 +577,16 @@ std::optional<ReadingProblem> EpochAssembler::add(const Reading& r) {
     s.baseline_index = index;
     return std::nullopt;
   }
+  if (is_velocity_kind(r.kind)) {
+    const auto [it, fresh] = s.velocity_index.try_emplace(r.i, s.velocities.size());
+    if (fresh) s.velocities.push_back(Velocity{r.i, {}, 0, std::numeric_limits<double>::quiet_NaN(), index, {}});
+    Velocity& v = s.velocities[it->second];
+    v.value[static_cast<std::size_t>(velocity_axis(r.kind))] = value;
+    v.given |= 1u << velocity_axis(r.kind);
+    if (r.sigma && !(v.sigma >= *r.sigma)) v.sigma = *r.sigma;
+    v.readings.push_back(index);
+    return std::nullopt;
+  }
   if (is_range(r.kind) && s.model.model == SensingModel::bearing) {  // the (0, 1) range: the baseline's fallback
     s.range01 = value;
     s.range01_index = index;
@@ -554,6 +621,7 @@ void EpochAssembler::finish(Epoch& out, std::vector<ReadingProblem>* incomplete,
   out.t_s = s.t_s;
   s.carry_baseline(s.write_links(links, out.z));
   if (s.pose_given != 0) s.carry_pose(report);
+  s.write_velocities(report, out);
   out.baseline_m = s.carried_baseline;
   out.known = known_nodes(s.model.dimension, out.baseline_m);
   out.frame = s.carried_frame;

@@ -150,6 +150,7 @@ class Replay {
       take_commands();
       if (ticking() && !first_) emit_ticks_before(epoch_.t_s);
       estimate();
+      keep_velocities();
       if (ticking()) newest_ = out_;
       else emit(out_);
       first_ = false;
@@ -179,9 +180,11 @@ class Replay {
   }
 
   /// The commands sent after the previous epoch: its row set, or zero steps; an asynchronous
-  /// log's, the commanded motion since the previous epoch's time.
+  /// log's, the commanded motion since the previous epoch's time. Without a command log, the
+  /// nodes' newest velocities (velocity_*_mps) held since the previous epoch: v Δt in its frame.
   void take_commands() {
-    if (first_ || !commands_) return;
+    if (first_) return;
+    if (!commands_) return take_velocities();
     if (schedule_) {
       Points steps;
       std::optional<Vec> user;
@@ -202,6 +205,34 @@ class Replay {
     }
   }
 
+  void take_velocities() {
+    velocity_sigma_.reset();
+    if (!velocity_) return;
+    const double dt = epoch_.t_s - previous_t_;
+    const Points steps = previous_frame_.rotation * (velocity_->array().isFinite().select(*velocity_, 0.0) * dt).matrix();
+    epoch_.commands = steps.rightCols(s_.uav_count());
+    if (velocity_->col(0).allFinite()) epoch_.user_motion = steps.col(0);
+    // The random walk of the motion since: the largest σ_v Δt the velocities give.
+    for (Eigen::Index n = 0; n < velocity_sigma_m_.size(); ++n)
+      if (std::isfinite(velocity_sigma_m_[n]) && !(velocity_sigma_ >= velocity_sigma_m_[n] * dt))
+        velocity_sigma_ = velocity_sigma_m_[n] * dt;
+  }
+
+  /// The epoch's velocities, held from its time on.
+  void keep_velocities() {
+    previous_frame_ = epoch_.frame;
+    if (!epoch_.velocities) return;
+    if (!velocity_) {
+      velocity_ = Points::Constant(s_.dimension, s_.uav_count() + 1, kNan);
+      velocity_sigma_m_ = Eigen::VectorXd::Constant(s_.uav_count() + 1, kNan);
+    }
+    for (Eigen::Index n = 0; n < velocity_->cols(); ++n)
+      if (epoch_.velocities->col(n).allFinite()) {
+        velocity_->col(n) = epoch_.velocities->col(n);
+        velocity_sigma_m_[n] = epoch_.velocity_sigma[n];
+      }
+  }
+
   void estimate() {
     if (!(epoch_.baseline_m > 0.0))
       throw InputError(log_.source(), "",
@@ -211,6 +242,7 @@ class Replay {
     EstimatorInput in = estimator_input(epoch_);
     if (log_.asynchronous() && !first_)
       in.process_sigma_m = options_.process_noise_m_per_sqrt_s * std::sqrt(epoch_.t_s - previous_t_);
+    if (velocity_sigma_) in.process_sigma_m = velocity_sigma_;
     EstimateInfo info;
     out_.estimate = estimator_.estimate(in, &info);
     if (!out_.estimate.allFinite())
@@ -283,6 +315,11 @@ class Replay {
   CommandEpoch sent_;
   bool sent_read_ = false, sent_end_ = true;
   std::optional<CommandSchedule> schedule_;  ///< an asynchronous log's commands
+  static constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+  std::optional<Points> velocity_;    ///< D × (N+1): each node's newest velocity in the map (NaN: none yet)
+  Eigen::VectorXd velocity_sigma_m_;  ///< N+1: its σ per axis [m/s] (NaN: none)
+  std::optional<double> velocity_sigma_;  ///< this update's σ of the motion from the velocities
+  RelativeFrame previous_frame_;      ///< the previous epoch's frame (the velocities' steps are in it)
   bool first_ = true;
   int previous_k_ = 0;
   double previous_t_ = 0.0;

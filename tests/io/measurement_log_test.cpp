@@ -163,7 +163,7 @@ TEST(MeasurementLogReader, VersionTwoCarriesEachRangesOwnSigma) {
       {"0,0,2,1,range_m,1,,0\n", "ranging", "m.csv:3: sigma: ", "greater than 0, got 0"},
       {"0,0,2,1,range_m,1,,-0.1\n", "ranging", "m.csv:3: sigma: ", "greater than 0"},
       {"0,0,2,1,range_m,1,,inf\n", "ranging", "m.csv:3: sigma: ", "greater than 0"},
-      {"0,0,2,1,azimuth_rad,1,,0.1\n", "bearing", "m.csv:3: sigma: ", "only a range_m reading carries a sigma [m], got one on a row of kind azimuth_rad"},
+      {"0,0,2,1,azimuth_rad,1,,0.1\n", "bearing", "m.csv:3: sigma: ", "only a range_m reading (m) or a velocity row (m/s) carries a sigma, got one on a row of kind azimuth_rad"},
       {"0,0,0,1,baseline_m,2,,0.1\n", "ranging", "m.csv:3: sigma: ", "got one on a row of kind baseline_m"},
       {"0,0,2,1,range_m,1,,0.1,9\n", "ranging", "m.csv:3: ", "expected 8 comma-separated fields"},
   };

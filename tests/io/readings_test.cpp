@@ -227,6 +227,26 @@ TEST(Readings, ThreeDimensionalPoseBuildsTheThirdAxisAsRelativeFrameDoes) {
   EXPECT_EQ(e.frame.rotation, f.rotation);
 }
 
+// A node's own velocity (velocity_*_mps on (n, n)), with its σ: the epoch's, per node, NaN
+// for the nodes without one; an epoch without velocity rows has none.
+TEST(Readings, VelocitiesAreEachNodesOwnInTheMap) {
+  const ReadingsModel m = model("{model: ranging}");
+  EpochAssembler a(m);
+  Reading vy = rd(3, 3, ReadingKind::velocity_y_mps, -0.5);
+  vy.sigma = 0.05;
+  Epoch e = convert(a, 0, 0.0, {rd(3, 3, ReadingKind::velocity_x_mps, 0.25), range(2, 1, 2.0), vy,
+                               rd(0, 0, ReadingKind::velocity_x_mps, 1.0), rd(0, 0, ReadingKind::velocity_y_mps, 0.0)});
+  ASSERT_TRUE(e.velocities);
+  EXPECT_EQ(e.velocities->col(3), Eigen::Vector2d(0.25, -0.5));
+  EXPECT_EQ(e.velocities->col(0), Eigen::Vector2d(1.0, 0.0));
+  EXPECT_TRUE(std::isnan((*e.velocities)(0, 1)));
+  EXPECT_EQ(e.velocity_sigma[3], 0.05);
+  EXPECT_TRUE(std::isnan(e.velocity_sigma[0]));
+  EXPECT_EQ(e.z.links.size(), 1u);
+  e = convert(a, 1, 0.1, {range(2, 1, 2.0)});
+  EXPECT_FALSE(e.velocities);
+}
+
 TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
   const ReadingsModel r = model("{model: ranging}");
   const ReadingsModel b = model("{model: bearing}");
@@ -263,6 +283,12 @@ TEST(Readings, EveryBadReadingIsRefusedWithWhatWasExpected) {
       {&h, {range(2, 1, 2.0, true), rd(1, 2, ReadingKind::azimuth_rad, 0.1, false)}, "reading 1.los", "conflicting LOS flags"},
       {&h, {range(3, 1, 2.0), range(2, 1, 2.0), rd(1, 2, ReadingKind::azimuth_rad, 0.1)}, "reading 0", "incomplete pair: (1, 3)"},
       {&h, {rd(2, 1, ReadingKind::azimuth_rad, 0.1)}, "reading 0", "lacks a range"},
+      {&r, {rd(2, 1, ReadingKind::velocity_x_mps, 0.1)}, "reading 0.j", "a node's own, on (i, j) = (n, n)"},
+      {&r, {rd(2, 2, ReadingKind::velocity_z_mps, 0.1)}, "reading 0.kind", "3-D reading"},
+      {&r, {rd(2, 2, ReadingKind::velocity_x_mps, 0.1, true)}, "reading 0.los", "carries no LOS flag"},
+      {&r, {rd(2, 2, ReadingKind::velocity_x_mps, 0.1), rd(2, 2, ReadingKind::velocity_x_mps, 0.2)}, "reading 1.kind",
+       "duplicate velocity: node 2 already gives velocity_x_mps"},
+      {&r, {rd(2, 2, ReadingKind::velocity_x_mps, 0.1), range(2, 1, 2.0)}, "reading 0", "gives only some axes"},
   };
   for (const Case& c : cases) {
     const std::string what = assembly_refusal(*c.model, c.readings);

@@ -132,10 +132,14 @@ TEST(AsynchronousTrack, EachExchangeIsAReadingAndTheEstimatesComeAtTheRate) {
   EXPECT_EQ(r.ticks, 30);
 }
 
+/// How the straight flight's tracker learns the motion.
+enum class Motion { none, commands, velocities };
+
 /// The last tick's RMS error over the UAVs 2..N of a swarm whose UAVs n ≥ 2 fly straight at
 /// 0.3 m/s (the user and UAV 1 hover), tracked with q = 0.02 m/√s from its TWR log, with the
-/// command log of its steps (10 Hz) or without.
-double straight_flight_error(bool with_commands) {
+/// command log of its steps (10 Hz), with each UAV's velocity (velocity_*_mps rows, 10 Hz,
+/// σ = 0.02 m/s) in the log, or with neither.
+double straight_flight_error(Motion motion) {
   const Scenario s = twr_scenario();
   const SensorModel model = SensorModel::from(s.sensing);
   const Points world = s.with_user(s.start);
@@ -154,11 +158,20 @@ double straight_flight_error(bool with_commands) {
   MeasurementLogWriter writer(text, wo);
   CommandLogWriter commands(sent);
   for (int k = 0; k < 30; ++k) commands.write(k, 0.1 * k, Points(velocity * 0.1));
+  const Points world_velocity = relative_frame(world)->rotation.transpose() * velocity;
   std::mt19937_64 rng(5);
   TwrOptions twr;
   twr.duration_s = 3.0;
   std::vector<Reading> one(1);
+  int written = 0;  // velocity rows written up to 0.1 · written s
   simulate_twr(model, {}, truth, s.uav_count() + 1, twr, rng, [&](double t, const Reading& r) {
+    for (; motion == Motion::velocities && 0.1 * written <= t; ++written)
+      for (int n = 1; n <= s.uav_count(); ++n)
+        for (int c = 0; c < 2; ++c) {
+          one[0] = {n, n, c == 0 ? ReadingKind::velocity_x_mps : ReadingKind::velocity_y_mps,
+                    world_velocity(c, n - 1), std::nullopt, 0.02};
+          writer.write(0, 0.1 * written, one);
+        }
     one[0] = r;
     writer.write(0, t, one);
   });
@@ -169,7 +182,7 @@ double straight_flight_error(bool with_commands) {
   options.rate_hz = 10.0;
   options.process_noise_m_per_sqrt_s = 0.02;
   double error = 0.0;
-  track(s, log, with_commands ? &command_log : nullptr, [&](const EpochEstimate& e) {
+  track(s, log, motion == Motion::commands ? &command_log : nullptr, [&](const EpochEstimate& e) {
     const Points p = truth(e.t_s);
     double sum = 0.0;
     for (int n = 2; n <= s.uav_count(); ++n) sum += (e.estimate.col(n) - p.col(n)).squaredNorm();
@@ -181,9 +194,19 @@ double straight_flight_error(bool with_commands) {
 // With the commands the last tick's error was 0.020 m; without them 0.187 m (a random walk of
 // 0.02 m/√s does not follow 0.3 m/s).
 TEST(AsynchronousTrack, TheCommandsMoveTheUavsBetweenReadings) {
-  const double with = straight_flight_error(true), without = straight_flight_error(false);
+  const double with = straight_flight_error(Motion::commands), without = straight_flight_error(Motion::none);
   EXPECT_LT(with, 0.05);
   EXPECT_GT(without, 2.0 * with) << with << " m with the commands";
+}
+
+// The UAVs' own velocities, without commands, move the estimates as the commands do.
+TEST(AsynchronousTrack, VelocityReadingsMoveTheUavsWithoutCommands) {
+  const double velocities = straight_flight_error(Motion::velocities);
+  const double commands = straight_flight_error(Motion::commands), none = straight_flight_error(Motion::none);
+  RecordProperty("error_m", std::to_string(velocities));
+  EXPECT_LT(velocities, 0.05);
+  EXPECT_LT(velocities, 1.5 * commands) << commands << " m with the commands";
+  EXPECT_GT(none, 2.0 * velocities);
 }
 
 TEST(AsynchronousTrackMonteCarlo, TheTrackerIsConsistentAndNearThePosteriorBound) {

@@ -175,7 +175,7 @@ TEST(Session, BadReadingsAreLeftOutAndNamed) {
     EXPECT_NE(warnings[w].find("message k=0: readings[" + std::to_string(rows + w) + "]"), std::string::npos)
         << warnings[w];
   EXPECT_NE(warnings[5].find(".sigma: expected a standard deviation in m greater than 0"), std::string::npos);
-  EXPECT_NE(warnings[6].find(".sigma: only a range_m reading carries a sigma"), std::string::npos);
+  EXPECT_NE(warnings[6].find(".sigma: only a range_m reading (m) or a velocity row (m/s) carries a sigma"), std::string::npos);
   EXPECT_EQ(session.counters().dropped_readings, 7);
   for (const Json& u : r.at("uavs"))
     for (const Json& x : u.at("position")) EXPECT_TRUE(std::isfinite(x.get<double>()));
@@ -428,6 +428,20 @@ TEST(Session, ReadingTimesAreJudged) {
     EXPECT_EQ(logged.counters().epochs, 1);
   }
   std::filesystem::remove_all(dir);
+}
+
+// A velocity row is a replay's motion input: the server, which knows the commands it sent,
+// leaves it out and says so.
+TEST(Session, VelocityRowsAreLeftOutAndNamed) {
+  Requests q;
+  Session session(q.s);
+  Json m = q.epoch(0);
+  m.at("readings").push_back({3, 3, "velocity_x_mps", 0.1});
+  const Json r = Json::parse(session.handle(m.dump()));
+  ASSERT_EQ(r.at("type"), "estimate") << r.dump();
+  ASSERT_EQ(r.at("warnings").size(), 1u) << r.dump();
+  EXPECT_NE(r.at("warnings")[0].get<std::string>().find(".kind: a velocity row"), std::string::npos) << r.dump();
+  EXPECT_EQ(session.counters().dropped_readings, 1);
 }
 
 TEST(Session, HelloDescribesTheFlight) {

@@ -18,6 +18,10 @@
 //                    scenario's spread for it (the gaussian law's z ~ N(d, σ²))
 //   baseline_m       on the pair (0, 1): the user's distance to UAV 1, which fixes the known
 //                    node at (d₁, 0[, 0]) of the relative frame (core/frame.h)
+//   velocity_*_mps   on (n, n): node n's own velocity in the obstacle map's axes [m/s] (an
+//                    autopilot's estimate, optical flow), every axis of the dimension, with an
+//                    optional σ [m/s] per axis (Reading::sigma): the motion input of a replay
+//                    without commands (sim/replay.h)
 //   origin_*_m, axis_x_*, axis_y_* on (0, 0): the frame's pose in the obstacle map (the user's
 //                    position and the frame's x-axis, 3-D also its y-axis, as unit vectors), used
 //                    only to predict LOS against the map
@@ -60,6 +64,9 @@ enum class ReadingKind {
   elevation_deg,
   elevation_rad,
   baseline_m,
+  velocity_x_mps,
+  velocity_y_mps,
+  velocity_z_mps,
   origin_x_m,
   origin_y_m,
   origin_z_m,
@@ -79,6 +86,8 @@ std::optional<ReadingKind> parse_reading_kind(std::string_view name);
 const std::string& reading_kind_names();
 /// Whether `kind` is a pose row (origin_*_m, axis_*_*, on the pair (0, 0)).
 bool is_pose_kind(ReadingKind kind);
+/// Whether `kind` is a node's own velocity (velocity_*_mps, on the pair (n, n)).
+bool is_velocity_kind(ReadingKind kind);
 
 /// One reading of one epoch (see the header).
 struct Reading {
@@ -105,6 +114,11 @@ struct Epoch {
   std::optional<Points> commands;
   /// A walking user's own step since epoch k − 1, in its frame; empty for a static user.
   std::optional<Vec> user_motion;
+  /// D × (N+1): the nodes' own velocities in the map [m/s] (velocity_*_mps; NaN columns for
+  /// the nodes without one), when the epoch gives any.
+  std::optional<Points> velocities;
+  /// N+1: each velocity's σ per axis [m/s] (NaN: none given), beside `velocities`.
+  Eigen::VectorXd velocity_sigma;
 };
 
 /// The known nodes of the relative frame for a baseline d₁: D × 2, the user at the origin and
