@@ -1,6 +1,7 @@
 """The trackers under the ranging laws of real radios (docs/model.md, "Measurement models"):
 time-of-flight ranging (σ(d) = 0.25 m + 0.5 % of d) on the paper's LOS formation task, plain,
-with each radio's known offset (±0.15 m) and with heavy tails (Student-t, ν = 4), against the
+with each radio's known offset (±0.15 m), with heavy tails (Student-t, ν = 4) and with a
+positive excess (10 % of the readings 0.5 m long on average, σ = 0.25 m flat), against the
 posterior CRLB of the same law, and the NEES per coordinate of the covariance each claims;
 then the shipped scenarios/uwb-indoor.yaml as it stands (its own steps, --trials trials).
 Run from the repository with the bindings built:
@@ -25,6 +26,8 @@ CASES = {
     "with offsets": "{law: additive, sigma_m: 0.25, sigma_per_m: 0.005, offsets_m: {0: -0.15, 1: 0.15, 2: -0.15, "
                     "3: 0.15, 4: -0.15, 5: 0.15, 6: -0.15, 7: 0.15, 8: -0.15, 9: 0.15}}",
     "heavy tails": "{law: additive, sigma_m: 0.25, sigma_per_m: 0.005, noise: student_t, dof: 4}",
+    "positive excess": "{law: additive, sigma_m: 0.25, sigma_per_m: 0, noise: excess, excess_probability: 0.1, "
+                       "excess_mean_m: 0.5}",
 }
 
 
