@@ -50,7 +50,7 @@ section "The EKF's launch, per storage: dense" "As above, the dense storage (its
 section "The EKF's launch, per storage: no launch" "As above, the sparse storage without its launch (the plain filter from the snapshot)." \
   "$py" python/bench/bound_ratios.py --estimators ekf --trials 40 --ekf-solver sparse --ekf-launch-epochs 0 --worst-from 20
 section "The ranging laws of real radios" \
-  "Time-of-flight ranging on paper-formation-los (100 trials × 600 steps, σ_a = 0.05 m): plain, with each radio's known offset, with heavy tails; the NEES per coordinate of UAVs 2…N against the covariance each tracker claims." \
+  "Time-of-flight ranging on paper-formation-los (100 trials × 600 steps, σ_a = 0.05 m): plain, with each radio's known offset, with heavy tails, with a positive excess; then the shipped uwb-indoor; the NEES per coordinate of UAVs 2…N against the covariance each tracker claims." \
   "$py" python/bench/ranging_laws.py --trials 100 --steps 600
 for estimator in ekf smoother; do
   section "A large swarm's heading: $estimator, as shipped" \
