@@ -102,6 +102,7 @@ struct Session::State {
   std::optional<double> last_t;  ///< t_s of the last epoch answered
   std::string last_request, last_reply;
   std::vector<char> heard;       ///< per node 0..N: a link this epoch
+  std::vector<std::size_t> assembly; ///< the message's readings in the order they are assembled
   std::vector<std::size_t> part; ///< the message's index of each reading of the part assembled
   std::vector<ReadingProblem> incomplete;
   std::vector<std::size_t> dropped;
@@ -159,7 +160,7 @@ struct Session::State {
   }
   /// A reading's own time, else the epoch's.
   static double time_of(const EpochMessage& m, std::size_t index) { return m.times.empty() ? m.t_s : m.times[index]; }
-  std::vector<std::size_t> reading_order(const EpochMessage& m, std::vector<ReadingProblem>& late) const;
+  void reading_order(const EpochMessage& m, std::vector<std::size_t>& order, std::vector<ReadingProblem>& late) const;
   void assemble_part(const EpochMessage& m, const std::vector<std::size_t>& order, std::size_t& at, EpochReply& r);
   const Points& estimate_parts(const EpochMessage& m, const std::vector<std::size_t>& order, EpochReply& r,
                                EstimateInfo& info);
@@ -167,12 +168,12 @@ struct Session::State {
   void report_uavs(EpochReply& r);
 };
 
-/// The order in which the epoch's readings are assembled: as given or, when they carry their
-/// own times, by time (stably). A time after t_s, or not after the last epoch's, is left out
-/// (into `late`, with its problem).
-std::vector<std::size_t> Session::State::reading_order(const EpochMessage& m, std::vector<ReadingProblem>& late) const {
-  std::vector<std::size_t> order;
-  order.reserve(m.readings.size());
+/// The order in which the epoch's readings are assembled into `order` (its storage reused):
+/// as given or, when they carry their own times, by time (stably). A time after t_s, or not
+/// after the last epoch's, is left out (into `late`, with its problem).
+void Session::State::reading_order(const EpochMessage& m, std::vector<std::size_t>& order,
+                                   std::vector<ReadingProblem>& late) const {
+  order.clear();
   late.clear();
   for (std::size_t i = 0; i < m.readings.size(); ++i) {
     const double t = time_of(m, i);
@@ -188,7 +189,6 @@ std::vector<std::size_t> Session::State::reading_order(const EpochMessage& m, st
   }
   if (!m.times.empty())
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return m.times[a] < m.times[b]; });
-  return order;
 }
 
 /// The next part from order[at]: the readings of its time stamp up to one the part already
@@ -280,13 +280,13 @@ std::string Session::State::epoch_reply(const EpochMessage& m, std::string_view 
   EpochReply r;
   r.k = m.k;
   r.t_s = m.t_s;
-  const std::vector<std::size_t> order = reading_order(m, incomplete);
-  if (auto p = assembler.begin(m.k, order.empty() ? m.t_s : time_of(m, order.front())))
+  reading_order(m, assembly, incomplete);
+  if (auto p = assembler.begin(m.k, assembly.empty() ? m.t_s : time_of(m, assembly.front())))
     return error(fmt::format("{}: t_s: {}", source, p->message));
   for (const ReadingProblem& p : incomplete) drop(m, p, r);
   if (log) write_pending(m.user_motion ? &*m.user_motion : nullptr);
   EstimateInfo info;
-  const Points& estimate = estimate_parts(m, order, r, info);
+  const Points& estimate = estimate_parts(m, assembly, r, info);
   if (last_k >= 0 && m.k > last_k + 1) {
     counters.missed_epochs += m.k - last_k - 1;
     r.warnings.push_back(fmt::format("{}: k: epochs {}..{} never arrived", source, last_k + 1, m.k - 1));
