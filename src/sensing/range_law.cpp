@@ -1,6 +1,6 @@
 // The excess law's standardized density (skein/sensing/range_law.h): q(u), ψ = q'/q in logs
 // so that neither the gaussian core nor the exponential tail under- or overflows, and the
-// numbers of each (p, κ) by quadrature, computed once per thread.
+// numbers of (p, κ) by quadrature on a grid in κ, computed once per thread, and interpolated.
 #include <cmath>
 #include <numbers>
 #include <unordered_map>
@@ -57,7 +57,6 @@ ExcessShape compute_shape(double p, double kappa) {
     (psi > 0.0 ? lo : hi) = mid;
   }
   out.mode = 0.5 * (lo + hi);
-  out.log_q_mode = excess_log_shape(out.mode, p, kappa, nullptr);
   constexpr double kStep = 1e-5;
   double up = 0.0, down = 0.0;
   excess_log_shape(out.mode + kStep, p, kappa, &up);
@@ -94,12 +93,24 @@ double excess_log_shape(double u, double p, double kappa, double* psi) {
 }
 
 ExcessShape excess_shape(double p, double kappa) {
+  // Per (p, grid index) and thread: a radio's own σ per reading gives each reading its κ, and
+  // one quadrature costs about 0.3 ms.
   thread_local std::unordered_map<std::pair<double, double>, ExcessShape, PairHash> cache;
-  constexpr std::size_t kMostShapes = 4096;  // readings' own σ: one shape each
-  const auto key = std::make_pair(p, kappa);
-  if (const auto it = cache.find(key); it != cache.end()) return it->second;
-  if (cache.size() >= kMostShapes) cache.clear();
-  return cache.emplace(key, compute_shape(p, kappa)).first->second;
+  constexpr std::size_t kMostShapes = 1 << 14;
+  const auto at = [&](double index) -> const ExcessShape& {
+    const auto key = std::make_pair(p, index);
+    if (const auto it = cache.find(key); it != cache.end()) return it->second;
+    if (cache.size() >= kMostShapes) cache.clear();
+    return cache.emplace(key, compute_shape(p, std::exp2(index / kExcessGridPerOctave))).first->second;
+  };
+  const double g = std::log2(kappa) * kExcessGridPerOctave, lo = std::floor(g), w = g - lo;
+  const ExcessShape a = at(lo);  // a copy: the second look-up may clear the cache
+  const ExcessShape& b = at(lo + 1.0);
+  ExcessShape out;
+  out.information = (1.0 - w) * a.information + w * b.information;
+  out.mode = (1.0 - w) * a.mode + w * b.mode;
+  out.curvature = (1.0 - w) * a.curvature + w * b.curvature;
+  return out;
 }
 
 }  // namespace skein::range_law

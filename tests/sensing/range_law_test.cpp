@@ -182,5 +182,28 @@ TYPED_TEST(RangeLawMonteCarlo, ScoreHasZeroMeanAndFisherVariance) {
   }
 }
 
+// The excess law's numbers off its grid of κ (interpolated) against an independent fine
+// trapezoid rule over the density: I = ∫ ψ² q du to 1e-4, the mode where ψ = 0 to 1e-4, and
+// q integrating to 1.
+TEST(ExcessShape, InterpolatedNumbersMatchAFineQuadrature) {
+  for (double p : {0.05, 0.3})
+    for (double kappa : {0.013, 0.2071, 1.0, 3.3}) {
+      double mass = 0.0, information = 0.0;
+      const double h = 1e-3, end = kappa + 12.0 + 60.0 / kappa;
+      for (double u = -14.0; u <= end; u += h) {
+        double psi = 0.0;
+        const double q = std::exp(range_law::excess_log_shape(u, p, kappa, &psi));
+        mass += q * h;
+        information += psi * psi * q * h;
+      }
+      const range_law::ExcessShape shape = range_law::excess_shape(p, kappa);
+      EXPECT_NEAR(mass, 1.0, 1e-6) << "p " << p << " κ " << kappa;
+      EXPECT_NEAR(shape.information, information, 1e-4 * information) << "p " << p << " κ " << kappa;
+      double psi = 0.0;
+      range_law::excess_log_shape(shape.mode, p, kappa, &psi);
+      EXPECT_LT(std::abs(psi), 1e-4 * shape.curvature) << "p " << p << " κ " << kappa;
+    }
+}
+
 }  // namespace
 }  // namespace skein

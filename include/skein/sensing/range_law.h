@@ -20,8 +20,8 @@
 //              (NLOS, multipath)  positive excess with its probability; σ flat (σ_r = 0)
 //              ln f = −ln σ + ln q(u),  u = (z − d)/σ,  κ = σ/μ,
 //              q(u) = (1 − p) φ(u) + p κ e^{κ²/2 − κu} Φ(u − κ)  (the ex-Gaussian's share)
-//              F(d) = I(p, κ) / σ²,  I = ∫ ψ² q du, ψ = q'/q  (by quadrature, cached per
-//              (p, κ)); ψ → −κ for a large excess: an outlier's pull is bounded
+//              F(d) = I(p, κ) / σ²,  I = ∫ ψ² q du, ψ = q'/q  (by quadrature on a grid in κ,
+//              interpolated); ψ → −κ for a large excess: an outlier's pull is bounded
 // The bound's A = (1 + 2ξσ_r²) / σ(d)² (docs/model.md, "The anchor-free bound"; with the RSS
 // spread (1 + 2ξσ0²) / (σ0 d)²) is F of the gaussian law for ξ = 1 and of the lognormal law
 // for ξ = 0; ξ is the user's model of the variance, not the law's, so both laws take it as
@@ -267,12 +267,14 @@ struct StudentT : ScoredLaw<StudentT> {
   }
 };
 
-/// The standardized excess density's numbers for (p, κ) (see the header; computed once per
-/// (p, κ) and thread, src/sensing/range_law.cpp).
+/// The grid of κ on which excess_shape() computes: this many points per octave (linear
+/// interpolation between them: I within about 1e-5 of its quadrature at κ itself).
+inline constexpr double kExcessGridPerOctave = 64.0;
+/// The standardized excess density's numbers for (p, κ) (see the header): by quadrature at the
+/// grid's κ (once per p, grid point and thread, src/sensing/range_law.cpp), interpolated.
 struct ExcessShape {
   double information = 0.0;  ///< I(p, κ) = ∫ ψ² q du
-  double mode = 0.0;         ///< u* = argmax q
-  double log_q_mode = 0.0;   ///< ln q(u*)
+  double mode = 0.0;         ///< u* = argmax q (to the interpolation: ln q(u*) is evaluated at it)
   double curvature = 0.0;    ///< −ψ'(u*)
 };
 ExcessShape excess_shape(double p, double kappa);
@@ -311,11 +313,12 @@ struct Excess : ScoredLaw<Excess> {
     const ExcessShape shape = excess_shape(s.excess_probability, kappa(s, sd));
     double psi = 0.0, r0 = 0.0, dr0_du = 0.0;
     const double lq = excess_log_shape(u, s.excess_probability, kappa(s, sd), &psi);
-    if (std::abs(u - shape.mode) < 1e-6) {  // ½ r_0² ≈ ½ c (u − u*)² at the mode
+    const double gap = 2.0 * (excess_log_shape(shape.mode, s.excess_probability, kappa(s, sd), nullptr) - lq);
+    if (std::abs(u - shape.mode) < 1e-5 || !(gap > 0.0)) {  // ½ r_0² ≈ ½ c (u − u*)² at the mode
       dr0_du = std::sqrt(shape.curvature);
       r0 = dr0_du * (u - shape.mode);
     } else {
-      r0 = std::copysign(std::sqrt(std::max(0.0, 2.0 * (shape.log_q_mode - lq))), u - shape.mode);
+      r0 = std::copysign(std::sqrt(gap), u - shape.mode);
       dr0_du = -psi / r0;
     }
     double k = 1.0;
