@@ -199,12 +199,12 @@ void Session::State::assemble_part(const EpochMessage& m, const std::vector<std:
   part.clear();
   for (; at < order.size() && time_of(m, order[at]) == t; ++at) {
     const Reading& reading = m.readings[order[at]];
-    if (!m.times.empty() && assembler.holds(reading)) break;
     if (is_velocity_kind(reading.kind)) {  // never given to the assembler: not in `part`
       drop(m, {order[at], "kind", "a velocity row: the server moves its estimates by the commands it sent (velocity "
                                   "readings are the motion input of skein track)"}, r);
       continue;
     }
+    if (!m.times.empty() && assembler.holds(reading)) break;
     part.push_back(order[at]);
     if (auto p = assembler.add(reading)) drop(m, {part[p->index], p->key, p->message}, r);
   }

@@ -506,6 +506,19 @@ INSTANTIATE_TEST_SUITE_P(
                        RangingLaw::additive, true}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
+/// The snapshot ML's RMSE over UAVs 2…N from its own start, over `trials` draws of `m` at
+/// `nodes` (every pair measured, rng seeded `seed`), against the CRLB there.
+double ml_rmse_over_crlb(const Points& nodes, const SensorModel& m, std::uint64_t seed, int trials) {
+  const auto links = all_links(nodes, {});
+  std::mt19937_64 rng(seed);
+  double sum = 0.0;
+  for (int t = 0; t < trials; ++t) {
+    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
+    sum += squared_error(r.positions, nodes) / (static_cast<double>(nodes.cols()) - 2.0);
+  }
+  return std::sqrt(sum / trials) / anchor_free_crlb(nodes, links, m).rmse_m;
+}
+
 // Heavy tails (Student-t, ν = 4, time of flight): the ML's small-sample excess over the CRLB
 // — the t location's own (a scalar t₄ location from 5 draws: RMSE 1.07× its bound, from 100:
 // 1.02×) — shrinks as each UAV's links grow: 8 UAVs (8 links each) against 24.
@@ -517,18 +530,7 @@ TEST(LocalizerMonteCarlo, StudentTMlApproachesItsCrlbAsTheLinksGrow) {
   s.ranging.sigma_per_m = 0.01;
   const SensorModel m = SensorModel::from(s);
   double ratio[2] = {0.0, 0.0};
-  for (int c = 0; c < 2; ++c) {
-    const Points nodes = random_geometry(5, 2, c == 0 ? 8 : 24);
-    const auto links = all_links(nodes, {});
-    std::mt19937_64 rng(77);
-    double sum = 0.0;
-    constexpr int kTrials = 1000;
-    for (int t = 0; t < kTrials; ++t) {
-      const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
-      sum += squared_error(r.positions, nodes) / (static_cast<double>(nodes.cols()) - 2.0);
-    }
-    ratio[c] = std::sqrt(sum / kTrials) / anchor_free_crlb(nodes, links, m).rmse_m;
-  }
+  for (int c = 0; c < 2; ++c) ratio[c] = ml_rmse_over_crlb(random_geometry(5, 2, c == 0 ? 8 : 24), m, 77, 1000);
   std::cout << "[ efficiency ] student_t: RMSE/CRLB " << ratio[0] << " (8 UAVs), " << ratio[1] << " (24 UAVs)\n";
   EXPECT_LT(ratio[0], 1.2);   // a scalar t₄ location from ~4 draws per coordinate: 1.08×
   EXPECT_LT(ratio[1], 1.05);
@@ -627,17 +629,7 @@ TEST(LocalizerMonteCarlo, ExcessMlIsNearItsCrlb) {
   s.ranging.sigma_m = 0.5;
   s.ranging.excess_probability = 0.1;
   s.ranging.excess_mean_m = 1.5;
-  const SensorModel m = SensorModel::from(s);
-  const Points nodes = random_geometry(5, 2, 24);
-  const auto links = all_links(nodes, {});
-  std::mt19937_64 rng(78);
-  double sum = 0.0;
-  constexpr int kTrials = 400;
-  for (int t = 0; t < kTrials; ++t) {
-    const LocalizerResult r = localize_ml(measure(nodes, links, m, rng), m, problem_of(nodes, no_covariance(), &nodes));
-    sum += squared_error(r.positions, nodes) / (static_cast<double>(nodes.cols()) - 2.0);
-  }
-  const double ratio = std::sqrt(sum / kTrials) / anchor_free_crlb(nodes, links, m).rmse_m;
+  const double ratio = ml_rmse_over_crlb(random_geometry(5, 2, 24), SensorModel::from(s), 78, 400);
   std::cout << "[ efficiency ] excess: RMSE/CRLB " << ratio << " (24 UAVs)\n";
   EXPECT_LT(ratio, 1.08);
   EXPECT_GT(ratio, 0.95);
